@@ -1,0 +1,1 @@
+"""mecanav message contracts: msgspec Structs and the key expressions they travel on."""

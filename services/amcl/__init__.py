@@ -1,0 +1,1 @@
+"""Localizes the robot on a saved map with a particle filter."""

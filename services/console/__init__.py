@@ -1,0 +1,1 @@
+"""Serves the browser console: live map, robot, plans, and operator tools."""

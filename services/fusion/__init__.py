@@ -1,0 +1,1 @@
+"""Fuses wheel odometry and IMUs with an EKF into the odom frame."""

@@ -1,0 +1,1 @@
+"""Plans on costmaps and drives the holonomic base to a goal pose."""

@@ -1,0 +1,1 @@
+"""Simulates the robot and its world behind the real device wire formats."""

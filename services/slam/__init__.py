@@ -1,0 +1,1 @@
+"""Builds a map with scan matching, loop closure and a pose graph."""
