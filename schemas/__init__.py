@@ -1,1 +1,126 @@
-"""mecanav message contracts: msgspec Structs and the key expressions they travel on."""
+"""mecanav message contracts: msgspec Structs and the key expressions they travel on.
+
+The public surface is what this module exports. Evolution rules are in
+``schemas.message``; the keys in ``schemas.keys``.
+"""
+
+from __future__ import annotations
+
+from typing import Union
+
+from schemas.base import LinkState, LinkStats, WheelState
+from schemas.geometry import (
+    Pose,
+    Pose2D,
+    PoseStamped,
+    PoseWithCovariance,
+    PoseWithCovarianceStamped,
+    Quaternion,
+    TransformStamped,
+    Twist,
+    TwistStamped,
+    TwistWithCovariance,
+    Vector3,
+)
+from schemas.keys import KeyNameError, Keys, Service, Topic
+from schemas.message import Message, Stamped
+from schemas.navigation import (
+    NavResult,
+    NavState,
+    NavStatus,
+    OccupancyGrid,
+    OccupancyGridUpdate,
+    Odometry,
+    ParticleCloud,
+    Path,
+    PoseArray,
+)
+from schemas.requests import (
+    CancelRequest,
+    CancelResponse,
+    GlobalLocalizationRequest,
+    GlobalLocalizationResponse,
+    NavigateToPoseRequest,
+    NavigateToPoseResponse,
+    ResetOdometryRequest,
+    ResetOdometryResponse,
+    Response,
+    SaveMapRequest,
+    SaveMapResponse,
+    SetPoseRequest,
+    SetPoseResponse,
+)
+from schemas.sensors import Imu, LaserScan
+from schemas.status import Clock, Collision, Diagnostics
+
+
+def _concrete(cls: type) -> list[type]:
+    found = []
+    for sub in cls.__subclasses__():
+        found.append(sub)
+        found.extend(_concrete(sub))
+    return found
+
+
+MESSAGE_TYPES: tuple[type[Message], ...] = tuple(
+    sorted(
+        {t for t in _concrete(Message) if t not in (Stamped, Response)},
+        key=lambda t: t.__name__,
+    )
+)
+"""Every message type, sorted by name: what ``mecanav schemas`` documents."""
+
+AnyMessage = Union[MESSAGE_TYPES]  # noqa: UP007 - a runtime union of classes
+"""Decodes any mecanav message by its ``type`` tag (``mecanav echo``)."""
+
+__all__ = [
+    "AnyMessage",
+    "CancelRequest",
+    "CancelResponse",
+    "Clock",
+    "Collision",
+    "Diagnostics",
+    "GlobalLocalizationRequest",
+    "GlobalLocalizationResponse",
+    "Imu",
+    "KeyNameError",
+    "Keys",
+    "LaserScan",
+    "LinkState",
+    "LinkStats",
+    "MESSAGE_TYPES",
+    "Message",
+    "NavResult",
+    "NavState",
+    "NavStatus",
+    "NavigateToPoseRequest",
+    "NavigateToPoseResponse",
+    "OccupancyGrid",
+    "OccupancyGridUpdate",
+    "Odometry",
+    "ParticleCloud",
+    "Path",
+    "Pose",
+    "Pose2D",
+    "PoseArray",
+    "PoseStamped",
+    "PoseWithCovariance",
+    "PoseWithCovarianceStamped",
+    "Quaternion",
+    "ResetOdometryRequest",
+    "ResetOdometryResponse",
+    "Response",
+    "SaveMapRequest",
+    "SaveMapResponse",
+    "Service",
+    "SetPoseRequest",
+    "SetPoseResponse",
+    "Stamped",
+    "Topic",
+    "TransformStamped",
+    "Twist",
+    "TwistStamped",
+    "TwistWithCovariance",
+    "Vector3",
+    "WheelState",
+]

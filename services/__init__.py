@@ -1,1 +1,1 @@
-"""mecanav's services: one sub-package per process, sharing only schemas/ and the runtime."""
+"""mecanav's services: one sub-package per process, sharing schemas and runtime."""

@@ -1,0 +1,5 @@
+"""``python -m mecanav``: the same as the ``mecanav`` command."""
+
+from mecanav.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,77 @@
+"""The robot's configuration: one TOML file, decoded into typed structs.
+
+Sections: top-level ``name`` (the robot's name, prefix of every key),
+``[zenoh]``, ``[robot]`` (the shared description: wheels, encoders, mounts,
+limits) and one section per service. Every field has a default, so an empty
+file is a valid configuration of the seed robot. A wrong field, type or
+value fails at start with the file, the field's path and the reason::
+
+    ConfigError: robot.toml: Expected `float`, got `str` - at `$.robot.wheel_diameter_m`
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated, Literal
+
+import msgspec
+
+from mecanav.robot import RobotDescription
+from mecanav.runtime.session import ZenohSettings
+
+RobotName = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_\-.]+$")]
+
+
+class ConfigError(ValueError):
+    """A configuration file that cannot be used, and why."""
+
+
+class MecanavConfig(
+    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
+):
+    """Everything a mecanav process can be configured with."""
+
+    name: RobotName = "robot"
+    log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
+    sim_time: bool = False
+    zenoh: ZenohSettings = ZenohSettings()
+    robot: RobotDescription = RobotDescription()
+
+
+def load_config(path: Path | None = None, robot: str | None = None) -> MecanavConfig:
+    """The effective config: ``path`` (or ``$MECANAV_CONFIG``, or defaults), with
+    the robot's name from ``robot``, else ``$MECANAV_ROBOT``, else the file.
+    """
+    if path is None and os.environ.get("MECANAV_CONFIG"):
+        path = Path(os.environ["MECANAV_CONFIG"])
+    config = MecanavConfig() if path is None else _decode(path)
+    name = robot or os.environ.get("MECANAV_ROBOT")
+    if name:
+        try:
+            config = msgspec.convert(
+                {**msgspec.to_builtins(config), "name": name}, MecanavConfig
+            )
+        except msgspec.ValidationError as err:
+            raise ConfigError(f"robot name {name!r}: {err}") from err
+    return config
+
+
+def _decode(path: Path) -> MecanavConfig:
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise ConfigError(
+            f"{path}: cannot read the config file: {err.strerror}"
+        ) from err
+    try:
+        return msgspec.toml.decode(data, type=MecanavConfig)
+    except msgspec.ValidationError as err:
+        raise ConfigError(f"{path}: {err}") from err
+    except msgspec.DecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+
+
+def dump_config(config: MecanavConfig) -> str:
+    """``config`` as TOML text, every default spelled out."""
+    return msgspec.toml.encode(config).decode()

@@ -1,0 +1,69 @@
+"""Clocks: the wall clock, the simulator's clock, and a manual clock for tests.
+
+Services act on the stamps of the data they receive; timers read a
+``Clock`` so the whole stack can run faster than real time in simulation and
+deterministically in tests.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Protocol
+
+
+class Clock(Protocol):
+    """What a timer needs: the time now and a way to wait for a later time."""
+
+    def now_ns(self) -> int: ...
+
+    def sleep_until(self, stamp_ns: int, stop: threading.Event) -> bool:
+        """Block until ``now_ns() >= stamp_ns``; False if ``stop`` was set first."""
+        ...
+
+
+class WallClock:
+    """Unix time from the operating system."""
+
+    def now_ns(self) -> int:
+        return time.time_ns()
+
+    def sleep_until(self, stamp_ns: int, stop: threading.Event) -> bool:
+        while True:
+            remaining_s = (stamp_ns - time.time_ns()) / 1e9
+            if remaining_s <= 0:
+                return not stop.is_set()
+            if stop.wait(remaining_s):
+                return False
+
+
+class SettableClock:
+    """A clock that only moves when told: the simulator's (fed by ``clock``
+    messages) or a test's.
+    """
+
+    def __init__(self, start_ns: int = 0) -> None:
+        self._now_ns = start_ns
+        self._changed = threading.Condition()
+
+    def now_ns(self) -> int:
+        return self._now_ns
+
+    def set(self, stamp_ns: int) -> None:
+        """Move to ``stamp_ns``; a clock never runs backwards."""
+        with self._changed:
+            if stamp_ns > self._now_ns:
+                self._now_ns = stamp_ns
+                self._changed.notify_all()
+
+    def advance(self, dt_ns: int) -> None:
+        self.set(self._now_ns + dt_ns)
+
+    def sleep_until(self, stamp_ns: int, stop: threading.Event) -> bool:
+        with self._changed:
+            while self._now_ns < stamp_ns:
+                if stop.is_set():
+                    return False
+                # Wake now and then to notice ``stop`` (set from another thread).
+                self._changed.wait(0.05)
+        return not stop.is_set()

@@ -1,0 +1,1 @@
+"""Operator tools behind the ``mecanav`` command: echo, pub, call, ls, up, router."""

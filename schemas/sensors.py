@@ -1,0 +1,94 @@
+"""Sensor messages: laser scans and inertial samples."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from schemas.arrays import FLOAT32, pack, view
+from schemas.geometry import Quaternion, Vector3, covariance_matrix
+from schemas.message import Stamped
+
+
+class LaserScan(Stamped, frozen=True, kw_only=True):
+    """One lidar revolution, as ROS ``sensor_msgs/LaserScan``.
+
+    ``ranges`` and ``intensities`` are float32 arrays as bytes (``inf`` = no
+    return); read them as numpy views with ``ranges_m`` and
+    ``intensities_array``. Angles in radians in the laser frame, counter-
+    clockwise; ``stamp_ns`` is the time of the first sample.
+    """
+
+    angle_min: float = 0.0
+    angle_max: float = 0.0
+    angle_increment: float = 0.0
+    time_increment: float = 0.0
+    scan_time: float = 0.0
+    range_min: float = 0.0
+    range_max: float = 0.0
+    ranges: bytes = b""
+    intensities: bytes = b""
+
+    array_fields: ClassVar[dict[str, tuple[np.dtype, int]]] = {
+        "ranges": (FLOAT32, 1),
+        "intensities": (FLOAT32, 1),
+    }
+
+    @classmethod
+    def from_arrays(
+        cls,
+        ranges_m: np.ndarray,
+        intensities: np.ndarray | None = None,
+        **fields,
+    ) -> LaserScan:
+        """A scan whose byte fields hold ``ranges_m`` (and ``intensities``)."""
+        return cls(
+            ranges=pack(ranges_m, FLOAT32),
+            intensities=b"" if intensities is None else pack(intensities, FLOAT32),
+            **fields,
+        )
+
+    @property
+    def ranges_m(self) -> np.ndarray:
+        return view(self.ranges, FLOAT32)
+
+    @property
+    def intensities_array(self) -> np.ndarray:
+        return view(self.intensities, FLOAT32)
+
+    @property
+    def angles_rad(self) -> np.ndarray:
+        """The angle of every beam, computed from min and increment."""
+        return self.angle_min + self.angle_increment * np.arange(
+            len(self.ranges) // FLOAT32.itemsize
+        )
+
+
+class Imu(Stamped, frozen=True, kw_only=True):
+    """An inertial sample, as ROS ``sensor_msgs/Imu``.
+
+    Orientation of ``frame_id`` in a gravity-aligned frame; angular velocity
+    in rad/s and linear acceleration in m/s² (gravity included) in
+    ``frame_id``. Covariances are row-major 3 × 3; empty = unknown, and an
+    orientation covariance starting with -1 means "no orientation", as in ROS.
+    """
+
+    orientation: Quaternion = Quaternion()
+    orientation_covariance: tuple[float, ...] = ()
+    angular_velocity: Vector3 = Vector3()
+    angular_velocity_covariance: tuple[float, ...] = ()
+    linear_acceleration: Vector3 = Vector3()
+    linear_acceleration_covariance: tuple[float, ...] = ()
+
+    @property
+    def has_orientation(self) -> bool:
+        return not (self.orientation_covariance and self.orientation_covariance[0] < 0)
+
+    def covariances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Orientation, angular-velocity and acceleration covariances as 3 × 3."""
+        return (
+            covariance_matrix(self.orientation_covariance, 3),
+            covariance_matrix(self.angular_velocity_covariance, 3),
+            covariance_matrix(self.linear_acceleration_covariance, 3),
+        )

@@ -1,0 +1,93 @@
+"""A node's loop over real Zenoh on loopback: samples, calls, ticks and stopping."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+
+from mecanav.runtime import Call, Node, Sample, SettableClock, Tick
+from schemas import Imu, LaserScan, SetPoseRequest, SetPoseResponse
+from tests.conftest import loopback
+
+
+@pytest.fixture
+def pair(port):
+    with (
+        Node("server", loopback(listen_port=port), clock=SettableClock()) as server,
+        Node("client", loopback(connect_port=port)) as client,
+    ):
+        client.wait(0.3)
+        yield server, client
+
+
+def test_inputs_yield_samples_of_each_topic_with_their_key(pair):
+    server, client = pair
+    events = server.inputs(server.keys.scan, server.keys.imu_phone)
+    client.wait(0.3)
+    client.publish(client.keys.imu_phone, Imu(stamp_ns=1))
+    client.publish(client.keys.scan, LaserScan(stamp_ns=2))
+    got = {}
+    for event in events:
+        match event:
+            case Sample(key=key, message=Imu() | LaserScan() as message):
+                got[key] = message.stamp_ns
+        if len(got) == 2:
+            break
+    assert got == {"robot/imu/phone": 1, "robot/scan": 2}
+
+
+def test_a_call_is_answered_from_the_loop(pair):
+    server, client = pair
+    events = server.inputs(server.keys.set_pose)
+
+    def serve_one():
+        for event in events:
+            match event:
+                case Call(request=SetPoseRequest()):
+                    event.reply(SetPoseResponse(error="fine"))
+                    return
+
+    thread = threading.Thread(target=serve_one)
+    thread.start()
+    client.wait(0.3)
+    response = client.call(client.keys.set_pose, SetPoseRequest(), timeout_s=5)
+    thread.join(5)
+    assert response.ok and response.error == "fine"
+
+
+def test_ticks_follow_the_nodes_clock_without_a_backlog(pair):
+    server, _ = pair
+    clock = server.clock
+    assert isinstance(clock, SettableClock)
+    events = server.inputs(tick_s=0.1)
+    ticks = []
+
+    def advance():
+        for _ in range(5):
+            clock.advance(100_000_000)
+            server.wait(0.05)
+        # A jump of 10 periods gives one tick, not ten.
+        clock.advance(1_000_000_000)
+        server.wait(0.3)
+        server.stop()
+
+    threading.Thread(target=advance).start()
+    for event in events:
+        if isinstance(event, Tick):
+            ticks.append(event.now_ns)
+    assert 4 <= len(ticks) <= 7
+    assert ticks == sorted(ticks)
+    assert ticks[-1] == 1_500_000_000
+
+
+def test_stop_ends_the_loop(pair):
+    server, _ = pair
+    threading.Timer(0.2, server.stop).start()
+    assert list(server.inputs(server.keys.scan)) == []
+
+
+def test_publishing_the_wrong_type_is_refused(pair):
+    _, client = pair
+    with pytest.raises(TypeError, match="robot/scan carries LaserScan, got Imu"):
+        client.publish(client.keys.scan, Imu())
