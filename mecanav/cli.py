@@ -15,23 +15,12 @@ from pathlib import Path
 import msgspec
 
 from mecanav.benchmark import report
-from mecanav.config import ConfigError, MecanavConfig, dump_config
+from mecanav.config import SERVICES, ConfigError, MecanavConfig, dump_config
 from mecanav.runtime import Node, setup_logging, stop_on_signals
 from mecanav.tools.flags import add_common_flags, config_from_flags
 
 log = logging.getLogger("mecanav")
 
-SERVICES = (
-    "base_driver",
-    "lidar",
-    "imu_bridge",
-    "fusion",
-    "slam",
-    "amcl",
-    "planner",
-    "sim",
-    "console",
-)
 BENCHES = ("transport", *SERVICES)
 
 

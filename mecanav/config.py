@@ -11,6 +11,8 @@ value fails at start with the file, the field's path and the reason::
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import os
 from pathlib import Path
 from typing import Annotated, Literal
@@ -27,16 +29,62 @@ class ConfigError(ValueError):
     """A configuration file that cannot be used, and why."""
 
 
-class MecanavConfig(
+SERVICES = (
+    "base_driver",
+    "lidar",
+    "imu_bridge",
+    "fusion",
+    "slam",
+    "amcl",
+    "planner",
+    "sim",
+    "console",
+)
+"""Every service, in start order; each may have a ``[<service>]`` section."""
+
+
+class CommonConfig(
     msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
 ):
-    """Everything a mecanav process can be configured with."""
+    """The sections every process reads."""
 
     name: RobotName = "robot"
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
     sim_time: bool = False
     zenoh: ZenohSettings = ZenohSettings()
     robot: RobotDescription = RobotDescription()
+
+
+def _service_sections() -> list[tuple[str, type, msgspec.Struct]]:
+    """``(name, type, default)`` of each service's config struct.
+
+    A service's section is the class ``<CamelName>Config`` in
+    ``services/<name>/config.py`` (``base_driver`` → ``BaseDriverConfig``),
+    so adding a service adds its section without an edit here.
+    """
+    sections = []
+    for service in SERVICES:
+        module_name = f"services.{service}.config"
+        if importlib.util.find_spec(module_name) is None:
+            continue
+        module = importlib.import_module(module_name)
+        class_name = "".join(part.title() for part in service.split("_")) + "Config"
+        config_type = getattr(module, class_name)
+        sections.append((service, config_type, config_type()))
+    return sections
+
+
+MecanavConfig = msgspec.defstruct(
+    "MecanavConfig",
+    _service_sections(),
+    bases=(CommonConfig,),
+    frozen=True,
+    forbid_unknown_fields=True,
+    kw_only=True,
+    module=__name__,
+)
+"""Everything a mecanav process can be configured with: ``CommonConfig``
+plus one section per service (``config.amcl``, ``config.fusion`` …)."""
 
 
 def load_config(path: Path | None = None, robot: str | None = None) -> MecanavConfig:
