@@ -6,7 +6,10 @@ VENV := .venv
 PY := $(VENV)/bin/python
 INSTALLED := $(VENV)/.installed
 
-.PHONY: setup test lint pytest demo bench clean
+# Debian packages the tests use: `docker-compose config` validates compose.yaml.
+DEBIAN_PACKAGES := docker-compose
+
+.PHONY: setup debian-packages test lint pytest demo bench clean
 
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,11 +19,22 @@ $(INSTALLED): pyproject.toml
 
 setup: $(INSTALLED)
 
+# Installs only what is missing; needs root (as CI is) or sudo.
+debian-packages:
+	@missing=$$(for p in $(DEBIAN_PACKAGES); do \
+	    dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	    echo "installing Debian packages: $$missing"; \
+	    sudo=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	    $$sudo apt-get update -qq && \
+	    DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $$missing; \
+	fi
+
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-pytest: setup
+pytest: setup debian-packages
 	$(PY) -m pytest
 
 test: lint pytest
