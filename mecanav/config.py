@@ -37,6 +37,7 @@ SERVICES = (
     "slam",
     "amcl",
     "planner",
+    "explore",
     "sim",
     "console",
 )
