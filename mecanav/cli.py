@@ -81,6 +81,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, help="robot config file (TOML)")
     p.add_argument("--robot", help="robot name, the prefix of every key")
 
+    p = sub.add_parser("explore", help="map an unknown world: drive to frontiers")
+    p.add_argument(
+        "--budget", type=float, help="stop after S seconds (default: config)"
+    )
+    add_common_flags(p)
+
     p = sub.add_parser("router", help="run a Zenoh router")
     add_common_flags(p)
 
@@ -157,6 +163,12 @@ def _dispatch(args: argparse.Namespace) -> int:
                 names = ["sim", *[n for n in names if n != "sim"]]
                 common += ["--sim-time"]
             return supervise(plan(names, args.endpoint, common))
+        case "explore":
+            config = config_from_flags(args)
+            if args.budget is not None:
+                explore = msgspec.structs.replace(config.explore, budget_s=args.budget)
+                config = msgspec.structs.replace(config, explore=explore)
+            return run_service("explore", config)
         case "router":
             from mecanav.tools.router import run_router
 

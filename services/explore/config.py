@@ -22,6 +22,8 @@ class ExploreConfig(
     """Smaller frontier clusters are noise (a gap between two scans)."""
     clearance_m: Positive = 0.25
     """Goals and paths keep this far from obstacles (≥ the footprint's radius)."""
+    approach_m: Positive = 1.0
+    """A frontier's goal may stand this far from it (frontiers hug unknown space)."""
     sensor_range_m: Positive = 3.0
     """Unknown cells this close to a frontier count as its information gain."""
     gain_weight: NonNegative = 1.0

@@ -54,11 +54,12 @@ def test_a_door_to_unknown_space_gives_one_frontier_facing_out():
     frontiers = find_frontiers(GridView(cells, RES), 3.0, 2.0, clearance_m=0.2)
     assert len(frontiers) == 1
     door = frontiers[0]
-    assert door.goal_x == pytest.approx(5.95, abs=0.11)
+    # As close to the door as the 0.2 m clearance from unknown space allows.
+    assert door.goal_x == pytest.approx(5.85, abs=0.01)
     assert door.goal_y == pytest.approx(2.0, abs=0.15)
     assert abs(door.goal_yaw) < math.radians(20)  # facing east, into the unknown
     assert door.gain_m2 > 5.0
-    assert door.travel_m == pytest.approx(2.95, abs=0.3)
+    assert door.travel_m == pytest.approx(2.8, abs=0.1)
 
 
 def test_a_frontier_behind_a_wall_is_not_offered():

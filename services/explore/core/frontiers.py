@@ -81,13 +81,10 @@ def _neighbour_pairs(rows: int, cols: int, dr: int, dc: int):
 def travel_distances(
     grid: GridView, start: tuple[int, int], free_threshold: int, clearance_m: float
 ) -> np.ndarray:
-    """Shortest 8-connected travel distance (m) from ``start`` over free cells,
-    inf where unreachable.
+    """Shortest 8-connected travel distance (m) from ``start`` through cells
+    that keep ``clearance_m`` from obstacles and unknown space; inf elsewhere.
 
-    The robot moves only through cells that keep ``clearance_m`` from
-    obstacles and unknown space, but may step from one onto any free cell:
-    frontier cells border unknown space, so they lie inside that band. The
-    start counts as passable (a robot beside a wall must be able to leave).
+    The start counts as passable (a robot beside a wall must be able to leave).
     """
     cells = grid.cells
     rows, cols = cells.shape
@@ -95,15 +92,16 @@ def travel_distances(
     if not (0 <= r0 < rows and 0 <= c0 < cols):
         raise RobotOutsideMap(f"robot cell {start} is outside the {rows} x {cols} grid")
     free = (cells >= 0) & (cells < free_threshold)
-    clearance_m_of = ndimage.distance_transform_edt(free) * grid.resolution_m
-    passable = free & (clearance_m_of >= clearance_m)
+    passable = free & (
+        ndimage.distance_transform_edt(free) * grid.resolution_m >= clearance_m
+    )
     passable[r0, c0] = True
     index = np.arange(cells.size).reshape(cells.shape)
     sources, targets, weights = [], [], []
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
         a, b = _neighbour_pairs(rows, cols, dr, dc)
+        ok = passable[a] & passable[b]
         for frm, to in ((a, b), (b, a)):
-            ok = passable[frm] & free[to]
             sources.append(index[frm][ok])
             targets.append(index[to][ok])
             weights.append(np.full(int(ok.sum()), math.hypot(dr, dc)))
@@ -123,22 +121,26 @@ def find_frontiers(
     free_threshold: int = 25,
     min_cells: int = 8,
     clearance_m: float = 0.25,
+    approach_m: float = 1.0,
     sensor_range_m: float = 3.0,
     gain_weight: float = 1.0,
     cost_weight: float = 1.0,
 ) -> list[Frontier]:
     """Reachable frontier clusters, best score first.
 
-    A cluster's goal is its reachable cell nearest the cluster's centroid,
-    facing the centroid of the unknown space within sensor range; its gain is
-    the unknown area (m²) within ``sensor_range_m`` of that goal.
+    Frontier cells border unknown space, so the robot cannot always stand on
+    them with its clearance: a cluster's goal is the reachable cell within
+    ``approach_m`` of the cluster that is closest to it (then the shortest to
+    reach), facing the centroid of the unknown space in sensor range. Its
+    gain is the unknown area (m²) within ``sensor_range_m`` of the goal.
     """
     cells = grid.cells
+    rows_n, cols_n = cells.shape
     start = grid.to_cell(robot_x, robot_y)
-    if not (0 <= start[0] < cells.shape[0] and 0 <= start[1] < cells.shape[1]):
+    if not (0 <= start[0] < rows_n and 0 <= start[1] < cols_n):
         raise RobotOutsideMap(
             f"robot at ({robot_x:.2f}, {robot_y:.2f}) m, cell {start}, is outside "
-            f"the {cells.shape[0]} x {cells.shape[1]} grid"
+            f"the {rows_n} x {cols_n} grid"
         )
     labels, count = ndimage.label(
         frontier_mask(cells, free_threshold), structure=np.ones((3, 3))
@@ -150,35 +152,38 @@ def find_frontiers(
     radius = max(1, round(sensor_range_m / grid.resolution_m))
     yy, xx = np.mgrid[-radius : radius + 1, -radius : radius + 1]
     disc = (xx * xx + yy * yy <= radius * radius).astype(float)
-    # Unknown area within range of every cell, and the first moments that
-    # give the direction of that unknown area (for the goal's heading).
-    gain = ndimage.convolve(unknown, disc, mode="constant") * grid.resolution_m**2
-    moment_x = ndimage.convolve(unknown, disc * xx, mode="constant")
-    moment_y = ndimage.convolve(unknown, disc * yy, mode="constant")
+    gain = ndimage.correlate(unknown, disc, mode="constant") * grid.resolution_m**2
+    # First moments of the unknown cells in range: the direction to look in.
+    toward_x = ndimage.correlate(unknown, disc * xx, mode="constant")
+    toward_y = ndimage.correlate(unknown, disc * yy, mode="constant")
+    pad = math.ceil(approach_m / grid.resolution_m) + 1
     frontiers = []
-    for label in range(1, count + 1):
-        rows, cols = np.nonzero(labels == label)
-        if len(rows) < min_cells:
+    for label, box in enumerate(ndimage.find_objects(labels), start=1):
+        cluster = labels[box] == label
+        size = int(cluster.sum())
+        if size < min_cells:
             continue
-        reach = distance[rows, cols]
-        reachable = np.isfinite(reach)
-        if not reachable.any():
+        # A window around the cluster, wide enough to hold its approach cells.
+        r_lo, r_hi = max(0, box[0].start - pad), min(rows_n, box[0].stop + pad)
+        c_lo, c_hi = max(0, box[1].start - pad), min(cols_n, box[1].stop + pad)
+        in_window = labels[r_lo:r_hi, c_lo:c_hi] == label
+        to_cluster_m = ndimage.distance_transform_edt(~in_window) * grid.resolution_m
+        travel = distance[r_lo:r_hi, c_lo:c_hi]
+        candidates = np.isfinite(travel) & (to_cluster_m <= approach_m)
+        if not candidates.any():
             continue
-        rows, cols, reach = rows[reachable], cols[reachable], reach[reachable]
-        nearest = int(np.argmin((rows - rows.mean()) ** 2 + (cols - cols.mean()) ** 2))
-        r, c = int(rows[nearest]), int(cols[nearest])
+        rank = np.where(candidates, to_cluster_m + 1e-3 * travel, np.inf)
+        r, c = np.unravel_index(int(np.argmin(rank)), rank.shape)
+        r, c = int(r) + r_lo, int(c) + c_lo
         x, y = grid.to_point(r, c)
-        # convolve flips the kernel, so the moments point away from the
-        # unknown mass; negate them to face it.
-        yaw = math.atan2(-moment_y[r, c], -moment_x[r, c])
-        travel_m = float(reach[nearest])
+        travel_m = float(distance[r, c])
         gain_m2 = float(gain[r, c])
         frontiers.append(
             Frontier(
                 goal_x=x,
                 goal_y=y,
-                goal_yaw=yaw,
-                cells=len(rows),
+                goal_yaw=math.atan2(toward_y[r, c], toward_x[r, c]),
+                cells=size,
                 gain_m2=gain_m2,
                 travel_m=travel_m,
                 score=gain_weight * gain_m2 - cost_weight * travel_m,
