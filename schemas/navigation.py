@@ -36,6 +36,14 @@ class OccupancyGrid(Stamped, frozen=True, kw_only=True):
 
     array_fields: ClassVar[dict[str, tuple[np.dtype, int]]] = {"cells": (INT8, 1)}
 
+    def __post_init__(self) -> None:
+        # Runs on decode too: a grid whose cells do not fit is malformed.
+        if len(self.cells) != self.width * self.height:
+            raise ValueError(
+                f"grid says {self.width} x {self.height} cells, "
+                f"carries {len(self.cells)}"
+            )
+
     @classmethod
     def from_array(cls, cells: np.ndarray, **fields) -> OccupancyGrid:
         """A grid holding the 2D int8 array ``cells`` (rows = y)."""
@@ -45,12 +53,7 @@ class OccupancyGrid(Stamped, frozen=True, kw_only=True):
     @property
     def cells_array(self) -> np.ndarray:
         """The cells as a read-only ``(height, width)`` int8 view."""
-        cells = view(self.cells, INT8)
-        if cells.size != self.width * self.height:
-            raise ValueError(
-                f"grid says {self.width} x {self.height} cells, carries {cells.size}"
-            )
-        return cells.reshape(self.height, self.width)
+        return view(self.cells, INT8).reshape(self.height, self.width)
 
 
 class OccupancyGridUpdate(Stamped, frozen=True, kw_only=True):
@@ -64,6 +67,13 @@ class OccupancyGridUpdate(Stamped, frozen=True, kw_only=True):
 
     array_fields: ClassVar[dict[str, tuple[np.dtype, int]]] = {"cells": (INT8, 1)}
 
+    def __post_init__(self) -> None:
+        if len(self.cells) != self.width * self.height:
+            raise ValueError(
+                f"update says {self.width} x {self.height} cells, "
+                f"carries {len(self.cells)}"
+            )
+
     @property
     def cells_array(self) -> np.ndarray:
         return view(self.cells, INT8).reshape(self.height, self.width)
@@ -75,6 +85,12 @@ class PoseArray(Stamped, frozen=True, kw_only=True):
     poses: bytes = b""
 
     array_fields: ClassVar[dict[str, tuple[np.dtype, int]]] = {"poses": (FLOAT32, 3)}
+
+    def __post_init__(self) -> None:
+        if len(self.poses) % (3 * FLOAT32.itemsize):
+            raise ValueError(
+                f"poses hold {len(self.poses)} bytes, not (x, y, yaw) rows"
+            )
 
     @classmethod
     def from_array(cls, poses: np.ndarray, **fields) -> PoseArray:
@@ -94,6 +110,14 @@ class ParticleCloud(PoseArray, frozen=True, kw_only=True):
         "poses": (FLOAT32, 3),
         "weights": (FLOAT32, 1),
     }
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.weights and len(self.weights) * 3 != len(self.poses):
+            raise ValueError(
+                f"{len(self.weights) // 4} weights for "
+                f"{len(self.poses) // 12} particles"
+            )
 
     @property
     def weights_array(self) -> np.ndarray:

@@ -35,6 +35,16 @@ class LaserScan(Stamped, frozen=True, kw_only=True):
         "intensities": (FLOAT32, 1),
     }
 
+    def __post_init__(self) -> None:
+        # Runs on decode too: a scan whose arrays do not fit is malformed.
+        if len(self.ranges) % FLOAT32.itemsize:
+            raise ValueError(f"ranges hold {len(self.ranges)} bytes, not float32s")
+        if self.intensities and len(self.intensities) != len(self.ranges):
+            raise ValueError(
+                f"{len(self.intensities)} bytes of intensities for "
+                f"{len(self.ranges)} bytes of ranges"
+            )
+
     @classmethod
     def from_arrays(
         cls,

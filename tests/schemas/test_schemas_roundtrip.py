@@ -72,9 +72,26 @@ def test_occupancy_grid_2048_squared_round_trips_without_python_lists():
 
 
 def test_grid_whose_size_disagrees_with_its_cells_is_refused():
-    grid = OccupancyGrid(width=3, height=3, cells=b"\x00" * 8)
     with pytest.raises(ValueError, match="3 x 3"):
-        _ = grid.cells_array
+        OccupancyGrid(width=3, height=3, cells=b"\x00" * 8)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        LaserScan(ranges=b"\x00" * 8),
+        OccupancyGrid(width=2, height=2, cells=b"\x00" * 4),
+        ParticleCloud(poses=b"\x00" * 24),
+    ],
+    ids=["scan", "grid", "particles"],
+)
+def test_a_payload_whose_arrays_do_not_fit_fails_to_decode(bad):
+    """__post_init__ runs on decode, so such a payload is malformed, not a crash."""
+    raw = msgspec.msgpack.decode(encode(bad))
+    for field in type(bad).array_fields:
+        raw[field] = raw[field][:-1]
+    with pytest.raises(msgspec.ValidationError):
+        decoder(type(bad)).decode(msgspec.msgpack.encode(raw))
 
 
 def test_particle_cloud_carries_rows_of_x_y_yaw_and_weights():
