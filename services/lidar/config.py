@@ -1,0 +1,47 @@
+"""Configuration of the lidar service (the ``[lidar]`` section of the robot's TOML)."""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import msgspec
+from msgspec import Meta
+
+Baud = Annotated[int, Meta(gt=0)]
+Angle = Annotated[float, Meta(ge=-2 * math.pi, le=2 * math.pi)]
+
+
+class CropSector(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """A laser-frame sector to mask, counter-clockwise from start to end (rad)."""
+
+    start_rad: Angle
+    end_rad: Angle
+
+
+class LidarConfig(
+    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
+):
+    """Which lidar, where it is plugged in, and how its revolutions become scans.
+
+    Defaults are the seed's Delta-2A (thesis table 2.2: 230400 baud, 8N1,
+    0.13-8 m, 5000 samples/s); ``devices.md`` adds the 115200 fallback.
+    ``range_min_m`` / ``range_max_m`` override the model's datasheet limits.
+    """
+
+    model: Literal["delta2a", "rplidar", "ld06"] = "delta2a"
+    port: str = "/dev/ttyUSB0"
+    baud_candidates: Annotated[tuple[Baud, ...], Meta(min_length=1)] = (230400, 115200)
+    detect_budget_bytes: Annotated[int, Meta(gt=0)] = 2048
+    read_timeout_s: Annotated[float, Meta(gt=0)] = 0.02
+    reconnect_period_s: Annotated[float, Meta(gt=0)] = 1.0
+    frame_id: str = "laser"
+    bins: Annotated[int, Meta(ge=1, le=8192)] = 360
+    crop: tuple[CropSector, ...] = ()
+    min_range_m: Annotated[float, Meta(ge=0)] = 0.0
+    range_min_m: Annotated[float, Meta(ge=0)] | None = None
+    range_max_m: Annotated[float, Meta(gt=0)] | None = None
+    clockwise: bool = True
+    max_gap_rad: Annotated[float, Meta(gt=0, le=2 * math.pi)] = math.radians(10.0)
+    publish_incomplete: bool = False
+    rplidar_motor_pwm: Annotated[int, Meta(ge=0, le=1023)] = 660
