@@ -97,8 +97,9 @@ class Assembler:
     """Cuts a stream of sample blocks at each angle wrap into revolutions.
 
     A revolution starts where the device angle drops by more than π (for the
-    Delta-2A: the frame whose start angle is 0.00°). The samples before the
-    first wrap are a partial turn and are discarded.
+    Delta-2A: the frame whose start angle is 0.00°), or at the very first
+    sample if that lies within ``max_gap_rad`` of 0. Samples before the first
+    start are a partial turn and are discarded.
     """
 
     def __init__(self, params: AssemblerParams) -> None:
@@ -133,7 +134,8 @@ class Assembler:
         angles = block.angles_rad
         first = float(angles[0])
         starts = (np.flatnonzero(np.diff(angles) < -math.pi) + 1).tolist()
-        if first - self._last_angle < -math.pi:
+        fresh = math.isnan(self._last_angle) and first <= self.params.max_gap_rad
+        if fresh or first - self._last_angle < -math.pi:
             starts.insert(0, 0)
         self._last_angle = float(angles[-1])
         scans: list[Scan] = []
@@ -143,7 +145,7 @@ class Assembler:
                 self._append(block, cut, start)
             if start == n:
                 break
-            stamp_ns = block.stamp_ns + int(start * self._sample_period_s * 1e9)
+            stamp_ns = block.stamp_ns + int(self._offset_s(block, start) * 1e9)
             if self._current is not None:
                 scan = self._finish(self._current, stamp_ns)
                 if scan is not None:
@@ -151,6 +153,20 @@ class Assembler:
             self._current = _Revolution(stamp_ns=stamp_ns)
             cut = start
         return scans
+
+    def _offset_s(self, block: SampleBlock, index: int) -> float:
+        """Time from the block's first sample to sample ``index``.
+
+        From the angle swept at the device's reported speed when it reports
+        one, else from the last revolution's sample period.
+        """
+        if index == 0:
+            return 0.0
+        speed = block.speed_rev_s
+        if math.isfinite(speed) and speed > 0:
+            swept = (block.angles_rad[index] - block.angles_rad[0]) % TWO_PI
+            return float(swept) / (TWO_PI * speed)
+        return index * self._sample_period_s
 
     def _append(self, block: SampleBlock, begin: int, end: int) -> None:
         current = self._current
