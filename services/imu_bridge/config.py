@@ -1,0 +1,112 @@
+"""Configuration of the imu_bridge service (the ``[imu_bridge]`` section)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import msgspec
+from msgspec import Meta
+
+Port = Annotated[int, Meta(ge=0, le=65535)]
+Positive = Annotated[float, Meta(gt=0)]
+Variance = Annotated[float, Meta(ge=0)]
+Sensor = Literal["accelerometer", "gyroscope", "rotation_vector"]
+
+
+class _Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    pass
+
+
+class SensorServerConfig(_Section):
+    """Sensor Server: the phone is a WebSocket server (default port 8080)."""
+
+    host: str = "192.168.1.50"
+    port: Port = 8080
+    sensors: tuple[Sensor, ...] = ("accelerometer", "gyroscope", "rotation_vector")
+
+
+class HyperImuConfig(_Section):
+    """HyperIMU: the phone connects to us; CSV in the app's sensor order.
+
+    ``order`` names the sensors as enabled in the app, 3 values each; other
+    names (e.g. ``"magnetometer"``) are read and skipped.
+    """
+
+    transport: Literal["udp", "tcp"] = "udp"
+    bind_host: str = "0.0.0.0"
+    port: Port = 2055
+    order: tuple[str, ...] = ("accelerometer", "gyroscope", "rotation_vector")
+    max_line_bytes: Annotated[int, Meta(gt=0)] = 1024
+
+
+class PhyphoxBuffers(_Section):
+    x: str
+    y: str
+    z: str
+    time: str
+
+
+class PhyphoxConfig(_Section):
+    """phyphox remote access: HTTP polling of ``/get`` (default port 8080)."""
+
+    host: str = "192.168.1.50"
+    port: Port = 8080
+    period_s: Positive = 0.05
+    timeout_s: Positive = 1.0
+    accelerometer: PhyphoxBuffers | None = PhyphoxBuffers(
+        x="accX", y="accY", z="accZ", time="acc_time"
+    )
+    gyroscope: PhyphoxBuffers | None = PhyphoxBuffers(
+        x="gyrX", y="gyrY", z="gyrZ", time="gyr_time"
+    )
+    start_measurement: bool = True
+
+
+class MountingConfig(_Section):
+    """Phone axes → base_link: a preset, or roll/pitch/yaw (rad) when preset is rpy.
+
+    ``flat``: screen up, top edge forward. ``upright``: portrait, screen facing
+    backwards, top edge up.
+    """
+
+    preset: Literal["flat", "upright", "rpy"] = "flat"
+    roll: float = 0.0
+    pitch: float = 0.0
+    yaw: float = 0.0
+
+
+class CovarianceConfig(_Section):
+    """Diagonal variances; the seed's android_sensors_driver fixed values."""
+
+    orientation: Variance = 0.001
+    angular_velocity: Variance = 0.0025
+    linear_acceleration: Variance = 0.01
+
+
+class ClockConfig(_Section):
+    """Phone → robot clock estimator windows (see core.clock.ClockParams)."""
+
+    bucket_s: Positive = 1.0
+    window_s: Positive = 30.0
+    jump_s: Positive = 5.0
+
+
+class ImuBridgeConfig(_Section):
+    """Which phone app (or the MPU6050) feeds ``imu/phone``, and how it is mounted.
+
+    The output is in ``base_link`` (fusion never sees a phone frame);
+    ``frame_id`` names the phone's own frame for the transform tree.
+    """
+
+    source: Literal["sensorserver", "hyperimu", "phyphox", "mpu"] = "sensorserver"
+    sensorserver: SensorServerConfig = SensorServerConfig()
+    hyperimu: HyperImuConfig = HyperImuConfig()
+    phyphox: PhyphoxConfig = PhyphoxConfig()
+    mounting: MountingConfig = MountingConfig()
+    covariance: CovarianceConfig = CovarianceConfig()
+    clock: ClockConfig = ClockConfig()
+    frame_id: str = "imu"
+    output_frame_id: str = "base_link"
+    rate_sensor: Sensor = "gyroscope"
+    stale_after_s: Positive = 0.5
+    reconnect_period_s: Positive = 1.0

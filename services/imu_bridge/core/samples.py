@@ -1,0 +1,78 @@
+"""Typed phone samples (phone axes, SI units) and the Imu-like output sample."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+
+class SensorKind(StrEnum):
+    ACCELEROMETER = "accelerometer"
+    GYROSCOPE = "gyroscope"
+    ROTATION_VECTOR = "rotation_vector"
+
+
+@dataclass(frozen=True, slots=True)
+class VectorSample:
+    """An accelerometer (m/s², gravity included) or gyroscope (rad/s) reading.
+
+    ``xyz`` is in the phone's axes (Android: x right, y up the screen, z out of
+    the screen). ``phone_ns`` is the phone's clock, ``receive_ns`` the robot's
+    clock when the message arrived.
+    """
+
+    kind: SensorKind
+    phone_ns: int
+    receive_ns: int
+    xyz: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class RotationSample:
+    """The rotation vector as a unit quaternion (w, x, y, z): phone axes in the world.
+
+    Android's world frame is east-north-up.
+    """
+
+    phone_ns: int
+    receive_ns: int
+    quat_wxyz: np.ndarray
+    kind: SensorKind = SensorKind.ROTATION_VECTOR
+
+
+PhoneSample = VectorSample | RotationSample
+
+
+@dataclass(frozen=True, slots=True)
+class ImuSample:
+    """One combined reading in ``base_link``, stamped in robot time (ns).
+
+    Covariances are 3 × 3 about ``base_link``'s axes (orientation: about the
+    world's). A missing part has NaN values and a covariance whose [0, 0] is
+    −1, the sensor_msgs/Imu convention for "not provided".
+    """
+
+    stamp_ns: int
+    orientation_wxyz: np.ndarray
+    orientation_covariance: np.ndarray
+    angular_velocity: np.ndarray
+    angular_velocity_covariance: np.ndarray
+    linear_acceleration: np.ndarray
+    linear_acceleration_covariance: np.ndarray
+
+
+def rotation_vector_quaternion(values: list[float] | tuple[float, ...]) -> np.ndarray:
+    """Android's ``[x·sin(θ/2), y·sin(θ/2), z·sin(θ/2)(, cos(θ/2), accuracy)]`` → wxyz.
+
+    With only three values the scalar part is recovered as √(1 − |v|²).
+    """
+    x, y, z = (float(v) for v in values[:3])
+    if len(values) >= 4:
+        w = float(values[3])
+    else:
+        w = max(0.0, 1.0 - x * x - y * y - z * z) ** 0.5
+    q = np.array([w, x, y, z])
+    norm = float(np.linalg.norm(q))
+    return q / norm if norm > 0 else np.array([1.0, 0.0, 0.0, 0.0])
