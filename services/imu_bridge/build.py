@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from .config import ImuBridgeConfig
 from .core import ClockParams, CombineParams, Mounting, PhoneBridge, SensorKind
+
+if TYPE_CHECKING:
+    from .sources import ImuSource
+    from .sources.base import NowNs
 
 
 def mounting(cfg: ImuBridgeConfig) -> Mounting:
@@ -51,4 +57,55 @@ def bridge(cfg: ImuBridgeConfig) -> PhoneBridge:
         ),
         stale_after_s=cfg.stale_after_s,
         sensors=sensors(cfg),
+    )
+
+
+def source(cfg: ImuBridgeConfig, now_ns: NowNs) -> ImuSource:
+    """The configured phone app's source (``mpu`` is read from Zenoh by the node)."""
+    from .core.phyphox import Buffers
+    from .sources import (
+        HyperImuTcpSource,
+        HyperImuUdpSource,
+        PhyphoxSource,
+        SensorServerSource,
+    )
+
+    if cfg.source == "sensorserver":
+        s = cfg.sensorserver
+        return SensorServerSource(
+            s.host,
+            s.port,
+            [SensorKind(k) for k in s.sensors],
+            now_ns=now_ns,
+            reconnect_period_s=cfg.reconnect_period_s,
+        )
+    if cfg.source == "hyperimu":
+        h = cfg.hyperimu
+        kind = HyperImuUdpSource if h.transport == "udp" else HyperImuTcpSource
+        return kind(
+            h.bind_host, h.port, h.order, now_ns=now_ns, max_line_bytes=h.max_line_bytes
+        )
+    if cfg.source == "phyphox":
+        p = cfg.phyphox
+        buffers = {
+            kind: Buffers(x=b.x, y=b.y, z=b.z, time=b.time)
+            for kind, b in (
+                (SensorKind.ACCELEROMETER, p.accelerometer),
+                (SensorKind.GYROSCOPE, p.gyroscope),
+            )
+            if b is not None
+        }
+        return PhyphoxSource(
+            p.host,
+            p.port,
+            buffers,
+            now_ns=now_ns,
+            period_s=p.period_s,
+            timeout_s=p.timeout_s,
+            reconnect_period_s=cfg.reconnect_period_s,
+            start_measurement=p.start_measurement,
+        )
+    raise ValueError(
+        f"imu_bridge source: expected sensorserver, hyperimu or phyphox, "
+        f"got {cfg.source!r} (the mpu source is the node's Zenoh subscription)"
     )

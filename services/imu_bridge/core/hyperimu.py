@@ -71,6 +71,9 @@ def parse_line(
             f"HyperIMU line: expected {expected} values for {list(order)} "
             f"(+1 optional stamp), got {len(fields)} in {line[:80]!r}"
         )
+    phone_ns = receive_ns
+    if len(fields) == expected + 1:
+        phone_ns = _unix_ms_to_ns(fields.pop(0), line)
     try:
         numbers = [float(f) for f in fields]
     except ValueError:
@@ -79,9 +82,6 @@ def parse_line(
         ) from None
     if not all(math.isfinite(v) for v in numbers):
         raise MessageError(f"HyperIMU line: expected finite numbers, got {line[:80]!r}")
-    phone_ns = receive_ns
-    if len(numbers) == expected + 1:
-        phone_ns = round(numbers.pop(0) * 1e6)
     samples: list[PhoneSample] = []
     for i, name in enumerate(order):
         values = numbers[VALUES_PER_SENSOR * i : VALUES_PER_SENSOR * (i + 1)]
@@ -103,3 +103,20 @@ def parse_line(
                 )
             )
     return samples
+
+
+def _unix_ms_to_ns(field: str, line: str) -> int:
+    """Exact for integer milliseconds (a float would round Unix ns)."""
+    try:
+        return int(field) * 1_000_000
+    except ValueError:
+        pass
+    try:
+        value = float(field)
+    except ValueError:
+        raise MessageError(
+            f"HyperIMU line: expected a Unix ms stamp first, got {line[:80]!r}"
+        ) from None
+    if not math.isfinite(value):
+        raise MessageError(f"HyperIMU line: expected a finite stamp, got {line[:80]!r}")
+    return round(value * 1e6)
