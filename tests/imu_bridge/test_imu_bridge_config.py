@@ -1,0 +1,79 @@
+"""The imu_bridge config: seed defaults, checks, building the core; core purity."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import msgspec
+import numpy as np
+import pytest
+
+from services.imu_bridge.build import bridge, mounting, sensors, source
+from services.imu_bridge.config import ImuBridgeConfig
+from services.imu_bridge.core import SensorKind
+from services.imu_bridge.sources import HyperImuTcpSource, SensorServerSource
+
+
+def test_defaults_are_the_seeds_covariances_and_half_second_staleness() -> None:
+    cfg = ImuBridgeConfig()
+    c = cfg.covariance
+    assert (c.orientation, c.angular_velocity, c.linear_acceleration) == (
+        0.001,
+        0.0025,
+        0.01,
+    )
+    assert cfg.stale_after_s == 0.5
+    assert (cfg.frame_id, cfg.output_frame_id) == ("imu", "base_link")
+    assert cfg.hyperimu.port == 2055 and cfg.sensorserver.port == 8080
+
+
+def test_rpy_mounting_from_toml() -> None:
+    cfg = msgspec.toml.decode(
+        b'[mounting]\npreset = "rpy"\nyaw = 1.5707963267948966\n', type=ImuBridgeConfig
+    )
+    np.testing.assert_allclose(
+        mounting(cfg).vector([1.0, 0.0, 0.0]), [0, 1, 0], atol=1e-12
+    )
+
+
+def test_hyperimu_order_decides_the_watched_sensors() -> None:
+    cfg = msgspec.convert(
+        {"source": "hyperimu", "hyperimu": {"order": ["gyroscope", "magnetometer"]}},
+        ImuBridgeConfig,
+    )
+    assert sensors(cfg) == (SensorKind.GYROSCOPE,)
+
+
+def test_typos_fail_loudly_naming_the_path() -> None:
+    with pytest.raises(msgspec.ValidationError, match=r"\$\.mounting"):
+        msgspec.convert({"mounting": {"preset": "flat", "yaww": 1}}, ImuBridgeConfig)
+    with pytest.raises(msgspec.ValidationError, match=r"\$\.stale_after_s"):
+        msgspec.convert({"stale_after_s": 0}, ImuBridgeConfig)
+
+
+def test_source_and_bridge_follow_the_config() -> None:
+    assert isinstance(source(ImuBridgeConfig(), lambda: 0), SensorServerSource)
+    tcp = msgspec.convert(
+        {"source": "hyperimu", "hyperimu": {"transport": "tcp"}}, ImuBridgeConfig
+    )
+    assert isinstance(source(tcp, lambda: 0), HyperImuTcpSource)
+    assert bridge(ImuBridgeConfig()).status(0).published == 0
+    with pytest.raises(ValueError, match="mpu"):
+        source(msgspec.convert({"source": "mpu"}, ImuBridgeConfig), lambda: 0)
+    assert math.isclose(ImuBridgeConfig().clock.window_s, 30.0)
+
+
+def test_core_and_config_do_not_import_zenoh_or_websockets() -> None:
+    """In a fresh interpreter, so other tests' imports cannot mask a leak."""
+    code = (
+        "import importlib, pkgutil, sys\n"
+        "import services.imu_bridge.core as core\n"
+        "for m in pkgutil.iter_modules(core.__path__):\n"
+        "    importlib.import_module(core.__name__ + '.' + m.name)\n"
+        "import services.imu_bridge.config\n"
+        "assert 'zenoh' not in sys.modules\n"
+        "assert 'websockets' not in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
