@@ -27,15 +27,7 @@ def sensors(cfg: ImuBridgeConfig) -> tuple[SensorKind, ...]:
         known = {k.value for k in SensorKind}
         return tuple(SensorKind(s) for s in cfg.hyperimu.order if s in known)
     if cfg.source == "phyphox":
-        p = cfg.phyphox
-        return tuple(
-            kind
-            for kind, buffers in (
-                (SensorKind.ACCELEROMETER, p.accelerometer),
-                (SensorKind.GYROSCOPE, p.gyroscope),
-            )
-            if buffers is not None
-        )
+        return tuple(SensorKind(s) for s in cfg.phyphox.sensors)
     return tuple(SensorKind)
 
 
@@ -88,12 +80,9 @@ def source(cfg: ImuBridgeConfig, now_ns: NowNs) -> ImuSource:
     if cfg.source == "phyphox":
         p = cfg.phyphox
         buffers = {
-            kind: Buffers(x=b.x, y=b.y, z=b.z, time=b.time)
-            for kind, b in (
-                (SensorKind.ACCELEROMETER, p.accelerometer),
-                (SensorKind.GYROSCOPE, p.gyroscope),
-            )
-            if b is not None
+            SensorKind(name): Buffers(x=b.x, y=b.y, z=b.z, time=b.time)
+            for name in p.sensors
+            for b in [getattr(p, name)]
         }
         return PhyphoxSource(
             p.host,

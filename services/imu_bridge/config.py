@@ -47,16 +47,24 @@ class PhyphoxBuffers(_Section):
 
 
 class PhyphoxConfig(_Section):
-    """phyphox remote access: HTTP polling of ``/get`` (default port 8080)."""
+    """phyphox remote access: HTTP polling of ``/get`` (default port 8080).
+
+    ``sensors`` are read from the experiment's buffers named below (those of
+    phyphox's "Acceleration with g" and "Gyroscope" experiments).
+    """
 
     host: str = "192.168.1.50"
     port: Port = 8080
     period_s: Positive = 0.05
     timeout_s: Positive = 1.0
-    accelerometer: PhyphoxBuffers | None = PhyphoxBuffers(
+    sensors: tuple[Literal["accelerometer", "gyroscope"], ...] = (
+        "accelerometer",
+        "gyroscope",
+    )
+    accelerometer: PhyphoxBuffers = PhyphoxBuffers(
         x="accX", y="accY", z="accZ", time="acc_time"
     )
-    gyroscope: PhyphoxBuffers | None = PhyphoxBuffers(
+    gyroscope: PhyphoxBuffers = PhyphoxBuffers(
         x="gyrX", y="gyrY", z="gyrZ", time="gyr_time"
     )
     start_measurement: bool = True

@@ -14,8 +14,12 @@ def assembler_params(cfg: LidarConfig) -> AssemblerParams:
     """The config's scan shaping, with the model's datasheet range limits by default."""
     model = model_of(cfg)
     return AssemblerParams(
-        range_min_m=model.range_min_m if cfg.range_min_m is None else cfg.range_min_m,
-        range_max_m=model.range_max_m if cfg.range_max_m is None else cfg.range_max_m,
+        range_min_m=model.range_min_m
+        if cfg.range_min_m == "model"
+        else cfg.range_min_m,
+        range_max_m=model.range_max_m
+        if cfg.range_max_m == "model"
+        else cfg.range_max_m,
         bins=cfg.bins,
         min_range_m=cfg.min_range_m,
         crop=tuple(Sector(start_rad=s.start_rad, end_rad=s.end_rad) for s in cfg.crop),

@@ -26,7 +26,8 @@ class LidarConfig(
 
     Defaults are the seed's Delta-2A (thesis table 2.2: 230400 baud, 8N1,
     0.13-8 m, 5000 samples/s); ``devices.md`` adds the 115200 fallback.
-    ``range_min_m`` / ``range_max_m`` override the model's datasheet limits.
+    ``range_min_m`` / ``range_max_m`` override the model's datasheet limits
+    (``"model"``: keep them).
     """
 
     model: Literal["delta2a", "rplidar", "ld06"] = "delta2a"
@@ -39,8 +40,8 @@ class LidarConfig(
     bins: Annotated[int, Meta(ge=1, le=8192)] = 360
     crop: tuple[CropSector, ...] = ()
     min_range_m: Annotated[float, Meta(ge=0)] = 0.0
-    range_min_m: Annotated[float, Meta(ge=0)] | None = None
-    range_max_m: Annotated[float, Meta(gt=0)] | None = None
+    range_min_m: Annotated[float, Meta(ge=0)] | Literal["model"] = "model"
+    range_max_m: Annotated[float, Meta(gt=0)] | Literal["model"] = "model"
     clockwise: bool = True
     max_gap_rad: Annotated[float, Meta(gt=0, le=2 * math.pi)] = math.radians(10.0)
     publish_incomplete: bool = False
