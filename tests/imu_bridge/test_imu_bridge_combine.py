@@ -32,25 +32,25 @@ def vec(kind: SensorKind, t_ns: int, xyz, receive_ns: int | None = None):
 
 
 def rot(t_ns: int, quat) -> RotationSample:
-    return RotationSample(phone_ns=t_ns, receive_ns=t_ns, quat_wxyz=np.array(quat))
+    return RotationSample(phone_ns=t_ns, receive_ns=t_ns, quat_xyzw=np.array(quat))
 
 
 def test_one_imu_per_gyro_sample_holding_the_latest_others() -> None:
     combiner = Combiner(Mounting.preset("flat"))
     assert combiner.push(vec(ACC, 0, [0.0, 1.0, 9.8]), 0) is None
-    assert combiner.push(rot(0, [1.0, 0.0, 0.0, 0.0]), 0) is None
+    assert combiner.push(rot(0, [0.0, 0.0, 0.0, 1.0]), 0) is None
     imu = combiner.push(vec(GYR, 10 * MS, [0.0, 0.0, 0.2]), 10 * MS)
     assert imu is not None and imu.stamp_ns == 10 * MS
     np.testing.assert_allclose(imu.linear_acceleration, [1.0, 0.0, 9.8])
     np.testing.assert_allclose(imu.angular_velocity, [0.0, 0.0, 0.2])
     s = math.sqrt(0.5)
-    np.testing.assert_allclose(imu.orientation_wxyz, [s, 0.0, 0.0, s], atol=1e-12)
+    np.testing.assert_allclose(imu.orientation_xyzw, [0.0, 0.0, s, s], atol=1e-12)
 
 
 def test_covariances_are_the_seeds_fixed_values() -> None:
     combiner = Combiner(Mounting.preset("upright"))
     combiner.push(vec(ACC, 0, [0.0, 9.8, 0.0]), 0)
-    combiner.push(rot(0, [1.0, 0.0, 0.0, 0.0]), 0)
+    combiner.push(rot(0, [0.0, 0.0, 0.0, 1.0]), 0)
     imu = combiner.push(vec(GYR, 0, [0.0, 0.0, 0.0]), 0)
     np.testing.assert_allclose(imu.orientation_covariance, np.eye(3) * 0.001)
     np.testing.assert_allclose(imu.angular_velocity_covariance, np.eye(3) * 0.0025)
@@ -63,7 +63,7 @@ def test_part_older_than_max_age_is_marked_not_provided() -> None:
     imu = combiner.push(vec(GYR, 600 * MS, [0.0, 0.0, 0.0]), 600 * MS)
     assert np.isnan(imu.linear_acceleration).all()
     assert imu.linear_acceleration_covariance[0, 0] == -1.0
-    assert np.isnan(imu.orientation_wxyz).all()
+    assert np.isnan(imu.orientation_xyzw).all()
     assert imu.orientation_covariance[0, 0] == -1.0
     assert imu.angular_velocity_covariance[0, 0] == 0.0025
 

@@ -7,18 +7,15 @@ import math
 import numpy as np
 import pytest
 
+from mecanav.geometry import quat_multiply
 from services.imu_bridge.core import Mounting, MountingError
-from services.imu_bridge.core.mounting import (
-    matrix_quaternion,
-    quaternion_multiply,
-    rpy_matrix,
-)
+from services.imu_bridge.core.mounting import matrix_quaternion, rpy_matrix
 
 G = 9.80665
 
 
 def quat_z(angle: float) -> np.ndarray:
-    return np.array([math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2)])
+    return np.array([0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)])
 
 
 def test_flat_phone_at_rest_measures_gravity_up_in_base_link() -> None:
@@ -71,7 +68,7 @@ def test_covariance_rotates_as_r_c_rt() -> None:
 def test_level_flat_phone_facing_north_puts_base_link_facing_north() -> None:
     """Phone axes = ENU when its top points north; the robot's x then points north,
     which is yaw +90° from east."""
-    q = Mounting.preset("flat").orientation(np.array([1.0, 0.0, 0.0, 0.0]))
+    q = Mounting.preset("flat").orientation(np.array([0.0, 0.0, 0.0, 1.0]))
     np.testing.assert_allclose(q, quat_z(math.pi / 2), atol=1e-12)
 
 
@@ -95,9 +92,9 @@ def test_matrix_quaternion_round_trips_through_rotation_of_vectors() -> None:
         r = rpy_matrix(*rng.uniform(-math.pi, math.pi, 3))
         q = matrix_quaternion(r)
         v = rng.normal(size=3)
-        qv = np.concatenate([[0.0], v])
-        conj = q * [1, -1, -1, -1]
-        rotated = quaternion_multiply(quaternion_multiply(q, qv), conj)[1:]
+        qv = np.concatenate([v, [0.0]])
+        conj = q * [-1, -1, -1, 1]
+        rotated = quat_multiply(quat_multiply(q, qv), conj)[:3]
         np.testing.assert_allclose(rotated, r @ v, atol=1e-12)
 
 

@@ -53,8 +53,8 @@ def test_multi_sensor_message_names_its_type() -> None:
     assert parse_message(text, 0).kind is GYR
 
 
-def test_rotation_vector_becomes_the_unit_quaternion_wxyz() -> None:
-    """90° about z: [0, 0, sin 45°, cos 45°, accuracy]."""
+def test_rotation_vector_becomes_the_unit_quaternion_xyzw() -> None:
+    """90° about z: [0, 0, sin 45°, cos 45°, accuracy] (already x, y, z, w)."""
     s = math.sin(math.pi / 4)
     text = json.dumps(
         {
@@ -65,13 +65,13 @@ def test_rotation_vector_becomes_the_unit_quaternion_wxyz() -> None:
     )
     sample = parse_message(text, 0)
     assert isinstance(sample, RotationSample)
-    np.testing.assert_allclose(sample.quat_wxyz, [s, 0.0, 0.0, s])
+    np.testing.assert_allclose(sample.quat_xyzw, [0.0, 0.0, s, s])
 
 
 def test_three_value_rotation_vector_recovers_the_scalar_part() -> None:
     text = '{"values":[0.0,0.6,0.0],"timestamp":1}'
     sample = parse_message(text, 0, "android.sensor.rotation_vector")
-    np.testing.assert_allclose(sample.quat_wxyz, [0.8, 0.0, 0.6, 0.0])
+    np.testing.assert_allclose(sample.quat_xyzw, [0.0, 0.6, 0.0, 0.8])
 
 
 @pytest.mark.parametrize(
@@ -115,7 +115,7 @@ def test_line_with_leading_unix_ms_stamp() -> None:
     assert acc.phone_ns == 1_700_000_000_123_000_000
     np.testing.assert_array_equal(acc.xyz, [0.1, 0.2, 9.8])
     np.testing.assert_array_equal(gyr.xyz, [0.0, 0.0, 0.5])
-    np.testing.assert_array_equal(rot.quat_wxyz, [1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(rot.quat_xyzw, [0.0, 0.0, 0.0, 1.0])
 
 
 def test_line_without_stamp_uses_the_receive_time() -> None:

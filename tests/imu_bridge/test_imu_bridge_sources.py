@@ -57,7 +57,7 @@ def assert_flat_mounting_imu(imu) -> None:
     np.testing.assert_allclose(imu.linear_acceleration, [1.0, 0.0, 9.8])
     np.testing.assert_allclose(imu.angular_velocity, [0.0, -0.1, 0.3])
     s = math.sqrt(0.5)
-    np.testing.assert_allclose(imu.orientation_wxyz, [s, 0.0, 0.0, s], atol=1e-12)
+    np.testing.assert_allclose(imu.orientation_xyzw, [0.0, 0.0, s, s], atol=1e-12)
 
 
 SENSOR_SERVER_MESSAGES = [

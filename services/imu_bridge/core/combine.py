@@ -60,7 +60,7 @@ class Combiner:
     def push(self, sample: PhoneSample, robot_ns: int) -> ImuSample | None:
         """Add a sample stamped ``robot_ns``; an Imu if it is the rate sensor's."""
         if isinstance(sample, RotationSample):
-            value = self.mounting.orientation(sample.quat_wxyz)
+            value = self.mounting.orientation(sample.quat_xyzw)
         elif isinstance(sample, VectorSample):
             value = self.mounting.vector(sample.xyz)
         self._latest[sample.kind] = (robot_ns, value)
@@ -71,7 +71,7 @@ class Combiner:
         accel, c_accel = self._held(SensorKind.ACCELEROMETER, robot_ns)
         return ImuSample(
             stamp_ns=robot_ns,
-            orientation_wxyz=orientation if orientation is not None else _MISSING4,
+            orientation_xyzw=orientation if orientation is not None else _MISSING4,
             orientation_covariance=c_orientation,
             angular_velocity=gyro if gyro is not None else _MISSING3,
             angular_velocity_covariance=c_gyro,

@@ -90,7 +90,7 @@ def parse_line(
                 RotationSample(
                     phone_ns=phone_ns,
                     receive_ns=receive_ns,
-                    quat_wxyz=rotation_vector_quaternion(values),
+                    quat_xyzw=rotation_vector_quaternion(values),
                 )
             )
         elif name in (SensorKind.ACCELEROMETER, SensorKind.GYROSCOPE):

@@ -8,6 +8,8 @@ from typing import Literal
 
 import numpy as np
 
+from mecanav.geometry import Transform, quat_from_rpy, quat_multiply
+
 from .errors import MountingError
 
 Preset = Literal["flat", "upright"]
@@ -25,69 +27,34 @@ _PRESETS: dict[str, np.ndarray] = {
 
 def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R = Rz(yaw) · Ry(pitch) · Rx(roll) (fixed axes x, y, z: the ROS / URDF order)."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
+    return Transform(np.zeros(3), quat_from_rpy(roll, pitch, yaw)).matrix()
 
 
 def matrix_quaternion(r: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
+    """Unit quaternion (x, y, z, w), w ≥ 0, of a rotation matrix (Shepperd's method).
+
+    Divides by the largest of 4w², 4x², 4y², 4z² to stay well conditioned.
+    """
     trace = float(np.trace(r))
     if trace > 0:
         s = 2.0 * math.sqrt(1.0 + trace)
-        q = [
-            0.25 * s,
-            (r[2, 1] - r[1, 2]) / s,
-            (r[0, 2] - r[2, 0]) / s,
-            (r[1, 0] - r[0, 1]) / s,
-        ]
+        w, x = 0.25 * s, (r[2, 1] - r[1, 2]) / s
+        y, z = (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s
     elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
         s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-        q = [
-            (r[2, 1] - r[1, 2]) / s,
-            0.25 * s,
-            (r[0, 1] + r[1, 0]) / s,
-            (r[0, 2] + r[2, 0]) / s,
-        ]
+        w, x = (r[2, 1] - r[1, 2]) / s, 0.25 * s
+        y, z = (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s
     elif r[1, 1] > r[2, 2]:
         s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-        q = [
-            (r[0, 2] - r[2, 0]) / s,
-            (r[0, 1] + r[1, 0]) / s,
-            0.25 * s,
-            (r[1, 2] + r[2, 1]) / s,
-        ]
+        w, x = (r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s
+        y, z = 0.25 * s, (r[1, 2] + r[2, 1]) / s
     else:
         s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-        q = [
-            (r[1, 0] - r[0, 1]) / s,
-            (r[0, 2] + r[2, 0]) / s,
-            (r[1, 2] + r[2, 1]) / s,
-            0.25 * s,
-        ]
-    quat = np.array(q)
-    return quat / np.linalg.norm(quat) * (1.0 if quat[0] >= 0 else -1.0)
-
-
-def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a ⊗ b of (w, x, y, z) quaternions."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
+        w, x = (r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s
+        y, z = (r[1, 2] + r[2, 1]) / s, 0.25 * s
+    q = np.array([x, y, z, w])
+    q /= np.linalg.norm(q)
+    return q if q[3] >= 0 else -q
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,13 +101,12 @@ class Mounting:
         return self.rotation @ np.asarray(c_phone, dtype=np.float64) @ self.rotation.T
 
     def orientation(self, q_world_phone: np.ndarray) -> np.ndarray:
-        """Orientation of base_link in the phone's world from the phone's (w, x, y, z).
+        """Orientation (x, y, z, w) of base_link in the phone's world, from the phone's.
 
         R_world_base = R_world_phone · R_phone_base = R_world_phone · Rᵀ, so
         q_base = q_phone ⊗ conj(q_R).
         """
-        q_r = matrix_quaternion(self.rotation)
-        conj = q_r * np.array([1.0, -1.0, -1.0, -1.0])
-        q = quaternion_multiply(np.asarray(q_world_phone, dtype=np.float64), conj)
+        conj = matrix_quaternion(self.rotation) * np.array([-1.0, -1.0, -1.0, 1.0])
+        q = quat_multiply(np.asarray(q_world_phone, dtype=np.float64), conj)
         q = q / np.linalg.norm(q)
-        return q if q[0] >= 0 else -q
+        return q if q[3] >= 0 else -q

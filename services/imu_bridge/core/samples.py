@@ -31,14 +31,14 @@ class VectorSample:
 
 @dataclass(frozen=True, slots=True)
 class RotationSample:
-    """The rotation vector as a unit quaternion (w, x, y, z): phone axes in the world.
+    """The rotation vector as a unit quaternion (x, y, z, w): phone axes in the world.
 
     Android's world frame is east-north-up.
     """
 
     phone_ns: int
     receive_ns: int
-    quat_wxyz: np.ndarray
+    quat_xyzw: np.ndarray
     kind: SensorKind = SensorKind.ROTATION_VECTOR
 
 
@@ -55,7 +55,7 @@ class ImuSample:
     """
 
     stamp_ns: int
-    orientation_wxyz: np.ndarray
+    orientation_xyzw: np.ndarray
     orientation_covariance: np.ndarray
     angular_velocity: np.ndarray
     angular_velocity_covariance: np.ndarray
@@ -64,7 +64,7 @@ class ImuSample:
 
 
 def rotation_vector_quaternion(values: list[float] | tuple[float, ...]) -> np.ndarray:
-    """Android's ``[x·sin(θ/2), y·sin(θ/2), z·sin(θ/2)(, cos(θ/2), accuracy)]`` → wxyz.
+    """Android's ``[x·sin(θ/2), y·sin(θ/2), z·sin(θ/2)(, cos(θ/2), accuracy)]`` → xyzw.
 
     With only three values the scalar part is recovered as √(1 − |v|²).
     """
@@ -73,6 +73,6 @@ def rotation_vector_quaternion(values: list[float] | tuple[float, ...]) -> np.nd
         w = float(values[3])
     else:
         w = max(0.0, 1.0 - x * x - y * y - z * z) ** 0.5
-    q = np.array([w, x, y, z])
+    q = np.array([x, y, z, w])
     norm = float(np.linalg.norm(q))
-    return q / norm if norm > 0 else np.array([1.0, 0.0, 0.0, 0.0])
+    return q / norm if norm > 0 else np.array([0.0, 0.0, 0.0, 1.0])

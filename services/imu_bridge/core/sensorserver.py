@@ -79,7 +79,7 @@ def parse_message(
         return RotationSample(
             phone_ns=stamp,
             receive_ns=receive_ns,
-            quat_wxyz=rotation_vector_quaternion(values),
+            quat_xyzw=rotation_vector_quaternion(values),
         )
     return VectorSample(
         kind=kind,
