@@ -34,6 +34,9 @@ class LidarConfig(
     port: str = "/dev/ttyUSB0"
     baud_candidates: Annotated[tuple[Baud, ...], Meta(min_length=1)] = (230400, 115200)
     detect_budget_bytes: Annotated[int, Meta(gt=0)] = 2048
+    detect_timeout_s: Annotated[float, Meta(gt=0)] = 1.0
+    silence_timeout_s: Annotated[float, Meta(gt=0)] = 2.0
+    status_period_s: Annotated[float, Meta(gt=0)] = 1.0
     read_timeout_s: Annotated[float, Meta(gt=0)] = 0.02
     reconnect_period_s: Annotated[float, Meta(gt=0)] = 1.0
     frame_id: str = "laser"

@@ -126,6 +126,11 @@ class Assembler:
         self._scan_time_s = math.nan
         self._sample_period_s = 0.0
 
+    @property
+    def speed_rev_s(self) -> float:
+        """Rotation speed of the last finished revolution; NaN before one."""
+        return 1.0 / self._scan_time_s if self._scan_time_s > 0 else math.nan
+
     def push(self, block: SampleBlock) -> list[Scan]:
         """Add one block; return the scans of the revolutions it completes."""
         n = len(block)

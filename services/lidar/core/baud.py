@@ -7,9 +7,14 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from .errors import BaudNotFoundError
+from .stream import DecoderStats
 
 
 class Decoder(Protocol):
+    """What every model's decoder offers: ``feed`` and its counters."""
+
+    stats: DecoderStats
+
     def feed(self, data: bytes, stamp_ns: int = 0) -> list[Any]: ...
 
 
