@@ -118,3 +118,4 @@ class ImuBridgeConfig(_Section):
     rate_sensor: Sensor = "gyroscope"
     stale_after_s: Positive = 0.5
     reconnect_period_s: Positive = 1.0
+    status_period_s: Positive = 1.0

@@ -8,6 +8,7 @@ from .base import ImuSource, SourceStats
 from .hyperimu import HyperImuTcpSource, HyperImuUdpSource
 from .phyphox import PhyphoxSource
 from .sensorserver import SensorServerSource
+from .thread import SourceThread
 
 __all__ = [
     "HyperImuTcpSource",
@@ -16,4 +17,5 @@ __all__ = [
     "PhyphoxSource",
     "SensorServerSource",
     "SourceStats",
+    "SourceThread",
 ]
