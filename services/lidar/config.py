@@ -38,6 +38,7 @@ class LidarConfig(
     silence_timeout_s: Annotated[float, Meta(gt=0)] = 2.0
     status_period_s: Annotated[float, Meta(gt=0)] = 1.0
     read_timeout_s: Annotated[float, Meta(gt=0)] = 0.02
+    read_bytes: Annotated[int, Meta(gt=0)] = 4096
     reconnect_period_s: Annotated[float, Meta(gt=0)] = 1.0
     frame_id: str = "laser"
     bins: Annotated[int, Meta(ge=1, le=8192)] = 360

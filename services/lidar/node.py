@@ -33,7 +33,6 @@ from .core import (
 )
 
 log = logging.getLogger(__name__)
-READ_BYTES = 4096
 
 
 def run(config: MecanavConfig, node: Node) -> None:
@@ -80,7 +79,7 @@ def lock_baud(port: serial.Serial, cfg: LidarConfig, node: Node) -> BaudLock:
         start_device(port, cfg)
         deadline = time.monotonic() + cfg.detect_timeout_s
         while time.monotonic() < deadline and not node.stopping:
-            yield port.read(READ_BYTES)
+            yield port.read(cfg.read_bytes)
 
     return detect_baud(
         cfg.baud_candidates,
@@ -118,7 +117,7 @@ def stream(
     scans.reset()
     last_frame_ns = next_status_ns = node.clock.now_ns()
     while not node.stopping:
-        data = port.read(READ_BYTES)
+        data = port.read(cfg.read_bytes)
         now_ns = node.clock.now_ns()
         frames = decoder.feed(data, now_ns)
         if frames:

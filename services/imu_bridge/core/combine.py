@@ -9,9 +9,6 @@ import numpy as np
 from .mounting import Mounting
 from .samples import ImuSample, PhoneSample, RotationSample, SensorKind, VectorSample
 
-_MISSING3 = np.full(3, np.nan)
-_MISSING4 = np.full(4, np.nan)
-
 
 @dataclass(frozen=True, slots=True)
 class CombineParams:
@@ -71,11 +68,13 @@ class Combiner:
         accel, c_accel = self._held(SensorKind.ACCELEROMETER, robot_ns)
         return ImuSample(
             stamp_ns=robot_ns,
-            orientation_xyzw=orientation if orientation is not None else _MISSING4,
+            orientation_xyzw=orientation
+            if orientation is not None
+            else np.full(4, np.nan),
             orientation_covariance=c_orientation,
-            angular_velocity=gyro if gyro is not None else _MISSING3,
+            angular_velocity=gyro if gyro is not None else np.full(3, np.nan),
             angular_velocity_covariance=c_gyro,
-            linear_acceleration=accel if accel is not None else _MISSING3,
+            linear_acceleration=accel if accel is not None else np.full(3, np.nan),
             linear_acceleration_covariance=c_accel,
         )
 
@@ -85,4 +84,4 @@ class Combiner:
         held = self._latest.get(kind)
         if held is None or stamp_ns - held[0] > self.params.max_age_s * 1e9:
             return None, _missing_covariance()
-        return held[1], self._cov[kind]
+        return held[1].copy(), self._cov[kind].copy()
