@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import queue
+import select
 import threading
 import tty
 
@@ -17,7 +18,7 @@ import pytest
 
 from mecanav.runtime import Node
 from schemas import Diagnostics, LaserScan
-from services.lidar.core import delta2a
+from services.lidar.core import delta2a, rplidar
 from tests.conftest import loopback
 
 pytestmark = pytest.mark.slow
@@ -122,3 +123,67 @@ def test_pty_bytes_become_laser_scans_and_a_replug_is_survived(tmp_path, port, s
             scans.get_nowait()
         assert scans.get(timeout=10).ranges_m[270] == pytest.approx(1.0)
         lidar.unplug()
+
+
+class Rplidar:
+    """A fake RPLIDAR behind a pty: silent until it reads SCAN, then streams."""
+
+    def __init__(self, link: str) -> None:
+        self.master, slave = os.openpty()
+        tty.setraw(slave)
+        self._slave = slave
+        os.symlink(os.ttyname(slave), link)
+        self.requests = bytearray()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+        self._thread.start()
+
+    def _serve(self) -> None:
+        while rplidar.scan() not in self.requests:
+            if self._stop.is_set():
+                return
+            if select.select([self.master], [], [], 0.1)[0]:
+                self.requests += os.read(self.master, 64)
+        n = 400
+        angles = np.linspace(0, 2 * math.pi, n, endpoint=False)
+        turn = rplidar.encode_nodes(
+            angles, np.full(n, 1.5), np.full(n, 30), angles == 0
+        )
+        os.write(self.master, bytes.fromhex("A5 5A 05 00 00 40 81"))
+        while not self._stop.wait(0.1):  # 10 rev/s
+            os.write(self.master, turn)
+
+    def unplug(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+        os.close(self.master)
+        os.close(self._slave)
+
+
+def test_rplidar_is_started_by_request_and_streams_scans(tmp_path, port, spawn):
+    link = str(tmp_path / "ttyRPLIDAR")
+    config = tmp_path / "robot.toml"
+    config.write_text(f'[lidar]\nmodel = "rplidar"\nport = "{link}"\n')
+    device = Rplidar(link)
+    scans: queue.Queue[LaserScan] = queue.Queue()
+    try:
+        with Node("test", loopback(listen_port=port)) as node:
+            node.subscribe(node.keys.scan, scans.put)
+            child = spawn(
+                "-m", "mecanav", "run", "lidar", "--config", str(config),
+                "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}",
+            )  # fmt: skip
+            try:
+                scans.get(timeout=20)  # the first may start mid-turn
+                scan = scans.get(timeout=5)
+            except queue.Empty:
+                child.kill()
+                pytest.fail(
+                    f"no scan; the service said: {child.communicate()[1][-2000:]}"
+                )
+    finally:
+        device.unplug()
+    assert device.requests.startswith(rplidar.stop() + rplidar.set_motor_pwm(660))
+    np.testing.assert_allclose(scan.ranges_m, 1.5, rtol=1e-6)
+    assert scan.range_min == pytest.approx(0.15) and scan.range_max == 12.0
+    assert scan.scan_time == pytest.approx(0.1, rel=0.5)  # from host stamps
