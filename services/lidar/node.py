@@ -50,6 +50,7 @@ def run(config: MecanavConfig, node: Node) -> None:
     )
     scans = assembler(cfg)
     connects = 0
+    last_error = ""
     while not node.stopping:
         try:
             with serial.Serial(
@@ -57,16 +58,21 @@ def run(config: MecanavConfig, node: Node) -> None:
             ) as port:
                 lock = lock_baud(port, cfg, node)
                 connects += 1
+                last_error = ""
                 log.info("lidar %s on %s at %d baud", cfg.model, cfg.port, lock.baud)
                 stream(port, lock, scans, cfg, node, connects)
         except (serial.SerialException, OSError, BaudNotFoundError) as err:
-            log.warning(
-                "lidar on %s: %s; retrying in %.1f s",
+            # Warn once per distinct failure; an unplugged lidar is quiet.
+            level = logging.DEBUG if str(err) == last_error else logging.WARNING
+            log.log(
+                level,
+                "lidar on %s: %s; retrying every %.1f s",
                 cfg.port,
                 err,
                 cfg.reconnect_period_s,
             )
-            publish_status(node, "error", str(err), {"connects": connects})
+            last_error = str(err)
+            publish_status(node, "error", last_error, {"connects": connects})
         node.wait(cfg.reconnect_period_s)
 
 

@@ -50,8 +50,13 @@ class SensorServerSource:
                             yield [sample]
                 self.stats.disconnects += 1
             except (OSError, TimeoutError, WebSocketException) as exc:
-                self.stats.last_error = f"{type(exc).__name__}: {exc}"
-                log.warning("Sensor Server %s: %s", self.url, self.stats.last_error)
+                error = f"{type(exc).__name__}: {exc}"
+                # Warn once per distinct failure; a phone that stays away is quiet.
+                level = (
+                    logging.DEBUG if error == self.stats.last_error else logging.WARNING
+                )
+                log.log(level, "Sensor Server %s: %s", self.url, error)
+                self.stats.last_error = error
             await asyncio.sleep(self._reconnect_period_s)
 
     def _parse(self, message: str | bytes) -> PhoneSample | None:
