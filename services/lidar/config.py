@@ -27,7 +27,9 @@ class LidarConfig(
     Defaults are the seed's Delta-2A (thesis table 2.2: 230400 baud, 8N1,
     0.13-8 m, 5000 samples/s); ``devices.md`` adds the 115200 fallback.
     ``range_min_m`` / ``range_max_m`` override the model's datasheet limits
-    (``"model"``: keep them).
+    (``"model"``: keep them). ``clockwise``: the device's angles grow
+    clockwise seen from above, as 3irobotics' own ROS node assumes (it files
+    angle a under beam 359 − a); the laser-frame angle is then 2π − a.
     """
 
     model: Literal["delta2a", "rplidar", "ld06"] = "delta2a"
