@@ -39,9 +39,8 @@ class SensorServerSource:
     async def batches(self) -> AsyncIterator[list[PhoneSample]]:
         while True:
             try:
-                async with connect(
-                    self.url, open_timeout=self._open_timeout_s, ping_interval=None
-                ) as ws:
+                # websockets' keepalive pings find a phone that left the Wi-Fi.
+                async with connect(self.url, open_timeout=self._open_timeout_s) as ws:
                     self.stats.connects += 1
                     log.info("connected to %s", self.url)
                     async for message in ws:
