@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from services.lidar.core import delta2a, ld06, rplidar
 from services.lidar.core.assembler import Assembler, AssemblerParams, Scan, Sector
@@ -221,3 +223,35 @@ def test_callers_arrays_are_left_untouched() -> None:
 def test_zero_bins_is_refused_naming_the_value() -> None:
     with pytest.raises(ScanConfigError, match="bins >= 1, got 0"):
         Assembler(delta_params(bins=0))
+
+
+@settings(max_examples=25, deadline=None)
+@given(cuts=st.lists(st.integers(0, 20_000), max_size=40))
+def test_any_chunking_of_the_bytes_gives_the_same_scans(cuts: list[int]) -> None:
+    """Frames read together are merged into one block: that must not change a scan."""
+    rng = np.random.default_rng(3)
+    stream = b"".join(
+        delta2a.encode_measurement(
+            speed_rev_s=SPEED,
+            start_angle_rad=2 * math.pi * (k % 16) / 16,
+            ranges_m=rng.uniform(0.1, 9.0, 47),
+            qualities=rng.integers(0, 256, 47),
+        )
+        for k in range(3 * 16 + 1)
+    )
+    points = sorted({c % (len(stream) + 1) for c in cuts})
+    edges = [0, *points, len(stream)]
+
+    def scans_of(chunks: list[bytes]) -> list[Scan]:
+        decoder = delta2a.Delta2aDecoder()
+        assembler = Assembler(delta_params())
+        blocks = [b for c in chunks for b in delta2a.to_blocks(decoder.feed(c))]
+        return run(assembler, blocks)
+
+    whole = scans_of([stream])
+    parts = scans_of([stream[a:b] for a, b in zip(edges, edges[1:], strict=False)])
+    assert len(whole) == len(parts) == 3
+    for one, other in zip(whole, parts, strict=True):
+        np.testing.assert_array_equal(one.ranges_m, other.ranges_m)
+        np.testing.assert_array_equal(one.intensities, other.intensities)
+        assert one.samples == other.samples

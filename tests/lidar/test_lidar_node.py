@@ -86,6 +86,7 @@ def test_pty_bytes_become_laser_scans_and_a_replug_is_survived(tmp_path, port, s
     with Node("test", loopback(listen_port=port)) as node:
         node.subscribe(node.keys.scan, scans.put)
         node.subscribe(node.keys.status("lidar"), statuses.put)
+        transforms = node.transforms()
         child = spawn(
             "-m", "mecanav", "run", "lidar", "--config", str(config),
             "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}",
@@ -107,6 +108,10 @@ def test_pty_bytes_become_laser_scans_and_a_replug_is_survived(tmp_path, port, s
         assert near <= set(range(266, 275)) and len(near) >= 5
         np.testing.assert_allclose(np.delete(ranges, sorted(near)), 2.0, rtol=1e-6)
         assert scan.stamp_ns > 0
+        # The mount from [robot.laser]: 0.1 m behind the centre, 0.2 m up, −90°.
+        mount = transforms.lookup("base_link", "laser", scan.stamp_ns)
+        np.testing.assert_allclose(mount.translation, [-0.1, 0.0, 0.2])
+        assert mount.yaw == pytest.approx(-math.pi / 2)
 
         lidar.unplug()
         lidar = Lidar(link)
