@@ -69,3 +69,23 @@ def test_phone_clock_jumping_back_restarts_the_estimate() -> None:
     clock.add(1_000_000_000, 70_000_000_000)  # app restarted: phone clock from 1 s
     assert clock.resets == 1
     assert clock.to_robot_ns(1_000_000_000) == 70_000_000_000
+
+
+@pytest.mark.parametrize(
+    ("offset_ns", "drift"),
+    [(0, 0.0), (-5_000_000_000, -200e-6), (123_456_789_000, 300e-6)],
+)
+def test_offset_and_drift_are_recovered_for_any_sign(offset_ns: int, drift: float):
+    """20 Hz for 30 s: each 1 s bucket's least delay of 20 has a ~0.5 ms spread,
+    which leaves ~10 ppm of slope noise; the mapping itself stays within 1 ms."""
+    rng = np.random.default_rng(2)
+    phone = np.arange(0, 30e9, 50e6).astype(np.int64)
+    delay = MIN_DELAY_NS + rng.exponential(10e6, phone.shape)
+    robot = (phone + offset_ns + drift * phone + delay).astype(np.int64)
+    clock = ClockEstimator(ClockParams(window_s=60.0))
+    for p, r in zip(phone.tolist(), robot.tolist(), strict=True):
+        clock.add(p, r)
+    assert clock.estimate().drift == pytest.approx(drift, abs=25e-6)
+    probe = 30_000_000_000
+    expected = probe + offset_ns + drift * probe + MIN_DELAY_NS
+    assert clock.to_robot_ns(probe) == pytest.approx(expected, abs=1e6)
