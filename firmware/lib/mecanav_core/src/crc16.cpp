@@ -1,0 +1,17 @@
+// Bitwise CRC-16/CCITT-FALSE; ~130 bytes per telemetry frame make a table unnecessary.
+#include "crc16.h"
+
+namespace mecanav {
+
+uint16_t crc16_ccitt_false(const uint8_t* data, size_t n, uint16_t crc) {
+  for (size_t i = 0; i < n; ++i) {
+    crc ^= static_cast<uint16_t>(data[i]) << 8;
+    for (int bit = 0; bit < 8; ++bit) {
+      crc = (crc & 0x8000) ? static_cast<uint16_t>((crc << 1) ^ 0x1021)
+                           : static_cast<uint16_t>(crc << 1);
+    }
+  }
+  return crc;
+}
+
+}  // namespace mecanav

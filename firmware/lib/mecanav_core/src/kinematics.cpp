@@ -1,0 +1,22 @@
+// Mecanum inverse kinematics and its least-squares (pseudo-inverse) forward map.
+#include "kinematics.h"
+
+namespace mecanav {
+
+void inverse_kinematics(const Twist2D& t, float a, float b, float v[4]) {
+  const float r = (a + b) * t.wz_rad_s;
+  v[0] = t.vx_mps - t.vy_mps - r;
+  v[1] = t.vx_mps + t.vy_mps + r;
+  v[2] = t.vx_mps + t.vy_mps - r;
+  v[3] = t.vx_mps - t.vy_mps + r;
+}
+
+Twist2D forward_kinematics(const float v[4], float a, float b) {
+  Twist2D t;
+  t.vx_mps = 0.25f * (v[0] + v[1] + v[2] + v[3]);
+  t.vy_mps = 0.25f * (-v[0] + v[1] + v[2] - v[3]);
+  t.wz_rad_s = (-v[0] + v[1] - v[2] + v[3]) / (4.0f * (a + b));
+  return t;
+}
+
+}  // namespace mecanav
