@@ -1,0 +1,91 @@
+"""BaseDriverConfig: the ``[base_driver]`` section of the robot's TOML file."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import msgspec
+from msgspec import Meta
+
+from services.base_driver.core.params import OdometryParams
+
+Positive = Annotated[float, Meta(gt=0.0)]
+NonNegative = Annotated[float, Meta(ge=0.0)]
+UsbId = Annotated[int, Meta(ge=0, le=0xFFFF)]
+
+
+class _Config(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    pass
+
+
+class SerialConfig(_Config, frozen=True):
+    """Where the Due is: an explicit port, or the first USB device matching vid/pid."""
+
+    port: str = ""
+    """e.g. "/dev/ttyACM0"; empty = find by USB id."""
+    baud: Annotated[int, Meta(gt=0)] = 115_200
+    usb_vid: UsbId = 0x2341
+    """Arduino SA."""
+    usb_pids: tuple[UsbId, ...] = (0x003D, 0x003E)
+    """Due programming port, Due native port."""
+    reconnect_s: Positive = 1.0
+    """Wait between attempts while the port is missing."""
+    hello_timeout_s: Positive = 2.0
+    """No HelloReply within this → try again (the Due resets when the port opens)."""
+    link_timeout_s: Positive = 0.5
+    """No telemetry for this long → the link is reported down."""
+
+
+class PidGains(_Config, frozen=True):
+    """Wheel-speed PID sent to the firmware (PID_CONFIG); PWM counts per SI unit.
+
+    Tuned on the first-order model of the seed's motor (320 rpm no-load,
+    1.257 m/s at PWM 255, τ ≈ 80 ms): 5 % settling in ~0.1 s, no overshoot > 3 %.
+    The seed's kp 3, ki 1 acted on speeds scaled by 67 (thesis Appendix A).
+    """
+
+    kp: NonNegative = 300.0
+    ki: NonNegative = 1000.0
+    kd: NonNegative = 0.0
+    kff: NonNegative = 200.0
+    i_limit_pwm: NonNegative = 100.0
+    max_wheel_mps: Positive = 1.25
+    pwm_max: Annotated[int, Meta(ge=1, le=255)] = 255
+
+
+class FirmwareLink(_Config, frozen=True):
+    """Timing the driver asks of the firmware (BASE_CONFIG)."""
+
+    telemetry_rate_hz: Annotated[float, Meta(ge=1.0, le=200.0)] = 50.0
+    watchdog_timeout_s: Annotated[float, Meta(ge=0.02, le=5.0)] = 0.3
+    command_rate_hz: Annotated[float, Meta(ge=5.0, le=200.0)] = 20.0
+    """How often the driver re-sends the wheel targets (feeds the watchdog)."""
+
+
+class FrameIds(_Config, frozen=True):
+    odom: str = "odom"
+    base: str = "base_link"
+    imu: str = "imu"
+
+
+class ImuNoise(_Config, frozen=True):
+    """Variances published with ``imu/mpu`` (rad², (rad/s)², (m/s²)²)."""
+
+    orientation_var: NonNegative = 1.0e-3
+    angular_velocity_var: NonNegative = 2.5e-3
+    linear_acceleration_var: NonNegative = 1.0e-2
+
+
+class BaseDriverConfig(_Config, frozen=True):
+    """Everything base_driver reads from config.
+
+    Geometry and velocity limits come from the shared ``RobotDescription``.
+    """
+
+    serial: SerialConfig = SerialConfig()
+    pid: PidGains = PidGains()
+    link: FirmwareLink = FirmwareLink()
+    odometry: OdometryParams = OdometryParams()
+    frames: FrameIds = FrameIds()
+    imu: ImuNoise = ImuNoise()
+    cmd_vel_timeout_s: Positive = 0.5
