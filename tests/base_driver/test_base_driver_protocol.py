@@ -40,7 +40,10 @@ def test_crc16_matches_vectors(vectors: dict) -> None:
 
 def test_cobs_matches_vectors_both_ways(vectors: dict) -> None:
     for case in vectors["cobs"]:
-        decoded, encoded = bytes.fromhex(case["decoded"]), bytes.fromhex(case["encoded"])
+        decoded, encoded = (
+            bytes.fromhex(case["decoded"]),
+            bytes.fromhex(case["encoded"]),
+        )
         assert cobs_encode(decoded) == encoded
         assert 0 not in encoded
         assert cobs_decode(encoded) == decoded
@@ -66,7 +69,10 @@ def test_every_vector_message_encodes_to_its_bytes(vectors: dict) -> None:
         msg = decode_packet(bytes.fromhex(case["packet"]))
         assert encode_packet(msg).hex() == case["packet"]
         assert encode_frame(msg).hex() == case["frame"]
-        assert len(bytes.fromhex(case["packet"])) == body_size(MessageType(case["type"])) + 4
+        assert (
+            len(bytes.fromhex(case["packet"]))
+            == body_size(MessageType(case["type"])) + 4
+        )
 
 
 def test_hello_worked_example_from_protocol_md() -> None:

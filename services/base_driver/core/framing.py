@@ -17,7 +17,7 @@ def crc16_ccitt_false(data: bytes) -> int:
 
 
 def cobs_encode(data: bytes) -> bytes:
-    """Consistent Overhead Byte Stuffing (Cheshire & Baker, 1999): no 0x00 in the output.
+    """COBS (Cheshire & Baker, 1999): ``data`` re-coded without any 0x00 byte.
 
     The canonical encoder (as in the PacketSerial Arduino library): a full block
     of 254 non-zero bytes is closed with code 0xFF and a new block opened, so a

@@ -41,7 +41,11 @@ class MecanumKinematics:
             [[1.0, -1.0, -k], [1.0, 1.0, k], [1.0, 1.0, -k], [1.0, -1.0, k]]
         )
         self.pseudo_inverse = 0.25 * np.array(
-            [[1.0, 1.0, 1.0, 1.0], [-1.0, 1.0, 1.0, -1.0], [-1 / k, 1 / k, -1 / k, 1 / k]]
+            [
+                [1.0, 1.0, 1.0, 1.0],
+                [-1.0, 1.0, 1.0, -1.0],
+                [-1 / k, 1 / k, -1 / k, 1 / k],
+            ]
         )
         self.jacobian.setflags(write=False)
         self.pseudo_inverse.setflags(write=False)
@@ -51,7 +55,7 @@ class MecanumKinematics:
         return np.asarray(twists, dtype=float) @ self.jacobian.T
 
     def forward(self, wheels: np.ndarray) -> np.ndarray:
-        """Wheel speeds (or travels) ``(..., 4)`` → body twists (or steps) ``(..., 3)``."""
+        """Wheel speeds/travels ``(..., 4)`` → body twists/steps ``(..., 3)``."""
         return np.asarray(wheels, dtype=float) @ self.pseudo_inverse.T
 
     def slip_residual(self, wheels: np.ndarray) -> np.ndarray:

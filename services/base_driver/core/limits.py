@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from services.base_driver.core.kinematics import Twist2D
 from mecanav.robot import Limits
+from services.base_driver.core.kinematics import Twist2D
 
 
 def _clamp(v: float, lo: float, hi: float) -> float:
@@ -30,8 +30,12 @@ class VelocityLimiter:
         dt = max(dt_s, 0.0)
         last = self._last
         out = Twist2D(
-            vx_mps=self._axis(cmd.vx_mps, last.vx_mps, lim.max_vel_x, lim.acc_lim_x, dt),
-            vy_mps=self._axis(cmd.vy_mps, last.vy_mps, lim.max_vel_y, lim.acc_lim_y, dt),
+            vx_mps=self._axis(
+                cmd.vx_mps, last.vx_mps, lim.max_vel_x, lim.acc_lim_x, dt
+            ),
+            vy_mps=self._axis(
+                cmd.vy_mps, last.vy_mps, lim.max_vel_y, lim.acc_lim_y, dt
+            ),
             wz_rad_s=self._axis(
                 cmd.wz_rad_s, last.wz_rad_s, lim.max_vel_theta, lim.acc_lim_theta, dt
             ),
@@ -47,7 +51,7 @@ class VelocityLimiter:
 
 
 class CommandTimeout:
-    """True once no command has arrived for ``timeout_s`` (then the driver sends zero)."""
+    """Expires once no command came for ``timeout_s`` (the driver then sends zero)."""
 
     def __init__(self, timeout_s: float) -> None:
         self._timeout_ns = int(timeout_s * 1e9)

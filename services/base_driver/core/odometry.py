@@ -11,7 +11,8 @@ the seed's ``x += Vx·dt`` skipped the rotation by θ.
 
 Covariance: P ← F P Fᵀ + G Q Gᵀ, F = ∂(p ⊕ δ)/∂p = [[1, 0, −Δy], [0, 1, Δx],
 [0, 0, 1]], G = diag(R(θ), 1), Q = diag(q_xy, q_xy, q_θ) in the body frame, with
-q_xy growing with the mean wheel travel and the squared slip estimate.
+q_xy growing with the mean wheel travel and with the slip estimate (both
+linear, so the growth does not depend on the packet rate).
 """
 
 from __future__ import annotations
@@ -115,7 +116,9 @@ class WheelOdometry:
         if last is None or dt_s <= 0.0:
             return self.estimate()
         mpc = self._mpc
-        d1, d2, d3, d4 = (_count_delta(c, b) * mpc for c, b in zip(counts, last))
+        d1, d2, d3, d4 = (
+            _count_delta(c, b) * mpc for c, b in zip(counts, last, strict=True)
+        )
         limit = self._p.max_wheel_speed_mps * dt_s
         if max(abs(d1), abs(d2), abs(d3), abs(d4)) > limit:
             # Counters jumped (firmware restart): keep the pose, re-baseline.
@@ -137,7 +140,7 @@ class WheelOdometry:
             q_yaw = (
                 p.yaw_var_per_m * travel
                 + p.yaw_var_per_rad * abs(phi)
-                + p.slip_var_scale * (slip / self._k) ** 2
+                + p.slip_yaw_var_per_m * slip
             )
             self._from_mpu = False
         # Exact SE(2) step for a constant twist: body chord V(φ)[dx, dy].
@@ -150,7 +153,7 @@ class WheelOdometry:
         cos_t, sin_t = math.cos(self._yaw), math.sin(self._yaw)
         wx = cos_t * bx - sin_t * by
         wy = sin_t * bx + cos_t * by
-        q_xy = p.xy_var_per_m * travel + p.slip_var_scale * slip * slip
+        q_xy = p.xy_var_per_m * travel + p.slip_var_per_m * slip
         f = np.array([[1.0, 0.0, -wy], [0.0, 1.0, wx], [0.0, 0.0, 1.0]])
         g = np.array([[cos_t, -sin_t, 0.0], [sin_t, cos_t, 0.0], [0.0, 0.0, 1.0]])
         q = np.diag((q_xy, q_xy, q_yaw))

@@ -33,7 +33,9 @@ class OdometryParams(
     """rad² per radian turned, MPU heading (scale-factor error)."""
     mpu_yaw_var_per_s: NonNegative = 1.0e-7
     """rad² per second, MPU heading (DMP yaw drift)."""
-    slip_var_scale: NonNegative = 1.0
-    """m² of position variance per m² of slip estimate."""
+    slip_var_per_m: NonNegative = 0.05
+    """m² of position variance per metre of slip estimate."""
+    slip_yaw_var_per_m: NonNegative = 0.5
+    """rad² of yaw variance per metre of slip estimate (encoder heading)."""
     max_wheel_speed_mps: Positive = 3.0
     """A larger wheel speed between two packets means the counters were reset."""

@@ -364,9 +364,7 @@ def decode_packet(packet: bytes) -> Message:
             f"CRC 0x{crc:04X} in a {n}-byte packet, computed 0x{expected:04X}"
         )
     if packet[0] != PROTOCOL_VERSION:
-        raise VersionError(
-            f"protocol version {packet[0]}, expected {PROTOCOL_VERSION}"
-        )
+        raise VersionError(f"protocol version {packet[0]}, expected {PROTOCOL_VERSION}")
     try:
         message_type = MessageType(packet[1])
     except ValueError:
