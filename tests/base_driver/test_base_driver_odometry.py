@@ -153,3 +153,32 @@ def test_estimate_covariance_is_a_copy() -> None:
     cov = odo.estimate().covariance
     cov[:] = 99.0
     assert odo.estimate().covariance[0, 0] != 99.0
+
+
+def test_covariance_follows_the_matrix_form_of_the_propagation() -> None:
+    """P ← F P Fᵀ + G Q Gᵀ (module docstring), checked step by step with numpy."""
+    params = OdometryParams(heading_source="encoders")
+    odo = WheelOdometry(params, KIN, MPC)
+    n = 2000
+    steps = [[n, n, n, n], [-n, n, -n, n], [n, n, n, n]]  # forward, turn, forward
+    counts = np.zeros(4, dtype=int)
+    odo.update(counts.tolist(), 0)
+    p_ref = np.zeros((3, 3))
+    t = 0
+    for step in steps:
+        before = odo.estimate()
+        counts = counts + step
+        t += DT_NS
+        after = odo.update(counts.tolist(), t)
+        d = np.array(step) * MPC
+        travel = np.abs(d).mean()
+        phi = (-d[0] + d[1] - d[2] + d[3]) / (4 * KIN.k_m)
+        q_xy = params.xy_var_per_m * travel
+        q_yaw = params.yaw_var_per_m * travel + params.yaw_var_per_rad * abs(phi)
+        dx_w, dy_w = after.x_m - before.x_m, after.y_m - before.y_m
+        f = np.array([[1, 0, -dy_w], [0, 1, dx_w], [0, 0, 1.0]])
+        c, s = math.cos(before.yaw_rad), math.sin(before.yaw_rad)
+        g = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+        p_ref = f @ p_ref @ f.T + g @ np.diag([q_xy, q_xy, q_yaw]) @ g.T
+        np.testing.assert_allclose(after.covariance, p_ref, rtol=1e-9, atol=1e-18)
+    assert p_ref[0, 2] != 0.0

@@ -48,11 +48,36 @@ def cobs_encode(data: bytes) -> bytes:
 def cobs_decode(frame: bytes) -> bytes:
     """Undo :func:`cobs_encode` on one frame without its delimiter.
 
+    Each code byte after the first stands for a 0x00 in the output, unless the
+    previous code was 0xFF (a full 254-byte block, no zero). Packets on this
+    link are shorter than 254 bytes, so the fast path only walks the code chain
+    and zeroes the code positions; frames with a 0xFF code take the block path.
+
     Raises
     ------
     FramingError
         If a code byte is 0x00 or points past the end of the frame.
     """
+    n = len(frame)
+    out = bytearray(frame)
+    i = 0
+    while i < n:
+        code = frame[i]
+        if code == 0xFF:
+            return _cobs_decode_blocks(frame)
+        if code == 0:
+            raise FramingError(f"COBS code byte 0x00 at offset {i} of a {n}-byte frame")
+        out[i] = 0
+        i += code
+    if i > n:
+        raise FramingError(
+            f"COBS last block runs {i - n} bytes past the end of a {n}-byte frame"
+        )
+    del out[0]
+    return bytes(out)
+
+
+def _cobs_decode_blocks(frame: bytes) -> bytes:
     out = bytearray()
     i = 0
     n = len(frame)

@@ -77,7 +77,7 @@ class WheelOdometry:
 
     def _pose_reset(self, x_m: float, y_m: float, yaw_rad: float) -> None:
         self._x, self._y, self._yaw = x_m, y_m, yaw_rad
-        self._cov = np.zeros((3, 3))
+        self._cov = (0.0,) * 6  # upper triangle: xx, xy, xθ, yy, yθ, θθ
         self._distance = 0.0
         self._slip = 0.0
         self._twist = (0.0, 0.0, 0.0)
@@ -154,10 +154,7 @@ class WheelOdometry:
         wx = cos_t * bx - sin_t * by
         wy = sin_t * bx + cos_t * by
         q_xy = p.xy_var_per_m * travel + p.slip_var_per_m * slip
-        f = np.array([[1.0, 0.0, -wy], [0.0, 1.0, wx], [0.0, 0.0, 1.0]])
-        g = np.array([[cos_t, -sin_t, 0.0], [sin_t, cos_t, 0.0], [0.0, 0.0, 1.0]])
-        q = np.diag((q_xy, q_xy, q_yaw))
-        self._cov = f @ self._cov @ f.T + g @ q @ g.T
+        self._propagate(-wy, wx, q_xy, q_yaw)
         self._x += wx
         self._y += wy
         self._yaw = _wrap(self._yaw + phi)
@@ -166,9 +163,29 @@ class WheelOdometry:
         self._twist = (dx / dt_s, dy / dt_s, phi / dt_s)
         return self.estimate()
 
+    def _propagate(self, a: float, b: float, q_xy: float, q_yaw: float) -> None:
+        """P ← F P Fᵀ + G Q Gᵀ with F = [[1, 0, a], [0, 1, b], [0, 0, 1]].
+
+        Q is isotropic in x, y, so G Q Gᵀ = Q for any rotation G; written out
+        on the six distinct entries of the symmetric P (3×3 numpy per packet
+        would cost more than the rest of the update).
+        """
+        p00, p01, p02, p11, p12, p22 = self._cov
+        r02 = p02 + a * p22
+        r12 = p12 + b * p22
+        self._cov = (
+            p00 + a * p02 + a * r02 + q_xy,
+            p01 + b * p02 + a * r12,
+            r02,
+            p11 + b * p12 + b * r12 + q_xy,
+            r12,
+            p22 + q_yaw,
+        )
+
     def estimate(self) -> OdometryEstimate:
         """The current pose, twist and covariance (a copy)."""
         vx, vy, wz = self._twist
+        c = self._cov
         return OdometryEstimate(
             stamp_ns=self._stamp_ns,
             x_m=self._x,
@@ -177,7 +194,9 @@ class WheelOdometry:
             vx_mps=vx,
             vy_mps=vy,
             wz_rad_s=wz,
-            covariance=self._cov.copy(),
+            covariance=np.array(
+                ((c[0], c[1], c[2]), (c[1], c[3], c[4]), (c[2], c[4], c[5]))
+            ),
             distance_m=self._distance,
             slip_m=self._slip,
             heading_from_mpu=self._from_mpu,

@@ -175,6 +175,7 @@ _BODY = {
     MessageType.HELLO_REPLY: struct.Struct("<I4B3I"),
     MessageType.CONFIG_ACK: struct.Struct("<BB"),
 }
+_TYPES = {int(t): t for t in MessageType}
 _TYPE_OF = {
     Hello: MessageType.HELLO,
     WheelCommand: MessageType.WHEEL_COMMAND,
@@ -365,10 +366,9 @@ def decode_packet(packet: bytes) -> Message:
         )
     if packet[0] != PROTOCOL_VERSION:
         raise VersionError(f"protocol version {packet[0]}, expected {PROTOCOL_VERSION}")
-    try:
-        message_type = MessageType(packet[1])
-    except ValueError:
-        raise UnknownMessageError(f"message type 0x{packet[1]:02X}") from None
+    message_type = _TYPES.get(packet[1])
+    if message_type is None:
+        raise UnknownMessageError(f"message type 0x{packet[1]:02X}")
     body = _BODY[message_type]
     if n - 4 != body.size:
         raise LengthError(

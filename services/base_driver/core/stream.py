@@ -60,27 +60,28 @@ class StreamDecoder:
 
     def feed(self, data: bytes) -> list[Message]:
         """Consume ``data`` and return the messages completed by it, in order."""
-        c = self._c
-        c["bytes_in"] += len(data)
+        self._c["bytes_in"] += len(data)
         out: list[Message] = []
-        start = 0
-        n = len(data)
-        while start < n:
-            end = data.find(b"\x00", start)
-            if end < 0:
-                self._append(data[start:])
-                break
-            self._append(data[start:end])
-            start = end + 1
-            if self._discarding:
+        *frames, tail = data.split(b"\x00")
+        for chunk in frames:
+            if self._buf or self._discarding:
+                self._append(chunk)
+                discarded = self._discarding
                 self._discarding = False
+                chunk = bytes(self._buf)
+                self._buf.clear()
+                if discarded:
+                    continue
+            elif len(chunk) > _MAX_FRAME_BYTES:
+                self._c["oversized"] += 1
+                self._c["bad_bytes"] += len(chunk) + 1
                 continue
-            frame = bytes(self._buf)
-            self._buf.clear()
-            if frame:
-                msg = self._decode(frame)
+            if chunk:
+                msg = self._decode(chunk)
                 if msg is not None:
                     out.append(msg)
+        if tail:
+            self._append(tail)
         return out
 
     def stats(self) -> LinkStats:
