@@ -76,6 +76,20 @@ class ImuNoise(_Config, frozen=True):
     linear_acceleration_var: NonNegative = 1.0e-2
 
 
+class OdomOutput(_Config, frozen=True):
+    """Fixed parts of the published ``odom/wheel`` covariances.
+
+    The pose's x, y, yaw block comes from the odometry model (``odometry``);
+    z, roll and pitch are known to be ~0 for a planar base.
+    """
+
+    planar_var: NonNegative = 1.0e-6
+    twist_linear_var: NonNegative = 1.0e-4
+    """(m/s)²: about 1 cm/s."""
+    twist_angular_var: NonNegative = 1.0e-3
+    """(rad/s)²."""
+
+
 class BaseDriverConfig(_Config, frozen=True):
     """Everything base_driver reads from config.
 
@@ -86,6 +100,7 @@ class BaseDriverConfig(_Config, frozen=True):
     pid: PidGains = PidGains()
     link: FirmwareLink = FirmwareLink()
     odometry: OdometryParams = OdometryParams()
+    odom_output: OdomOutput = OdomOutput()
     frames: FrameIds = FrameIds()
     imu: ImuNoise = ImuNoise()
     cmd_vel_timeout_s: Positive = 0.5

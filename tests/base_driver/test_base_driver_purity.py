@@ -14,6 +14,7 @@ CORE = [
     "params",
     "protocol",
     "stream",
+    "timebase",
 ]
 
 

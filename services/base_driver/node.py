@@ -1,0 +1,35 @@
+"""base_driver's loop: cmd_vel and ticks in, wheel targets out; telemetry → odometry."""
+
+from __future__ import annotations
+
+from mecanav.config import MecanavConfig
+from mecanav.runtime import Call, Node, Sample, Tick
+from schemas import ResetOdometryRequest, ResetOdometryResponse, TwistStamped
+from services.base_driver.driver import BaseDriver, Outputs
+from services.base_driver.link import SerialLink
+
+
+def run(config: MecanavConfig, node: Node) -> None:
+    cfg = config.base_driver
+    keys = node.keys
+    outputs = Outputs(
+        odom=node.publisher(keys.odom_wheel).put,
+        imu=node.publisher(keys.imu_mpu).put,
+        state=node.publisher(keys.base_state).put,
+    )
+    driver = BaseDriver(cfg, config.robot, outputs, node.clock.now_ns)
+    with SerialLink(cfg.serial, driver.on_bytes) as link:
+        driver.attach(link)
+        events = node.inputs(
+            keys.cmd_vel, keys.reset_odometry, tick_s=1.0 / cfg.link.command_rate_hz
+        )
+        for event in events:
+            match event:
+                case Sample(message=TwistStamped() as cmd):
+                    driver.on_cmd_vel(cmd, node.clock.now_ns())
+                case Call(request=ResetOdometryRequest() as request):
+                    pose = request.pose.pose.pose.to_2d()
+                    driver.reset_odometry(pose.x, pose.y, pose.yaw)
+                    event.reply(ResetOdometryResponse())
+                case Tick(now_ns=now_ns):
+                    driver.tick(now_ns)

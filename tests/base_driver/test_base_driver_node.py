@@ -1,0 +1,282 @@
+"""The real base_driver process on a pseudo-terminal to the firmware host library.
+
+A thread plays the robot: the firmware core (``libmecanav_fw.so``) stepped in
+real time every 2 ms, four first-order motors (τ 80 ms, no slip), a simulated
+MPU6050 and a pty in place of the Due's USB serial port, with bursts of
+garbage injected into the stream. The test commands paths over Zenoh and
+compares ``odom/wheel`` with the closed-form path and with the simulated truth.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import queue
+import threading
+import time
+import tty
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mecanav.runtime import Node
+from schemas import (
+    Odometry,
+    ResetOdometryRequest,
+    Twist,
+    TwistStamped,
+    Vector3,
+    WheelState,
+)
+from tests.conftest import loopback
+
+FWLIB = Path(__file__).resolve().parents[2] / "firmware" / "host" / "fwlib.py"
+_spec = importlib.util.spec_from_file_location("fwlib", FWLIB)
+fwlib = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(fwlib)
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not fwlib.library_path().exists(),
+        reason=f"{fwlib.library_path()} not built (make -C firmware lib)",
+    ),
+]
+
+MPC = math.pi * 0.075 / 48_960
+K = 0.2  # a + b
+PINV = 0.25 * np.array([[1, 1, 1, 1], [-1, 1, 1, -1], [-1 / K, 1 / K, -1 / K, 1 / K]])
+
+
+class PtyRobot(threading.Thread):
+    """Firmware + motors + MPU behind a pty, paced by the wall clock."""
+
+    STEP_US = 2000
+
+    def __init__(self, seed: int) -> None:
+        super().__init__(daemon=True)
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        os.set_blocking(self.master, False)
+        self.port = os.ttyname(self._slave)
+        self.fw = fwlib.HostFirmware()
+        self.rng = np.random.default_rng(seed)
+        self.v = np.zeros(4)
+        self.x = np.zeros(4)
+        self.pwm = np.zeros(4)
+        self.pose = np.zeros(3)  # truth: x, y, yaw in the start frame
+        self.garbage_bytes = 0
+        self.lock = threading.Lock()
+        self.stop_event = threading.Event()
+        self.gain = 320 / 60 * math.pi * 0.075 / 255
+
+    def run(self) -> None:
+        """Step the firmware so that its time keeps up with the wall clock.
+
+        When the thread was starved it runs the missed steps back to back
+        (serial bytes then arrive in larger chunks, as they would from a USB
+        adapter), so the robot's travel matches the commanded durations.
+        """
+        t0 = time.perf_counter()
+        step = 0
+        while not self.stop_event.is_set():
+            due = int((time.perf_counter() - t0) * 1e6 / self.STEP_US)
+            if due <= step:
+                time.sleep(self.STEP_US * 1e-6 / 2)
+                continue
+            try:
+                data = os.read(self.master, 4096)
+            except (BlockingIOError, OSError):
+                data = b""
+            if data:
+                self.fw.feed_rx(data)
+            out = bytearray()
+            for _ in range(min(due - step, 100)):
+                step += 1
+                out += self._step(step)
+            if out:
+                try:
+                    os.write(self.master, bytes(out))
+                except (BlockingIOError, OSError):
+                    pass  # nobody reading yet: the bytes are lost, as on a UART
+
+    def _step(self, step: int) -> bytes:
+        self._advance(self.STEP_US * 1e-6)
+        counts = [int(c) for c in np.floor(self.x / MPC)]
+        dmp = None
+        if step % 5 == 0:
+            yaw = self.pose[2]
+            dmp = fwlib.dmp_packet(
+                (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)),
+                (0.0, 0.0, 0.0),
+                (0.0, 0.0, 9.80665),
+            )
+        self.pwm = np.array(self.fw.step(step * self.STEP_US, counts, dmp), dtype=float)
+        out = self.fw.take_tx()
+        if step % 250 == 0:  # every 0.5 s a burst of line noise
+            junk = self.rng.integers(0, 256, size=40, dtype=np.uint8).tobytes()
+            out += junk + b"\x00"
+            self.garbage_bytes += len(junk) + 1
+        return out
+
+    def _advance(self, dt: float) -> None:
+        h = dt / 10
+        with self.lock:
+            for _ in range(10):
+                self.v += h * (self.gain * self.pwm - self.v) / 0.08
+                self.x += h * self.v
+                vx, vy, wz = PINV @ self.v
+                c, s = math.cos(self.pose[2]), math.sin(self.pose[2])
+                self.pose += h * np.array([c * vx - s * vy, s * vx + c * vy, wz])
+
+    def truth(self) -> np.ndarray:
+        with self.lock:
+            return self.pose.copy()
+
+    def close(self) -> None:
+        self.stop_event.set()
+        self.join(timeout=2)
+        self.fw.close()
+        os.close(self.master)
+        os.close(self._slave)
+
+
+@pytest.fixture
+def robot():
+    r = PtyRobot(seed=0)
+    r.start()
+    yield r
+    r.close()
+
+
+@pytest.fixture
+def driver(robot, port, spawn, tmp_path):
+    config = tmp_path / "robot.toml"
+    config.write_text(
+        f'[zenoh]\nmode = "peer"\nconnect = ["tcp/127.0.0.1:{port}"]\n'
+        "multicast_scouting = false\n"
+        f'[base_driver.serial]\nport = "{robot.port}"\nreconnect_s = 0.2\n'
+        "[base_driver.link]\ncommand_rate_hz = 50.0\n"
+    )
+    with Node("test", loopback(listen_port=port)) as node:
+        child = spawn("-m", "mecanav", "run", "base_driver", "--config", str(config))
+        odom: queue.Queue[Odometry] = queue.Queue()
+        state: queue.Queue[WheelState] = queue.Queue()
+        node.subscribe(node.keys.odom_wheel, odom.put)
+        node.subscribe(node.keys.base_state, state.put)
+        node.publisher(node.keys.cmd_vel)  # declared early: routes settle meanwhile
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            try:
+                s = state.get(timeout=0.5)
+            except queue.Empty:
+                assert child.poll() is None, child.stderr.read()
+                continue
+            if s.link == "connected" and s.firmware_version:
+                break
+        else:
+            pytest.fail("base_driver never connected to the pty firmware")
+        _warm_up(node, state)
+        yield node, odom, state, child
+
+
+def _warm_up(node: Node, state: queue.Queue) -> None:
+    """Creep until the driver's targets move, so cmd_vel's route is known to work."""
+    pub = node.publisher(node.keys.cmd_vel)
+    creep = TwistStamped(twist=Twist(linear=Vector3(x=0.02)))
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        pub.put(creep)
+        try:
+            if any(state.get(timeout=0.05).targets_mps):
+                break
+        except queue.Empty:
+            continue
+    else:
+        pytest.fail("base_driver never acted on cmd_vel")
+    _drive(node, lambda t: (0.0, 0.0), 0.6)
+
+
+def _drive(node: Node, velocity, duration_s: float, rate_hz: float = 50.0) -> None:
+    """Publish cmd_vel = velocity(t) (vx, vy) at rate_hz for duration_s."""
+    pub = node.publisher(node.keys.cmd_vel)
+    t0 = time.monotonic()
+    while (t := time.monotonic() - t0) < duration_s:
+        vx, vy = velocity(t)
+        pub.put(TwistStamped(twist=Twist(linear=Vector3(x=vx, y=vy))))
+        node.wait(1.0 / rate_hz)
+
+
+def _stop_and_read(node: Node, odom: queue.Queue, seconds: float = 0.6) -> Odometry:
+    """Command zero, wait for the robot to stop, return the newest odometry."""
+    _drive(node, lambda t: (0.0, 0.0), seconds)
+    latest = None
+    while True:
+        try:
+            latest = odom.get_nowait()
+        except queue.Empty:
+            return latest
+
+
+def _reset(node: Node) -> None:
+    node.call(node.keys.reset_odometry, ResetOdometryRequest(), timeout_s=5)
+
+
+def test_square_and_circle_match_closed_form_and_survive_garbage(driver, robot):
+    """Each leg ends at rest; odometry is compared with the closed-form corner and
+    with the simulated robot. Wall-clock pacing of three threads and a process
+    (commands at 50 Hz) leaves ~1 cm of jitter in how far the robot really
+    went, so the closed-form bound is 2 cm and the truth bound 1 cm.
+    """
+    node, odom, state, child = driver
+    _reset(node)
+    start = robot.truth()
+    speed, side_s = 0.5, 2.0  # 1 m sides
+    expected = [(1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (0.0, 0.0)]
+    legs = ((speed, 0.0), (0.0, speed), (-speed, 0.0), (0.0, -speed))
+    for (vx, vy), (ex, ey) in zip(legs, expected, strict=True):
+        _drive(node, lambda t, vx=vx, vy=vy: (vx, vy), side_s)
+        end = _stop_and_read(node, odom)
+        truth = robot.truth() - start
+        p = end.pose.pose.position
+        assert math.hypot(p.x - truth[0], p.y - truth[1]) < 0.01
+        assert math.hypot(p.x - ex, p.y - ey) < 0.02
+        assert abs(end.pose.pose.orientation.yaw) < 1e-3
+
+    # A 1 m circle, holonomic (no rotation): v = 0.5 m/s turning at 1 rad/s.
+    _reset(node)
+    start = robot.truth()
+    omega = 1.0
+    _drive(
+        node,
+        lambda t: (speed * math.cos(omega * t), speed * math.sin(omega * t)),
+        2 * math.pi / omega,
+    )
+    end = _stop_and_read(node, odom)
+    truth = robot.truth() - start
+    p = end.pose.pose.position
+    assert math.hypot(p.x - truth[0], p.y - truth[1]) < 0.01
+    assert math.hypot(p.x, p.y) < 0.05  # back where the circle began
+
+    # The garbage was seen, counted and survived.
+    s = state.get(timeout=2)
+    while not state.empty():
+        s = state.get_nowait()
+    assert robot.garbage_bytes > 0
+    assert s.stats.crc_errors + s.stats.bad_frames > 0
+    assert s.link == "connected"
+    assert child.poll() is None
+
+
+def test_driver_commands_zero_when_cmd_vel_stops(driver, robot):
+    node, odom, state, _ = driver
+    _drive(node, lambda t: (0.3, 0.0), 1.0)
+    time.sleep(1.0)  # > cmd_vel_timeout_s: the driver itself commands zero
+    assert np.all(np.abs(robot.v) < 0.01)
+    s = state.get(timeout=2)
+    while not state.empty():
+        s = state.get_nowait()
+    assert s.targets_mps == (0.0, 0.0, 0.0, 0.0)
+    assert not s.watchdog_tripped  # zero came from the driver, not the watchdog
