@@ -55,12 +55,10 @@ class PtyRobot(threading.Thread):
 
     STEP_US = 2000
 
-    def __init__(self, seed: int) -> None:
+    def __init__(self, seed: int, port: Path) -> None:
         super().__init__(daemon=True)
-        self.master, self._slave = os.openpty()
-        tty.setraw(self._slave)
-        os.set_blocking(self.master, False)
-        self.port = os.ttyname(self._slave)
+        self.port = port  # a symlink to the pty, like a udev rule's /dev/ttyDUE
+        self._plug()
         self.fw = fwlib.HostFirmware()
         self.rng = np.random.default_rng(seed)
         self.v = np.zeros(4)
@@ -71,6 +69,24 @@ class PtyRobot(threading.Thread):
         self.lock = threading.Lock()
         self.stop_event = threading.Event()
         self.gain = 320 / 60 * math.pi * 0.075 / 255
+
+    def _plug(self) -> None:
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        os.set_blocking(self.master, False)
+        self.port.symlink_to(os.ttyname(self._slave))
+
+    def unplug(self) -> None:
+        """The USB cable comes out: the device node disappears."""
+        with self.lock:
+            self.port.unlink()
+            os.close(self.master)
+            os.close(self._slave)
+            self.master = -1
+
+    def replug(self) -> None:
+        with self.lock:
+            self._plug()
 
     def run(self) -> None:
         """Step the firmware so that its time keeps up with the wall clock.
@@ -86,8 +102,10 @@ class PtyRobot(threading.Thread):
             if due <= step:
                 time.sleep(self.STEP_US * 1e-6 / 2)
                 continue
+            with self.lock:
+                master = self.master
             try:
-                data = os.read(self.master, 4096)
+                data = os.read(master, 4096) if master >= 0 else b""
             except (BlockingIOError, OSError):
                 data = b""
             if data:
@@ -96,9 +114,9 @@ class PtyRobot(threading.Thread):
             for _ in range(min(due - step, 100)):
                 step += 1
                 out += self._step(step)
-            if out:
+            if out and master >= 0:
                 try:
-                    os.write(self.master, bytes(out))
+                    os.write(master, bytes(out))
                 except (BlockingIOError, OSError):
                     pass  # nobody reading yet: the bytes are lost, as on a UART
 
@@ -139,13 +157,14 @@ class PtyRobot(threading.Thread):
         self.stop_event.set()
         self.join(timeout=2)
         self.fw.close()
-        os.close(self.master)
-        os.close(self._slave)
+        if self.master >= 0:
+            os.close(self.master)
+            os.close(self._slave)
 
 
 @pytest.fixture
-def robot():
-    r = PtyRobot(seed=0)
+def robot(tmp_path):
+    r = PtyRobot(seed=0, port=tmp_path / "ttyDUE")
     r.start()
     yield r
     r.close()
@@ -280,3 +299,34 @@ def test_driver_commands_zero_when_cmd_vel_stops(driver, robot):
         s = state.get_nowait()
     assert s.targets_mps == (0.0, 0.0, 0.0, 0.0)
     assert not s.watchdog_tripped  # zero came from the driver, not the watchdog
+
+
+def _latest_state(state: queue.Queue, timeout_s: float = 2.0) -> WheelState:
+    s = state.get(timeout=timeout_s)
+    while not state.empty():
+        s = state.get_nowait()
+    return s
+
+
+def _wait_for_link(
+    state: queue.Queue, link: str, timeout_s: float = 10.0
+) -> WheelState:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        s = state.get(timeout=timeout_s)
+        if s.link == link:
+            return s
+    pytest.fail(f"base/state never reported link {link!r}")
+
+
+def test_unplug_is_reported_and_the_driver_reconnects(driver, robot):
+    node, odom, state, child = driver
+    robot.unplug()
+    down = _wait_for_link(state, "disconnected")
+    assert child.poll() is None
+    time.sleep(0.5)  # several failed reopen attempts
+    assert _latest_state(state).link == "disconnected"
+    robot.replug()
+    up = _wait_for_link(state, "connected")
+    assert up.stats.reconnects == down.stats.reconnects + 1
+    assert child.poll() is None
