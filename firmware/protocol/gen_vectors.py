@@ -57,10 +57,10 @@ MESSAGES = [
     BodyCommand(cmd_seq=65535, vx_mps=0.5, vy_mps=-0.25, wz_rad_s=1.0),
     PidConfig(
         kp=300.0,
-        ki=2000.0,
+        ki=1000.0,
         kd=0.0,
         kff=200.0,
-        i_limit_pwm=128.0,
+        i_limit_pwm=100.0,
         max_wheel_mps=1.25,
         pwm_max=255,
     ),
