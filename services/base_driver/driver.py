@@ -210,6 +210,8 @@ class BaseDriver:
                 "firmware restarted (telemetry seq %d after %d)", t.seq, self._last_seq
             )
             self._set_state("handshaking")
+            with self._lock:
+                self._odometry.rebase()
         self._last_seq = t.seq
         self._last_telemetry = time.monotonic()
         if self._state == "silent":

@@ -182,3 +182,15 @@ def test_covariance_follows_the_matrix_form_of_the_propagation() -> None:
         p_ref = f @ p_ref @ f.T + g @ np.diag([q_xy, q_xy, q_yaw]) @ g.T
         np.testing.assert_allclose(after.covariance, p_ref, rtol=1e-9, atol=1e-18)
     assert p_ref[0, 2] != 0.0
+
+
+def test_rebase_after_a_firmware_restart_ignores_the_count_jump() -> None:
+    """Counts restart near zero: even a small jump must not move the pose."""
+    odo = _odometry("encoders")
+    odo.update([100, 100, 100, 100], 0)
+    before = odo.update([600, 600, 600, 600], DT_NS)
+    odo.rebase()
+    after = odo.update([3, 3, 3, 3], 2 * DT_NS)  # restarted firmware
+    assert after.x_m == before.x_m
+    moved = odo.update([503, 503, 503, 503], 3 * DT_NS)
+    assert moved.x_m == pytest.approx(before.x_m + 500 * MPC)

@@ -87,6 +87,12 @@ class WheelOdometry:
         """Set the pose (zero covariance); counting continues from the last packet."""
         self._pose_reset(x_m, y_m, yaw_rad)
 
+    def rebase(self) -> None:
+        """Forget the count and yaw baselines (the firmware restarted): the next
+        packet only sets new ones, the pose is kept."""
+        self._counts = None
+        self._yaw_prev = None
+
     def update(
         self,
         counts: Sequence[int],
