@@ -34,15 +34,22 @@ class LinkStats(msgspec.Struct, frozen=True, kw_only=True):
     bytes_in: int = 0
     frames_ok: int = 0
     bad_bytes: int = 0
+    """Bytes of every dropped frame, delimiters included."""
     framing_errors: int = 0
+    """COBS could not be undone (a cut frame usually ends up here)."""
     crc_errors: int = 0
     version_errors: int = 0
     unknown_types: int = 0
     truncated: int = 0
+    """Shorter than header + CRC, or a body size other than its type's."""
     oversized: int = 0
+    """Longer than any valid frame; dropped up to the next delimiter."""
     seq_gaps: int = 0
+    """Telemetry sequence jumps forward by more than one."""
     packets_lost: int = 0
+    """Telemetry packets missing in those jumps."""
     seq_resets: int = 0
+    """Telemetry sequence went backwards: the firmware restarted."""
 
 
 class StreamDecoder:
