@@ -218,13 +218,17 @@ def _warm_up(node: Node, state: queue.Queue) -> None:
     _drive(node, lambda t: (0.0, 0.0), 0.6)
 
 
-def _drive(node: Node, velocity, duration_s: float, rate_hz: float = 50.0) -> None:
-    """Publish cmd_vel = velocity(t) (vx, vy) at rate_hz for duration_s."""
+def _drive(
+    node: Node, velocity, duration_s: float, wz: float = 0.0, rate_hz: float = 50.0
+) -> None:
+    """Publish cmd_vel = (velocity(t), wz) at rate_hz for duration_s."""
     pub = node.publisher(node.keys.cmd_vel)
     t0 = time.monotonic()
     while (t := time.monotonic() - t0) < duration_s:
         vx, vy = velocity(t)
-        pub.put(TwistStamped(twist=Twist(linear=Vector3(x=vx, y=vy))))
+        pub.put(
+            TwistStamped(twist=Twist(linear=Vector3(x=vx, y=vy), angular=Vector3(z=wz)))
+        )
         node.wait(1.0 / rate_hz)
 
 
@@ -330,3 +334,20 @@ def test_unplug_is_reported_and_the_driver_reconnects(driver, robot):
     up = _wait_for_link(state, "connected")
     assert up.stats.reconnects == down.stats.reconnects + 1
     assert child.poll() is None
+
+
+def test_turning_circle_uses_the_mpu_heading(driver, robot):
+    """vx 0.4 m/s turning at 0.8 rad/s: a 0.5 m radius circle, heading from the
+    simulated MPU6050's DMP quaternion (the default heading source)."""
+    node, odom, state, _ = driver
+    _reset(node)
+    start = robot.truth()
+    _drive(node, lambda t: (0.4, 0.0), math.pi / 0.8, wz=0.8)  # half a turn
+    end = _stop_and_read(node, odom)
+    truth = robot.truth() - start
+    p = end.pose.pose.position
+    # Truth is in the start frame too: the half circle ends ~(0, 1) at yaw ~π.
+    assert math.hypot(p.x - truth[0], p.y - truth[1]) < 0.01
+    yaw_error = (end.pose.pose.orientation.yaw - truth[2] + math.pi) % (2 * math.pi)
+    assert abs(yaw_error - math.pi) < 2e-3  # DMP quaternion is 1/16384 resolution
+    assert math.hypot(p.x - 0.0, p.y - 1.0) < 0.05
