@@ -6,10 +6,13 @@ VENV := .venv
 PY := $(VENV)/bin/python
 INSTALLED := $(VENV)/.installed
 
-# Debian packages the tests use: `docker-compose config` validates compose.yaml.
-DEBIAN_PACKAGES := docker-compose
+# Debian packages the tests use: g++ for the firmware's host build and tests,
+# the arm-none-eabi toolchain to prove the core builds for the Due's Cortex-M3,
+# docker-compose to validate compose.yaml.
+DEBIAN_PACKAGES := g++ make gcc-arm-none-eabi libnewlib-arm-none-eabi \
+    libstdc++-arm-none-eabi-newlib docker-compose
 
-.PHONY: setup debian-packages test lint pytest demo bench clean
+.PHONY: setup debian-packages firmware test lint pytest demo bench clean
 
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -34,7 +37,12 @@ lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-pytest: setup debian-packages
+# Host tests, the Cortex-M3 cross-build, and the host library the simulator
+# and the base_driver tests step in lock-step.
+firmware: debian-packages
+	$(MAKE) -C firmware test cross lib
+
+pytest: setup debian-packages firmware
 	$(PY) -m pytest
 
 test: lint pytest
@@ -49,4 +57,4 @@ bench: setup
 	$(PY) -m mecanav bench transport
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info
+	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info firmware/build

@@ -4,22 +4,16 @@ commands, odometry and state — deterministic, no Zenoh, no serial port.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from mecanav import firmware_host as fwlib
 from mecanav.robot import RobotDescription
 from schemas import Imu, Odometry, Twist, TwistStamped, Vector3, WheelState
 from services.base_driver.config import BaseDriverConfig
 from services.base_driver.driver import BaseDriver, Outputs
-
-FWLIB = Path(__file__).resolve().parents[2] / "firmware" / "host" / "fwlib.py"
-_spec = importlib.util.spec_from_file_location("fwlib_driver", FWLIB)
-fwlib = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(fwlib)
 
 pytestmark = pytest.mark.skipif(
     not fwlib.library_path().exists(),

@@ -6,13 +6,12 @@ Skips only if ``firmware/build/libmecanav_fw.so`` is not built
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from mecanav import firmware_host as fwlib
 from services.base_driver.core.kinematics import MecanumKinematics, yaw_from_quaternion
 from services.base_driver.core.odometry import WheelOdometry
 from services.base_driver.core.params import OdometryParams
@@ -26,11 +25,6 @@ from services.base_driver.core.protocol import (
     encode_frame,
 )
 from services.base_driver.core.stream import StreamDecoder
-
-FWLIB = Path(__file__).resolve().parents[2] / "firmware" / "host" / "fwlib.py"
-_spec = importlib.util.spec_from_file_location("fwlib", FWLIB)
-fwlib = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(fwlib)
 
 pytestmark = pytest.mark.skipif(
     not fwlib.library_path().exists(),

@@ -9,7 +9,6 @@ compares ``odom/wheel`` with the closed-form path and with the simulated truth.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
 import queue
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mecanav import firmware_host as fwlib
 from mecanav.runtime import Node
 from schemas import (
     Odometry,
@@ -31,11 +31,6 @@ from schemas import (
     WheelState,
 )
 from tests.conftest import loopback
-
-FWLIB = Path(__file__).resolve().parents[2] / "firmware" / "host" / "fwlib.py"
-_spec = importlib.util.spec_from_file_location("fwlib", FWLIB)
-fwlib = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(fwlib)
 
 pytestmark = [
     pytest.mark.slow,

@@ -24,7 +24,9 @@ from pathlib import Path
 
 ABI_VERSION = 1
 DMP_PACKET_BYTES = 42
-DEFAULT_LIBRARY = Path(__file__).resolve().parent.parent / "build" / "libmecanav_fw.so"
+DEFAULT_LIBRARY = (
+    Path(__file__).resolve().parent.parent / "firmware" / "build" / "libmecanav_fw.so"
+)
 
 
 class LibraryNotBuilt(FileNotFoundError):
