@@ -1,0 +1,194 @@
+"""FusionConfig: robot_localization's ``ekf_localization_node`` parameters, typed.
+
+The names are robot_localization's (``frequency``, ``sensor_timeout``,
+``two_d_mode``, ``odom0_config`` ...), so the seed's Appendix D ports line by
+line: each ``odomN`` / ``imuN`` / ``twistN`` / ``poseN`` section becomes the
+N-th entry of the ``odom`` / ``imu`` / ``twist`` / ``pose`` list, and its
+``odomN_<param>`` keys become that entry's fields. ``odom0: /odom`` becomes
+``key = "odom/wheel"`` (the Zenoh key, without the robot prefix). Times are
+seconds, as in robot_localization. Defaults are Appendix D; where Appendix D
+is silent, robot_localization's own defaults (``filter_base.cpp``,
+``ros_filter.cpp``). ``history_length_s`` (robot_localization's
+``history_length`` with ``smooth_lagged_data``) defaults to 1 s so late
+phone-IMU samples are replayed rather than dropped.
+
+A config vector lists 15 booleans in the order
+``x, y, z, roll, pitch, yaw, vx, vy, vz, vroll, vpitch, vyaw, ax, ay, az``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated
+
+import msgspec
+from msgspec import Meta
+
+STATE_SIZE = 15
+
+Positive = Annotated[float, Meta(gt=0.0)]
+NonNegative = Annotated[float, Meta(ge=0.0)]
+Threshold = Annotated[float, Meta(gt=0.0)]
+ConfigVector = Annotated[list[bool], Meta(min_length=STATE_SIZE, max_length=STATE_SIZE)]
+QueueSize = Annotated[int, Meta(ge=1)]
+
+# robot_localization's default process noise (filter_base.cpp, FilterBase::reset).
+_DEFAULT_PROCESS_NOISE = [
+    0.05, 0.05, 0.06, 0.03, 0.03, 0.06,
+    0.025, 0.025, 0.04, 0.01, 0.01, 0.02,
+    0.01, 0.01, 0.015,
+]  # fmt: skip
+
+# Appendix D, odom0_config and imu0_config.
+_ODOM0_CONFIG = [
+    False, False, False,
+    False, False, False,
+    True, True, False,
+    False, False, True,
+    False, False, False,
+]  # fmt: skip
+_IMU0_CONFIG = [
+    False, False, False,
+    False, False, True,
+    False, False, False,
+    False, False, True,
+    False, False, False,
+]  # fmt: skip
+
+
+def _check_covariance(name: str, values: list[float]) -> None:
+    """Accept a 15-entry diagonal or a 225-entry row-major 15 × 15 matrix."""
+    if len(values) not in (STATE_SIZE, STATE_SIZE * STATE_SIZE):
+        raise ValueError(
+            f"{name}: expected {STATE_SIZE} diagonal entries or "
+            f"{STATE_SIZE * STATE_SIZE} row-major entries, got {len(values)}"
+        )
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name}: every entry must be finite")
+    if len(values) == STATE_SIZE:
+        diagonal = values
+    else:
+        diagonal = [values[i * STATE_SIZE + i] for i in range(STATE_SIZE)]
+        for i in range(STATE_SIZE):
+            for j in range(i):
+                a, b = values[i * STATE_SIZE + j], values[j * STATE_SIZE + i]
+                if abs(a - b) > 1e-12 * max(1.0, abs(a), abs(b)):
+                    raise ValueError(
+                        f"{name}: expected a symmetric matrix, entry ({i}, {j}) "
+                        f"is {a} but ({j}, {i}) is {b}"
+                    )
+    if any(v < 0.0 for v in diagonal):
+        raise ValueError(f"{name}: diagonal entries must be >= 0, got {diagonal}")
+
+
+class _Input(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """Fields every robot_localization input shares (``<sensor>_<param>``)."""
+
+    key: str
+    config: ConfigVector
+    differential: bool = False
+    relative: bool = False
+    queue_size: QueueSize = 10
+
+
+class OdomInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """An ``odomN`` input: nav_msgs/Odometry, pose and twist parts gated apart."""
+
+    pose_rejection_threshold: Threshold = math.inf
+    twist_rejection_threshold: Threshold = math.inf
+
+
+class ImuInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """An ``imuN`` input: orientation, angular velocity, linear acceleration."""
+
+    pose_rejection_threshold: Threshold = math.inf
+    angular_velocity_rejection_threshold: Threshold = math.inf
+    linear_acceleration_rejection_threshold: Threshold = math.inf
+    remove_gravitational_acceleration: bool = False
+
+
+class TwistInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """A ``twistN`` input: geometry_msgs/TwistWithCovarianceStamped."""
+
+    twist_rejection_threshold: Threshold = math.inf
+
+
+class PoseInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """A ``poseN`` input: geometry_msgs/PoseWithCovarianceStamped."""
+
+    pose_rejection_threshold: Threshold = math.inf
+
+
+class FusionConfig(
+    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
+):
+    """The ``[fusion]`` section: the seed's Appendix D as defaults.
+
+    ``frequency`` [Hz] is the output rate; ``sensor_timeout`` [s] is how long
+    the filter waits for any measurement before it predicts without one;
+    ``history_length_s`` [s] bounds the saved states used to replay late
+    measurements (0 turns replay off: late measurements are then counted as
+    too old). ``process_noise_covariance`` [units²/s, multiplied by Δt as in
+    robot_localization] and ``initial_estimate_covariance`` take 15 diagonal
+    entries or a full row-major 15 × 15 matrix.
+    """
+
+    frequency: Positive = 50.0
+    sensor_timeout: Positive = 0.1
+    transform_time_offset: float = 0.0
+    two_d_mode: bool = True
+    print_diagnostics: bool = True
+    publish_tf: bool = True
+    predict_to_current_time: bool = False
+    map_frame: str = "map"
+    odom_frame: str = "odom"
+    base_link_frame: str = "base_link"
+    world_frame: str = "odom"
+    history_length_s: NonNegative = 1.0
+    gravitational_acceleration: Positive = 9.80665
+    process_noise_covariance: list[float] = msgspec.field(
+        default_factory=lambda: list(_DEFAULT_PROCESS_NOISE)
+    )
+    initial_estimate_covariance: list[float] = msgspec.field(
+        default_factory=lambda: [1e-9] * STATE_SIZE
+    )
+    odom: list[OdomInput] = msgspec.field(
+        default_factory=lambda: [
+            OdomInput(
+                key="odom/wheel",
+                config=list(_ODOM0_CONFIG),
+                differential=True,
+                queue_size=10,
+            )
+        ]
+    )
+    imu: list[ImuInput] = msgspec.field(
+        default_factory=lambda: [
+            ImuInput(
+                key="imu/phone",
+                config=list(_IMU0_CONFIG),
+                differential=False,
+                queue_size=10,
+                remove_gravitational_acceleration=True,
+            )
+        ]
+    )
+    twist: list[TwistInput] = msgspec.field(default_factory=list)
+    pose: list[PoseInput] = msgspec.field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        _check_covariance("process_noise_covariance", self.process_noise_covariance)
+        _check_covariance(
+            "initial_estimate_covariance", self.initial_estimate_covariance
+        )
+        if self.world_frame not in (self.odom_frame, self.map_frame):
+            raise ValueError(
+                f"world_frame: expected odom_frame {self.odom_frame!r} or "
+                f"map_frame {self.map_frame!r}, got {self.world_frame!r}"
+            )
+        keys = [inp.key for inp in (*self.odom, *self.imu, *self.twist, *self.pose)]
+        repeated = sorted({k for k in keys if keys.count(k) > 1})
+        if repeated:
+            raise ValueError(
+                f"inputs: expected each key to feed one input, repeated {repeated}"
+            )

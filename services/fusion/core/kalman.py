@@ -1,0 +1,116 @@
+"""Kalman predict and gated update primitives for row-selection measurements.
+
+Why not ``filterpy.kalman.ExtendedKalmanFilter`` itself: its ``update``
+applies the correction before anything can look at the innovation, so the
+Mahalanobis gate robot_localization applies *before* correcting
+(``filter_base.cpp``, ``checkMahalanobisThreshold``) would need a second,
+duplicate computation of S; its ``predict`` is the linear ``x = F·x`` (our
+motion model is not); and every call deep-copies ``z`` and the prior and
+posterior, which costs more than the algebra on an 8-element state. The
+equations are filterpy's (``filterpy.kalman.update``, Joseph form) and the
+tests check our numbers against it.
+
+robot_localization's measurement model is a selection of state members,
+``H = I[idx]``, so ``H·P·Hᵀ = P[idx, idx]`` and ``P·Hᵀ = P[:, idx]`` are taken
+by indexing instead of matrix products.
+
+Symbols (``ekf.cpp``, ``Ekf::correct``): x state, P its covariance, z the
+measured members, R their covariance, y = z − H·x the innovation (angles
+wrapped), S = H·P·Hᵀ + R, K = P·Hᵀ·S⁻¹, d² = yᵀ·S⁻¹·y.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from .rotation import wrap_array
+
+
+class Outcome(Enum):
+    """What an update did."""
+
+    APPLIED = "applied"
+    OUTLIER = "outlier"  # d² at or beyond the threshold²: state unchanged
+    SINGULAR = "singular"  # S not invertible or the result not finite
+
+
+@dataclass(frozen=True, slots=True)
+class Update:
+    """The posterior of one update (the prior itself unless ``APPLIED``)."""
+
+    outcome: Outcome
+    state: np.ndarray
+    covariance: np.ndarray
+    mahalanobis_sq: float
+
+
+def predict_covariance(
+    covariance: np.ndarray, jacobian: np.ndarray, noise: np.ndarray
+) -> np.ndarray:
+    """``P' = F·P·Fᵀ + Q``, symmetrised (``ekf.cpp`` step 3).
+
+    ``noise`` is the already-scaled process noise (robot_localization uses
+    ``Q·Δt``).
+    """
+    p = jacobian @ covariance @ jacobian.T
+    p += noise
+    return 0.5 * (p + p.T)
+
+
+def gated_update(
+    state: np.ndarray,
+    covariance: np.ndarray,
+    members: np.ndarray,
+    measured: np.ndarray,
+    measured_covariance: np.ndarray,
+    angle_mask: np.ndarray,
+    threshold_sigma: float,
+) -> Update:
+    """Correct with a measurement of the state entries ``members``.
+
+    Parameters
+    ----------
+    state, covariance
+        Prior x (n,) and P (n, n); not modified.
+    members
+        Positions in ``state`` that the measurement observes (m,).
+    measured, measured_covariance
+        z (m,) and R (m, m), same units as the state entries.
+    angle_mask
+        (m,) booleans: which innovations are angles to wrap into [-π, π).
+    threshold_sigma
+        Mahalanobis gate in standard deviations: the update is refused when
+        d² ≥ threshold² (robot_localization's ``*_rejection_threshold``);
+        ``inf`` accepts everything.
+    """
+    ph = covariance[:, members]
+    s = ph[members] + measured_covariance
+    y = measured - state[members]
+    if angle_mask.any():
+        y[angle_mask] = wrap_array(y[angle_mask])
+    try:
+        s_inv = np.linalg.inv(s)
+    except np.linalg.LinAlgError:
+        return Update(Outcome.SINGULAR, state, covariance, float("nan"))
+    d2 = float(y @ s_inv @ y)
+    if not np.isfinite(d2) or d2 < 0.0:
+        return Update(Outcome.SINGULAR, state, covariance, d2)
+    if d2 >= threshold_sigma * threshold_sigma:
+        return Update(Outcome.OUTLIER, state, covariance, d2)
+    gain = ph @ s_inv
+    new_state = state + gain @ y
+    # Joseph form (I − K·H)·P·(I − K·H)ᵀ + K·R·Kᵀ keeps P symmetric PSD
+    # when K is rounded (ekf.cpp step 4; filterpy.kalman.update).
+    i_kh = np.eye(len(state))
+    i_kh[:, members] -= gain
+    new_cov = i_kh @ covariance @ i_kh.T
+    new_cov += gain @ measured_covariance @ gain.T
+    new_cov = 0.5 * (new_cov + new_cov.T)
+    if not (np.isfinite(new_state).all() and np.isfinite(new_cov).all()):
+        return Update(Outcome.SINGULAR, state, covariance, d2)
+    if (np.diagonal(new_cov) <= 0.0).any():
+        return Update(Outcome.SINGULAR, state, covariance, d2)
+    return Update(Outcome.APPLIED, new_state, new_cov, d2)

@@ -1,0 +1,373 @@
+"""Turn one sensor message into the parts the filter corrects with.
+
+This is robot_localization's ``RosFilter::prepare{Pose,Twist,Acceleration}``
+(``ros_filter.cpp``) without tf: a message is split into parts that are
+gated and applied separately — an odometry message into pose and twist, an
+IMU message into orientation, angular velocity and linear acceleration —
+each keeping only the members its 15-boolean config vector selects (and, in
+two_d_mode, the planar ones). Per input:
+
+- ``differential``: the pose delta between consecutive messages,
+  ``T_prev⁻¹·T_cur``, divided by their Δt becomes a body-frame twist
+  measurement of the selected members' rates (ros_filter.cpp step 7). Its
+  covariance is robot_localization's ``(Σ_cur + Σ_prev)·Δt``: a heuristic
+  (a velocity variance would be Σ_Δ/Δt²), kept so ported configs weigh
+  their inputs as they did under ROS.
+- ``relative``: poses are taken relative to the input's first pose,
+  ``T_first⁻¹·T_cur`` (step 7g).
+- ``remove_gravitational_acceleration``: ``a − Rᵀ·(0, 0, g)`` with R the
+  IMU's own orientation, or the filter's when the IMU reports none.
+
+Measurement covariances are sanitised as ``ekf.cpp`` does: negative
+variances take their absolute value, variances below 1e-9 become 1e-9.
+Parts with NaN/inf in a used value or covariance are refused (counted as
+``invalid``), not partly applied.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import ImuInput, OdomInput, PoseInput, TwistInput
+from .errors import MeasurementShapeError, UnknownSensorError
+from .layout import Layout, S
+from .measurements import (
+    ImuMeasurement,
+    Measurement,
+    OdomMeasurement,
+    PoseMeasurement,
+    TwistMeasurement,
+)
+from .rotation import matrix_to_rpy, quaternion_to_matrix, rpy_to_matrix
+
+# ekf.cpp, Ekf::correct: "no measurement can be completely without error".
+_MIN_VARIANCE = 1e-9
+
+Input = OdomInput | ImuInput | TwistInput | PoseInput
+
+
+@dataclass(frozen=True, slots=True)
+class Part:
+    """One gated correction: z and R for some members of the filter state.
+
+    ``positions`` index the filter's (possibly planar) state; ``angles``
+    marks which of them are angles whose innovation wraps.
+    """
+
+    sensor: str
+    stamp_ns: int
+    positions: np.ndarray
+    measured: np.ndarray
+    covariance: np.ndarray
+    angles: np.ndarray
+    threshold_sigma: float
+
+
+@dataclass(slots=True)
+class Prepared:
+    """The parts of one message, and how many parts had to be refused."""
+
+    parts: list[Part] = field(default_factory=list)
+    invalid: int = 0
+
+
+@dataclass(slots=True)
+class _Pose:
+    rotation: np.ndarray
+    position: np.ndarray
+    covariance: np.ndarray
+    stamp_ns: int
+
+
+class _Selection:
+    """Members of one part kept by the config vector and the layout."""
+
+    __slots__ = ("local", "positions", "angles", "members")
+
+    def __init__(self, config: list[bool], members: range, layout: Layout) -> None:
+        kept = [m for m in members if config[m] and layout.kept(m)]
+        first = members.start
+        self.members = np.array(kept, dtype=np.intp)
+        self.local = np.array([m - first for m in kept], dtype=np.intp)
+        self.positions = np.array([layout.position[m] for m in kept], dtype=np.intp)
+        self.angles = np.array(
+            [m in (S.ROLL, S.PITCH, S.YAW) for m in kept], dtype=bool
+        )
+
+    def __bool__(self) -> bool:
+        return len(self.members) > 0
+
+
+def _vector(value: object, size: int, what: str, sensor: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (size,):
+        raise MeasurementShapeError(
+            f"{sensor}: expected {what} of shape ({size},), got {array.shape}"
+        )
+    return array
+
+
+def _matrix(value: object, size: int, what: str, sensor: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (size, size):
+        raise MeasurementShapeError(
+            f"{sensor}: expected {what} of shape ({size}, {size}), got {array.shape}"
+        )
+    return array
+
+
+def _sanitised(covariance: np.ndarray) -> np.ndarray:
+    r = 0.5 * (covariance + covariance.T)
+    diagonal = np.abs(np.diagonal(r))
+    np.fill_diagonal(r, np.maximum(diagonal, _MIN_VARIANCE))
+    return r
+
+
+class Preparer:
+    """Prepares the messages of one input section (holds its pose memory).
+
+    Parameters
+    ----------
+    sensor
+        The input's name, ``odom0``, ``imu1`` ...
+    spec
+        Its config section.
+    layout
+        The filter's state layout (two_d_mode or not).
+    gravity_mps2
+        ``gravitational_acceleration`` [m/s²].
+    """
+
+    def __init__(
+        self, sensor: str, spec: Input, layout: Layout, gravity_mps2: float
+    ) -> None:
+        self.sensor = sensor
+        self.spec = spec
+        self._gravity = gravity_mps2
+        config = list(spec.config)
+        if isinstance(spec, ImuInput):
+            # An IMU measures no position or linear velocity (ros_filter.cpp,
+            # imuCallback, clears those members of its update vector).
+            for member in (S.X, S.Y, S.Z, S.VX, S.VY, S.VZ):
+                config[member] = False
+        if spec.differential:
+            # Pose members turn into the matching rates (ros_filter.cpp 7d).
+            shifted = [False] * 6 + list(config[0:6]) + [False] * 3
+            self._pose = _Selection(shifted, range(6, 12), layout)
+        else:
+            self._pose = _Selection(config, range(0, 6), layout)
+        self._twist = _Selection(config, range(6, 12), layout)
+        self._accel = _Selection(config, range(12, 15), layout)
+        self._previous: _Pose | None = None
+        self._first: _Pose | None = None
+
+    def forget(self) -> None:
+        """Drop the differential and relative memory (after set_pose)."""
+        self._previous = None
+        self._first = None
+
+    def prepare(self, message: Measurement, orientation_rpy: np.ndarray) -> Prepared:
+        """Split ``message`` into parts; ``orientation_rpy`` is the filter's."""
+        out = Prepared()
+        spec = self.spec
+        match message:
+            case OdomMeasurement() if isinstance(spec, OdomInput):
+                self._pose_part(
+                    out, message, message.pose, message.pose_covariance,
+                    spec.pose_rejection_threshold,
+                )  # fmt: skip
+                self._vector_part(
+                    out, message, self._twist, message.twist,
+                    message.twist_covariance, 6, spec.twist_rejection_threshold,
+                )  # fmt: skip
+            case PoseMeasurement() if isinstance(spec, PoseInput):
+                self._pose_part(
+                    out, message, message.pose, message.pose_covariance,
+                    spec.pose_rejection_threshold,
+                )  # fmt: skip
+            case TwistMeasurement() if isinstance(spec, TwistInput):
+                self._vector_part(
+                    out, message, self._twist, message.twist,
+                    message.twist_covariance, 6, spec.twist_rejection_threshold,
+                )  # fmt: skip
+            case ImuMeasurement() if isinstance(spec, ImuInput):
+                self._imu_parts(out, message, spec, orientation_rpy)
+            case _:
+                raise UnknownSensorError(
+                    f"{self.sensor}: expected a measurement for a "
+                    f"{type(spec).__name__}, got {type(message).__name__}"
+                )
+        return out
+
+    def _vector_part(
+        self,
+        out: Prepared,
+        message: Measurement,
+        selection: _Selection,
+        values: object,
+        covariance: object,
+        size: int,
+        threshold: float,
+    ) -> None:
+        if not selection:
+            return
+        v = _vector(values, size, "values", self.sensor)
+        c = _matrix(covariance, size, "covariance", self.sensor)
+        local = selection.local
+        z = v[local]
+        r = c[np.ix_(local, local)]
+        if not (np.isfinite(z).all() and np.isfinite(r).all()):
+            out.invalid += 1
+            return
+        out.parts.append(
+            Part(
+                sensor=self.sensor,
+                stamp_ns=message.stamp_ns,
+                positions=selection.positions,
+                measured=z,
+                covariance=_sanitised(r),
+                angles=selection.angles,
+                threshold_sigma=threshold,
+            )
+        )
+
+    def _pose_part(
+        self,
+        out: Prepared,
+        message: Measurement,
+        pose: object,
+        covariance: object,
+        threshold: float,
+    ) -> None:
+        if not self._pose:
+            return
+        p = _vector(pose, 6, "pose", self.sensor)
+        c = _matrix(covariance, 6, "pose covariance", self.sensor)
+        if not (self.spec.differential or self.spec.relative):
+            self._vector_part(out, message, self._pose, p, c, 6, threshold)
+            return
+        if not (np.isfinite(p).all() and np.isfinite(c).all()):
+            out.invalid += 1
+            return
+        current = _Pose(
+            rotation=rpy_to_matrix(float(p[3]), float(p[4]), float(p[5])),
+            position=p[0:3],
+            covariance=c,
+            stamp_ns=message.stamp_ns,
+        )
+        self._relative_or_differential(out, current, threshold)
+
+    def _imu_parts(
+        self,
+        out: Prepared,
+        message: ImuMeasurement,
+        spec: ImuInput,
+        orientation_rpy: np.ndarray,
+    ) -> None:
+        rotation = None
+        q = message.orientation
+        oc = _matrix(message.orientation_covariance, 3, "orientation covariance",
+                     self.sensor)  # fmt: skip
+        if q is not None and oc[0, 0] != -1.0:
+            q = _vector(q, 4, "orientation", self.sensor)
+            norm = float(np.linalg.norm(q))
+            if np.isfinite(norm) and norm > 0.0:
+                rotation = quaternion_to_matrix(q / norm)
+            elif self._pose:
+                out.invalid += 1
+        if rotation is not None and self._pose:
+            if not np.isfinite(oc).all():
+                out.invalid += 1
+            else:
+                cov6 = np.zeros((6, 6))
+                cov6[3:6, 3:6] = oc
+                current = _Pose(
+                    rotation=rotation,
+                    position=np.zeros(3),
+                    covariance=cov6,
+                    stamp_ns=message.stamp_ns,
+                )
+                if spec.differential or spec.relative:
+                    self._relative_or_differential(
+                        out, current, spec.pose_rejection_threshold
+                    )
+                else:
+                    pose = np.concatenate([np.zeros(3), matrix_to_rpy(rotation)])
+                    self._vector_part(
+                        out, message, self._pose, pose, cov6, 6,
+                        spec.pose_rejection_threshold,
+                    )  # fmt: skip
+        self._vector_part(
+            out, message, self._twist,
+            np.concatenate([np.zeros(3), _vector(message.angular_velocity, 3,
+                                                 "angular velocity", self.sensor)]),
+            _padded(_matrix(message.angular_velocity_covariance, 3,
+                            "angular velocity covariance", self.sensor)),
+            6, spec.angular_velocity_rejection_threshold,
+        )  # fmt: skip
+        if not self._accel:
+            return
+        acc = _vector(message.linear_acceleration, 3, "linear acceleration",
+                      self.sensor)  # fmt: skip
+        if spec.remove_gravitational_acceleration:
+            if rotation is None:
+                rotation = rpy_to_matrix(*(float(a) for a in orientation_rpy))
+            acc = acc - rotation.T @ np.array([0.0, 0.0, self._gravity])
+        self._vector_part(
+            out, message, self._accel, acc,
+            message.linear_acceleration_covariance, 3,
+            spec.linear_acceleration_rejection_threshold,
+        )  # fmt: skip
+
+    def _relative_or_differential(
+        self, out: Prepared, current: _Pose, threshold: float
+    ) -> None:
+        selection = self._pose
+        if self.spec.differential:
+            previous, self._previous = self._previous, current
+            if previous is None:
+                return
+            dt_s = (current.stamp_ns - previous.stamp_ns) * 1e-9
+            rot_t = previous.rotation.T
+            delta_position = rot_t @ (current.position - previous.position)
+            delta_rpy = matrix_to_rpy(rot_t @ current.rotation)
+            values = np.concatenate([delta_position, delta_rpy]) / dt_s
+            covariance = (current.covariance + previous.covariance) * dt_s
+        else:
+            if self._first is None:
+                self._first = current
+            first = self._first
+            rot_t = first.rotation.T
+            values = np.concatenate(
+                [
+                    rot_t @ (current.position - first.position),
+                    matrix_to_rpy(rot_t @ current.rotation),
+                ]
+            )
+            covariance = current.covariance
+        local = selection.local
+        z = values[local]
+        r = covariance[np.ix_(local, local)]
+        if not (np.isfinite(z).all() and np.isfinite(r).all()):
+            out.invalid += 1
+            return
+        out.parts.append(
+            Part(
+                sensor=self.sensor,
+                stamp_ns=current.stamp_ns,
+                positions=selection.positions,
+                measured=z,
+                covariance=_sanitised(r),
+                angles=selection.angles,
+                threshold_sigma=threshold,
+            )
+        )
+
+
+def _padded(covariance3: np.ndarray) -> np.ndarray:
+    """A (3, 3) angular covariance placed in the rotational block of (6, 6)."""
+    c = np.zeros((6, 6))
+    c[3:6, 3:6] = covariance3
+    return c
