@@ -24,6 +24,7 @@ grows by Q·Δt; a step whose result is not finite is undone and counted in
 from __future__ import annotations
 
 from collections import deque
+from enum import Enum
 
 import numpy as np
 
@@ -57,6 +58,12 @@ def _covariance_matrix(name: str, values: list[float]) -> np.ndarray:
             f"smallest eigenvalue is {smallest}"
         )
     return matrix
+
+
+class _Arrival(Enum):
+    IN_ORDER = "in order"
+    REPLAYED = "replayed"
+    TOO_OLD = "too old"
 
 
 class _Sensor:
@@ -162,8 +169,9 @@ class Ekf:
         sensor.last_stamp_ns = stamp
         sensor.stamps.append(stamp)
         sensor.invalid += prepared.invalid
-        for part in prepared.parts:
-            self._insert(sensor, part)
+        arrivals = {self._insert(sensor, part) for part in prepared.parts}
+        sensor.too_old += _Arrival.TOO_OLD in arrivals
+        sensor.replayed += _Arrival.REPLAYED in arrivals
 
     def enqueue(self, measurement: Measurement) -> None:
         """Queue a measurement for the next :meth:`update` (``queue_size``)."""
@@ -306,21 +314,19 @@ class Ekf:
                 sensor.invalid += 1
         self._record(part)
 
-    def _insert(self, sensor: _Sensor, part: Part) -> None:
+    def _insert(self, sensor: _Sensor, part: Part) -> _Arrival:
         if not self._initialized:
             self._initialize(part)
             sensor.applied += 1
             self._record(part)
-            return
+            return _Arrival.IN_ORDER
         if part.stamp_ns >= self._t_ns:
             self._apply(sensor, part)
-            return
+            return _Arrival.IN_ORDER
         rewind = self._history.rewind(part.stamp_ns)
         if rewind is None:
-            sensor.too_old += 1
-            return
+            return _Arrival.TOO_OLD
         self.rewinds += 1
-        sensor.replayed += 1
         base = rewind.base
         self._x, self._p, self._t_ns = base.state, base.covariance, base.stamp_ns
         self._apply(sensor, part)
@@ -330,6 +336,7 @@ class Ekf:
                 self._record(None)
             else:
                 self._apply(None, entry.event)
+        return _Arrival.REPLAYED
 
     # ----------------------------------------------------------- outputs
 

@@ -21,6 +21,7 @@ wrapped), S = H·P·Hᵀ + R, K = P·Hᵀ·S⁻¹, d² = yᵀ·S⁻¹·y.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum
 
@@ -91,12 +92,18 @@ def gated_update(
     y = measured - state[members]
     if angle_mask.any():
         y[angle_mask] = wrap_array(y[angle_mask])
-    try:
-        s_inv = np.linalg.inv(s)
-    except np.linalg.LinAlgError:
-        return Update(Outcome.SINGULAR, state, covariance, float("nan"))
+    if len(y) == 1:
+        s00 = float(s[0, 0])
+        if not s00 > 0.0:
+            return Update(Outcome.SINGULAR, state, covariance, float("nan"))
+        s_inv = np.array([[1.0 / s00]])
+    else:
+        try:
+            s_inv = np.linalg.inv(s)
+        except np.linalg.LinAlgError:
+            return Update(Outcome.SINGULAR, state, covariance, float("nan"))
     d2 = float(y @ s_inv @ y)
-    if not np.isfinite(d2) or d2 < 0.0:
+    if not math.isfinite(d2) or d2 < 0.0:
         return Update(Outcome.SINGULAR, state, covariance, d2)
     if d2 >= threshold_sigma * threshold_sigma:
         return Update(Outcome.OUTLIER, state, covariance, d2)
@@ -104,13 +111,25 @@ def gated_update(
     new_state = state + gain @ y
     # Joseph form (I − K·H)·P·(I − K·H)ᵀ + K·R·Kᵀ keeps P symmetric PSD
     # when K is rounded (ekf.cpp step 4; filterpy.kalman.update).
-    i_kh = np.eye(len(state))
+    i_kh = _identity(len(state))
     i_kh[:, members] -= gain
     new_cov = i_kh @ covariance @ i_kh.T
     new_cov += gain @ measured_covariance @ gain.T
     new_cov = 0.5 * (new_cov + new_cov.T)
-    if not (np.isfinite(new_state).all() and np.isfinite(new_cov).all()):
+    # One sum catches any NaN or inf in either result.
+    if not math.isfinite(float(new_state.sum()) + float(new_cov.sum())):
         return Update(Outcome.SINGULAR, state, covariance, d2)
-    if (np.diagonal(new_cov) <= 0.0).any():
+    if float(np.diagonal(new_cov).min()) <= 0.0:
         return Update(Outcome.SINGULAR, state, covariance, d2)
     return Update(Outcome.APPLIED, new_state, new_cov, d2)
+
+
+_IDENTITIES: dict[int, np.ndarray] = {}
+
+
+def _identity(n: int) -> np.ndarray:
+    """A fresh n × n identity (copied from a cached one: cheaper than np.eye)."""
+    eye = _IDENTITIES.get(n)
+    if eye is None:
+        eye = _IDENTITIES[n] = np.eye(n)
+    return eye.copy()

@@ -113,15 +113,17 @@ class FilterState(msgspec.Struct, frozen=True, kw_only=True):
 class SensorStatus(msgspec.Struct, frozen=True, kw_only=True):
     """Diagnostics of one input, robot_localization's per-topic diagnostics.
 
-    Counts are of messages (``received``, ``out_of_order``: not newer than
-    the sensor's previous message, ``dropped``: pushed out of a full queue)
-    and of measurement parts — an odometry message has a pose and a twist
-    part, an IMU message orientation, angular velocity and acceleration
-    parts — (``applied``, ``outliers``: refused by the Mahalanobis gate,
-    ``invalid``: NaN/inf values or a covariance that cannot be used,
-    ``too_old``: older than the saved history, ``replayed``: late but
-    inside the history, applied by rewinding and replaying). ``timed_out``
-    is true when nothing came for longer than ``sensor_timeout``.
+    Counts of messages: ``received``; ``out_of_order`` (not newer than the
+    input's previous message, ignored); ``dropped`` (pushed out of a full
+    queue); ``too_old`` (older than the saved history, not applied);
+    ``replayed`` (late but inside the history: applied by rewinding and
+    replaying). Counts of measurement parts — an odometry message has a
+    pose and a twist part, an IMU message orientation, angular velocity and
+    acceleration parts: ``applied``; ``outliers`` (refused by the
+    Mahalanobis gate); ``invalid`` (NaN/inf values or a covariance that
+    cannot be used). ``timed_out`` is true when nothing came for longer
+    than ``sensor_timeout``; ``rate_hz`` is over the last ``queue_size``
+    messages.
     """
 
     sensor: str

@@ -8,11 +8,14 @@ each keeping only the members its 15-boolean config vector selects (and, in
 two_d_mode, the planar ones). Per input:
 
 - ``differential``: the pose delta between consecutive messages,
-  ``T_prev⁻¹·T_cur``, divided by their Δt becomes a body-frame twist
-  measurement of the selected members' rates (ros_filter.cpp step 7). Its
-  covariance is robot_localization's ``(Σ_cur + Σ_prev)·Δt``: a heuristic
-  (a velocity variance would be Σ_Δ/Δt²), kept so ported configs weigh
-  their inputs as they did under ROS.
+  ``T_prev⁻¹·T_cur``, over their Δt becomes a body-frame twist measurement
+  of the selected members' rates (ros_filter.cpp step 7). robot_localization
+  divides the delta by Δt, which measures the chord of an arc; in
+  two_d_mode the SE(2) logarithm is used instead, ``v = V(Δψ)⁻¹·Δp/Δt``
+  with ``V(θ)⁻¹ = iθ/(e^{iθ} − 1)`` in complex notation, exact for a
+  constant body twist. The covariance is robot_localization's
+  ``(Σ_cur + Σ_prev)·Δt``: a heuristic (a velocity variance would be
+  Σ_Δ/Δt²), kept so ported configs weigh their inputs as they did.
 - ``relative``: poses are taken relative to the input's first pose,
   ``T_first⁻¹·T_cur`` (step 7g).
 - ``remove_gravitational_acceleration``: ``a − Rᵀ·(0, 0, g)`` with R the
@@ -26,6 +29,8 @@ Parts with NaN/inf in a used value or covariance are refused (counted as
 
 from __future__ import annotations
 
+import cmath
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -120,8 +125,9 @@ def _matrix(value: object, size: int, what: str, sensor: str) -> np.ndarray:
 
 def _sanitised(covariance: np.ndarray) -> np.ndarray:
     r = 0.5 * (covariance + covariance.T)
-    diagonal = np.abs(np.diagonal(r))
-    np.fill_diagonal(r, np.maximum(diagonal, _MIN_VARIANCE))
+    diagonal = np.diagonal(r)
+    if float(diagonal.min()) < _MIN_VARIANCE:
+        np.fill_diagonal(r, np.maximum(np.abs(diagonal), _MIN_VARIANCE))
     return r
 
 
@@ -160,6 +166,7 @@ class Preparer:
             self._pose = _Selection(config, range(0, 6), layout)
         self._twist = _Selection(config, range(6, 12), layout)
         self._accel = _Selection(config, range(12, 15), layout)
+        self._planar = layout.size < 15
         self._previous: _Pose | None = None
         self._first: _Pose | None = None
 
@@ -217,8 +224,8 @@ class Preparer:
         c = _matrix(covariance, size, "covariance", self.sensor)
         local = selection.local
         z = v[local]
-        r = c[np.ix_(local, local)]
-        if not (np.isfinite(z).all() and np.isfinite(r).all()):
+        r = c[local][:, local]
+        if not math.isfinite(float(z.sum()) + float(r.sum())):
             out.invalid += 1
             return
         out.parts.append(
@@ -333,6 +340,8 @@ class Preparer:
             rot_t = previous.rotation.T
             delta_position = rot_t @ (current.position - previous.position)
             delta_rpy = matrix_to_rpy(rot_t @ current.rotation)
+            if self._planar:
+                delta_position[0:2] = _planar_log(delta_position, delta_rpy[2])
             values = np.concatenate([delta_position, delta_rpy]) / dt_s
             covariance = (current.covariance + previous.covariance) * dt_s
         else:
@@ -349,8 +358,8 @@ class Preparer:
             covariance = current.covariance
         local = selection.local
         z = values[local]
-        r = covariance[np.ix_(local, local)]
-        if not (np.isfinite(z).all() and np.isfinite(r).all()):
+        r = covariance[local][:, local]
+        if not math.isfinite(float(z.sum()) + float(r.sum())):
             out.invalid += 1
             return
         out.parts.append(
@@ -364,6 +373,16 @@ class Preparer:
                 threshold_sigma=threshold,
             )
         )
+
+
+def _planar_log(delta_position: np.ndarray, delta_yaw: float) -> np.ndarray:
+    """Body translation u with exp(u, Δψ) = the planar delta: V(Δψ)⁻¹·Δp."""
+    dp = complex(float(delta_position[0]), float(delta_position[1]))
+    if abs(delta_yaw) < 1e-6:
+        u = dp * complex(1.0, -0.5 * delta_yaw)
+    else:
+        u = dp * (1j * delta_yaw) / (cmath.exp(1j * delta_yaw) - 1.0)
+    return np.array([u.real, u.imag])
 
 
 def _padded(covariance3: np.ndarray) -> np.ndarray:

@@ -1,0 +1,133 @@
+"""Return-to-start and path errors of fused and wheel-only odometry on a loop.
+
+This is the measuring half of ``mecanav bench fusion``: whoever drives the
+simulator round the lab's tables hands the ground truth and the recorded
+wheel odometry and IMU messages to :func:`lab_loop_errors`.
+
+Both estimates live in their own ``odom`` frame, so each is compared with
+the truth after the rigid SE(2) transform that fits it best (least squares,
+Umeyama 1991 "Least-squares estimation of transformation parameters between
+two point patterns", without scale): the path RMSE is the absolute
+trajectory error of that fit, and the return error is the difference
+between the estimated and the true start-to-end displacement, rotated by
+the same fit (when the robot really returns to its start, the distance
+between the estimate's start and end).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import msgspec
+import numpy as np
+
+from ..config import FusionConfig
+from .ekf import Ekf
+from .measurements import ImuMeasurement, Measurement, OdomMeasurement
+
+
+class TruthPath(msgspec.Struct, frozen=True, kw_only=True):
+    """Ground truth of ``base_link`` in the world: (N,) arrays, stamps rising."""
+
+    stamp_ns: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    yaw_rad: np.ndarray
+
+
+class LoopErrors(msgspec.Struct, frozen=True, kw_only=True):
+    """The fusion benchmark's figures for one loop (names as BENCHMARKS.md)."""
+
+    return_error_fused_m: float
+    return_error_wheel_m: float
+    return_error_ratio: float
+    path_rmse_fused_m: float
+    path_rmse_wheel_m: float
+    messages: int
+
+
+class _Fit(msgspec.Struct, frozen=True):
+    rotation: np.ndarray
+    rmse_m: float
+
+
+class _Score(msgspec.Struct, frozen=True):
+    return_error_m: float
+    rmse_m: float
+
+
+def _fit_se2(estimate: np.ndarray, truth: np.ndarray) -> _Fit:
+    """Best rigid fit of (N, 2) ``estimate`` onto ``truth`` and its RMSE."""
+    me, mt = estimate.mean(axis=0), truth.mean(axis=0)
+    e, t = estimate - me, truth - mt
+    h = e.T @ t
+    angle = math.atan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1])
+    c, s = math.cos(angle), math.sin(angle)
+    rotation = np.array([[c, -s], [s, c]])
+    residual = e @ rotation.T - t
+    rmse = float(np.sqrt(np.mean(np.sum(residual**2, axis=1))))
+    return _Fit(rotation, rmse)
+
+
+def _score(stamps: np.ndarray, xy: np.ndarray, truth: TruthPath) -> _Score:
+    true_xy = np.column_stack(
+        [np.interp(stamps, truth.stamp_ns, truth.x_m),
+         np.interp(stamps, truth.stamp_ns, truth.y_m)]
+    )  # fmt: skip
+    fit = _fit_se2(xy, true_xy)
+    moved = fit.rotation @ (xy[-1] - xy[0])
+    true_moved = true_xy[-1] - true_xy[0]
+    return _Score(float(np.linalg.norm(moved - true_moved)), fit.rmse_m)
+
+
+def lab_loop_errors(
+    truth_path: TruthPath,
+    wheel_odom_msgs: Sequence[OdomMeasurement],
+    imu_msgs: Sequence[ImuMeasurement],
+    config: FusionConfig | None = None,
+) -> LoopErrors:
+    """Fuse a recorded loop and score it against the truth.
+
+    Parameters
+    ----------
+    truth_path
+        Where the robot really was, sampled finer than the messages.
+    wheel_odom_msgs
+        The wheel odometry (``odom/wheel``; its pose is the wheel-only
+        estimate), ``sensor`` naming its input in ``config``.
+    imu_msgs
+        The phone IMU (``imu/phone``), likewise.
+    config
+        The filter's configuration; the shipped default (Appendix D) if
+        ``None``.
+
+    Messages are fed in stamp order, each at its own stamp.
+    """
+    ekf = Ekf(config or FusionConfig())
+    messages: list[Measurement] = sorted(
+        [*wheel_odom_msgs, *imu_msgs], key=lambda m: m.stamp_ns
+    )
+    fused_stamps = []
+    fused_xy = []
+    for message in messages:
+        ekf.process(message)
+        if ekf.initialized:
+            state = ekf.state()
+            fused_stamps.append(state.stamp_ns)
+            fused_xy.append(state.position[0:2])
+    wheel_stamps = np.array([m.stamp_ns for m in wheel_odom_msgs], dtype=float)
+    wheel_xy = np.array([np.asarray(m.pose)[0:2] for m in wheel_odom_msgs])
+    fused = _score(np.array(fused_stamps, dtype=float), np.array(fused_xy), truth_path)
+    wheel = _score(wheel_stamps, wheel_xy, truth_path)
+    return_fused, return_wheel = fused.return_error_m, wheel.return_error_m
+    return LoopErrors(
+        return_error_fused_m=return_fused,
+        return_error_wheel_m=return_wheel,
+        return_error_ratio=(
+            return_fused / return_wheel if return_wheel > 0.0 else math.inf
+        ),
+        path_rmse_fused_m=fused.rmse_m,
+        path_rmse_wheel_m=wheel.rmse_m,
+        messages=len(messages),
+    )

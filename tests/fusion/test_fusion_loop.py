@@ -1,0 +1,76 @@
+"""The synthetic lab loop: fusion beats wheel odometry round the seed's table.
+
+Target from issue 6 / BENCHMARKS.md: fused return-to-start error ≤ 0.05 m
+and ≤ 0.5 × the wheel-only error (the seed measured about 17 cm, thesis
+§4.3). The loop is generated (services.fusion.synthetic), not simulated.
+"""
+
+import numpy as np
+import pytest
+
+from services.fusion.config import FusionConfig
+from services.fusion.core import Ekf
+from services.fusion.core.evaluation import TruthPath, _score, lab_loop_errors
+from services.fusion.synthetic import LoopSpec, lab_loop
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_fused_return_error_is_within_5cm_and_half_the_wheel_error(seed):
+    loop = lab_loop(np.random.default_rng(seed))
+    errors = lab_loop_errors(loop.truth, loop.wheel_odom, loop.imu)
+    assert errors.return_error_fused_m <= 0.05
+    assert errors.return_error_ratio <= 0.5
+    assert errors.path_rmse_fused_m < errors.path_rmse_wheel_m
+    assert errors.messages == len(loop.wheel_odom) + len(loop.imu)
+
+
+def test_perfect_odometry_scores_zero_error():
+    spec = LoopSpec(
+        laps=1, wheel_scale_x=0.0, wheel_scale_y=0.0, wheel_scale_yaw=0.0,
+        slip_yaw_per_m=0.0, wheel_noise_mps=0.0, wheel_noise_radps=0.0,
+    )  # fmt: skip
+    loop = lab_loop(np.random.default_rng(0), spec)
+    errors = lab_loop_errors(loop.truth, loop.wheel_odom, loop.imu)
+    assert errors.return_error_wheel_m < 1e-9
+    assert errors.path_rmse_wheel_m < 1e-9
+
+
+def test_scoring_ignores_the_estimate_frame():
+    """An estimate rotated and shifted as a whole scores as the truth does."""
+    truth = TruthPath(
+        stamp_ns=np.array([0, 10**9, 2 * 10**9, 3 * 10**9]),
+        x_m=np.array([0.0, 1.0, 1.0, 0.0]),
+        y_m=np.array([0.0, 0.0, 1.0, 0.0]),
+        yaw_rad=np.zeros(4),
+    )
+    c, s = np.cos(1.0), np.sin(1.0)
+    xy = np.column_stack([truth.x_m, truth.y_m]) @ np.array([[c, s], [-s, c]]) + 3.0
+    score = _score(truth.stamp_ns.astype(float), xy, truth)
+    assert score.return_error_m < 1e-12 and score.rmse_m < 1e-12
+
+
+def test_phone_imu_arriving_late_is_replayed_to_the_in_order_result():
+    """IMU over Wi-Fi arrives 40-120 ms after its stamp, in order (one TCP
+    stream); odometry on time. The filter starts on the first odometry."""
+    rng = np.random.default_rng(3)
+    loop = lab_loop(rng, LoopSpec(laps=1))
+    first = loop.wheel_odom[0].stamp_ns
+    phone = [m for m in loop.imu if m.stamp_ns > first]
+    stamps = np.array([m.stamp_ns for m in phone])
+    arrive = np.maximum.accumulate(
+        stamps + rng.uniform(0.04e9, 0.12e9, len(phone)).astype(np.int64)
+    )
+    arrivals = [(m.stamp_ns, m) for m in loop.wheel_odom]
+    arrivals += [(int(a), m) for m, a in zip(phone, arrive, strict=True)]
+    late = Ekf(FusionConfig())
+    for _, m in sorted(arrivals, key=lambda a: a[0]):
+        late.process(m)
+    in_order = Ekf(FusionConfig())
+    for m in sorted([*loop.wheel_odom, *phone], key=lambda m: m.stamp_ns):
+        in_order.process(m)
+    assert late.rewinds > 100
+    status = {s.sensor: s for s in late.sensor_status()}
+    assert status["imu0"].too_old == 0 and status["imu0"].out_of_order == 0
+    np.testing.assert_allclose(
+        late.state().state, in_order.state().state, rtol=0, atol=1e-9
+    )
