@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from filterpy.kalman import update as filterpy_update
 
 from services.fusion.core.kalman import Outcome, gated_update, predict_covariance
@@ -10,8 +11,6 @@ from services.fusion.core.kalman import Outcome, gated_update, predict_covarianc
 
 def _update(x, p, members, z, r, threshold=math.inf, angles=None):
     members = np.asarray(members, dtype=np.intp)
-    if angles is None:
-        angles = np.zeros(len(members), dtype=bool)
     return gated_update(
         np.asarray(x, float), np.asarray(p, float), members,
         np.asarray(z, float), np.asarray(r, float), angles, threshold,
@@ -47,15 +46,15 @@ def test_update_with_correlated_covariances_is_the_information_form():
     np.testing.assert_allclose(result.covariance, np.linalg.inv(info), rtol=1e-9)
 
 
-def test_partial_update_matches_filterpy_with_a_selection_matrix():
+@pytest.mark.parametrize("members", [[2, 3, 5], [4]])
+def test_partial_update_matches_filterpy_with_a_selection_matrix(members):
     rng = np.random.default_rng(1)
     a = rng.normal(size=(8, 8))
     p = a @ a.T + 0.01 * np.eye(8)
     x = rng.normal(size=8)
-    members = [2, 3, 5]
     h = np.eye(8)[members]
-    z = rng.normal(size=3)
-    r = np.diag([0.1, 0.2, 0.3])
+    z = rng.normal(size=len(members))
+    r = np.diag([0.1, 0.2, 0.3][: len(members)])
     ours = _update(x, p, members, z, r)
     x_ref, p_ref = filterpy_update(x, p, z, r, h)
     np.testing.assert_allclose(ours.state, x_ref, rtol=1e-10)
@@ -82,7 +81,7 @@ def test_yaw_innovation_wraps_across_pi():
     assert math.isclose(result.state[0], 3.1 + step / 2, rel_tol=1e-12)
 
 
-def test_predicted_covariance_is_f_p_ft_plus_q_and_symmetric():
+def test_predicted_covariance_is_f_p_ft_plus_q():
     rng = np.random.default_rng(2)
     f = np.eye(3) + 0.1 * rng.normal(size=(3, 3))
     a = rng.normal(size=(3, 3))
@@ -90,7 +89,6 @@ def test_predicted_covariance_is_f_p_ft_plus_q_and_symmetric():
     q = np.diag([0.1, 0.2, 0.3])
     out = predict_covariance(p, f, q)
     np.testing.assert_allclose(out, f @ p @ f.T + q, rtol=1e-12)
-    np.testing.assert_array_equal(out, out.T)
 
 
 def test_singular_innovation_covariance_is_refused():

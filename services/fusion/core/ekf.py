@@ -23,6 +23,7 @@ grows by Q·Δt; a step whose result is not finite is undone and counted in
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from enum import Enum
 
@@ -36,7 +37,7 @@ from .layout import STATE_SIZE, Layout, S
 from .measurements import FilterState, Measurement, SensorStatus, SetPose
 from .motion import planar_transition, spatial_transition
 from .prepare import Input, Part, Preparer
-from .rotation import rpy_to_quaternion, wrap_array
+from .rotation import rpy_to_quaternion, wrap, wrap_array
 
 
 def _covariance_matrix(name: str, values: list[float]) -> np.ndarray:
@@ -98,6 +99,7 @@ class Ekf:
         self._config = config
         layout = Layout(config.two_d_mode)
         self._layout = layout
+        self._angle_positions = [int(k) for k in layout.angles]
         self._transition = (
             planar_transition if config.two_d_mode else spatial_transition
         )
@@ -267,7 +269,7 @@ class Ekf:
         noise = self._q * dt_s
         step = self._transition(self._x, dt_s)
         covariance = predict_covariance(self._p, step.jacobian, noise)
-        if np.isfinite(step.state).all() and np.isfinite(covariance).all():
+        if math.isfinite(float(step.state.sum()) + float(covariance.sum())):
             self._x = step.state
             self._p = covariance
         else:
@@ -301,9 +303,11 @@ class Ekf:
             part.threshold_sigma,
         )
         if result.outcome is Outcome.APPLIED:
-            angles = self._layout.angles
             state = result.state
-            state[angles] = wrap_array(state[angles])
+            for k in self._angle_positions:
+                angle = float(state[k])
+                if not -math.pi <= angle < math.pi:
+                    state[k] = wrap(angle)
             self._x, self._p = state, result.covariance
         if sensor is not None:
             if result.outcome is Outcome.APPLIED:
@@ -355,7 +359,7 @@ class Ekf:
         full = np.zeros(STATE_SIZE)
         full[members] = self._x
         cov = self._p0_locked.copy()
-        cov[np.ix_(members, members)] = self._p
+        cov[np.ix_(members, members)] = 0.5 * (self._p + self._p.T)
         rpy = full[3:6].copy()
         return FilterState(
             stamp_ns=self._t_ns,

@@ -51,14 +51,15 @@ class Update:
 def predict_covariance(
     covariance: np.ndarray, jacobian: np.ndarray, noise: np.ndarray
 ) -> np.ndarray:
-    """``P' = F·P·Fᵀ + Q``, symmetrised (``ekf.cpp`` step 3).
+    """``P' = F·P·Fᵀ + Q`` (``ekf.cpp`` step 3).
 
     ``noise`` is the already-scaled process noise (robot_localization uses
-    ``Q·Δt``).
+    ``Q·Δt``). The product is symmetric up to rounding; :func:`gated_update`
+    and the filter's output symmetrise, so this hot path does not.
     """
     p = jacobian @ covariance @ jacobian.T
     p += noise
-    return 0.5 * (p + p.T)
+    return p
 
 
 def gated_update(
@@ -67,7 +68,7 @@ def gated_update(
     members: np.ndarray,
     measured: np.ndarray,
     measured_covariance: np.ndarray,
-    angle_mask: np.ndarray,
+    angle_mask: np.ndarray | None,
     threshold_sigma: float,
 ) -> Update:
     """Correct with a measurement of the state entries ``members``.
@@ -81,7 +82,8 @@ def gated_update(
     measured, measured_covariance
         z (m,) and R (m, m), same units as the state entries.
     angle_mask
-        (m,) booleans: which innovations are angles to wrap into [-π, π).
+        (m,) booleans: which innovations are angles to wrap into [-π, π);
+        ``None`` when none are.
     threshold_sigma
         Mahalanobis gate in standard deviations: the update is refused when
         d² ≥ threshold² (robot_localization's ``*_rejection_threshold``);
@@ -90,18 +92,14 @@ def gated_update(
     ph = covariance[:, members]
     s = ph[members] + measured_covariance
     y = measured - state[members]
-    if angle_mask.any():
+    if angle_mask is not None:
         y[angle_mask] = wrap_array(y[angle_mask])
     if len(y) == 1:
-        s00 = float(s[0, 0])
-        if not s00 > 0.0:
-            return Update(Outcome.SINGULAR, state, covariance, float("nan"))
-        s_inv = np.array([[1.0 / s00]])
-    else:
-        try:
-            s_inv = np.linalg.inv(s)
-        except np.linalg.LinAlgError:
-            return Update(Outcome.SINGULAR, state, covariance, float("nan"))
+        return _scalar_update(state, covariance, members, ph, s, y, threshold_sigma)
+    try:
+        s_inv = np.linalg.inv(s)
+    except np.linalg.LinAlgError:
+        return Update(Outcome.SINGULAR, state, covariance, float("nan"))
     d2 = float(y @ s_inv @ y)
     if not math.isfinite(d2) or d2 < 0.0:
         return Update(Outcome.SINGULAR, state, covariance, d2)
@@ -115,6 +113,50 @@ def gated_update(
     i_kh[:, members] -= gain
     new_cov = i_kh @ covariance @ i_kh.T
     new_cov += gain @ measured_covariance @ gain.T
+    return _checked(state, covariance, new_state, new_cov, d2)
+
+
+def _scalar_update(
+    state: np.ndarray,
+    covariance: np.ndarray,
+    members: np.ndarray,
+    ph: np.ndarray,
+    s: np.ndarray,
+    y: np.ndarray,
+    threshold_sigma: float,
+) -> Update:
+    """:func:`gated_update` for one measured member, with scalar algebra.
+
+    The same Joseph form, with H = eⱼᵀ and k = P·eⱼ/s: A = P − k·(P·eⱼ)ᵀ is
+    (I − k·eⱼᵀ)·P, and A·(I − k·eⱼᵀ)ᵀ = A − (A·eⱼ)·kᵀ.
+    """
+    s00 = float(s[0, 0])
+    y0 = float(y[0])
+    if not s00 > 0.0:
+        return Update(Outcome.SINGULAR, state, covariance, float("nan"))
+    d2 = y0 * y0 / s00
+    if not math.isfinite(d2):
+        return Update(Outcome.SINGULAR, state, covariance, d2)
+    if d2 >= threshold_sigma * threshold_sigma:
+        return Update(Outcome.OUTLIER, state, covariance, d2)
+    column = ph[:, 0]
+    gain = column * (1.0 / s00)
+    new_state = state + gain * y0
+    j = int(members[0])
+    a = covariance - np.outer(gain, column)
+    new_cov = a - np.outer(a[:, j], gain)
+    new_cov += np.outer(gain, gain) * (s00 - float(covariance[j, j]))
+    return _checked(state, covariance, new_state, new_cov, d2)
+
+
+def _checked(
+    state: np.ndarray,
+    covariance: np.ndarray,
+    new_state: np.ndarray,
+    new_cov: np.ndarray,
+    d2: float,
+) -> Update:
+    """Symmetrise the posterior; refuse it if it is not finite or not PD-ish."""
     new_cov = 0.5 * (new_cov + new_cov.T)
     # One sum catches any NaN or inf in either result.
     if not math.isfinite(float(new_state.sum()) + float(new_cov.sum())):

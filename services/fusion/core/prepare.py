@@ -58,7 +58,7 @@ class Part:
     """One gated correction: z and R for some members of the filter state.
 
     ``positions`` index the filter's (possibly planar) state; ``angles``
-    marks which of them are angles whose innovation wraps.
+    marks which of them are angles whose innovation wraps (``None``: none).
     """
 
     sensor: str
@@ -66,7 +66,7 @@ class Part:
     positions: np.ndarray
     measured: np.ndarray
     covariance: np.ndarray
-    angles: np.ndarray
+    angles: np.ndarray | None
     threshold_sigma: float
 
 
@@ -97,9 +97,8 @@ class _Selection:
         self.members = np.array(kept, dtype=np.intp)
         self.local = np.array([m - first for m in kept], dtype=np.intp)
         self.positions = np.array([layout.position[m] for m in kept], dtype=np.intp)
-        self.angles = np.array(
-            [m in (S.ROLL, S.PITCH, S.YAW) for m in kept], dtype=bool
-        )
+        angles = np.array([m in (S.ROLL, S.PITCH, S.YAW) for m in kept], dtype=bool)
+        self.angles = angles if angles.any() else None
 
     def __bool__(self) -> bool:
         return len(self.members) > 0
@@ -124,10 +123,12 @@ def _matrix(value: object, size: int, what: str, sensor: str) -> np.ndarray:
 
 
 def _sanitised(covariance: np.ndarray) -> np.ndarray:
-    r = 0.5 * (covariance + covariance.T)
-    diagonal = np.diagonal(r)
-    if float(diagonal.min()) < _MIN_VARIANCE:
-        np.fill_diagonal(r, np.maximum(np.abs(diagonal), _MIN_VARIANCE))
+    """Variances made usable (``ekf.cpp``); a fresh array either way."""
+    diagonal = np.diagonal(covariance)
+    if float(diagonal.min()) >= _MIN_VARIANCE:
+        return covariance
+    r = covariance.copy()
+    np.fill_diagonal(r, np.maximum(np.abs(diagonal), _MIN_VARIANCE))
     return r
 
 
