@@ -5,7 +5,7 @@ import tomllib
 
 import msgspec
 import pytest
-from conftest import vector
+from fusion_builders import vector
 
 from services.fusion.config import FusionConfig
 

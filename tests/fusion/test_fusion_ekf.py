@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import imu, odom, pose, vector
+from fusion_builders import imu, odom, pose, vector
 
 from services.fusion.config import FusionConfig, ImuInput, OdomInput, PoseInput
 from services.fusion.core import (
@@ -253,7 +253,8 @@ def test_gravity_is_removed_from_a_tilted_imu():
 # 1e308 and inf inputs overflow inside numpy on purpose; the filter must
 # refuse the results, numpy may say so.
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
-def test_a_burst_of_bad_inputs_never_puts_nan_in_the_state(rng):
+def test_a_burst_of_bad_inputs_never_puts_nan_in_the_state():
+    rng = np.random.default_rng(0)
     ekf = Ekf(FusionConfig())
     ekf.process(odom(0.0, twist=(0.1, 0, 0, 0, 0, 0)))
     bad = [np.nan, np.inf, -np.inf, 1e308, -1e-3, 0.0]

@@ -1,7 +1,6 @@
 """Builders for fusion test inputs: config vectors and core measurements."""
 
 import numpy as np
-import pytest
 
 from services.fusion.core import ImuMeasurement, OdomMeasurement, PoseMeasurement
 from services.fusion.core.rotation import rpy_to_quaternion
@@ -58,8 +57,3 @@ def imu(
         linear_acceleration=np.array(accel, dtype=float),
         linear_acceleration_covariance=np.eye(3) * var,
     )
-
-
-@pytest.fixture
-def rng():
-    return np.random.default_rng(0)
