@@ -1,0 +1,143 @@
+"""The fusion node over real Zenoh on loopback, on a test clock."""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+
+import pytest
+
+from mecanav.config import MecanavConfig
+from mecanav.runtime import Node, SettableClock
+from schemas import (
+    Imu,
+    Odometry,
+    Quaternion,
+    Twist,
+    TwistWithCovariance,
+    Vector3,
+)
+from services.fusion import node as fusion_node
+from tests.conftest import loopback
+
+PERIOD_NS = 20_000_000  # the default frequency, 50 Hz
+
+
+def _odom(stamp_ns: int, vx: float) -> Odometry:
+    return Odometry(
+        stamp_ns=stamp_ns,
+        frame_id="odom",
+        twist=TwistWithCovariance(
+            twist=Twist(linear=Vector3(x=vx)),
+            covariance=tuple((1e-4 if i % 7 == 0 else 0.0) for i in range(36)),
+        ),
+    )
+
+
+def _imu(stamp_ns: int, yaw: float) -> Imu:
+    return Imu(
+        stamp_ns=stamp_ns,
+        frame_id="phone",
+        orientation=Quaternion.from_yaw(yaw),
+        orientation_covariance=(1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4),
+        angular_velocity_covariance=(1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4),
+        linear_acceleration=Vector3(z=9.80665),
+        linear_acceleration_covariance=(1e-2, 0, 0, 0, 1e-2, 0, 0, 0, 1e-2),
+    )
+
+
+@pytest.fixture
+def running(port):
+    clock = SettableClock(start_ns=1_000_000_000)
+    config = MecanavConfig()
+    with (
+        Node("fusion", loopback(listen_port=port), clock=clock) as server,
+        Node("driver", loopback(connect_port=port)) as client,
+    ):
+        thread = threading.Thread(target=fusion_node.run, args=(config, server))
+        thread.start()
+        client.wait(0.5)
+        yield clock, client
+        server.stop()
+        thread.join(5)
+
+
+def test_node_publishes_odom_and_tf_at_frequency_from_wheels_and_phone(running):
+    clock, client = running
+    odom, tf, status = queue.Queue(), queue.Queue(), queue.Queue()
+    client.subscribe(client.keys.odom, odom.put)
+    client.subscribe(client.keys.tf("odom", "base_link"), tf.put)
+    client.subscribe(client.keys.status("fusion"), status.put)
+    client.wait(0.3)
+    wheel, phone = (
+        client.publisher(client.keys.odom_wheel),
+        client.publisher(client.keys.imu_phone),
+    )
+
+    def step() -> int:
+        now = clock.now_ns() + PERIOD_NS
+        wheel.put(_odom(now, vx=0.5))
+        phone.put(_imu(now - 5_000_000, yaw=0.0))
+        clock.set(now)
+        return now
+
+    # Until the first measurement reaches the filter nothing is published.
+    for _ in range(100):
+        step()
+        try:
+            first = odom.get(timeout=0.2)
+            break
+        except queue.Empty:
+            continue
+    else:
+        pytest.fail("no odom within 100 ticks")
+    ticks = 100
+    outputs = []
+    for _ in range(ticks):
+        step()
+        outputs.append(odom.get(timeout=5))
+    # One Odometry per tick: 100 in 2 s of the node's clock is 50 Hz.
+    assert len(outputs) == ticks
+    span_s = (outputs[-1].stamp_ns - first.stamp_ns) / 1e9
+    assert span_s == pytest.approx(ticks * PERIOD_NS / 1e9, abs=0.05)
+    last = outputs[-1]
+    assert (last.frame_id, last.child_frame_id) == ("odom", "base_link")
+    assert last.twist.twist.linear.x == pytest.approx(0.5, abs=1e-3)
+    travelled = last.pose.pose.position.x - first.pose.pose.position.x
+    assert travelled == pytest.approx(0.5 * span_s, abs=0.02)
+    assert math.isfinite(last.pose.covariance[0]) and len(last.pose.covariance) == 36
+    transform = tf.get(timeout=5)
+    assert (transform.frame_id, transform.child_frame_id) == ("odom", "base_link")
+    reports = [status.get(timeout=5)]
+    while not status.empty():
+        reports.append(status.get_nowait())
+    # Once a second of the node's clock: two or three over the drive.
+    assert len(reports) >= 2
+    diagnostics = reports[-1]
+    assert diagnostics.service == "fusion" and diagnostics.level == "ok"
+    assert diagnostics.values["odom0.received"] > 0
+    assert "imu0.rate_hz" in diagnostics.values
+
+
+def test_wire_messages_convert_to_core_measurements():
+    imu = fusion_node.to_measurement("imu0", _imu(5, yaw=0.7))
+    assert imu.orientation is not None
+    assert imu.orientation[2] == pytest.approx(math.sin(0.35))
+    blind = Imu(stamp_ns=6, orientation_covariance=(-1.0,) + (0.0,) * 8)
+    assert fusion_node.to_measurement("imu0", blind).orientation is None
+    odom = fusion_node.to_measurement("odom0", _odom(7, vx=0.3))
+    assert odom.twist[0] == 0.3 and odom.twist_covariance[0, 0] == 1e-4
+    assert odom.pose_covariance.shape == (6, 6)
+
+
+def test_twist_inputs_are_refused_until_a_twist_schema_exists(port):
+    from services.fusion.config import FusionConfig, TwistInput
+    from services.fusion.core import ConfigError
+
+    config = MecanavConfig(
+        fusion=FusionConfig(twist=[TwistInput(key="twist", config=[True] * 15)])
+    )
+    with Node("fusion", loopback(listen_port=port)) as server:
+        with pytest.raises(ConfigError, match="TwistWithCovarianceStamped"):
+            fusion_node.run(config, server)
