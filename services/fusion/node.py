@@ -63,7 +63,12 @@ def run(config: MecanavConfig, node: Node) -> None:
     for event in node.inputs(*inputs.values(), tick_s=1.0 / cfg.frequency):
         match event:
             case Sample(key=key, message=message):
-                ekf.enqueue(to_measurement(sensor_of[key], message))
+                try:
+                    measurement = to_measurement(sensor_of[key], message)
+                except ValueError as err:
+                    log.warning("dropped a message on %s: %s", key, err)
+                    continue
+                ekf.enqueue(measurement)
             case Tick(now_ns=now):
                 state = ekf.update(now)
                 if state.initialized:

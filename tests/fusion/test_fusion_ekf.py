@@ -5,6 +5,8 @@ import math
 import numpy as np
 import pytest
 from fusion_builders import imu, odom, pose, vector
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from services.fusion.config import FusionConfig, ImuInput, OdomInput, PoseInput
 from services.fusion.core import (
@@ -330,3 +332,53 @@ def test_unknown_sensor_wrong_type_and_wrong_shape_raise():
     )  # fmt: skip
     with pytest.raises(MeasurementShapeError, match=r"shape \(6,\)"):
         ekf.process(bad)
+
+
+@pytest.mark.parametrize("mode", ["differential", "relative"])
+def test_imu_orientation_in_differential_and_relative_modes(mode):
+    """A phone turning at 0.5 rad/s from a heading of 2 rad: differential
+    fuses the yaw rate, relative the yaw since the first sample."""
+    config = FusionConfig(
+        odom=[],
+        imu=[ImuInput(key="imu/phone", config=vector("yaw"), **{mode: True})],
+    )
+    ekf = Ekf(config)
+    for k in range(101):
+        t = 0.02 * k
+        ekf.process(imu(t, rpy=(0.0, 0.0, 2.0 + 0.5 * t), var=1e-6))
+    state = ekf.state()
+    if mode == "differential":
+        assert state.angular_velocity[2] == pytest.approx(0.5, abs=1e-6)
+        assert state.orientation_rpy[2] == pytest.approx(0.5 * 1.98, abs=1e-3)
+    else:
+        assert state.orientation_rpy[2] == pytest.approx(0.5 * 2.0, abs=1e-3)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    steps=st.lists(
+        st.tuples(
+            st.floats(1e-4, 0.5),  # Δt to the next message [s]
+            st.sampled_from(["odom", "imu", "predict"]),
+            st.floats(-2.0, 2.0),  # a value to measure
+            st.floats(1e-8, 1.0),  # its variance
+        ),
+        min_size=1,
+        max_size=40,
+    )
+)
+def test_covariance_stays_symmetric_positive_semidefinite(steps):
+    ekf = Ekf(FusionConfig())
+    t = 0.0
+    for dt, kind, value, var in steps:
+        t += dt
+        if kind == "odom":
+            ekf.process(odom(t, twist=(value, -value, 0, 0, 0, value), var=var))
+        elif kind == "imu":
+            ekf.process(imu(t, rpy=(0, 0, value), gyro=(0, 0, value), var=var))
+        else:
+            ekf.predict_to(round(t * 1e9))
+    cov = ekf.state().covariance
+    np.testing.assert_array_equal(cov, cov.T)
+    assert np.linalg.eigvalsh(cov).min() > -1e-9 * max(1.0, np.abs(cov).max())
+    assert np.isfinite(ekf.state().state).all()

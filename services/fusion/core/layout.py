@@ -6,6 +6,8 @@ from enum import IntEnum
 
 import numpy as np
 
+from ..config import STATE_SIZE
+
 
 class S(IntEnum):
     """Index of each state member, robot_localization's ``StateMember*`` order.
@@ -30,8 +32,6 @@ class S(IntEnum):
     AY = 13
     AZ = 14
 
-
-STATE_SIZE = 15
 
 #: Members two_d_mode keeps; the rest (z, roll, pitch and their rates, az)
 #: are locked at zero, which is what robot_localization's forceTwoD achieves
