@@ -167,7 +167,7 @@ class Ekf:
         if self._ignore_before_ns is not None and stamp <= self._ignore_before_ns:
             sensor.too_old += 1
             return
-        prepared = sensor.preparer.prepare(measurement, self._orientation_rpy())
+        prepared = sensor.preparer.prepare(measurement, self._orientation_rpy)
         sensor.last_stamp_ns = stamp
         sensor.stamps.append(stamp)
         sensor.invalid += prepared.invalid

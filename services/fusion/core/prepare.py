@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import cmath
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -176,8 +177,14 @@ class Preparer:
         self._previous = None
         self._first = None
 
-    def prepare(self, message: Measurement, orientation_rpy: np.ndarray) -> Prepared:
-        """Split ``message`` into parts; ``orientation_rpy`` is the filter's."""
+    def prepare(
+        self, message: Measurement, orientation_rpy: Callable[[], np.ndarray]
+    ) -> Prepared:
+        """Split ``message`` into parts.
+
+        ``orientation_rpy`` gives the filter's roll, pitch, yaw [rad]; it is
+        asked only to remove gravity from an IMU that reports no orientation.
+        """
         out = Prepared()
         spec = self.spec
         match message:
@@ -272,7 +279,7 @@ class Preparer:
         out: Prepared,
         message: ImuMeasurement,
         spec: ImuInput,
-        orientation_rpy: np.ndarray,
+        orientation_rpy: Callable[[], np.ndarray],
     ) -> None:
         rotation = None
         q = message.orientation
@@ -321,7 +328,7 @@ class Preparer:
                       self.sensor)  # fmt: skip
         if spec.remove_gravitational_acceleration:
             if rotation is None:
-                rotation = rpy_to_matrix(*(float(a) for a in orientation_rpy))
+                rotation = rpy_to_matrix(*(float(a) for a in orientation_rpy()))
             acc = acc - rotation.T @ np.array([0.0, 0.0, self._gravity])
         self._vector_part(
             out, message, self._accel, acc,
