@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from services.fusion.config import FusionConfig, ImuInput, OdomInput, PoseInput
 from services.fusion.core import (
+    BadPoseError,
     Ekf,
     ImuMeasurement,
     MeasurementShapeError,
@@ -310,6 +311,17 @@ def test_set_pose_restarts_there_and_ignores_older_messages():
     assert state.orientation_rpy[2] == 0.5 and state.linear_velocity[0] == 0.0
     ekf.process(imu(0.19))
     assert _status(ekf, "imu0").too_old == 1
+
+
+def test_a_bad_set_pose_is_refused_and_changes_nothing():
+    ekf = Ekf(FusionConfig())
+    ekf.process(odom(0.0, twist=(0.5, 0, 0, 0, 0, 0)))
+    before = ekf.state()
+    with pytest.raises(BadPoseError, match="finite"):
+        ekf.set_pose(SetPose(stamp_ns=1, pose=np.full(6, np.nan), covariance=np.eye(6)))
+    with pytest.raises(BadPoseError, match=r"shape \(6,\)"):
+        ekf.set_pose(SetPose(stamp_ns=1, pose=np.zeros(3), covariance=np.eye(6)))
+    np.testing.assert_array_equal(ekf.state().state, before.state)
 
 
 def test_same_or_older_stamp_from_one_input_is_out_of_order():

@@ -7,14 +7,21 @@ Exceptions::
     FusionError
     ├── ConfigError            configuration cannot build a filter
     ├── UnknownSensorError     measurement for an input that is not configured
-    └── MeasurementShapeError  arrays of the wrong shape (a caller's bug)
+    ├── MeasurementShapeError  arrays of the wrong shape (a caller's bug)
+    └── BadPoseError           set_pose with a wrong shape or NaN/inf
 
 Bad *values* (NaN, inf, outliers, late or out-of-order stamps) are not
 exceptions: they are refused and counted in :meth:`Ekf.sensor_status`.
 """
 
 from .ekf import Ekf
-from .errors import ConfigError, FusionError, MeasurementShapeError, UnknownSensorError
+from .errors import (
+    BadPoseError,
+    ConfigError,
+    FusionError,
+    MeasurementShapeError,
+    UnknownSensorError,
+)
 from .layout import STATE_SIZE, S
 from .measurements import (
     FilterState,
@@ -29,6 +36,7 @@ from .measurements import (
 
 __all__ = [
     "STATE_SIZE",
+    "BadPoseError",
     "ConfigError",
     "Ekf",
     "FilterState",

@@ -30,7 +30,7 @@ from enum import Enum
 import numpy as np
 
 from ..config import FusionConfig
-from .errors import ConfigError, UnknownSensorError
+from .errors import BadPoseError, ConfigError, UnknownSensorError
 from .history import Entry, History
 from .kalman import Outcome, gated_update, predict_covariance
 from .layout import STATE_SIZE, Layout, S
@@ -220,22 +220,32 @@ class Ekf:
     def set_pose(self, pose: SetPose) -> None:
         """Restart at ``pose`` (robot_localization's ``set_pose``).
 
+        Raises :class:`BadPoseError` (and changes nothing) for a pose or
+        covariance of the wrong shape or with NaN/inf.
+
         Velocities and accelerations restart at zero with their initial
         variance; the history, queues and differential/relative baselines
         are dropped; measurements stamped at or before ``pose.stamp_ns`` are
         ignored from now on.
         """
+        pose6 = np.asarray(pose.pose, dtype=float)
+        cov6 = np.asarray(pose.covariance, dtype=float)
+        if pose6.shape != (6,) or cov6.shape != (6, 6):
+            raise BadPoseError(
+                f"set_pose: expected a pose of shape (6,) and a covariance of "
+                f"shape (6, 6), got {pose6.shape} and {cov6.shape}"
+            )
+        if not (np.isfinite(pose6).all() and np.isfinite(cov6).all()):
+            raise BadPoseError(
+                f"set_pose: expected a finite pose and covariance, got {pose6} "
+                f"and {cov6.tolist()}"
+            )
         self._reset()
         full = np.zeros(STATE_SIZE)
-        full[0:6] = np.asarray(pose.pose, dtype=float)
+        full[0:6] = pose6
         cov = self._p0_locked.copy()
-        cov[0:6, 0:6] = np.asarray(pose.covariance, dtype=float)
+        cov[0:6, 0:6] = cov6
         members = self._layout.members
-        if not (np.isfinite(full).all() and np.isfinite(cov).all()):
-            raise ConfigError(
-                f"set_pose: expected finite pose and covariance, got {pose.pose} "
-                f"and {pose.covariance}"
-            )
         self._x = full[members]
         self._x[self._layout.angles] = wrap_array(self._x[self._layout.angles])
         p = cov[np.ix_(members, members)]

@@ -17,3 +17,7 @@ class UnknownSensorError(FusionError):
 
 class MeasurementShapeError(FusionError):
     """A measurement's arrays do not have the shapes its type documents."""
+
+
+class BadPoseError(FusionError):
+    """A set_pose request with a wrong shape or NaN/inf values."""
