@@ -189,24 +189,12 @@ class Preparer:
         spec = self.spec
         match message:
             case OdomMeasurement() if isinstance(spec, OdomInput):
-                self._pose_part(
-                    out, message, message.pose, message.pose_covariance,
-                    spec.pose_rejection_threshold,
-                )  # fmt: skip
-                self._vector_part(
-                    out, message, self._twist, message.twist,
-                    message.twist_covariance, 6, spec.twist_rejection_threshold,
-                )  # fmt: skip
+                self._pose_part(out, message, spec.pose_rejection_threshold)
+                self._twist_part(out, message, spec.twist_rejection_threshold)
             case PoseMeasurement() if isinstance(spec, PoseInput):
-                self._pose_part(
-                    out, message, message.pose, message.pose_covariance,
-                    spec.pose_rejection_threshold,
-                )  # fmt: skip
+                self._pose_part(out, message, spec.pose_rejection_threshold)
             case TwistMeasurement() if isinstance(spec, TwistInput):
-                self._vector_part(
-                    out, message, self._twist, message.twist,
-                    message.twist_covariance, 6, spec.twist_rejection_threshold,
-                )  # fmt: skip
+                self._twist_part(out, message, spec.twist_rejection_threshold)
             case ImuMeasurement() if isinstance(spec, ImuInput):
                 self._imu_parts(out, message, spec, orientation_rpy)
             case _:
@@ -248,18 +236,32 @@ class Preparer:
             )
         )
 
+    def _twist_part(
+        self,
+        out: Prepared,
+        message: OdomMeasurement | TwistMeasurement,
+        threshold: float,
+    ) -> None:
+        self._vector_part(
+            out,
+            message,
+            self._twist,
+            values=message.twist,
+            covariance=message.twist_covariance,
+            size=6,
+            threshold=threshold,
+        )
+
     def _pose_part(
         self,
         out: Prepared,
-        message: Measurement,
-        pose: object,
-        covariance: object,
+        message: OdomMeasurement | PoseMeasurement,
         threshold: float,
     ) -> None:
         if not self._pose:
             return
-        p = _vector(pose, 6, "pose", self.sensor)
-        c = _matrix(covariance, 6, "pose covariance", self.sensor)
+        p = _vector(message.pose, 6, "pose", self.sensor)
+        c = _matrix(message.pose_covariance, 6, "pose covariance", self.sensor)
         if not (self.spec.differential or self.spec.relative):
             self._vector_part(out, message, self._pose, p, c, 6, threshold)
             return
@@ -281,60 +283,83 @@ class Preparer:
         spec: ImuInput,
         orientation_rpy: Callable[[], np.ndarray],
     ) -> None:
-        rotation = None
-        q = message.orientation
-        oc = _matrix(message.orientation_covariance, 3, "orientation covariance",
-                     self.sensor)  # fmt: skip
-        if q is not None and oc[0, 0] != -1.0:
-            q = _vector(q, 4, "orientation", self.sensor)
-            norm = float(np.linalg.norm(q))
-            if np.isfinite(norm) and norm > 0.0:
-                rotation = quaternion_to_matrix(q / norm)
-            elif self._pose:
-                out.invalid += 1
-        if rotation is not None and self._pose:
-            if not np.isfinite(oc).all():
-                out.invalid += 1
-            else:
-                cov6 = np.zeros((6, 6))
-                cov6[3:6, 3:6] = oc
-                current = _Pose(
-                    rotation=rotation,
-                    position=np.zeros(3),
-                    covariance=cov6,
-                    stamp_ns=message.stamp_ns,
-                )
-                if spec.differential or spec.relative:
-                    self._relative_or_differential(
-                        out, current, spec.pose_rejection_threshold
-                    )
-                else:
-                    pose = np.concatenate([np.zeros(3), matrix_to_rpy(rotation)])
-                    self._vector_part(
-                        out, message, self._pose, pose, cov6, 6,
-                        spec.pose_rejection_threshold,
-                    )  # fmt: skip
+        rotation = self._imu_orientation(out, message, spec)
+        rates = _vector(message.angular_velocity, 3, "angular velocity", self.sensor)
+        rates_covariance = _matrix(
+            message.angular_velocity_covariance,
+            3,
+            "angular velocity covariance",
+            self.sensor,
+        )
         self._vector_part(
-            out, message, self._twist,
-            np.concatenate([np.zeros(3), _vector(message.angular_velocity, 3,
-                                                 "angular velocity", self.sensor)]),
-            _padded(_matrix(message.angular_velocity_covariance, 3,
-                            "angular velocity covariance", self.sensor)),
-            6, spec.angular_velocity_rejection_threshold,
-        )  # fmt: skip
+            out,
+            message,
+            self._twist,
+            values=np.concatenate([np.zeros(3), rates]),
+            covariance=_padded(rates_covariance),
+            size=6,
+            threshold=spec.angular_velocity_rejection_threshold,
+        )
         if not self._accel:
             return
-        acc = _vector(message.linear_acceleration, 3, "linear acceleration",
-                      self.sensor)  # fmt: skip
+        acc = _vector(
+            message.linear_acceleration, 3, "linear acceleration", self.sensor
+        )
         if spec.remove_gravitational_acceleration:
             if rotation is None:
                 rotation = rpy_to_matrix(*(float(a) for a in orientation_rpy()))
             acc = acc - rotation.T @ np.array([0.0, 0.0, self._gravity])
         self._vector_part(
-            out, message, self._accel, acc,
-            message.linear_acceleration_covariance, 3,
-            spec.linear_acceleration_rejection_threshold,
-        )  # fmt: skip
+            out,
+            message,
+            self._accel,
+            values=acc,
+            covariance=message.linear_acceleration_covariance,
+            size=3,
+            threshold=spec.linear_acceleration_rejection_threshold,
+        )
+
+    def _imu_orientation(
+        self, out: Prepared, message: ImuMeasurement, spec: ImuInput
+    ) -> np.ndarray | None:
+        """Add the orientation part; return the IMU's rotation if it has one."""
+        q = message.orientation
+        covariance = _matrix(
+            message.orientation_covariance, 3, "orientation covariance", self.sensor
+        )
+        if q is None or covariance[0, 0] == -1.0:
+            return None
+        q = _vector(q, 4, "orientation", self.sensor)
+        norm = float(np.linalg.norm(q))
+        if not (math.isfinite(norm) and norm > 0.0):
+            out.invalid += bool(self._pose)
+            return None
+        rotation = quaternion_to_matrix(q / norm)
+        if not self._pose:
+            return rotation
+        if not np.isfinite(covariance).all():
+            out.invalid += 1
+            return rotation
+        cov6 = _padded(covariance)
+        if spec.differential or spec.relative:
+            current = _Pose(
+                rotation=rotation,
+                position=np.zeros(3),
+                covariance=cov6,
+                stamp_ns=message.stamp_ns,
+            )
+            self._relative_or_differential(out, current, spec.pose_rejection_threshold)
+        else:
+            self._vector_part(
+                out,
+                message,
+                self._pose,
+                values=np.concatenate([np.zeros(3), matrix_to_rpy(rotation)]),
+                covariance=cov6,
+                size=6,
+                threshold=spec.pose_rejection_threshold,
+            )
+        return rotation
 
     def _relative_or_differential(
         self, out: Prepared, current: _Pose, threshold: float
