@@ -90,6 +90,12 @@ def run(config: MecanavConfig, node: Node) -> None:
 
 def _input_topics(cfg: FusionConfig, node: Node) -> dict[str, Topic]:
     """Input name (``odom0`` …) → the topic it is read from."""
+    if cfg.world_frame != cfg.odom_frame:
+        raise ConfigError(
+            f"fusion.world_frame: expected the odom frame {cfg.odom_frame!r}; "
+            f"publishing {cfg.world_frame!r} → {cfg.odom_frame!r} as "
+            "robot_localization does in map mode is not wired yet"
+        )
     if cfg.twist:
         raise ConfigError(
             "fusion.twist: twist inputs need a TwistWithCovarianceStamped "

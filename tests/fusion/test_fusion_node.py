@@ -19,6 +19,8 @@ from schemas import (
     Vector3,
 )
 from services.fusion import node as fusion_node
+from services.fusion.config import FusionConfig, TwistInput
+from services.fusion.core import ConfigError
 from tests.conftest import loopback
 
 PERIOD_NS = 20_000_000  # the default frequency, 50 Hz
@@ -131,13 +133,20 @@ def test_wire_messages_convert_to_core_measurements():
     assert odom.pose_covariance.shape == (6, 6)
 
 
-def test_twist_inputs_are_refused_until_a_twist_schema_exists(port):
-    from services.fusion.config import FusionConfig, TwistInput
-    from services.fusion.core import ConfigError
-
-    config = MecanavConfig(
-        fusion=FusionConfig(twist=[TwistInput(key="twist", config=[True] * 15)])
-    )
+@pytest.mark.parametrize(
+    ("section", "message"),
+    [
+        (
+            FusionConfig(twist=[TwistInput(key="twist", config=[True] * 15)]),
+            "TwistWithCovarianceStamped",
+        ),
+        (FusionConfig(world_frame="map"), "not wired yet"),
+    ],
+)
+def test_inputs_and_modes_the_node_cannot_serve_yet_fail_at_start(
+    port, section, message
+):
+    config = MecanavConfig(fusion=section)
     with Node("fusion", loopback(listen_port=port)) as server:
-        with pytest.raises(ConfigError, match="TwistWithCovarianceStamped"):
+        with pytest.raises(ConfigError, match=message):
             fusion_node.run(config, server)
