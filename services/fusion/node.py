@@ -8,9 +8,11 @@ published as ``Odometry`` (with covariance) and as the transform
 ``status/fusion`` once a second when ``print_diagnostics`` is on.
 
 Inputs are the config's ``odom`` (``Odometry``), ``imu`` (``Imu``) and
-``pose`` (``PoseWithCovarianceStamped``) sections, each on its key; their
-data is taken as already in ``base_link`` (vectors) and the world frame
-(poses): sensor mounts are not applied here.
+``pose`` (``PoseWithCovarianceStamped``) sections, each on its key. An IMU
+whose ``frame_id`` is a mount of the robot description (``imu``, ``phone``)
+is rotated into ``base_link`` as robot_localization does with the
+base_link → sensor transform (lever arms ignored, as there); other data is
+taken as already in ``base_link`` (twists) and the world frame (poses).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 
 from mecanav.config import MecanavConfig
 from mecanav.geometry import Transform
+from mecanav.robot import RobotDescription
 from mecanav.runtime import Node, Sample, Tick
 from schemas import (
     Diagnostics,
@@ -47,7 +50,13 @@ from .core import (
     PoseMeasurement,
     SensorStatus,
 )
-from .core.rotation import quaternion_to_rpy
+from .core.rotation import (
+    matrix_to_rpy,
+    quaternion_to_matrix,
+    quaternion_to_rpy,
+    rpy_to_matrix,
+    rpy_to_quaternion,
+)
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +64,7 @@ log = logging.getLogger(__name__)
 def run(config: MecanavConfig, node: Node) -> None:
     cfg: FusionConfig = config.fusion
     ekf = Ekf(cfg)
+    mounts = mount_rotations(config.robot)
     inputs = _input_topics(cfg, node)
     sensor_of = {topic.expr: name for name, topic in inputs.items()}
     diagnostics_period_ns = 1_000_000_000  # robot_localization's 1 Hz updater
@@ -64,7 +74,7 @@ def run(config: MecanavConfig, node: Node) -> None:
         match event:
             case Sample(key=key, message=message):
                 try:
-                    measurement = to_measurement(sensor_of[key], message)
+                    measurement = to_measurement(sensor_of[key], message, mounts)
                 except ValueError as err:
                     log.warning("dropped a message on %s: %s", key, err)
                     continue
@@ -113,6 +123,15 @@ def _input_topics(cfg: FusionConfig, node: Node) -> dict[str, Topic]:
     return topics
 
 
+def mount_rotations(robot: RobotDescription) -> dict[str, np.ndarray]:
+    """Frame id → rotation (3 × 3) of each IMU mounted turned in ``base_link``."""
+    return {
+        frame: rpy_to_matrix(mount.roll, mount.pitch, mount.yaw)
+        for frame, mount in (("imu", robot.imu), ("phone", robot.phone))
+        if (mount.roll, mount.pitch, mount.yaw) != (0.0, 0.0, 0.0)
+    }
+
+
 def _rpy(q: Quaternion) -> np.ndarray:
     return quaternion_to_rpy(np.array([q.x, q.y, q.z, q.w]))
 
@@ -128,9 +147,13 @@ def _twist6(twist: Twist) -> np.ndarray:
 
 
 def to_measurement(
-    sensor: str, message: Odometry | Imu | PoseWithCovarianceStamped
+    sensor: str,
+    message: Odometry | Imu | PoseWithCovarianceStamped,
+    mounts: dict[str, np.ndarray],
 ) -> Measurement:
     """The core's measurement of a wire message for input ``sensor``.
+
+    ``mounts`` (from :func:`mount_rotations`) turns IMU data into base_link.
 
     Unknown (empty) covariances become zeros, which the core treats as
     robot_localization does: raised to its minimum variance.
@@ -146,21 +169,7 @@ def to_measurement(
                 twist_covariance=message.twist.covariance_matrix,
             )
         case Imu():
-            orientation, angular, linear = message.covariances()
-            q = message.orientation
-            w, a = message.angular_velocity, message.linear_acceleration
-            return ImuMeasurement(
-                sensor=sensor,
-                stamp_ns=message.stamp_ns,
-                orientation=(
-                    np.array([q.x, q.y, q.z, q.w]) if message.has_orientation else None
-                ),
-                orientation_covariance=orientation,
-                angular_velocity=np.array([w.x, w.y, w.z]),
-                angular_velocity_covariance=angular,
-                linear_acceleration=np.array([a.x, a.y, a.z]),
-                linear_acceleration_covariance=linear,
-            )
+            return _imu_measurement(sensor, message, mounts.get(message.frame_id))
         case PoseWithCovarianceStamped():
             return PoseMeasurement(
                 sensor=sensor,
@@ -169,6 +178,37 @@ def to_measurement(
                 pose_covariance=message.pose.covariance_matrix,
             )
     raise TypeError(f"{sensor}: no conversion for {type(message).__name__}")
+
+
+def _imu_measurement(
+    sensor: str, message: Imu, mount: np.ndarray | None
+) -> ImuMeasurement:
+    orientation_cov, angular_cov, linear_cov = message.covariances()
+    q = message.orientation
+    w, a = message.angular_velocity, message.linear_acceleration
+    orientation = np.array([q.x, q.y, q.z, q.w]) if message.has_orientation else None
+    angular = np.array([w.x, w.y, w.z])
+    linear = np.array([a.x, a.y, a.z])
+    if mount is not None:
+        # Vectors v_base = R·v_sensor, covariances R·C·Rᵀ; the base's
+        # orientation in the world is world←sensor composed with sensor←base.
+        angular, linear = mount @ angular, mount @ linear
+        angular_cov = mount @ angular_cov @ mount.T
+        linear_cov = mount @ linear_cov @ mount.T
+        if orientation is not None:
+            world_base = quaternion_to_matrix(orientation) @ mount.T
+            orientation = rpy_to_quaternion(*matrix_to_rpy(world_base))
+            orientation_cov = mount @ orientation_cov @ mount.T
+    return ImuMeasurement(
+        sensor=sensor,
+        stamp_ns=message.stamp_ns,
+        orientation=orientation,
+        orientation_covariance=orientation_cov,
+        angular_velocity=angular,
+        angular_velocity_covariance=angular_cov,
+        linear_acceleration=linear,
+        linear_acceleration_covariance=linear_cov,
+    )
 
 
 def to_odometry(state: FilterState, cfg: FusionConfig) -> Odometry:

@@ -6,9 +6,11 @@ import math
 import queue
 import threading
 
+import numpy as np
 import pytest
 
 from mecanav.config import MecanavConfig
+from mecanav.robot import Mount, RobotDescription
 from mecanav.runtime import Node, SettableClock
 from schemas import (
     Imu,
@@ -123,12 +125,12 @@ def test_node_publishes_odom_and_tf_at_frequency_from_wheels_and_phone(running):
 
 
 def test_wire_messages_convert_to_core_measurements():
-    imu = fusion_node.to_measurement("imu0", _imu(5, yaw=0.7))
+    imu = fusion_node.to_measurement("imu0", _imu(5, yaw=0.7), {})
     assert imu.orientation is not None
     assert imu.orientation[2] == pytest.approx(math.sin(0.35))
     blind = Imu(stamp_ns=6, orientation_covariance=(-1.0,) + (0.0,) * 8)
-    assert fusion_node.to_measurement("imu0", blind).orientation is None
-    odom = fusion_node.to_measurement("odom0", _odom(7, vx=0.3))
+    assert fusion_node.to_measurement("imu0", blind, {}).orientation is None
+    odom = fusion_node.to_measurement("odom0", _odom(7, vx=0.3), {})
     assert odom.twist[0] == 0.3 and odom.twist_covariance[0, 0] == 1e-4
     assert odom.pose_covariance.shape == (6, 6)
 
@@ -150,3 +152,26 @@ def test_inputs_and_modes_the_node_cannot_serve_yet_fail_at_start(
     with Node("fusion", loopback(listen_port=port)) as server:
         with pytest.raises(ConfigError, match=message):
             fusion_node.run(config, server)
+
+
+def test_a_phone_mounted_turned_is_rotated_into_base_link():
+    """Phone turned +90° about z: its x axis is the base's y; a base heading
+    of 0.2 rad reads 0.2 + π/2 on the phone."""
+    robot = RobotDescription(phone=Mount(z=0.2, yaw=math.pi / 2))
+    mounts = fusion_node.mount_rotations(robot)
+    assert set(mounts) == {"phone"}
+    reading = Imu(
+        stamp_ns=1,
+        frame_id="phone",
+        orientation=Quaternion.from_yaw(0.2 + math.pi / 2),
+        orientation_covariance=(1e-4, 0, 0, 0, 4e-4, 0, 0, 0, 9e-4),
+        angular_velocity=Vector3(x=1.0, z=0.3),
+        linear_acceleration=Vector3(x=2.0, z=9.8),
+    )
+    m = fusion_node.to_measurement("imu0", reading, mounts)
+    np.testing.assert_allclose(m.angular_velocity, [0.0, 1.0, 0.3], atol=1e-12)
+    np.testing.assert_allclose(m.linear_acceleration, [0.0, 2.0, 9.8], atol=1e-12)
+    assert 2 * math.atan2(m.orientation[2], m.orientation[3]) == pytest.approx(0.2)
+    np.testing.assert_allclose(
+        np.diag(m.orientation_covariance), [4e-4, 1e-4, 9e-4], atol=1e-15
+    )
