@@ -124,6 +124,51 @@ def test_node_publishes_odom_and_tf_at_frequency_from_wheels_and_phone(running):
     assert "imu0.rate_hz" in diagnostics.values
 
 
+def test_node_reports_quiet_inputs_and_keeps_predicting_when_all_stop(running):
+    clock, client = running
+    odom, status = queue.Queue(), queue.Queue()
+    client.subscribe(client.keys.odom, odom.put)
+    client.subscribe(client.keys.status("fusion"), status.put)
+    client.wait(0.3)
+    wheel = client.publisher(client.keys.odom_wheel)
+    phone = client.publisher(client.keys.imu_phone)
+
+    def tick(with_wheel: bool, with_phone: bool) -> Odometry | None:
+        now = clock.now_ns() + PERIOD_NS
+        if with_wheel:
+            wheel.put(_odom(now, vx=0.2))
+        if with_phone:
+            phone.put(_imu(now, yaw=0.0))
+        clock.set(now)
+        try:
+            return odom.get(timeout=0.5)
+        except queue.Empty:
+            return None
+
+    def last_report():
+        reports = [status.get(timeout=5)]
+        while not status.empty():
+            reports.append(status.get_nowait())
+        return reports[-1]
+
+    while tick(True, True) is None:
+        pass
+    for _ in range(60):  # 1.2 s with the phone silent
+        assert tick(True, False) is not None
+    report = last_report()
+    assert report.level == "warn" and "imu0" in report.message
+    assert report.values["imu0.timed_out"] == 1.0
+    assert report.values["odom0.timed_out"] == 0.0
+    quiet = [tick(False, False) for _ in range(60)]  # 1.2 s with nothing
+    assert all(m is not None for m in quiet)
+    # Predicting only: stamps follow the clock, the pose keeps moving at the
+    # last velocity and its variance grows.
+    assert quiet[-1].stamp_ns == clock.now_ns()
+    assert quiet[-1].pose.covariance[0] > quiet[0].pose.covariance[0]
+    assert quiet[-1].pose.pose.position.x > quiet[0].pose.pose.position.x
+    assert last_report().level == "error"
+
+
 def test_wire_messages_convert_to_core_measurements():
     imu = fusion_node.to_measurement("imu0", _imu(5, yaw=0.7), {})
     assert imu.orientation is not None
