@@ -12,50 +12,77 @@ simulator driving the lab world; until it is wired here, the same scoring
 (:func:`~services.fusion.core.evaluation.lab_loop_errors`) runs on the
 generated table loop of :mod:`services.fusion.synthetic` and is reported
 under ``synthetic_*`` names, never under the simulator's.
+``updates_per_s_phone_80ms_late`` is the same stream with every phone
+sample arriving 80 ms after its stamp, so most of them are replayed.
 """
 
 from __future__ import annotations
 
 import statistics
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from mecanav.benchmark import Metric, Progress
 
 from .config import FusionConfig
-from .core import Ekf
+from .core import Ekf, Measurement
 from .core.evaluation import lab_loop_errors
 from .synthetic import LoopSpec, lab_loop
 
 _REPEATS = 5
 _SEEDS = (0, 1, 2, 3, 4)
+_PHONE_LATENCY_NS = 80_000_000
+
+
+@dataclass(frozen=True)
+class _Rate:
+    messages: float
+    corrections: float
+
+
+def _rate(messages: list[Measurement]) -> _Rate:
+    ekf = Ekf(FusionConfig())
+    start = time.process_time()
+    for message in messages:
+        ekf.process(message)
+    elapsed = time.process_time() - start
+    corrections = sum(s.applied + s.outliers for s in ekf.sensor_status())
+    return _Rate(messages=len(messages) / elapsed, corrections=corrections / elapsed)
 
 
 def _throughput(progress: Progress) -> dict[str, Metric]:
     loop = lab_loop(np.random.default_rng(0), LoopSpec(laps=1))
-    messages = sorted([*loop.wheel_odom, *loop.imu], key=lambda m: m.stamp_ns)
-    rates, per_message_us, correction_rates = [], [], []
+    in_order = sorted([*loop.wheel_odom, *loop.imu], key=lambda m: m.stamp_ns)
+    # The phone's samples 80 ms late (Wi-Fi), so most of them rewind and replay.
+    late = sorted(
+        [(m.stamp_ns, m) for m in loop.wheel_odom]
+        + [(m.stamp_ns + _PHONE_LATENCY_NS, m) for m in loop.imu],
+        key=lambda pair: pair[0],
+    )
+    late_messages = [m for _, m in late]
+    rates, late_rates = [], []
     for repeat in range(_REPEATS):
-        ekf = Ekf(FusionConfig())
-        start = time.process_time()
-        for message in messages:
-            ekf.process(message)
-        elapsed = time.process_time() - start
-        corrections = sum(s.applied + s.outliers for s in ekf.sensor_status())
-        rates.append(len(messages) / elapsed)
-        correction_rates.append(corrections / elapsed)
-        per_message_us.append(elapsed / len(messages) * 1e6)
-        progress(f"throughput run {repeat + 1}/{_REPEATS}: {rates[-1]:.0f} msg/s")
+        rates.append(_rate(in_order))
+        late_rates.append(_rate(late_messages))
+        progress(
+            f"throughput run {repeat + 1}/{_REPEATS}: {rates[-1].messages:.0f} msg/s,"
+            f" {late_rates[-1].messages:.0f} msg/s with the phone late"
+        )
+    rate = statistics.median(r.messages for r in rates)
     return {
-        "updates_per_s": Metric(
-            value=statistics.median(rates), unit="1/s", target=5000, better="higher"
-        ),
+        "updates_per_s": Metric(value=rate, unit="1/s", target=5000, better="higher"),
         "corrections_per_s": Metric(
-            value=statistics.median(correction_rates), unit="1/s", better="higher"
+            value=statistics.median(r.corrections for r in rates),
+            unit="1/s",
+            better="higher",
         ),
-        "update_us_median": Metric(
-            value=statistics.median(per_message_us), unit="us", better="lower"
+        "update_us_median": Metric(value=1e6 / rate, unit="us", better="lower"),
+        "updates_per_s_phone_80ms_late": Metric(
+            value=statistics.median(r.messages for r in late_rates),
+            unit="1/s",
+            better="higher",
         ),
     }
 
