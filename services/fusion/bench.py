@@ -1,0 +1,121 @@
+"""``mecanav bench fusion``: filter throughput, and the lab loop on generated data.
+
+``updates_per_s`` (BENCHMARKS.md) counts messages through :meth:`Ekf.process`
+on one core: each is a prediction to its stamp and one correction per
+measured part (the default wheel odometry has one part, the phone IMU two),
+so ``corrections_per_s`` is reported beside it. Time is this process's CPU
+time (``time.process_time``), so the figure is one core's even when other
+work shares the machine; medians are over repeated runs of one stream.
+
+The contract's lab-loop metrics (``return_error_fused_m`` ...) need the
+simulator driving the lab world; until it is wired here, the same scoring
+(:func:`~services.fusion.core.evaluation.lab_loop_errors`) runs on the
+generated table loop of :mod:`services.fusion.synthetic` and is reported
+under ``synthetic_*`` names, never under the simulator's.
+``updates_per_s_phone_80ms_late`` is the same stream with every phone
+sample arriving 80 ms after its stamp, so most of them are replayed.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from mecanav.benchmark import Metric, Progress
+
+from .config import FusionConfig
+from .core import Ekf, Measurement
+from .core.evaluation import lab_loop_errors
+from .synthetic import LoopSpec, lab_loop
+
+_REPEATS = 5
+_SEEDS = (0, 1, 2, 3, 4)
+_PHONE_LATENCY_NS = 80_000_000
+
+
+@dataclass(frozen=True)
+class _Rate:
+    messages: float
+    corrections: float
+
+
+def _rate(messages: list[Measurement]) -> _Rate:
+    ekf = Ekf(FusionConfig())
+    start = time.process_time()
+    for message in messages:
+        ekf.process(message)
+    elapsed = time.process_time() - start
+    corrections = sum(s.applied + s.outliers for s in ekf.sensor_status())
+    return _Rate(messages=len(messages) / elapsed, corrections=corrections / elapsed)
+
+
+def _throughput(progress: Progress) -> dict[str, Metric]:
+    loop = lab_loop(np.random.default_rng(0), LoopSpec(laps=1))
+    in_order = sorted([*loop.wheel_odom, *loop.imu], key=lambda m: m.stamp_ns)
+    # The phone's samples 80 ms late (Wi-Fi), so most of them rewind and replay.
+    late = sorted(
+        [(m.stamp_ns, m) for m in loop.wheel_odom]
+        + [(m.stamp_ns + _PHONE_LATENCY_NS, m) for m in loop.imu],
+        key=lambda pair: pair[0],
+    )
+    late_messages = [m for _, m in late]
+    rates, late_rates = [], []
+    for repeat in range(_REPEATS):
+        rates.append(_rate(in_order))
+        late_rates.append(_rate(late_messages))
+        progress(
+            f"throughput run {repeat + 1}/{_REPEATS}: {rates[-1].messages:.0f} msg/s,"
+            f" {late_rates[-1].messages:.0f} msg/s with the phone late"
+        )
+    rate = statistics.median(r.messages for r in rates)
+    return {
+        "updates_per_s": Metric(value=rate, unit="1/s", target=5000, better="higher"),
+        "corrections_per_s": Metric(
+            value=statistics.median(r.corrections for r in rates),
+            unit="1/s",
+            better="higher",
+        ),
+        "update_us_median": Metric(value=1e6 / rate, unit="us", better="lower"),
+        "updates_per_s_phone_80ms_late": Metric(
+            value=statistics.median(r.messages for r in late_rates),
+            unit="1/s",
+            better="higher",
+        ),
+    }
+
+
+def _synthetic_loop(progress: Progress) -> dict[str, Metric]:
+    fused, wheel, ratio, rmse = [], [], [], []
+    for seed in _SEEDS:
+        loop = lab_loop(np.random.default_rng(seed))
+        errors = lab_loop_errors(loop.truth, loop.wheel_odom, loop.imu)
+        fused.append(errors.return_error_fused_m)
+        wheel.append(errors.return_error_wheel_m)
+        ratio.append(errors.return_error_ratio)
+        rmse.append(errors.path_rmse_fused_m)
+        progress(
+            f"synthetic loop seed {seed}: fused {fused[-1]:.3f} m, "
+            f"wheel {wheel[-1]:.3f} m"
+        )
+    return {
+        "synthetic_return_error_fused_m": Metric(
+            value=statistics.median(fused), unit="m", target=0.05, better="lower"
+        ),
+        "synthetic_return_error_wheel_m": Metric(
+            value=statistics.median(wheel), unit="m"
+        ),
+        "synthetic_return_error_ratio": Metric(
+            value=statistics.median(ratio), unit="", target=0.5, better="lower"
+        ),
+        "synthetic_path_rmse_fused_m": Metric(
+            value=statistics.median(rmse), unit="m", better="lower"
+        ),
+    }
+
+
+def run(progress: Progress) -> dict[str, Metric]:
+    """Measure this run; see the module docstring for what each figure is."""
+    return {**_throughput(progress), **_synthetic_loop(progress)}

@@ -1,0 +1,222 @@
+"""The fusion node over real Zenoh on loopback, on a test clock."""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+
+import numpy as np
+import pytest
+
+from mecanav.config import MecanavConfig
+from mecanav.robot import Mount, RobotDescription
+from mecanav.runtime import Node, SettableClock
+from schemas import (
+    Imu,
+    Odometry,
+    Quaternion,
+    Twist,
+    TwistWithCovariance,
+    Vector3,
+)
+from services.fusion import node as fusion_node
+from services.fusion.config import FusionConfig, TwistInput
+from services.fusion.core import ConfigError
+from tests.conftest import loopback
+
+PERIOD_NS = 20_000_000  # the default frequency, 50 Hz
+
+
+def _odom(stamp_ns: int, vx: float) -> Odometry:
+    return Odometry(
+        stamp_ns=stamp_ns,
+        frame_id="odom",
+        twist=TwistWithCovariance(
+            twist=Twist(linear=Vector3(x=vx)),
+            covariance=tuple((1e-4 if i % 7 == 0 else 0.0) for i in range(36)),
+        ),
+    )
+
+
+def _imu(stamp_ns: int, yaw: float) -> Imu:
+    return Imu(
+        stamp_ns=stamp_ns,
+        frame_id="phone",
+        orientation=Quaternion.from_yaw(yaw),
+        orientation_covariance=(1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4),
+        angular_velocity_covariance=(1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4),
+        linear_acceleration=Vector3(z=9.80665),
+        linear_acceleration_covariance=(1e-2, 0, 0, 0, 1e-2, 0, 0, 0, 1e-2),
+    )
+
+
+@pytest.fixture
+def running(port):
+    clock = SettableClock(start_ns=1_000_000_000)
+    config = MecanavConfig()
+    with (
+        Node("fusion", loopback(listen_port=port), clock=clock) as server,
+        Node("driver", loopback(connect_port=port)) as client,
+    ):
+        thread = threading.Thread(target=fusion_node.run, args=(config, server))
+        thread.start()
+        client.wait(0.5)
+        yield clock, client
+        server.stop()
+        thread.join(5)
+
+
+def test_node_publishes_odom_and_tf_at_frequency_from_wheels_and_phone(running):
+    clock, client = running
+    odom, tf, status = queue.Queue(), queue.Queue(), queue.Queue()
+    client.subscribe(client.keys.odom, odom.put)
+    client.subscribe(client.keys.tf("odom", "base_link"), tf.put)
+    client.subscribe(client.keys.status("fusion"), status.put)
+    client.wait(0.3)
+    wheel, phone = (
+        client.publisher(client.keys.odom_wheel),
+        client.publisher(client.keys.imu_phone),
+    )
+
+    def step() -> int:
+        now = clock.now_ns() + PERIOD_NS
+        wheel.put(_odom(now, vx=0.5))
+        phone.put(_imu(now - 5_000_000, yaw=0.0))
+        clock.set(now)
+        return now
+
+    # Until the first measurement reaches the filter nothing is published.
+    for _ in range(100):
+        step()
+        try:
+            first = odom.get(timeout=0.2)
+            break
+        except queue.Empty:
+            continue
+    else:
+        pytest.fail("no odom within 100 ticks")
+    ticks = 100
+    outputs = []
+    for _ in range(ticks):
+        step()
+        outputs.append(odom.get(timeout=5))
+    # One Odometry per tick: 100 in 2 s of the node's clock is 50 Hz.
+    assert len(outputs) == ticks
+    span_s = (outputs[-1].stamp_ns - first.stamp_ns) / 1e9
+    assert span_s == pytest.approx(ticks * PERIOD_NS / 1e9, abs=0.05)
+    last = outputs[-1]
+    assert (last.frame_id, last.child_frame_id) == ("odom", "base_link")
+    assert last.twist.twist.linear.x == pytest.approx(0.5, abs=1e-3)
+    travelled = last.pose.pose.position.x - first.pose.pose.position.x
+    assert travelled == pytest.approx(0.5 * span_s, abs=0.02)
+    assert math.isfinite(last.pose.covariance[0]) and len(last.pose.covariance) == 36
+    transform = tf.get(timeout=5)
+    assert (transform.frame_id, transform.child_frame_id) == ("odom", "base_link")
+    reports = [status.get(timeout=5)]
+    while not status.empty():
+        reports.append(status.get_nowait())
+    # Once a second of the node's clock: two or three over the drive.
+    assert len(reports) >= 2
+    diagnostics = reports[-1]
+    assert diagnostics.service == "fusion" and diagnostics.level == "ok"
+    assert diagnostics.values["odom0.received"] > 0
+    assert "imu0.rate_hz" in diagnostics.values
+
+
+def test_node_reports_quiet_inputs_and_keeps_predicting_when_all_stop(running):
+    clock, client = running
+    odom, status = queue.Queue(), queue.Queue()
+    client.subscribe(client.keys.odom, odom.put)
+    client.subscribe(client.keys.status("fusion"), status.put)
+    client.wait(0.3)
+    wheel = client.publisher(client.keys.odom_wheel)
+    phone = client.publisher(client.keys.imu_phone)
+
+    def tick(with_wheel: bool, with_phone: bool) -> Odometry | None:
+        now = clock.now_ns() + PERIOD_NS
+        if with_wheel:
+            wheel.put(_odom(now, vx=0.2))
+        if with_phone:
+            phone.put(_imu(now, yaw=0.0))
+        clock.set(now)
+        try:
+            return odom.get(timeout=0.5)
+        except queue.Empty:
+            return None
+
+    def last_report():
+        reports = [status.get(timeout=5)]
+        while not status.empty():
+            reports.append(status.get_nowait())
+        return reports[-1]
+
+    while tick(True, True) is None:
+        pass
+    for _ in range(60):  # 1.2 s with the phone silent
+        assert tick(True, False) is not None
+    report = last_report()
+    assert report.level == "warn" and "imu0" in report.message
+    assert report.values["imu0.timed_out"] == 1.0
+    assert report.values["odom0.timed_out"] == 0.0
+    quiet = [tick(False, False) for _ in range(60)]  # 1.2 s with nothing
+    assert all(m is not None for m in quiet)
+    # Predicting only: stamps follow the clock, the pose keeps moving at the
+    # last velocity and its variance grows.
+    assert quiet[-1].stamp_ns == clock.now_ns()
+    assert quiet[-1].pose.covariance[0] > quiet[0].pose.covariance[0]
+    assert quiet[-1].pose.pose.position.x > quiet[0].pose.pose.position.x
+    assert last_report().level == "error"
+
+
+def test_wire_messages_convert_to_core_measurements():
+    imu = fusion_node.to_measurement("imu0", _imu(5, yaw=0.7), {})
+    assert imu.orientation is not None
+    assert imu.orientation[2] == pytest.approx(math.sin(0.35))
+    blind = Imu(stamp_ns=6, orientation_covariance=(-1.0,) + (0.0,) * 8)
+    assert fusion_node.to_measurement("imu0", blind, {}).orientation is None
+    odom = fusion_node.to_measurement("odom0", _odom(7, vx=0.3), {})
+    assert odom.twist[0] == 0.3 and odom.twist_covariance[0, 0] == 1e-4
+    assert odom.pose_covariance.shape == (6, 6)
+
+
+@pytest.mark.parametrize(
+    ("section", "message"),
+    [
+        (
+            FusionConfig(twist=[TwistInput(key="twist", config=[True] * 15)]),
+            "TwistWithCovarianceStamped",
+        ),
+        (FusionConfig(world_frame="map"), "not wired yet"),
+    ],
+)
+def test_inputs_and_modes_the_node_cannot_serve_yet_fail_at_start(
+    port, section, message
+):
+    config = MecanavConfig(fusion=section)
+    with Node("fusion", loopback(listen_port=port)) as server:
+        with pytest.raises(ConfigError, match=message):
+            fusion_node.run(config, server)
+
+
+def test_a_phone_mounted_turned_is_rotated_into_base_link():
+    """Phone turned +90° about z: its x axis is the base's y; a base heading
+    of 0.2 rad reads 0.2 + π/2 on the phone."""
+    robot = RobotDescription(phone=Mount(z=0.2, yaw=math.pi / 2))
+    mounts = fusion_node.mount_rotations(robot)
+    assert set(mounts) == {"phone"}
+    reading = Imu(
+        stamp_ns=1,
+        frame_id="phone",
+        orientation=Quaternion.from_yaw(0.2 + math.pi / 2),
+        orientation_covariance=(1e-4, 0, 0, 0, 4e-4, 0, 0, 0, 9e-4),
+        angular_velocity=Vector3(x=1.0, z=0.3),
+        linear_acceleration=Vector3(x=2.0, z=9.8),
+    )
+    m = fusion_node.to_measurement("imu0", reading, mounts)
+    np.testing.assert_allclose(m.angular_velocity, [0.0, 1.0, 0.3], atol=1e-12)
+    np.testing.assert_allclose(m.linear_acceleration, [0.0, 2.0, 9.8], atol=1e-12)
+    assert 2 * math.atan2(m.orientation[2], m.orientation[3]) == pytest.approx(0.2)
+    np.testing.assert_allclose(
+        np.diag(m.orientation_covariance), [4e-4, 1e-4, 9e-4], atol=1e-15
+    )
