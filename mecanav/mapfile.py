@@ -1,0 +1,412 @@
+"""Reads and writes ROS map_server maps (YAML + PGM/PNG): the project's one copy.
+
+Semantics follow ROS 1 ``map_server`` (``image_loader.cpp``) and ``map_saver``:
+
+- The YAML names ``image`` (relative to the YAML's folder), ``resolution``
+  (m/cell), ``origin`` ``[x, y, yaw]`` (the pose of the lower-left cell),
+  ``negate``, ``occupied_thresh``, ``free_thresh`` and optionally ``mode``
+  (``trinary`` default, ``scale``, ``raw``).
+- A pixel's value ``v`` (mean of its colour channels, 0..255) becomes
+  ``p = (255 - v) / 255`` (``v / 255`` when ``negate``); ``p > occupied_thresh``
+  is 100, ``p < free_thresh`` is 0, anything between is -1 (trinary) or
+  ``int(99 · (p - free) / (occ - free))`` (scale; -1 for a transparent pixel).
+  ``raw`` stores ``v`` itself (after negation); values above 100 become -1.
+- Image row 0 is the top of the map; :class:`GridMap` row 0 is the bottom
+  (y up, as in a ROS ``OccupancyGrid``), so loading flips the rows.
+- Saving writes what ``map_saver`` writes: a trinary P5 PGM (0 occupied for
+  cells ≥ 65, 254 free for cells ≤ 25, 205 unknown) and the YAML with
+  ``negate: 0``, ``occupied_thresh: 0.65``, ``free_thresh: 0.196``.
+
+PyYAML is not a dependency, so the YAML is read by a small strict parser of
+map_server's flat ``key: value`` format (numbers, strings, one flat list for
+``origin``). PGM (P5 and P2) is parsed here; PNG needs Pillow (the ``maps``
+extra), imported only when a PNG is read.
+
+Errors::
+
+    MapFileError (ValueError)      -- names the file and the field
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+UNKNOWN = -1
+FREE = 0
+OCCUPIED = 100
+
+
+class MapFileError(ValueError):
+    """A map file that cannot be read: ``path`` and ``field`` say where."""
+
+    def __init__(self, path: Path | str, field_name: str, reason: str) -> None:
+        self.path = str(path)
+        self.field = field_name
+        self.reason = reason
+        super().__init__(f"{self.path}: {field_name}: {reason}")
+
+
+@dataclass(frozen=True, slots=True)
+class MapOrigin:
+    """Pose of the lower-left corner of cell (0, 0) in the map frame (m, rad)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class GridMap:
+    """An occupancy grid: int8 cells (-1 unknown, 0..100), row 0 at the bottom."""
+
+    cells: np.ndarray
+    resolution_m: float
+    origin: MapOrigin = field(default_factory=MapOrigin)
+
+    def __post_init__(self) -> None:
+        cells = np.array(self.cells, dtype=np.int8, copy=True)
+        if cells.ndim != 2:
+            raise ValueError(f"GridMap.cells: expected 2-D, got shape {cells.shape}")
+        if not (math.isfinite(self.resolution_m) and self.resolution_m > 0):
+            raise ValueError(
+                f"GridMap.resolution_m: expected > 0, got {self.resolution_m}"
+            )
+        cells.setflags(write=False)
+        object.__setattr__(self, "cells", cells)
+
+    @property
+    def height(self) -> int:
+        return int(self.cells.shape[0])
+
+    @property
+    def width(self) -> int:
+        return int(self.cells.shape[1])
+
+
+class _Yaml:
+    """The parsed YAML: values by key, remembering the file for error messages."""
+
+    def __init__(self, path: Path, values: dict[str, object]) -> None:
+        self.path = path
+        self.values = values
+
+    def get(self, key: str, default: object = None) -> object:
+        return self.values.get(key, default)
+
+    def require(self, key: str) -> object:
+        if key not in self.values:
+            raise MapFileError(self.path, key, "missing key")
+        return self.values[key]
+
+    def number(self, key: str, default: float | None = None) -> float:
+        value = self.require(key) if default is None else self.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise MapFileError(self.path, key, f"expected a number, got {value!r}")
+        return float(value)
+
+
+_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+_INTEGER = re.compile(r"^[-+]?\d+$")
+
+
+def _scalar(text: str) -> object:
+    """One YAML scalar: int, float, bool, or a (possibly quoted) string."""
+    if len(text) >= 2 and text[0] == text[-1] and text[0] in "'\"":
+        return text[1:-1]
+    if _INTEGER.match(text):
+        return int(text)
+    if _NUMBER.match(text):
+        return float(text)
+    lowered = text.lower()
+    if lowered in ("true", "yes", "on"):
+        return True
+    if lowered in ("false", "no", "off"):
+        return False
+    return text
+
+
+def _strip_comment(line: str) -> str:
+    """Drop a ``#`` comment that is not inside quotes."""
+    quote = ""
+    for i, ch in enumerate(line):
+        if quote:
+            if ch == quote:
+                quote = ""
+        elif ch in "'\"":
+            quote = ch
+        elif ch == "#" and (i == 0 or line[i - 1].isspace()):
+            return line[:i]
+    return line
+
+
+def parse_yaml(text: str, path: Path | str = "<string>") -> dict[str, object]:
+    """Parse map_server's flat YAML: ``key: scalar`` or ``key: [s, s, ...]`` lines."""
+    values: dict[str, object] = {}
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = _strip_comment(raw).rstrip()
+        if not line.strip() or line.strip() in ("---", "..."):
+            continue
+        if line[0].isspace():
+            raise MapFileError(
+                path, f"line {lineno}", "expected a top-level 'key: value' line"
+            )
+        key, sep, rest = line.partition(":")
+        key = key.strip()
+        if not sep or not key:
+            raise MapFileError(
+                path, f"line {lineno}", f"expected 'key: value': {raw!r}"
+            )
+        if key in values:
+            raise MapFileError(path, key, f"duplicate key on line {lineno}")
+        rest = rest.strip()
+        if rest.startswith("["):
+            if not rest.endswith("]"):
+                raise MapFileError(path, key, f"unterminated list on line {lineno}")
+            inner = rest[1:-1].strip()
+            items = [s.strip() for s in inner.split(",")] if inner else []
+            if any(not s for s in items):
+                raise MapFileError(path, key, f"empty list item on line {lineno}")
+            values[key] = [_scalar(s) for s in items]
+        elif rest == "":
+            raise MapFileError(path, key, f"missing value on line {lineno}")
+        else:
+            values[key] = _scalar(rest)
+    return values
+
+
+def _read_pgm(path: Path) -> np.ndarray:
+    """Read a P5 (binary) or P2 (ASCII) PGM into uint8 grey values, top row first."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise MapFileError(path, "image", f"cannot read: {exc.strerror}") from exc
+    magic = data[:2]
+    if magic not in (b"P5", b"P2"):
+        raise MapFileError(path, "magic", f"expected P5 or P2, got {magic!r}")
+    pos = 2
+    header: list[int] = []
+    names = ("width", "height", "maxval")
+    while len(header) < 3:
+        while pos < len(data) and (data[pos : pos + 1].isspace() or data[pos] == 35):
+            if data[pos] == 35:  # '#': a comment runs to the end of the line
+                end = data.find(b"\n", pos)
+                pos = len(data) if end < 0 else end + 1
+            else:
+                pos += 1
+        start = pos
+        while pos < len(data) and data[pos : pos + 1].isdigit():
+            pos += 1
+        if start == pos:
+            raise MapFileError(path, names[len(header)], "missing or not a number")
+        header.append(int(data[start:pos]))
+    width, height, maxval = header
+    if width <= 0 or height <= 0:
+        raise MapFileError(path, "size", f"expected positive, got {width}x{height}")
+    if not 0 < maxval < 65536:
+        raise MapFileError(path, "maxval", f"expected 1..65535, got {maxval}")
+    count = width * height
+    if magic == b"P5":
+        pos += 1  # exactly one whitespace byte after maxval
+        dtype = np.dtype(">u2") if maxval > 255 else np.dtype(np.uint8)
+        need = count * dtype.itemsize
+        body = data[pos : pos + need]
+        if len(body) < need:
+            raise MapFileError(
+                path, "pixels", f"truncated: expected {need} bytes, got {len(body)}"
+            )
+        grey = np.frombuffer(body, dtype=dtype).astype(np.int64)
+    else:
+        tokens = data[pos:].split()
+        if len(tokens) < count:
+            raise MapFileError(
+                path, "pixels", f"truncated: expected {count} values, got {len(tokens)}"
+            )
+        try:
+            grey = np.array([int(t) for t in tokens[:count]], dtype=np.int64)
+        except ValueError as exc:
+            raise MapFileError(path, "pixels", "expected integers") from exc
+    if grey.max(initial=0) > maxval:
+        raise MapFileError(path, "pixels", f"value above maxval {maxval}")
+    if maxval != 255:
+        grey = (grey * 255 + maxval // 2) // maxval
+    return grey.reshape(height, width)[:, :, None]
+
+
+def _read_png(path: Path) -> np.ndarray:
+    """Read a PNG (Pillow) into (rows, cols, channels) uint8, top row first."""
+    try:
+        from PIL import Image
+    except ImportError as exc:
+        raise MapFileError(
+            path, "image", "PNG maps need Pillow (install mecanav[maps])"
+        ) from exc
+    try:
+        with Image.open(path) as img:
+            if img.mode not in ("L", "LA", "RGB", "RGBA"):
+                img = img.convert("RGBA" if "A" in img.getbands() else "RGB")
+            pixels = np.asarray(img, dtype=np.uint8)
+    except OSError as exc:
+        raise MapFileError(path, "image", f"cannot read PNG: {exc}") from exc
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    return pixels.astype(np.int64)
+
+
+def _read_image(path: Path) -> np.ndarray:
+    if not path.is_file():
+        raise MapFileError(path, "image", "image file not found")
+    with path.open("rb") as f:
+        magic = f.read(8)
+    if magic[:2] in (b"P5", b"P2"):
+        return _read_pgm(path)
+    if magic == b"\x89PNG\r\n\x1a\n":
+        return _read_png(path)
+    raise MapFileError(path, "image", f"expected a PGM or PNG, got {magic[:4]!r}")
+
+
+def pixels_to_cells(
+    pixels: np.ndarray,
+    *,
+    negate: bool,
+    occupied_thresh: float,
+    free_thresh: float,
+    mode: str = "trinary",
+) -> np.ndarray:
+    """map_server's pixel → occupancy rule on (rows, cols, channels) 0..255 values.
+
+    Returns int8 cells in image order (row 0 at the top); see the module docs.
+    """
+    channels = pixels.shape[2]
+    has_alpha = channels in (2, 4)
+    if has_alpha and mode != "trinary":
+        colour = pixels[:, :, :-1].mean(axis=2)
+        alpha = pixels[:, :, -1]
+    else:
+        colour = pixels.mean(axis=2)
+        alpha = np.full(pixels.shape[:2], 255)
+    if negate:
+        colour = 255.0 - colour
+    if mode == "raw":
+        raw = np.floor(colour).astype(np.int64)
+        return np.where(raw <= OCCUPIED, raw, UNKNOWN).astype(np.int8)
+    occ = (255.0 - colour) / 255.0
+    cells = np.full(colour.shape, UNKNOWN, dtype=np.int8)
+    if mode == "scale":
+        ratio = (occ - free_thresh) / (occupied_thresh - free_thresh)
+        scaled = np.trunc(99.0 * ratio).astype(np.int8)
+        cells = np.where(alpha < 1, UNKNOWN, scaled).astype(np.int8)
+    cells[occ > occupied_thresh] = OCCUPIED
+    cells[occ < free_thresh] = FREE
+    return cells
+
+
+_MODES = ("trinary", "scale", "raw")
+
+
+def load_map(yaml_path: Path | str) -> GridMap:
+    """Load a map_server map: its YAML and the image it names."""
+    path = Path(yaml_path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise MapFileError(path, "yaml", "file not found") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MapFileError(path, "yaml", f"cannot read: {exc}") from exc
+    doc = _Yaml(path, parse_yaml(text, path))
+
+    image = doc.require("image")
+    if not isinstance(image, str) or not image:
+        raise MapFileError(path, "image", f"expected a file name, got {image!r}")
+    resolution = doc.number("resolution")
+    if not (math.isfinite(resolution) and resolution > 0):
+        raise MapFileError(path, "resolution", f"expected > 0, got {resolution}")
+    origin = doc.require("origin")
+    if (
+        not isinstance(origin, list)
+        or len(origin) != 3
+        or any(isinstance(v, bool) or not isinstance(v, int | float) for v in origin)
+    ):
+        raise MapFileError(path, "origin", f"expected [x, y, yaw], got {origin!r}")
+    negate = doc.require("negate")
+    if negate not in (0, 1) and not isinstance(negate, bool):
+        raise MapFileError(path, "negate", f"expected 0 or 1, got {negate!r}")
+    occ = doc.number("occupied_thresh")
+    free = doc.number("free_thresh")
+    if not 0.0 <= free < occ <= 1.0:
+        raise MapFileError(
+            path,
+            "free_thresh",
+            f"expected 0 <= free_thresh < occupied_thresh <= 1, got {free}, {occ}",
+        )
+    mode = doc.get("mode", "trinary")
+    if mode not in _MODES:
+        raise MapFileError(path, "mode", f"expected one of {_MODES}, got {mode!r}")
+
+    image_path = Path(image) if Path(image).is_absolute() else path.parent / image
+    pixels = _read_image(image_path)
+    cells = pixels_to_cells(
+        pixels,
+        negate=bool(negate),
+        occupied_thresh=occ,
+        free_thresh=free,
+        mode=str(mode),
+    )
+    return GridMap(
+        cells=cells[::-1],
+        resolution_m=resolution,
+        origin=MapOrigin(x=float(origin[0]), y=float(origin[1]), yaw=float(origin[2])),
+    )
+
+
+def cells_to_trinary_pgm_values(
+    cells: np.ndarray, *, free_max: int = 25, occupied_min: int = 65
+) -> np.ndarray:
+    """map_saver's rule: ≤ free_max → 254, ≥ occupied_min → 0, else 205."""
+    out = np.full(cells.shape, 205, dtype=np.uint8)
+    out[(cells >= 0) & (cells <= free_max)] = 254
+    out[cells >= occupied_min] = 0
+    return out
+
+
+def encode_pgm(grey: np.ndarray, comment: str = "") -> bytes:
+    """A binary (P5) PGM of uint8 grey values, row 0 written first."""
+    rows, cols = grey.shape
+    head = "P5\n" + (f"# {comment}\n" if comment else "") + f"{cols} {rows}\n255\n"
+    return head.encode("ascii") + np.ascontiguousarray(grey, dtype=np.uint8).tobytes()
+
+
+def save_map(
+    grid: GridMap,
+    stem_path: Path | str,
+    *,
+    free_max: int = 25,
+    occupied_min: int = 65,
+) -> tuple[Path, Path]:
+    """Write ``<stem>.yaml`` and ``<stem>.pgm`` as ``map_saver -f <stem>`` does.
+
+    Returns the paths written: ``(yaml_path, image_path)``.
+    """
+    stem = Path(stem_path)
+    yaml_path = stem.with_name(stem.name + ".yaml")
+    image_path = stem.with_name(stem.name + ".pgm")
+    grey = cells_to_trinary_pgm_values(
+        grid.cells, free_max=free_max, occupied_min=occupied_min
+    )
+    comment = f"CREATOR: map_saver.cpp {grid.resolution_m:.3f} m/pix"
+    image_path.write_bytes(encode_pgm(grey[::-1], comment))
+    o = grid.origin
+    yaml_path.write_text(
+        f"image: {image_path.name}\n"
+        f"resolution: {grid.resolution_m:f}\n"
+        f"origin: [{o.x:f}, {o.y:f}, {o.yaw:f}]\n"
+        "negate: 0\n"
+        "occupied_thresh: 0.65\n"
+        "free_thresh: 0.196\n\n",
+        encoding="utf-8",
+    )
+    return yaml_path, image_path

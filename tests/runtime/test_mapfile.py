@@ -1,0 +1,155 @@
+"""mecanav.mapfile: ROS map_server semantics (ROS 1 image_loader.cpp, map_saver.cpp)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mecanav.mapfile import (
+    GridMap,
+    MapFileError,
+    MapOrigin,
+    load_map,
+    parse_yaml,
+    save_map,
+)
+
+SEED_YAML = """image: map.pgm
+resolution: 0.050000
+origin: [-51.224998, -51.224998, 0.000000]
+negate: 0
+occupied_thresh: 0.65
+free_thresh: 0.196
+"""
+
+
+def _pgm(rows: list[list[int]]) -> bytes:
+    h, w = len(rows), len(rows[0])
+    return f"P5\n# test\n{w} {h}\n255\n".encode() + bytes(v for r in rows for v in r)
+
+
+def _write(tmp_path, yaml_text: str, image: bytes, name: str = "map.pgm"):
+    (tmp_path / name).write_bytes(image)
+    path = tmp_path / "map.yaml"
+    path.write_text(yaml_text)
+    return path
+
+
+def test_seed_yaml_loads_with_trinary_values_and_row_flip(tmp_path):
+    # Top image row: occupied, free; bottom row: unknown, free.
+    path = _write(tmp_path, SEED_YAML, _pgm([[0, 254], [205, 255]]))
+    grid = load_map(path)
+    assert grid.resolution_m == pytest.approx(0.05)
+    assert grid.origin == MapOrigin(x=-51.224998, y=-51.224998, yaw=0.0)
+    # GridMap row 0 is the bottom of the image.
+    np.testing.assert_array_equal(grid.cells, [[-1, 0], [100, 0]])
+    assert grid.cells.dtype == np.int8
+
+
+def test_threshold_boundaries_follow_strict_comparisons(tmp_path):
+    # p = (255 - v)/255: v=89 -> p=0.651 (occupied), v=90 -> 0.647 (unknown),
+    # v=205 -> 0.196 (not < 0.196: unknown), v=206 -> 0.192 (free).
+    path = _write(tmp_path, SEED_YAML, _pgm([[89, 90, 205, 206]]))
+    np.testing.assert_array_equal(load_map(path).cells, [[100, -1, -1, 0]])
+
+
+def test_negate_reads_white_as_occupied(tmp_path):
+    text = SEED_YAML.replace("negate: 0", "negate: 1")
+    path = _write(tmp_path, text, _pgm([[0, 254, 128]]))
+    np.testing.assert_array_equal(load_map(path).cells, [[0, 100, -1]])
+
+
+def test_scale_mode_interpolates_between_thresholds(tmp_path):
+    text = SEED_YAML + "mode: scale\n"
+    # v=128 -> p=127/255=0.49804; 99*(0.49804-0.196)/(0.65-0.196) = 65.9 -> 65.
+    path = _write(tmp_path, text, _pgm([[128, 0, 255]]))
+    np.testing.assert_array_equal(load_map(path).cells, [[65, 100, 0]])
+
+
+def test_raw_mode_stores_the_pixel_value(tmp_path):
+    text = SEED_YAML + "mode: raw\n"
+    path = _write(tmp_path, text, _pgm([[0, 42, 100, 101, 255]]))
+    np.testing.assert_array_equal(load_map(path).cells, [[0, 42, 100, -1, -1]])
+
+
+def test_ascii_p2_reads_like_p5(tmp_path):
+    p2 = b"P2\n# ascii\n3 1\n255\n0 254\n205\n"
+    path = _write(tmp_path, SEED_YAML, p2)
+    np.testing.assert_array_equal(load_map(path).cells, [[100, 0, -1]])
+
+
+def test_png_map_loads_through_pillow(tmp_path):
+    pil = pytest.importorskip("PIL.Image")
+    img = pil.fromarray(np.array([[0, 254], [205, 254]], dtype=np.uint8), mode="L")
+    img.save(tmp_path / "map.png")
+    path = tmp_path / "map.yaml"
+    path.write_text(SEED_YAML.replace("map.pgm", "map.png"))
+    np.testing.assert_array_equal(load_map(path).cells, [[-1, 0], [100, 0]])
+
+
+def test_save_then_load_round_trips_trinary_cells(tmp_path):
+    cells = np.array([[0, 100, -1], [10, 70, 50]], dtype=np.int8)
+    grid = GridMap(cells=cells, resolution_m=0.05, origin=MapOrigin(x=-1.5, y=2.0))
+    yaml_path, pgm_path = save_map(grid, tmp_path / "out")
+    assert yaml_path.name == "out.yaml" and pgm_path.name == "out.pgm"
+    data = pgm_path.read_bytes()
+    assert data.startswith(b"P5\n# CREATOR: map_saver.cpp 0.050 m/pix\n3 2\n255\n")
+    # Top image row is the grid's last row: 10 -> free 254, 70 -> 0, 50 -> 205.
+    assert data[-6:] == bytes([254, 0, 205, 254, 0, 205])
+    assert parse_yaml(yaml_path.read_text())["free_thresh"] == 0.196
+    back = load_map(yaml_path)
+    np.testing.assert_array_equal(back.cells, [[0, 100, -1], [0, 100, -1]])
+    assert back.origin == grid.origin
+
+
+def test_grid_map_cells_are_a_read_only_copy():
+    cells = np.zeros((2, 2), dtype=np.int8)
+    grid = GridMap(cells=cells, resolution_m=0.1)
+    cells[0, 0] = 100
+    assert grid.cells[0, 0] == 0
+    with pytest.raises(ValueError):
+        grid.cells[0, 0] = 1
+
+
+@pytest.mark.parametrize(
+    ("yaml_text", "field"),
+    [
+        (SEED_YAML.replace("resolution: 0.050000\n", ""), "resolution"),
+        (SEED_YAML.replace("0.050000", "fine"), "resolution"),
+        (SEED_YAML.replace("[-51.224998, -51.224998, 0.000000]", "[1, 2]"), "origin"),
+        (SEED_YAML.replace("negate: 0", "negate: 2"), "negate"),
+        (SEED_YAML.replace("free_thresh: 0.196", "free_thresh: 0.9"), "free_thresh"),
+        (SEED_YAML + "mode: fuzzy\n", "mode"),
+        (SEED_YAML.replace("image: map.pgm\n", ""), "image"),
+    ],
+)
+def test_broken_yaml_names_file_and_field(tmp_path, yaml_text, field):
+    path = _write(tmp_path, yaml_text, _pgm([[0]]))
+    with pytest.raises(MapFileError) as err:
+        load_map(path)
+    assert err.value.field == field
+    assert str(path) in str(err.value) and field in str(err.value)
+
+
+def test_missing_image_is_reported_with_its_path(tmp_path):
+    path = tmp_path / "map.yaml"
+    path.write_text(SEED_YAML)
+    with pytest.raises(MapFileError, match=r"map\.pgm: image: image file not found"):
+        load_map(path)
+
+
+def test_truncated_pgm_is_reported(tmp_path):
+    path = _write(tmp_path, SEED_YAML, b"P5\n4 4\n255\n" + bytes(10))
+    with pytest.raises(MapFileError, match=r"pixels: truncated: expected 16 bytes"):
+        load_map(path)
+
+
+def test_pgm_without_size_is_reported(tmp_path):
+    path = _write(tmp_path, SEED_YAML, b"P5\n# only a comment\n")
+    with pytest.raises(MapFileError, match="width"):
+        load_map(path)
+
+
+def test_yaml_line_without_colon_is_reported_with_line_number(tmp_path):
+    with pytest.raises(MapFileError, match="line 2"):
+        parse_yaml("image: a.pgm\nresolution 0.05\n", "x.yaml")
