@@ -176,10 +176,10 @@ def cast_circles(
     j = np.argmin(t, axis=1)
     beam = np.arange(n)
     t_hit = t[beam, j]
-    hx = ox[beam, j] + t_hit * dx[:, 0]
-    hy = oy[beam, j] + t_hit * dy[:, 0]
     r = np.broadcast_to(radius_m, t.shape)[beam, j]
     with np.errstate(invalid="ignore"):
+        hx = ox[beam, j] + t_hit * dx[:, 0]
+        hy = oy[beam, j] + t_hit * dy[:, 0]
         cos_inc = np.abs(hx * dx[:, 0] + hy * dy[:, 0]) / r
     hit = np.isfinite(t_hit)
     return Hits(range_m=t_hit, cos_incidence=np.where(hit, cos_inc, 0.0))
