@@ -109,8 +109,8 @@ class Simulation:
         self._v_world = (0.0, 0.0)
         self._mpu_period_ns = round(1e9 / cfg.mpu.rate_hz)
         self._phone_period_ns = round(1e9 / cfg.phone.rate_hz)
-        self._next_mpu_ns = 0
-        self._next_phone_ns = 0
+        self._next_mpu_ns = self._mpu_period_ns
+        self._next_phone_ns = self._phone_period_ns
         self._batch = cfg.lidar.frames_per_batch
         frame_s = cfg.lidar.samples_per_frame * self.lidar.sample_period_s
         keep = math.ceil((self._batch * frame_s + self.dt_s) / self.dt_s) + 2

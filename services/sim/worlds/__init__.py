@@ -120,6 +120,7 @@ def world_path(name_or_path: str | Path) -> Path:
 
 
 _AT = re.compile(r" - at `\$\.?(?P<field>[^`]*)`$")
+_NAMED = re.compile(r"(?:missing required|unknown) field `(?P<name>[^`]*)`")
 
 
 def read_world_file(path: Path) -> WorldFile:
@@ -133,9 +134,12 @@ def read_world_file(path: Path) -> WorldFile:
     except msgspec.ValidationError as exc:
         message = str(exc)
         match = _AT.search(message)
-        field_name = match.group("field") if match else "world"
+        where = match.group("field") if match else ""
         reason = message[: match.start()] if match else message
-        raise WorldFileError(path, field_name or "world", reason) from exc
+        named = _NAMED.search(reason)
+        if named:
+            where = f"{where}.{named.group('name')}" if where else named.group("name")
+        raise WorldFileError(path, where or "world", reason) from exc
     except msgspec.DecodeError as exc:
         raise WorldFileError(path, "toml", str(exc)) from exc
 
