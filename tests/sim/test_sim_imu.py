@@ -143,8 +143,10 @@ def _trace(seed: int) -> list:
     sim = Simulation(world, Pose2(), SimConfig(seed=seed))
     rng = np.random.default_rng(99)
     trace = []
+    pwm = np.zeros(4)
     for i in range(300):
-        pwm = rng.integers(-255, 256, 4).astype(float) if i % 50 == 0 else pwm
+        if i % 50 == 0:
+            pwm = rng.integers(-255, 256, 4).astype(float)
         out = sim.step(pwm)
         trace.append((out.pose, out.encoder_counts.tobytes()))
         trace += [f.data for f in out.lidar_frames]
