@@ -35,6 +35,11 @@ def quat_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     )
 
 
+def _quat_z(yaw: float) -> np.ndarray:
+    """(w, x, y, z) of a turn by ``yaw`` about z."""
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product p ⊗ q of (w, x, y, z) quaternions."""
     pw, px, py, pz = p
@@ -118,7 +123,13 @@ class Mpu6050:
         self.cfg = cfg
         self.rng = rng
         self.mount_q = quat_from_rpy(mount.roll, mount.pitch, mount.yaw)
-        self.start_yaw = start_yaw
+        self._mount_rt = quat_to_matrix(self.mount_q).T
+        mq = self.mount_q
+        mount_yaw = math.atan2(
+            2 * (mq[0] * mq[3] + mq[1] * mq[2]), 1 - 2 * (mq[2] ** 2 + mq[3] ** 2)
+        )
+        # Yaw is reported in a frame whose x axis was the sensor's heading at power-on.
+        self._reference_yaw = -(start_yaw + mount_yaw)
         self.drift_rate_rad_s = float(rng.normal(0.0, cfg.yaw_drift_std_rad_s))
         self.gyro_bias_rad_s = rng.normal(0.0, cfg.gyro_bias_std_rad_s, 3)
 
@@ -126,18 +137,11 @@ class Mpu6050:
         """The DMP's output at time ``t_s`` (seconds since power-on)."""
         cfg = self.cfg
         noise = self.rng.standard_normal(7)
-        true_q = quat_mul(quat_from_rpy(0.0, 0.0, motion.yaw), self.mount_q)
-        # Yaw in a frame whose x axis was the sensor's heading at power-on.
-        mount_yaw = math.atan2(
-            2 * (self.mount_q[0] * self.mount_q[3] + self.mount_q[1] * self.mount_q[2]),
-            1 - 2 * (self.mount_q[2] ** 2 + self.mount_q[3] ** 2),
-        )
-        reference = -(self.start_yaw + mount_yaw)
+        true_q = quat_mul(_quat_z(motion.yaw), self.mount_q)
         error = self.drift_rate_rad_s * t_s + cfg.yaw_noise_rad * noise[0]
-        dmp_q = quat_mul(quat_from_rpy(0.0, 0.0, reference + error), true_q)
-        body_rate = np.array([0.0, 0.0, motion.wz_rad_s])
+        dmp_q = quat_mul(_quat_z(self._reference_yaw + error), true_q)
         gyro = (
-            quat_to_matrix(self.mount_q).T @ body_rate
+            self._mount_rt[:, 2] * motion.wz_rad_s
             + self.gyro_bias_rad_s
             + cfg.gyro_noise_rad_s * noise[1:4]
         )
@@ -178,25 +182,25 @@ class Phone:
         self.cfg = cfg
         self.rng = rng
         self.mount_q = quat_from_rpy(mount.roll, mount.pitch, mount.yaw)
+        self._mount_rt = quat_to_matrix(self.mount_q).T
+        self._offset_q = _quat_z(cfg.heading_offset_rad)
         self.gyro_bias_rad_s = rng.normal(0.0, cfg.gyro_bias_std_rad_s, 3)
 
     def sample(self, stamp_ns: int, motion: Motion) -> ImuSample:
         """The phone's three sensors at one instant; orientation is (w, x, y, z)."""
         cfg = self.cfg
         noise = self.rng.standard_normal(9)
-        map_q = quat_mul(quat_from_rpy(0.0, 0.0, motion.yaw), self.mount_q)
-        offset_q = quat_from_rpy(0.0, 0.0, cfg.heading_offset_rad)
+        map_q = quat_mul(_quat_z(motion.yaw), self.mount_q)
         jitter = quat_from_rotvec(cfg.rotation_noise_rad * noise[0:3])
-        body_rate = np.array([0.0, 0.0, motion.wz_rad_s])
         gyro = (
-            quat_to_matrix(self.mount_q).T @ body_rate
+            self._mount_rt[:, 2] * motion.wz_rad_s
             + self.gyro_bias_rad_s
             + cfg.gyro_noise_rad_s * noise[3:6]
         )
         accel = _specific_force(motion, map_q, cfg.accel_noise_m_s2 * noise[6:9])
         return ImuSample(
             stamp_ns=stamp_ns,
-            orientation=quat_mul(jitter, quat_mul(offset_q, map_q)),
+            orientation=quat_mul(jitter, quat_mul(self._offset_q, map_q)),
             gyro_rad_s=gyro,
             accel_m_s2=accel,
         )

@@ -53,43 +53,45 @@ def _axis_hits(
     d_along: np.ndarray,
     g_across: np.ndarray,
     d_across: np.ndarray,
-    max_t: float,
+    t_lo: float,
+    t_hi: float,
     transpose: bool,
 ) -> np.ndarray:
     """Ray parameter (cells) of the first solid cell entered across one axis's lines.
 
-    ``padded`` is the solid grid with a one-cell empty border. ``g_along`` and
-    ``d_along`` are the start and direction along the axis whose grid lines
-    are crossed, ``g_across``/``d_across`` the other axis. Returns (N,)
-    parameters, ``inf`` where no solid cell is entered.
+    Only crossings with ``t_lo <= t <= t_hi`` are examined. ``padded`` is the
+    solid grid with a one-cell empty border. ``g_along``/``d_along`` are the
+    start and direction along the axis whose grid lines are crossed,
+    ``g_across``/``d_across`` the other axis. Returns (N,) parameters, ``inf``
+    where no solid cell is entered in the window.
     """
     rows, cols = padded.shape[0] - 2, padded.shape[1] - 2
     limit = rows if transpose else cols
+    other = cols if transpose else rows
     forward = d_along > 0
-    step = np.where(forward, 1, -1)
+    abs_d = np.abs(d_along)
     # First line crossed, the cell entered there, and the spacing of crossings.
     first_line = np.where(forward, np.floor(g_along) + 1, np.ceil(g_along) - 1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / np.abs(d_along)
+        inv = 1.0 / abs_d
         t_first = np.abs(first_line - g_along) * inv
-    # Lines worth visiting: within range and before the beam leaves the grid.
-    to_edge = np.where(forward, limit - g_along, g_along)
-    span = np.minimum(np.abs(d_along) * max_t, np.maximum(to_edge, 0.0))
-    count = int(np.ceil(np.max(span, initial=0.0))) + 1
-    k = np.arange(count)
+    k0 = np.floor(np.maximum(t_lo - t_first, 0.0) * abs_d)
+    count = int(np.ceil((t_hi - t_lo) * float(np.max(abs_d, initial=0.0)))) + 2
+    k = k0[:, None] + np.arange(count)
     with np.errstate(invalid="ignore"):
         t = t_first[:, None] + k * inv[:, None]
-    t[~np.isfinite(t) | (t > max_t)] = np.inf
-    first_cell = np.where(forward, first_line, first_line - 1).astype(np.intp)
-    along = np.clip(first_cell[:, None] + step[:, None] * k, -1, limit) + 1
-    with np.errstate(invalid="ignore"):
-        across_f = np.floor(
-            g_across[:, None] + np.where(np.isfinite(t), t, 0.0) * d_across[:, None]
-        )
-    other = cols if transpose else rows
-    across = np.clip(across_f, -1, other).astype(np.intp) + 1
-    hit = padded[across, along] if not transpose else padded[along, across]
-    hit &= np.isfinite(t)
+    ok = (t >= t_lo) & (t <= t_hi)
+    step = np.where(forward, 1.0, -1.0)
+    first_cell = np.where(forward, first_line, first_line - 1)
+    along = np.clip(first_cell[:, None] + step[:, None] * k, -1, limit).astype(np.intp)
+    t_safe = np.where(ok, t, 0.0)
+    across = np.floor(g_across[:, None] + t_safe * d_across[:, None])
+    across = np.clip(across, -1, other).astype(np.intp)
+    if transpose:
+        hit = padded[along + 1, across + 1]
+    else:
+        hit = padded[across + 1, along + 1]
+    hit &= ok
     first = np.argmax(hit, axis=1)
     beam = np.arange(g_along.shape[0])
     return np.where(hit[beam, first], t[beam, first], np.inf)
@@ -103,6 +105,7 @@ def cast_grid(
     angle: np.ndarray,
     max_range_m: float,
     padded: np.ndarray | None = None,
+    near_window_cells: float = 40.0,
 ) -> Hits:
     """Cast beams through a boolean grid (row 0 at y = 0, cell (0, 0) at the origin).
 
@@ -114,6 +117,8 @@ def cast_grid(
     angle : (N,) beam directions in the grid frame, radians.
     max_range_m : beams are not followed beyond this distance.
     padded : ``np.pad(solid, 1)``, if the caller keeps one (saves a copy per call).
+    near_window_cells : beams are first followed this far (cells), then the
+        unresolved ones to the end; only a speed setting, the result is the same.
 
     Cells outside the grid are empty. A beam starting in a solid cell reads 0.
     Every cell a beam enters is entered across a vertical or a horizontal grid
@@ -127,9 +132,29 @@ def cast_grid(
     dy = np.sin(angle)
     max_t = max_range_m / resolution_m
     padded = np.pad(solid, 1) if padded is None else padded
-    t_x = _axis_hits(padded, gx, dx, gy, dy, max_t, transpose=False)
-    t_y = _axis_hits(padded, gy, dy, gx, dx, max_t, transpose=True)
+    # Near window first, then the rest for the beams still unresolved: most
+    # beams indoors stop within a few metres.
+    t_x = np.full(gx.shape, np.inf)
+    t_y = np.full(gx.shape, np.inf)
+    todo = np.arange(gx.shape[0])
+    # Where each beam leaves the grid's box: no crossing beyond it can hit.
     rows, cols = solid.shape
+    with np.errstate(divide="ignore", invalid="ignore"):
+        exit_x = np.where(dx > 0, (cols - gx) / dx, np.where(dx < 0, -gx / dx, np.inf))
+        exit_y = np.where(dy > 0, (rows - gy) / dy, np.where(dy < 0, -gy / dy, np.inf))
+    t_exit = np.minimum(np.minimum(exit_x, exit_y), max_t)
+    t_lo = 0.0
+    for window in (near_window_cells, max_t):
+        if todo.size == 0:
+            break
+        t_hi = min(window, float(np.max(t_exit[todo])))
+        if t_hi < t_lo:
+            break
+        ax, ay, bx, by = gx[todo], gy[todo], dx[todo], dy[todo]
+        t_x[todo] = _axis_hits(padded, ax, bx, ay, by, t_lo, t_hi, transpose=False)
+        t_y[todo] = _axis_hits(padded, ay, by, ax, bx, t_lo, t_hi, transpose=True)
+        todo = todo[~(np.isfinite(t_x[todo]) | np.isfinite(t_y[todo]))]
+        t_lo = t_hi
     sx = np.floor(gx).astype(np.intp)
     sy = np.floor(gy).astype(np.intp)
     start_in = (sx >= 0) & (sx < cols) & (sy >= 0) & (sy < rows)

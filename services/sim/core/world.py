@@ -310,8 +310,10 @@ class World:
         if self._near is None or self._near_cells != k:
             self._near = _dilate_square(self.solid, k)
             self._near_cells = k
-        gx, gy = self.to_grid(pose.x, pose.y)
-        ix, iy = math.floor(float(gx) / res), math.floor(float(gy) / res)
+        wx, wy = pose.x - self._ox, pose.y - self._oy
+        gx = self._oc * wx + self._os * wy
+        gy = -self._os * wx + self._oc * wy
+        ix, iy = math.floor(gx / res), math.floor(gy / res)
         rows, cols = self._near.shape
         if not (0 <= ix < cols and 0 <= iy < rows):
             return True
