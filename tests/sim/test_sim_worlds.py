@@ -125,3 +125,30 @@ def test_sim_config_decodes_from_toml_and_refuses_typos():
         msgspec.toml.decode(b"[lidar]\nrotation_hzz = 6.0\n", type=SimConfig)
     with pytest.raises(msgspec.ValidationError, match=r"\$\.lidar\.rotation_hz"):
         msgspec.toml.decode(b"[lidar]\nrotation_hz = 20.0\n", type=SimConfig)
+
+
+def test_truth_occupancy_adds_obstacles_and_follows_the_moving_box():
+    from conftest import open_world
+
+    from services.sim.core import Box, MovingBox
+
+    mover = MovingBox(
+        waypoints=((0.0, 0.0), (4.0, 0.0)), length_m=0.5, width_m=0.5, speed_m_s=1.0
+    )
+    world = open_world(
+        size_m=10.0,
+        boxes=[Box(x=-2.0, y=2.0, length_m=1.0, width_m=0.5)],
+        moving=[mover],
+    )
+    at0 = world.occupancy_at(0.0)
+    at2 = world.occupancy_at(2.0)
+
+    def cell(x: float, y: float) -> tuple[int, int]:
+        return int((y + 5.0) / 0.05), int((x + 5.0) / 0.05)
+
+    assert at0[cell(-2.0, 2.0)] == 100 and at2[cell(-2.0, 2.0)] == 100
+    assert at0[cell(0.0, 0.0)] == 100 and at0[cell(2.0, 0.0)] == 0
+    assert at2[cell(0.0, 0.0)] == 0 and at2[cell(2.0, 0.0)] == 100
+    # A 1.0 x 0.5 m box covers 20 x 10 cells; the map itself is untouched.
+    assert (at0 == 100).sum() == 200 + 100
+    assert (world.grid.cells == 100).sum() == 0

@@ -24,7 +24,7 @@ from .geometry import Pose2, Twist2, integrate
 from .imu import ImuSample, Motion, Mpu6050, Phone
 from .lidar import Delta2A, LidarFrame
 from .robot import MecanumBase
-from .world import World
+from .world import ContactKind, World
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,7 +33,7 @@ class CollisionEvent:
 
     stamp_ns: int
     pose: Pose2
-    kind: str
+    kind: ContactKind
     index: int
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -87,11 +88,14 @@ class MovingBox:
         )
 
 
+ContactKind = Literal["map", "box", "circle", "moving_box"]
+
+
 @dataclass(frozen=True, slots=True)
 class Contact:
-    """What the footprint touched: ``kind`` is map, box, circle or moving_box."""
+    """What the footprint touched; ``index`` counts within its kind's list."""
 
-    kind: str
+    kind: ContactKind
     index: int
 
 
