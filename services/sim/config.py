@@ -48,7 +48,8 @@ class SlipPatch(_Config):
 class SlipConfig(_Config):
     """Per-wheel effective slip ratio: ground speed = (1 − s) · ω · r.
 
-    s is an Ornstein-Uhlenbeck process per wheel around ``mean``. The default
+    s is an Ornstein-Uhlenbeck process per wheel around ``mean`` (around a
+    patch's ``slip_mean`` while the robot's centre is on it). The default
     (2 % mean, 3 % spread, 0.5 s correlation) gives wheel odometry that drifts
     by a few percent of the distance driven, typical of mecanum rollers.
     """
@@ -56,7 +57,8 @@ class SlipConfig(_Config):
     mean: SlipRatio = 0.02
     std: NonNegative = 0.03
     correlation_time_s: Positive = 0.5
-    patch: SlipPatch | None = None
+    # Slippery floor areas (TOML has no null, so an empty list means none).
+    patches: list[SlipPatch] = []
 
 
 class MpuConfig(_Config):

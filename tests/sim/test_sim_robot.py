@@ -148,7 +148,7 @@ def test_default_slip_makes_wheel_odometry_overestimate_by_a_few_percent():
 def test_slippery_patch_loses_more_ground_than_normal_floor():
     patch = SlipPatch(x_min=-1.0, y_min=-1.0, x_max=50.0, y_max=1.0, slip_mean=0.3)
     plain = SimConfig(slip=SlipConfig(mean=0.02, std=0.0))
-    icy = SimConfig(slip=SlipConfig(mean=0.02, std=0.0, patch=patch))
+    icy = SimConfig(slip=SlipConfig(mean=0.02, std=0.0, patches=[patch]))
     distances = []
     for cfg in (plain, icy):
         out = _run(Simulation(open_world(), Pose2(), cfg), [150.0] * 4, 3.0)

@@ -69,13 +69,12 @@ class MecanumBase:
         self._counts_per_rad = robot.counts_per_rev / (2.0 * math.pi)
 
     def _slip_mean(self, pose: Pose2) -> float:
-        patch = self.slip.patch
-        if (
-            patch is not None
-            and patch.x_min <= pose.x <= patch.x_max
-            and patch.y_min <= pose.y <= patch.y_max
-        ):
-            return patch.slip_mean
+        for patch in self.slip.patches:
+            if (
+                patch.x_min <= pose.x <= patch.x_max
+                and patch.y_min <= pose.y <= patch.y_max
+            ):
+                return patch.slip_mean
         return self.slip.mean
 
     def step(self, pwm: np.ndarray, dt_s: float, pose: Pose2) -> Twist2:
