@@ -123,9 +123,26 @@ class LidarConfig(_Config):
     clockwise: bool = True
 
 
+class WireConfig(_Config):
+    """Where the node presents the simulated devices to the drivers."""
+
+    # A symlink to the pseudo-terminal carrying the Delta-2A's bytes; the
+    # lidar service opens it as it would /dev/ttyUSB0.
+    lidar_link: str = "/tmp/mecanav/lidar"
+    # HyperIMU: the phone is the UDP client, imu_bridge listens here.
+    phone_host: str = "127.0.0.1"
+    phone_port: Annotated[int, Meta(ge=1, le=65535)] = 2055
+    truth_rate_hz: Positive = 50.0
+    clock_rate_hz: Positive = 100.0
+    # Warn when the simulation falls this far behind the requested speed.
+    lag_warning_s: Positive = 0.5
+
+
 class SimConfig(_Config):
     """Everything the simulator needs beyond the world and the robot description."""
 
+    # A built-in world's name (``mecanav sim worlds``) or a world file's path.
+    world: str = "lab"
     # Fixed step: 100 Hz, the firmware's control and MPU6050 output rate.
     dt_s: Annotated[float, Meta(gt=0.0, le=0.02)] = 0.01
     speed: Positive = 1.0
@@ -139,3 +156,4 @@ class SimConfig(_Config):
     mpu: MpuConfig = MpuConfig()
     phone: PhoneConfig = PhoneConfig()
     lidar: LidarConfig = LidarConfig()
+    wire: WireConfig = WireConfig()

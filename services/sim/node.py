@@ -1,0 +1,115 @@
+"""Runs the simulated robot and presents its devices to the drivers on their wires.
+
+Delta-2A bytes go to a pseudo-terminal (``[sim.wire] lidar_link``), phone
+samples to UDP as HyperIMU lines, and the node publishes ``sim/truth``,
+``sim/collisions`` and the simulated ``clock``. The wheels are driven by the
+firmware host library once it is in the loop; until then they hold PWM 0,
+so the robot stands still while the sensors stream.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from mecanav.config import MecanavConfig
+from mecanav.runtime import Node
+from schemas import Clock, Collision, Odometry, Pose2D
+from schemas.geometry import (
+    Pose,
+    PoseWithCovariance,
+    Twist,
+    TwistWithCovariance,
+    Vector3,
+)
+
+from .core import CollisionEvent, Simulation, StepOutput, hyperimu_line
+from .wire import Pacer, SerialPty, UdpSender
+from .worlds import load_world
+
+log = logging.getLogger(__name__)
+
+
+def truth_message(out: StepOutput) -> Odometry:
+    """The true pose (map frame) and body twist of one step."""
+    p, t = out.pose, out.twist
+    return Odometry(
+        stamp_ns=out.stamp_ns,
+        frame_id="map",
+        child_frame_id="base_link",
+        pose=PoseWithCovariance(pose=Pose.planar(p.x, p.y, p.yaw)),
+        twist=TwistWithCovariance(
+            twist=Twist(linear=Vector3(x=t.vx, y=t.vy), angular=Vector3(z=t.wz))
+        ),
+    )
+
+
+def collision_message(event: CollisionEvent) -> Collision:
+    p = event.pose
+    return Collision(
+        stamp_ns=event.stamp_ns,
+        frame_id="map",
+        pose=Pose2D(x=p.x, y=p.y, yaw=p.yaw),
+        obstacle=f"{event.kind} {event.index}",
+    )
+
+
+def run(config: MecanavConfig, node: Node) -> None:
+    cfg = config.sim
+    wire = cfg.wire
+    if cfg.phone.source != "hyperimu":
+        raise ValueError(
+            f"sim.phone.source: the node sends HyperIMU only so far, got "
+            f"{cfg.phone.source!r}"
+        )
+    loaded = load_world(cfg.world, solid_min=cfg.solid_min)
+    sim = Simulation(loaded.world, loaded.start, cfg, robot=config.robot)
+    keys = node.keys
+    truth_every = max(1, round(1.0 / (wire.truth_rate_hz * sim.dt_s)))
+    clock_every = max(1, round(1.0 / (wire.clock_rate_hz * sim.dt_s)))
+    pwm = np.zeros(4)
+    unix_start_ms = time.time_ns() // 1_000_000
+    with (
+        SerialPty(wire.lidar_link) as lidar,
+        UdpSender(wire.phone_host, wire.phone_port) as phone,
+    ):
+        log.info(
+            "world %s at %s; lidar on %s (%s); phone to udp %s:%d; %.1fx",
+            loaded.name,
+            loaded.start,
+            wire.lidar_link,
+            lidar.slave_name,
+            wire.phone_host,
+            wire.phone_port,
+            cfg.speed,
+        )
+        pacer = Pacer(cfg.speed, wire.lag_warning_s)
+        step = 0
+        while not node.stopping:
+            out = sim.step(pwm)
+            step += 1
+            for frame in out.lidar_frames:
+                lidar.write(frame.data)
+            if out.phone is not None:
+                unix_ms = unix_start_ms + out.stamp_ns // 1_000_000
+                phone.send(
+                    hyperimu_line(
+                        out.phone,
+                        cfg.phone.hyperimu_sensors,
+                        unix_ms=unix_ms if cfg.phone.hyperimu_timestamp else None,
+                        line_end=cfg.phone.hyperimu_line_end,
+                    )
+                )
+            if out.collision is not None:
+                log.info("collision with %s", out.collision.kind)
+                node.publish(keys.sim_collisions, collision_message(out.collision))
+            if step % truth_every == 0:
+                node.publish(keys.sim_truth, truth_message(out))
+            if step % clock_every == 0:
+                node.publish(keys.clock, Clock(stamp_ns=out.stamp_ns, speed=cfg.speed))
+            if node.wait(pacer.delay_s(sim.t_s)):
+                break
+        if lidar.dropped_bytes:
+            log.info("lidar bytes dropped with no reader: %d", lidar.dropped_bytes)
