@@ -1,4 +1,4 @@
-"""The sim node over real Zenoh on loopback: lidar pty bytes, phone UDP, truth, clock."""
+"""The sim node over real Zenoh on loopback: lidar pty, phone UDP, truth, clock."""
 
 from __future__ import annotations
 
