@@ -132,6 +132,9 @@ class WireConfig(_Config):
     # HyperIMU: the phone is the UDP client, imu_bridge listens here.
     phone_host: str = "127.0.0.1"
     phone_port: Annotated[int, Meta(ge=1, le=65535)] = 2055
+    # Sensor Server: the phone is the WebSocket server (the app's default port).
+    sensorserver_host: str = "127.0.0.1"
+    sensorserver_port: Annotated[int, Meta(ge=0, le=65535)] = 8080
     truth_rate_hz: Positive = 50.0
     clock_rate_hz: Positive = 100.0
     # Warn when the simulation falls this far behind the requested speed.

@@ -1,10 +1,11 @@
 """Runs the simulated robot and presents its devices to the drivers on their wires.
 
 Delta-2A bytes go to a pseudo-terminal (``[sim.wire] lidar_link``), phone
-samples to UDP as HyperIMU lines, and the node publishes ``sim/truth``,
-``sim/collisions`` and the simulated ``clock``. The wheels are driven by the
-firmware host library once it is in the loop; until then they hold PWM 0,
-so the robot stands still while the sensors stream.
+samples to UDP as HyperIMU lines (or to Sensor Server WebSocket clients), and
+the node publishes ``sim/truth``, ``sim/collisions`` and the simulated
+``clock``. The wheels are driven by the firmware host library once it is in
+the loop; until then they hold PWM 0, so the robot stands still while the
+sensors stream.
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ from schemas.geometry import (
     Vector3,
 )
 
+from .config import SimConfig
 from .core import CollisionEvent, Simulation, StepOutput, hyperimu_line
-from .wire import Pacer, SerialPty, UdpSender
+from .wire import Pacer, SensorServerPhone, SerialPty, UdpSender
 from .worlds import load_world
 
 log = logging.getLogger(__name__)
@@ -56,14 +58,17 @@ def collision_message(event: CollisionEvent) -> Collision:
     )
 
 
+def _phone(cfg: SimConfig) -> UdpSender | SensorServerPhone:
+    """The phone app's end: HyperIMU streams UDP, Sensor Server serves WebSockets."""
+    wire = cfg.wire
+    if cfg.phone.source == "sensorserver":
+        return SensorServerPhone(wire.sensorserver_host, wire.sensorserver_port)
+    return UdpSender(wire.phone_host, wire.phone_port)
+
+
 def run(config: MecanavConfig, node: Node) -> None:
     cfg = config.sim
     wire = cfg.wire
-    if cfg.phone.source != "hyperimu":
-        raise ValueError(
-            f"sim.phone.source: the node sends HyperIMU only so far, got "
-            f"{cfg.phone.source!r}"
-        )
     loaded = load_world(cfg.world, solid_min=cfg.solid_min)
     sim = Simulation(loaded.world, loaded.start, cfg, robot=config.robot)
     keys = node.keys
@@ -71,18 +76,14 @@ def run(config: MecanavConfig, node: Node) -> None:
     clock_every = max(1, round(1.0 / (wire.clock_rate_hz * sim.dt_s)))
     pwm = np.zeros(4)
     unix_start_ms = time.time_ns() // 1_000_000
-    with (
-        SerialPty(wire.lidar_link) as lidar,
-        UdpSender(wire.phone_host, wire.phone_port) as phone,
-    ):
+    with SerialPty(wire.lidar_link) as lidar, _phone(cfg) as phone:
         log.info(
-            "world %s at %s; lidar on %s (%s); phone to udp %s:%d; %.1fx",
+            "world %s at %s; lidar on %s (%s); phone as %s; %.1fx real time",
             loaded.name,
             loaded.start,
             wire.lidar_link,
             lidar.slave_name,
-            wire.phone_host,
-            wire.phone_port,
+            cfg.phone.source,
             cfg.speed,
         )
         pacer = Pacer(cfg.speed, wire.lag_warning_s)
@@ -92,7 +93,9 @@ def run(config: MecanavConfig, node: Node) -> None:
             step += 1
             for frame in out.lidar_frames:
                 lidar.write(frame.data)
-            if out.phone is not None:
+            if isinstance(phone, SensorServerPhone) and out.phone is not None:
+                phone.send(out.phone, timestamp_ns=out.stamp_ns)
+            elif out.phone is not None:
                 unix_ms = unix_start_ms + out.stamp_ns // 1_000_000
                 phone.send(
                     hyperimu_line(

@@ -1,4 +1,4 @@
-"""The simulated devices' ends of the wire: a lidar pseudo-terminal, phone UDP, pacing.
+"""The simulated devices' ends of the wire: lidar pty, phone UDP or WebSocket, pacing.
 
 Errors::
 
@@ -8,13 +8,19 @@ Errors::
 from __future__ import annotations
 
 import errno
+import json
 import logging
 import os
 import socket
 import termios
+import threading
 import time
 import tty
 from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
+
+from .core import ImuSample, sensorserver_messages
+from .core.phone import ANDROID_TYPES
 
 log = logging.getLogger(__name__)
 
@@ -81,6 +87,87 @@ class UdpSender:
         self._sock.close()
 
     def __enter__(self) -> UdpSender:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+
+class SensorServerPhone:
+    """A phone running Sensor Server: a WebSocket server the bridge connects to.
+
+    Endpoints as the app's: ``/sensor/connect?type=<android type>`` (one
+    sensor, messages without ``type``) and ``/sensors/connect?types=[...]``
+    (several, each message with its ``type``). Needs ``websockets``.
+    """
+
+    def __init__(self, host: str, port: int) -> None:
+        from websockets.sync.server import serve
+
+        self._clients: dict[object, tuple[frozenset[str], bool]] = {}
+        self._lock = threading.Lock()
+        self._server = serve(self._handle, host, port, compression=None)
+        self.port = self._server.socket.getsockname()[1]
+        self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
+        self._thread.start()
+
+    def _handle(self, connection) -> None:
+        url = urlsplit(connection.request.path)
+        query = parse_qs(url.query)
+        try:
+            if url.path == "/sensor/connect":
+                wanted, multi = frozenset(query["type"]), False
+            elif url.path == "/sensors/connect":
+                wanted, multi = frozenset(json.loads(query["types"][0])), True
+            else:
+                raise KeyError(url.path)
+        except (KeyError, IndexError, ValueError, TypeError):
+            log.warning("sensor server: refused %s", connection.request.path)
+            connection.close(code=1008, reason="unknown endpoint or sensor list")
+            return
+        with self._lock:
+            self._clients[connection] = (wanted, multi)
+        try:
+            for _ in connection:
+                pass  # the app ignores what clients send
+        finally:
+            with self._lock:
+                self._clients.pop(connection, None)
+
+    def send(self, sample: ImuSample, timestamp_ns: int) -> None:
+        """Send the sample's three sensors to every client that asked for them."""
+        from websockets.exceptions import ConnectionClosed
+
+        with self._lock:
+            clients = list(self._clients.items())
+        if not clients:
+            return
+        encoded = {
+            multi: dict(
+                zip(
+                    ANDROID_TYPES.values(),
+                    sensorserver_messages(
+                        sample, timestamp_ns=timestamp_ns, multi=multi
+                    ),
+                    strict=True,
+                )
+            )
+            for multi in {m for _, (_, m) in clients}
+        }
+        for connection, (wanted, multi) in clients:
+            try:
+                for android_type, message in encoded[multi].items():
+                    if android_type in wanted:
+                        connection.send(message.decode("utf-8"))
+            except ConnectionClosed:
+                with self._lock:
+                    self._clients.pop(connection, None)
+
+    def close(self) -> None:
+        self._server.shutdown()
+        self._thread.join(5.0)
+
+    def __enter__(self) -> SensorServerPhone:
         return self
 
     def __exit__(self, *exc_info) -> None:

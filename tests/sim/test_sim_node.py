@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import queue
 import socket
 import struct
@@ -13,7 +14,7 @@ import serial
 
 from mecanav.config import MecanavConfig
 from mecanav.runtime import Node
-from services.sim.config import SimConfig, WireConfig
+from services.sim.config import PhoneConfig, SimConfig, WireConfig
 from services.sim.node import run
 from tests.conftest import loopback
 
@@ -85,3 +86,41 @@ def test_node_streams_lidar_phone_truth_and_clock(tmp_path, port):
             udp.close()
     assert not thread.is_alive()
     assert not link.exists()
+
+
+@pytest.mark.timeout(60)
+def test_node_serves_sensor_server_websocket_clients(tmp_path, port):
+    from urllib.parse import quote
+
+    from websockets.sync.client import connect
+
+    from tests.conftest import free_port
+
+    ws_port = free_port()
+    cfg = SimConfig(
+        speed=2.0,
+        phone=PhoneConfig(source="sensorserver"),
+        wire=WireConfig(lidar_link=str(tmp_path / "lidar"), sensorserver_port=ws_port),
+    )
+    with Node("sim", loopback(listen_port=port)) as sim_node:
+        thread = threading.Thread(
+            target=run, args=(MecanavConfig(sim=cfg), sim_node), daemon=True
+        )
+        thread.start()
+        try:
+            _wait_for(tmp_path / "lidar")
+            types = '["android.sensor.gyroscope","android.sensor.rotation_vector"]'
+            url = f"ws://127.0.0.1:{ws_port}/sensors/connect?types={quote(types)}"
+            with connect(url, open_timeout=5) as ws:
+                got = [json.loads(ws.recv(timeout=5)) for _ in range(4)]
+            assert {m["type"] for m in got} == set(json.loads(types))
+            rotation = next(m for m in got if m["type"].endswith("rotation_vector"))
+            assert len(rotation["values"]) == 5 and rotation["timestamp"] > 0
+            one = f"ws://127.0.0.1:{ws_port}/sensor/connect?type=android.sensor.accelerometer"
+            with connect(one, open_timeout=5) as ws:
+                single = json.loads(ws.recv(timeout=5))
+            assert "type" not in single and single["values"][2] > 9.0
+        finally:
+            sim_node.stop()
+            thread.join(5.0)
+    assert not thread.is_alive()
