@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,28 +131,25 @@ class Delta2A:
             start_centideg=start_centideg,
         )
 
-    def measure(self, schedule: FrameSchedule, hits: Hits) -> LidarFrame:
-        """Turn the true hits of a scheduled frame into the frame the device sends.
+    def measure(
+        self, schedules: Sequence[FrameSchedule], hits: Hits
+    ) -> list[LidarFrame]:
+        """Turn the true hits of scheduled frames into the frames the device sends.
 
-        Range noise σ = ``range_noise_m`` + ``range_noise_per_m`` · r; a sample
-        drops out with ``dropout_probability``, or with
-        ``grazing_dropout_probability`` when the beam meets the surface more
-        than ``grazing_angle_rad`` off its normal; ranges outside
-        [min, max] read 0.
+        ``hits`` holds the frames' samples back to back. Range noise σ =
+        ``range_noise_m`` + ``range_noise_per_m`` · r; a sample drops out with
+        ``dropout_probability``, or with ``grazing_dropout_probability`` when
+        the beam meets the surface more than ``grazing_angle_rad`` off its
+        normal; ranges outside [min, max] read 0.
         """
         cfg = self.cfg
-        n = schedule.t_ns.shape[0]
+        n = hits.range_m.shape[0]
         noise = self.rng.standard_normal(n)
         draw = self.rng.random(n)
         true_r = hits.range_m
         finite = np.isfinite(true_r)
-        r = np.where(
-            finite,
-            true_r
-            + (cfg.range_noise_m + cfg.range_noise_per_m * np.where(finite, true_r, 0))
-            * noise,
-            0.0,
-        )
+        r0 = np.where(finite, true_r, 0.0)
+        r = r0 + (cfg.range_noise_m + cfg.range_noise_per_m * r0) * noise
         p_drop = np.where(
             hits.cos_incidence < self._cos_grazing,
             cfg.grazing_dropout_probability,
@@ -163,17 +161,26 @@ class Delta2A:
         units = np.clip(units, 0, 0xFFFF)
         valid &= units > 0
         quality = np.where(valid, cfg.quality, 0).astype(np.uint8)
-        data = encode_frame(
-            start_centideg=schedule.start_centideg,
-            speed_byte=self.speed_byte,
-            quality=quality,
-            distance_units=units,
-            protocol_version=cfg.protocol_version,
-        )
-        return LidarFrame(
-            stamp_ns=int(schedule.t_ns[-1]),
-            start_centideg=schedule.start_centideg,
-            range_m=np.where(valid, units * DISTANCE_UNIT_M, np.nan),
-            quality=quality,
-            data=data,
-        )
+        range_m = np.where(valid, units * DISTANCE_UNIT_M, np.nan)
+        frames = []
+        start = 0
+        for schedule in schedules:
+            stop = start + schedule.t_ns.shape[0]
+            data = encode_frame(
+                start_centideg=schedule.start_centideg,
+                speed_byte=self.speed_byte,
+                quality=quality[start:stop],
+                distance_units=units[start:stop],
+                protocol_version=cfg.protocol_version,
+            )
+            frames.append(
+                LidarFrame(
+                    stamp_ns=int(schedule.t_ns[-1]),
+                    start_centideg=schedule.start_centideg,
+                    range_m=range_m[start:stop],
+                    quality=quality[start:stop],
+                    data=data,
+                )
+            )
+            start = stop
+        return frames

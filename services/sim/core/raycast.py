@@ -31,13 +31,6 @@ class Hits:
     def none(n: int) -> Hits:
         return Hits(range_m=np.full(n, np.inf), cos_incidence=np.zeros(n))
 
-    def slice(self, start: int, stop: int) -> Hits:
-        """Beams ``start:stop``."""
-        return Hits(
-            range_m=self.range_m[start:stop],
-            cos_incidence=self.cos_incidence[start:stop],
-        )
-
     def nearest(self, other: Hits) -> Hits:
         """Per beam, whichever of the two hits is closer."""
         closer = other.range_m < self.range_m
@@ -105,7 +98,7 @@ def cast_grid(
     angle: np.ndarray,
     max_range_m: float,
     padded: np.ndarray | None = None,
-    near_window_cells: float = 40.0,
+    near_window_cells: float = 60.0,
 ) -> Hits:
     """Cast beams through a boolean grid (row 0 at y = 0, cell (0, 0) at the origin).
 

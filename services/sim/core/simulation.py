@@ -223,11 +223,7 @@ class Simulation:
             t_ns * 1e-9,
             self.cfg.lidar.max_range_m + 0.5,
         )
-        n = self.cfg.lidar.samples_per_frame
-        frames = [
-            self.lidar.measure(sc, hits.slice(i * n, (i + 1) * n))
-            for i, sc in enumerate(scheds)
-        ]
+        frames = self.lidar.measure(scheds, hits)
         first = scheds[-1].index + 1
         self._schedules = [self.lidar.next_frame(first + i) for i in range(self._batch)]
         return frames
