@@ -92,6 +92,7 @@ def test_node_streams_lidar_phone_truth_and_clock(tmp_path, port):
 def test_node_serves_sensor_server_websocket_clients(tmp_path, port):
     from urllib.parse import quote
 
+    pytest.importorskip("websockets")
     from websockets.sync.client import connect
 
     from tests.conftest import free_port
