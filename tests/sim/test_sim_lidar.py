@@ -168,3 +168,44 @@ def test_a_spinning_robot_smears_the_turn():
     rb = np.concatenate([f.range_m for f in b[16:32]])
     assert np.nanmax(np.abs(ra - rb)) > 0.1
     assert math.isfinite(np.nanmin(rb))
+
+
+def test_each_sample_matches_ray_casting_from_the_pose_at_its_own_time():
+    # Turning and driving in the lab: every valid sample must agree with a cast
+    # from the robot's true pose at that sample's time, within 4 σ of the
+    # range noise model (σ = 0.01 m + 0.002 · r).
+    from services.sim.worlds import load_world
+
+    lab = load_world("lab")
+    cfg = SimConfig(lidar=LidarConfig(dropout_probability=0.0))
+    sim = Simulation(lab.world, lab.start, cfg)
+    stamps, xs, ys, yaws = [0], [lab.start.x], [lab.start.y], [lab.start.yaw]
+    frames = []
+    for _ in range(150):
+        out = sim.step(np.array([40.0, 160.0, 40.0, 160.0]))
+        stamps.append(out.stamp_ns)
+        xs.append(out.pose.x)
+        ys.append(out.pose.y)
+        yaws.append(yaws[-1] + math.remainder(out.pose.yaw - yaws[-1], 2 * math.pi))
+        frames.extend(out.lidar_frames)
+    assert not out.in_contact and abs(yaws[-1] - yaws[0]) > 1.0
+    n = 23
+    residuals, sigmas = [], []
+    for frame in frames[16:]:
+        k = frame.start_centideg // 2250
+        i = np.arange(n)
+        j = (frame.stamp_ns * 7.0 * 368 / 1e9) - (n - 1) + i  # global sample index
+        t_ns = np.round(j / (7.0 * 368) * 1e9)
+        x = np.interp(t_ns, stamps, xs)
+        y = np.interp(t_ns, stamps, ys)
+        yaw = np.interp(t_ns, stamps, yaws)
+        ox, oy = x - 0.1 * np.cos(yaw), y - 0.1 * np.sin(yaw)
+        device = (k * n + i) * 2 * math.pi / 368
+        truth = lab.world.cast(ox, oy, yaw - math.pi / 2 - device, t_ns * 1e-9, 8.5)
+        ok = np.isfinite(frame.range_m)
+        residuals.append(frame.range_m[ok] - truth.range_m[ok])
+        sigmas.append(0.01 + 0.002 * truth.range_m[ok])
+    res = np.concatenate(residuals) / np.concatenate(sigmas)
+    assert res.size > 1000
+    assert np.mean(np.abs(res) < 4.0) > 0.999
+    assert np.std(res) == pytest.approx(1.0, abs=0.1)
