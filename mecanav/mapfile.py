@@ -283,6 +283,7 @@ def pixels_to_cells(
     """
     channels = pixels.shape[2]
     has_alpha = channels in (2, 4)
+    # As ROS 1 does: trinary mode averages the alpha channel in with the colours.
     if has_alpha and mode != "trinary":
         colour = pixels[:, :, :-1].mean(axis=2)
         alpha = pixels[:, :, -1]

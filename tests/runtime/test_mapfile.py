@@ -153,3 +153,25 @@ def test_pgm_without_size_is_reported(tmp_path):
 def test_yaml_line_without_colon_is_reported_with_line_number(tmp_path):
     with pytest.raises(MapFileError, match="line 2"):
         parse_yaml("image: a.pgm\nresolution 0.05\n", "x.yaml")
+
+
+def test_sixteen_bit_pgm_is_scaled_to_eight_bits(tmp_path):
+    # maxval 65535, big-endian samples: 0 -> occupied, 65535 -> free.
+    body = b"P5\n2 1\n65535\n" + bytes([0x00, 0x00, 0xFF, 0xFF])
+    path = _write(tmp_path, SEED_YAML, body)
+    np.testing.assert_array_equal(load_map(path).cells, [[100, 0]])
+
+
+def test_pgm_header_comments_between_fields_are_skipped(tmp_path):
+    body = b"P5\n# made by hand\n2 # width\n# height next\n1\n255\n" + bytes([0, 254])
+    path = _write(tmp_path, SEED_YAML, body)
+    np.testing.assert_array_equal(load_map(path).cells, [[100, 0]])
+
+
+def test_scale_mode_marks_transparent_pixels_unknown(tmp_path):
+    pil = pytest.importorskip("PIL.Image")
+    rgba = np.array([[[128, 128, 128, 255], [128, 128, 128, 0]]], dtype=np.uint8)
+    pil.fromarray(rgba, mode="RGBA").save(tmp_path / "map.png")
+    path = tmp_path / "map.yaml"
+    path.write_text(SEED_YAML.replace("map.pgm", "map.png") + "mode: scale\n")
+    np.testing.assert_array_equal(load_map(path).cells, [[65, -1]])
