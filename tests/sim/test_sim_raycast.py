@@ -160,3 +160,27 @@ def test_world_casts_against_map_obstacles_and_moving_boxes_at_their_time():
         math.hypot(3.0, 1.0) - 0.1 / math.cos(math.atan2(1.0, 3.0)), abs=1e-9
     )
     assert hits.range_m[3] == pytest.approx(math.hypot(2.0, 1.0) - 0.5)
+
+
+@pytest.mark.parametrize("near_window_cells", [3.0, 17.5, 60.0, 1e9])
+def test_windowed_casting_gives_the_same_hits_whatever_the_window(near_window_cells):
+    # Sparse map, long beams: most resolve beyond the near window.
+    rng = np.random.default_rng(1)
+    res = 0.05
+    solid = rng.random((160, 200)) < 0.002
+    solid[0, :] = solid[-1, :] = solid[:, 0] = solid[:, -1] = True
+    n = 400
+    x = rng.uniform(0.5, 9.5, n)
+    y = rng.uniform(0.5, 7.5, n)
+    free = ~solid[(y / res).astype(int), (x / res).astype(int)]
+    x, y = x[free], y[free]
+    ang = rng.uniform(-math.pi, math.pi, x.shape[0])
+    hits = cast_grid(solid, res, x, y, ang, 8.0, near_window_cells=near_window_cells)
+    ref = _reference(solid, res, x[:60], y[:60], ang[:60], 8.0, step=2e-4)
+    both = np.isfinite(ref)
+    assert np.array_equal(np.isfinite(hits.range_m[:60]), both)
+    np.testing.assert_allclose(hits.range_m[:60][both], ref[both], atol=4e-4)
+    whole = cast_grid(solid, res, x, y, ang, 8.0, near_window_cells=1e9)
+    np.testing.assert_array_equal(hits.range_m, whole.range_m)
+    assert np.isfinite(hits.range_m).mean() > 0.8
+    assert (hits.range_m[np.isfinite(hits.range_m)] > 3.0).mean() > 0.3
