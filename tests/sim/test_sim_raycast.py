@@ -9,6 +9,7 @@ import pytest
 
 from mecanav.mapfile import GridMap, MapOrigin
 from services.sim.core import World, cast_boxes, cast_circles, cast_grid
+from services.sim.core.raycast import clearance_cells
 
 
 def _angles(n: int) -> np.ndarray:
@@ -182,5 +183,25 @@ def test_windowed_casting_gives_the_same_hits_whatever_the_window(near_window_ce
     np.testing.assert_allclose(hits.range_m[:60][both], ref[both], atol=4e-4)
     whole = cast_grid(solid, res, x, y, ang, 8.0, near_window_cells=1e9)
     np.testing.assert_array_equal(hits.range_m, whole.range_m)
+    skipping = cast_grid(
+        solid,
+        res,
+        x,
+        y,
+        ang,
+        8.0,
+        near_window_cells=near_window_cells,
+        clearance=clearance_cells(solid),
+    )
+    np.testing.assert_array_equal(skipping.range_m, whole.range_m)
+    np.testing.assert_array_equal(skipping.cos_incidence, whole.cos_incidence)
     assert np.isfinite(hits.range_m).mean() > 0.8
     assert (hits.range_m[np.isfinite(hits.range_m)] > 3.0).mean() > 0.3
+
+
+def test_clearance_is_the_chebyshev_distance_to_the_nearest_solid_cell():
+    solid = np.zeros((7, 9), dtype=bool)
+    solid[3, 4] = True
+    d = clearance_cells(solid, cap=10)
+    rows, cols = np.indices(solid.shape)
+    np.testing.assert_array_equal(d, np.maximum(abs(rows - 3), abs(cols - 4)))

@@ -46,21 +46,22 @@ def _axis_hits(
     d_along: np.ndarray,
     g_across: np.ndarray,
     d_across: np.ndarray,
-    t_lo: float,
-    t_hi: float,
+    t_lo: np.ndarray,
+    t_hi: np.ndarray,
     transpose: bool,
 ) -> np.ndarray:
     """Ray parameter (cells) of the first solid cell entered across one axis's lines.
 
-    Only crossings with ``t_lo <= t <= t_hi`` are examined. ``padded`` is the
-    solid grid with a one-cell empty border. ``g_along``/``d_along`` are the
-    start and direction along the axis whose grid lines are crossed,
-    ``g_across``/``d_across`` the other axis. Returns (N,) parameters, ``inf``
-    where no solid cell is entered in the window.
+    Only crossings with ``t_lo <= t <= t_hi`` (per beam) are examined.
+    ``padded`` is the solid grid with a one-cell empty border. ``g_along`` and
+    ``d_along`` are the start and direction along the axis whose grid lines
+    are crossed, ``g_across``/``d_across`` the other axis. Returns (N,)
+    parameters, ``inf`` where no solid cell is entered in the window.
     """
-    rows, cols = padded.shape[0] - 2, padded.shape[1] - 2
-    limit = rows if transpose else cols
-    other = cols if transpose else rows
+    n = g_along.shape[0]
+    width = padded.shape[1]
+    limit = padded.shape[0] - 1 if transpose else width - 1
+    other = width - 1 if transpose else padded.shape[0] - 1
     forward = d_along > 0
     abs_d = np.abs(d_along)
     # First line crossed, the cell entered there, and the spacing of crossings.
@@ -68,26 +69,52 @@ def _axis_hits(
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = 1.0 / abs_d
         t_first = np.abs(first_line - g_along) * inv
-    k0 = np.floor(np.maximum(t_lo - t_first, 0.0) * abs_d)
-    count = int(np.ceil((t_hi - t_lo) * float(np.max(abs_d, initial=0.0)))) + 2
+        k0 = np.floor(np.maximum(t_lo - t_first, 0.0) * abs_d)
+    span = float(np.max((t_hi - t_lo) * abs_d, initial=0.0))
+    count = max(int(np.ceil(span)), 0) + 2
     k = k0[:, None] + np.arange(count)
     with np.errstate(invalid="ignore"):
         t = t_first[:, None] + k * inv[:, None]
-    ok = (t >= t_lo) & (t <= t_hi)
+    ok = (t >= t_lo[:, None]) & (t <= t_hi[:, None])
+    # Cell indices in the padded grid (+1), clamped onto its empty border.
     step = np.where(forward, 1.0, -1.0)
-    first_cell = np.where(forward, first_line, first_line - 1)
-    along = np.clip(first_cell[:, None] + step[:, None] * k, -1, limit).astype(np.intp)
+    first_cell = np.where(forward, first_line, first_line - 1) + 1.0
+    along = np.minimum(np.maximum(first_cell[:, None] + step[:, None] * k, 0), limit)
     t_safe = np.where(ok, t, 0.0)
-    across = np.floor(g_across[:, None] + t_safe * d_across[:, None])
-    across = np.clip(across, -1, other).astype(np.intp)
+    across = np.floor(g_across[:, None] + t_safe * d_across[:, None]) + 1.0
+    across = np.minimum(np.maximum(across, 0), other)
     if transpose:
-        hit = padded[along + 1, across + 1]
+        flat = along * width + across
     else:
-        hit = padded[across + 1, along + 1]
+        flat = across * width + along
+    hit = np.take(padded.ravel(), flat.astype(np.intp))
     hit &= ok
     first = np.argmax(hit, axis=1)
-    beam = np.arange(g_along.shape[0])
+    beam = np.arange(n)
     return np.where(hit[beam, first], t[beam, first], np.inf)
+
+
+def clearance_cells(solid: np.ndarray, cap: int = 64) -> np.ndarray:
+    """Chebyshev distance (cells) from each cell to the nearest solid cell, ≤ cap.
+
+    0 on solid cells. A beam starting in a cell of clearance d cannot enter a
+    solid cell before travelling d − 1 cells, so casting may start there.
+    """
+    dist = np.full(solid.shape, cap, dtype=np.int32)
+    reached = solid.copy()
+    dist[reached] = 0
+    for d in range(1, cap):
+        if reached.all() or not reached.any():
+            break
+        grown = reached.copy()
+        grown[1:, :] |= reached[:-1, :]
+        grown[:-1, :] |= reached[1:, :]
+        wide = grown.copy()
+        wide[:, 1:] |= grown[:, :-1]
+        wide[:, :-1] |= grown[:, 1:]
+        dist[wide & ~reached] = d
+        reached = wide
+    return dist
 
 
 def cast_grid(
@@ -99,6 +126,7 @@ def cast_grid(
     max_range_m: float,
     padded: np.ndarray | None = None,
     near_window_cells: float = 60.0,
+    clearance: np.ndarray | None = None,
 ) -> Hits:
     """Cast beams through a boolean grid (row 0 at y = 0, cell (0, 0) at the origin).
 
@@ -112,6 +140,8 @@ def cast_grid(
     padded : ``np.pad(solid, 1)``, if the caller keeps one (saves a copy per call).
     near_window_cells : beams are first followed this far (cells), then the
         unresolved ones to the end; only a speed setting, the result is the same.
+    clearance : ``clearance_cells(solid)``, if the caller keeps one: beams skip
+        the free space around their start. Only speed; the result is the same.
 
     Cells outside the grid are empty. A beam starting in a solid cell reads 0.
     Every cell a beam enters is entered across a vertical or a horizontal grid
@@ -125,34 +155,38 @@ def cast_grid(
     dy = np.sin(angle)
     max_t = max_range_m / resolution_m
     padded = np.pad(solid, 1) if padded is None else padded
-    # Near window first, then the rest for the beams still unresolved: most
-    # beams indoors stop within a few metres.
-    t_x = np.full(gx.shape, np.inf)
-    t_y = np.full(gx.shape, np.inf)
-    todo = np.arange(gx.shape[0])
-    # Where each beam leaves the grid's box: no crossing beyond it can hit.
     rows, cols = solid.shape
-    with np.errstate(divide="ignore", invalid="ignore"):
-        exit_x = np.where(dx > 0, (cols - gx) / dx, np.where(dx < 0, -gx / dx, np.inf))
-        exit_y = np.where(dy > 0, (rows - gy) / dy, np.where(dy < 0, -gy / dy, np.inf))
-    t_exit = np.minimum(np.minimum(exit_x, exit_y), max_t)
-    t_lo = 0.0
-    for window in (near_window_cells, max_t):
-        if todo.size == 0:
-            break
-        t_hi = min(window, float(np.max(t_exit[todo])))
-        if t_hi < t_lo:
-            break
-        ax, ay, bx, by = gx[todo], gy[todo], dx[todo], dy[todo]
-        t_x[todo] = _axis_hits(padded, ax, bx, ay, by, t_lo, t_hi, transpose=False)
-        t_y[todo] = _axis_hits(padded, ay, by, ax, bx, t_lo, t_hi, transpose=True)
-        todo = todo[~(np.isfinite(t_x[todo]) | np.isfinite(t_y[todo]))]
-        t_lo = t_hi
     sx = np.floor(gx).astype(np.intp)
     sy = np.floor(gy).astype(np.intp)
     start_in = (sx >= 0) & (sx < cols) & (sy >= 0) & (sy < rows)
     start_solid = np.zeros(gx.shape, dtype=bool)
     start_solid[start_in] = solid[sy[start_in], sx[start_in]]
+    # Where each beam leaves the grid's box: no crossing beyond it can hit.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        exit_x = np.where(dx > 0, (cols - gx) / dx, np.where(dx < 0, -gx / dx, np.inf))
+        exit_y = np.where(dy > 0, (rows - gy) / dy, np.where(dy < 0, -gy / dy, np.inf))
+    t_exit = np.minimum(np.minimum(exit_x, exit_y), max_t)
+    t_lo = np.zeros(gx.shape)
+    if clearance is not None:
+        skip = np.zeros(gx.shape)
+        skip[start_in] = np.maximum(clearance[sy[start_in], sx[start_in]] - 1, 0)
+        t_lo = np.minimum(skip, t_exit)
+    # Near window first, then the rest for the beams still unresolved: most
+    # beams indoors stop within a few metres.
+    t_x = np.full(gx.shape, np.inf)
+    t_y = np.full(gx.shape, np.inf)
+    todo = np.arange(gx.shape[0])
+    for window in (near_window_cells, np.inf):
+        todo = todo[t_lo[todo] < t_exit[todo]]
+        if todo.size == 0:
+            break
+        lo = t_lo[todo]
+        hi = np.minimum(lo + window, t_exit[todo])
+        ax, ay, bx, by = gx[todo], gy[todo], dx[todo], dy[todo]
+        t_x[todo] = _axis_hits(padded, ax, bx, ay, by, lo, hi, transpose=False)
+        t_y[todo] = _axis_hits(padded, ay, by, ax, bx, lo, hi, transpose=True)
+        t_lo[todo] = hi
+        todo = todo[~(np.isfinite(t_x[todo]) | np.isfinite(t_y[todo]))]
     t_hit = np.minimum(t_x, t_y)
     cos_inc = np.where(t_x <= t_y, np.abs(dx), np.abs(dy))
     t_hit = np.where(start_solid, 0.0, t_hit)

@@ -168,6 +168,7 @@ class World:
         self.solid = np.asarray(grid.cells) >= solid_min
         self.solid.setflags(write=False)
         self._padded = np.pad(self.solid, 1)
+        self._clearance = raycast.clearance_cells(self.solid)
         self._near_cells = -1
         self._near: np.ndarray | None = None
         o = grid.origin
@@ -220,6 +221,7 @@ class World:
             np.asarray(angle) - self._oyaw,
             max_range_m,
             padded=self._padded,
+            clearance=self._clearance,
         )
         if self.circles:
             cx, cy, r = self._circ
