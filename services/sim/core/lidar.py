@@ -112,23 +112,30 @@ class Delta2A:
         self.sample_period_s = 1.0 / (cfg.rotation_hz * self.samples_per_turn)
         self.speed_byte = min(255, round(cfg.rotation_hz / SPEED_UNIT_REV_S))
         self._cos_grazing = math.cos(cfg.grazing_angle_rad)
-        self._step_rad = 2.0 * math.pi / self.samples_per_turn
+        n = cfg.samples_per_frame
+        step_rad = 2.0 * math.pi / self.samples_per_turn
+        # Head angles of each frame of a turn, fixed by the protocol's layout.
+        self._device = [
+            (k * n + np.arange(n)) * step_rad for k in range(FRAMES_PER_TURN)
+        ]
+        sign = -1.0 if cfg.clockwise else 1.0
+        self._beam = [sign * d for d in self._device]
+        for angles in (*self._device, *self._beam):
+            angles.setflags(write=False)
+        self._offsets = np.arange(n)
 
     def next_frame(self, index: int) -> FrameSchedule:
         """The samples of frame ``index`` (counted from power-on)."""
         n = self.cfg.samples_per_frame
         k = index % FRAMES_PER_TURN
-        j = index * n + np.arange(n)
-        t_ns = np.round(j * self.sample_period_s * 1e9).astype(np.int64)
-        device = (k * n + np.arange(n)) * self._step_rad
-        beam = -device if self.cfg.clockwise else device
-        start_centideg = round(k * 36000 / FRAMES_PER_TURN)
+        j = index * n + self._offsets
+        t_ns = np.round(j * (self.sample_period_s * 1e9)).astype(np.int64)
         return FrameSchedule(
             index=index,
             t_ns=t_ns,
-            device_angle_rad=device,
-            beam_angle_rad=beam,
-            start_centideg=start_centideg,
+            device_angle_rad=self._device[k],
+            beam_angle_rad=self._beam[k],
+            start_centideg=k * 36000 // FRAMES_PER_TURN,
         )
 
     def measure(
