@@ -17,6 +17,9 @@ Semantics follow ROS 1 ``map_server`` (``image_loader.cpp``) and ``map_saver``:
   cells ≥ 65, 254 free for cells ≤ 25, 205 unknown) and the YAML with
   ``negate: 0``, ``occupied_thresh: 0.65``, ``free_thresh: 0.196``.
 
+``to_message`` / ``from_message`` convert a :class:`GridMap` to and from the
+``OccupancyGrid`` message (same cell order and origin convention).
+
 PyYAML is not a dependency, so the YAML is read by a small strict parser of
 map_server's flat ``key: value`` format (numbers, strings, one flat list for
 ``origin``). PGM (P5 and P2) is parsed here; PNG needs Pillow (the ``maps``
@@ -34,7 +37,12 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from schemas import OccupancyGrid
 
 UNKNOWN = -1
 FREE = 0
@@ -411,3 +419,29 @@ def save_map(
         encoding="utf-8",
     )
     return yaml_path, image_path
+
+
+def to_message(
+    grid: GridMap, stamp_ns: int = 0, frame_id: str = "map"
+) -> OccupancyGrid:
+    """The grid as an ``OccupancyGrid`` message."""
+    from schemas import OccupancyGrid, Pose2D
+
+    o = grid.origin
+    return OccupancyGrid.from_array(
+        grid.cells,
+        stamp_ns=stamp_ns,
+        frame_id=frame_id,
+        resolution_m=grid.resolution_m,
+        origin=Pose2D(x=o.x, y=o.y, yaw=o.yaw),
+    )
+
+
+def from_message(message: OccupancyGrid) -> GridMap:
+    """The grid an ``OccupancyGrid`` message carries."""
+    o = message.origin
+    return GridMap(
+        cells=message.cells_array,
+        resolution_m=message.resolution_m,
+        origin=MapOrigin(x=o.x, y=o.y, yaw=o.yaw),
+    )

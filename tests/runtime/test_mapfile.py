@@ -9,9 +9,11 @@ from mecanav.mapfile import (
     GridMap,
     MapFileError,
     MapOrigin,
+    from_message,
     load_map,
     parse_yaml,
     save_map,
+    to_message,
 )
 
 SEED_YAML = """image: map.pgm
@@ -175,3 +177,16 @@ def test_scale_mode_marks_transparent_pixels_unknown(tmp_path):
     path = tmp_path / "map.yaml"
     path.write_text(SEED_YAML.replace("map.pgm", "map.png") + "mode: scale\n")
     np.testing.assert_array_equal(load_map(path).cells, [[65, -1]])
+
+
+def test_grid_map_round_trips_through_the_occupancy_grid_message():
+    cells = np.array([[0, 100, -1], [50, 0, 0]], dtype=np.int8)
+    grid = GridMap(
+        cells=cells, resolution_m=0.1, origin=MapOrigin(x=1.0, y=-2.0, yaw=0.5)
+    )
+    message = to_message(grid, stamp_ns=7)
+    assert (message.width, message.height, message.stamp_ns) == (3, 2, 7)
+    assert message.frame_id == "map" and message.origin.yaw == 0.5
+    back = from_message(message)
+    np.testing.assert_array_equal(back.cells, cells)
+    assert back.origin == grid.origin and back.resolution_m == 0.1
