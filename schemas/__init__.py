@@ -20,6 +20,7 @@ from schemas.geometry import (
     Twist,
     TwistStamped,
     TwistWithCovariance,
+    TwistWithCovarianceStamped,
     Vector3,
 )
 from schemas.keys import KeyNameError, Keys, Service, Topic
@@ -121,6 +122,7 @@ __all__ = [
     "Twist",
     "TwistStamped",
     "TwistWithCovariance",
+    "TwistWithCovarianceStamped",
     "Vector3",
     "WheelState",
 ]

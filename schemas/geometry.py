@@ -117,3 +117,9 @@ class TwistStamped(Stamped, frozen=True, kw_only=True):
     """A velocity command or measurement; ``cmd_vel`` is one in ``base_link``."""
 
     twist: Twist = Twist()
+
+
+class TwistWithCovarianceStamped(Stamped, frozen=True, kw_only=True):
+    """A velocity measurement with its uncertainty (a fusion ``twistN`` input)."""
+
+    twist: TwistWithCovariance = TwistWithCovariance()

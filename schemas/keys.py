@@ -130,6 +130,9 @@ class Keys:
             f"{r}/base/reset_odometry", ResetOdometryRequest, ResetOdometryResponse
         )
         self.set_pose = Service(f"{r}/amcl/set_pose", SetPoseRequest, SetPoseResponse)
+        self.fusion_set_pose = Service(
+            f"{r}/fusion/set_pose", SetPoseRequest, SetPoseResponse
+        )
         self.global_localization = Service(
             f"{r}/amcl/global_localization",
             GlobalLocalizationRequest,
