@@ -170,7 +170,7 @@ class Scene:
         )
         return flat_points(points, 2)
 
-    def frame(self) -> bytes:
+    def frame(self) -> str:
         """The live frame as JSON text for the page."""
         k, cfg = self._keys, self._config
         robot = self.robot()
@@ -202,4 +202,4 @@ class Scene:
             goal=self.goal,
             teleop=self.teleop,
         )
-        return msgspec.json.encode(live)
+        return msgspec.json.encode(live).decode()
