@@ -22,9 +22,9 @@ from schemas import (
     ParticleCloud,
     Path,
     Pose,
+    Pose2D,
     PoseWithCovariance,
     PoseWithCovarianceStamped,
-    Pose2D,
 )
 from services.console.config import ConsoleConfig
 from services.console.node import run
@@ -82,7 +82,7 @@ def robot_node(console: Running, name: str = "robot_side") -> Node:
     return Node(name, loopback(connect_port=console.zenoh_port))
 
 
-def test_map(width: int = 256, height: int = 192) -> OccupancyGrid:
+def room_map(width: int = 256, height: int = 192) -> OccupancyGrid:
     """A walled room: free inside, occupied border, unknown right third."""
     cells = np.zeros((height, width), np.int8)
     cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 100

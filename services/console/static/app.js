@@ -120,6 +120,9 @@ function toWorld(sx, sy) {
           (canvas.height / 2 - sy) / view.scale + view.cy];
 }
 
+// For tests and the devtools console: where a world point is drawn.
+window.consoleView = { view, toScreen, toWorld };
+
 function fitMap(layer) {
   const w = layer.width * layer.resolution_m, h = layer.height * layer.resolution_m;
   view.cx = layer.origin.x + w / 2;

@@ -1,0 +1,249 @@
+"""The console page in headless Chromium, fed by a robot-side node in the test.
+
+The simulator is not in this build yet, so the test publishes what the page
+draws itself (map, tf, pose, scan, particles, plan, nav status) and plays the
+services the page talks to (it receives ``initialpose`` and ``cmd_vel`` and
+answers navigate-to-pose). Screenshots go to build/test-artifacts/console/.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mecanav.runtime import Call
+from schemas import NavigateToPoseResponse
+from tests.conftest import REPO
+from tests.console.helpers import publish_scene, robot_node, room_map, running_console
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMEDRIVER = Path("/usr/bin/chromedriver")
+ARTIFACTS = REPO / "build" / "test-artifacts" / "console"
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not (CHROMIUM.exists() and CHROMEDRIVER.exists()),
+        reason="needs Debian's chromium and chromium-driver "
+        "(apt-get install chromium chromium-driver)",
+    ),
+]
+
+webdriver = pytest.importorskip("selenium.webdriver")
+
+
+class Robot:
+    """The robot side: publishes the scene, records what the console sends."""
+
+    def __init__(self, node) -> None:
+        self.node = node
+        self.initialposes: queue.Queue = queue.Queue()
+        self.cmd_vels: queue.Queue = queue.Queue()
+        self.goals: queue.Queue = queue.Queue()
+        node.subscribe(node.keys.initialpose, self.initialposes.put)
+        node.subscribe(node.keys.cmd_vel, self.cmd_vels.put)
+        self._threads = [
+            threading.Thread(target=self._publish, daemon=True),
+            threading.Thread(target=self._serve, daemon=True),
+        ]
+        for thread in self._threads:
+            thread.start()
+
+    def _publish(self) -> None:
+        while not self.node.wait(0.2):
+            publish_scene(self.node)
+
+    def _serve(self) -> None:
+        for event in self.node.inputs(self.node.keys.navigate):
+            match event:
+                case Call(request=request):
+                    self.goals.put(request)
+                    event.reply(NavigateToPoseResponse(goal_id="goal-1"))
+
+
+@pytest.fixture(scope="module")
+def page():
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    from selenium.webdriver.chrome.service import Service
+
+    with running_console() as console, robot_node(console) as node:
+        node.publish(node.keys.map, room_map())
+        robot = Robot(node)
+        options = webdriver.ChromeOptions()
+        options.binary_location = str(CHROMIUM)
+        profile = ARTIFACTS / "profile"
+        for flag in (
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--disable-dev-shm-usage",
+            "--window-size=1200,800",
+            f"--user-data-dir={profile}-{time.monotonic_ns()}",
+        ):
+            options.add_argument(flag)
+        options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+        driver = webdriver.Chrome(
+            service=Service(executable_path=str(CHROMEDRIVER)), options=options
+        )
+        try:
+            driver.get(console.url)
+            wait_until(
+                driver,
+                "return !!(consoleState.layers.map && consoleState.live"
+                " && consoleState.live.robot && consoleState.live.scan)",
+            )
+            yield driver, robot
+        finally:
+            driver.quit()
+
+
+def wait_until(driver, script: str, timeout_s: float = 15.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = driver.execute_script(script)
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"the page never satisfied: {script}")
+
+
+def screen_of(driver, x: float, y: float) -> tuple[float, float]:
+    sx, sy = driver.execute_script(
+        "return consoleView.toScreen(arguments[0], arguments[1])", x, y
+    )
+    return sx, sy
+
+
+def drag(driver, start: tuple[float, float], by: tuple[float, float]) -> None:
+    """Press at canvas pixel ``start``, move by ``by`` pixels, release."""
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    canvas = driver.find_element(By.ID, "view")
+    width, height = canvas.size["width"], canvas.size["height"]
+    dx, dy = start[0] - width / 2, start[1] - height / 2
+    (
+        ActionChains(driver)
+        .move_to_element_with_offset(canvas, int(dx), int(dy))
+        .click_and_hold()
+        .move_by_offset(int(by[0] / 2), int(by[1] / 2))
+        .move_by_offset(int(by[0] / 2), int(by[1] / 2))
+        .release()
+        .perform()
+    )
+
+
+def latest_after(q: queue.Queue, predicate, timeout_s: float = 5.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            item = q.get(timeout=max(0.01, deadline - time.monotonic()))
+        except queue.Empty:
+            break
+        if predicate(item):
+            return item
+    raise AssertionError("no matching message arrived")
+
+
+def test_the_page_loads_without_console_errors(page):
+    driver, _ = page
+    errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    assert errors == []
+    assert driver.execute_script("return consoleState.errors") == []
+
+
+def test_the_map_and_the_robot_appear(page):
+    driver, _ = page
+    grid = driver.execute_script(
+        "const m = consoleState.layers.map; return [m.width, m.height]"
+    )
+    assert grid == [256, 192]
+    robot = driver.execute_script("return consoleState.live.robot")
+    assert robot["source"] == "amcl"
+    assert robot["x"] == pytest.approx(1.0) and robot["y"] == pytest.approx(0.5)
+    assert len(driver.execute_script("return consoleState.live.scan")) == 720
+    path = ARTIFACTS / "map_and_robot.png"
+    driver.save_screenshot(str(path))
+    from PIL import Image
+
+    image = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    free = np.all(image >= 250, axis=2).sum()
+    walls = np.all(image <= 10, axis=2).sum()
+    robot_blue = (
+        (image[..., 2] > 150) & (image[..., 0] < 120) & (image[..., 1] < 170)
+    ).sum()
+    assert free > 10_000, "the free cells of the map are not drawn"
+    assert walls > 500, "the walls of the map are not drawn"
+    assert robot_blue > 20, "the robot's footprint is not drawn"
+
+
+def test_a_pose_estimate_drag_publishes_initialpose(page):
+    driver, robot = page
+    from selenium.webdriver.common.by import By
+
+    driver.find_element(By.CSS_SELECTOR, "button[data-mode=pose]").click()
+    start = screen_of(driver, 2.0, 1.0)
+    drag(driver, start, (60, -60))  # up and right on screen: yaw +45°
+    expected = driver.execute_script(
+        "return consoleView.toWorld(arguments[0], arguments[1])", *start
+    )
+    pose = latest_after(robot.initialposes, lambda m: True).pose
+    planar = pose.pose.to_2d()
+    scale = driver.execute_script("return consoleView.view.scale")
+    assert planar.x == pytest.approx(expected[0], abs=2 / scale)
+    assert planar.y == pytest.approx(expected[1], abs=2 / scale)
+    assert planar.x == pytest.approx(2.0, abs=2 / scale)
+    assert planar.yaw == pytest.approx(math.pi / 4, abs=0.05)
+    assert pose.covariance[0] == pytest.approx(0.25)
+    driver.save_screenshot(str(ARTIFACTS / "pose_estimate.png"))
+
+
+def test_a_goal_drag_asks_to_navigate_there(page):
+    driver, robot = page
+    from selenium.webdriver.common.by import By
+
+    driver.find_element(By.CSS_SELECTOR, "button[data-mode=goal]").click()
+    start = screen_of(driver, 3.0, 1.5)
+    drag(driver, start, (0, 80))  # straight down on screen: yaw -90°
+    request = robot.goals.get(timeout=10)
+    goal = request.goal.pose.to_2d()
+    scale = driver.execute_script("return consoleView.view.scale")
+    assert request.goal.frame_id == "map"
+    assert goal.x == pytest.approx(3.0, abs=2 / scale)
+    assert goal.y == pytest.approx(1.5, abs=2 / scale)
+    assert goal.yaw == pytest.approx(-math.pi / 2, abs=0.05)
+    wait_until(
+        driver, "return consoleState.live.goal && consoleState.live.goal.x > 2.9"
+    )
+    driver.save_screenshot(str(ARTIFACTS / "goal.png"))
+
+
+def test_holding_a_teleop_key_drives_and_releasing_stops(page):
+    driver, robot = page
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    while not robot.cmd_vels.empty():
+        robot.cmd_vels.get_nowait()
+    ActionChains(driver).key_down("d").perform()  # strafe right
+    moving = latest_after(robot.cmd_vels, lambda m: m.twist.linear.y != 0)
+    assert moving.frame_id == "base_link"
+    assert moving.twist.linear.y < 0 and moving.twist.linear.x == 0
+    time.sleep(0.5)
+    assert robot.cmd_vels.qsize() >= 3, "teleop is not sent at about 10 Hz"
+    ActionChains(driver).key_up("d").perform()
+    stopped = latest_after(robot.cmd_vels, lambda m: m.twist.linear.y == 0)
+    assert stopped.twist.linear.x == 0 and stopped.twist.angular.z == 0
+    time.sleep(0.5)
+    while not robot.cmd_vels.empty():
+        assert robot.cmd_vels.get_nowait().twist.linear.y == 0
