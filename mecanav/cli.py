@@ -108,6 +108,30 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=float, default=5.0)
     add_common_flags(p)
 
+    p = sub.add_parser("teleop", help="drive with the keyboard (teleop_twist_keyboard)")
+    p.add_argument("--rate", type=float, default=10.0, help="cmd_vel per second")
+    p.add_argument("--speed", type=float, default=0.5, help="linear speed, m/s")
+    p.add_argument("--turn", type=float, default=1.0, help="angular speed, rad/s")
+    p.add_argument(
+        "--key-timeout",
+        type=float,
+        default=0.0,
+        help="stop when no key came for S seconds (0: never)",
+    )
+    add_common_flags(p)
+
+    p = sub.add_parser("record", help="record messages to an MCAP file")
+    p.add_argument("file", type=Path, help="e.g. run.mcap")
+    p.add_argument("keys", nargs="*", help="topics or key expressions (default: all)")
+    p.add_argument("--duration", type=float, help="stop after S seconds")
+    add_common_flags(p)
+
+    p = sub.add_parser("play", help="publish an MCAP recording again")
+    p.add_argument("file", type=Path)
+    p.add_argument("--speed", type=float, default=1.0, help="time scale, e.g. 2")
+    p.add_argument("--loop", action="store_true", help="start again at the end")
+    add_common_flags(p)
+
     p = sub.add_parser("config", help="show the effective configuration")
     p.add_argument("--print", action="store_true", required=True, dest="print_")
     add_common_flags(p)
@@ -179,6 +203,8 @@ def _dispatch(args: argparse.Namespace) -> int:
     from mecanav.tools import inspect
 
     config = config_from_flags(args)
+    if args.command in ("teleop", "record", "play"):
+        return _operate(args, config)
     with _tool_node(config) as node:
         stop_on_signals(node.stop)
         match args.command:
@@ -190,4 +216,36 @@ def _dispatch(args: argparse.Namespace) -> int:
                 return inspect.pub(node, args.key, args.json, args.rate, args.count)
             case "call":
                 return inspect.call(node, args.service, args.json, args.timeout)
+    raise AssertionError(f"unhandled command {args.command}")
+
+
+def _operate(args: argparse.Namespace, config: MecanavConfig) -> int:
+    """teleop, record and play: operator tools with a node of their own."""
+    with Node(
+        args.command, config.zenoh, robot=config.name, sim_time=config.sim_time
+    ) as node:
+        stop_on_signals(node.stop)
+        match args.command:
+            case "teleop":
+                from mecanav.tools.teleop import teleop
+
+                return teleop(
+                    node,
+                    config.robot.limits,
+                    args.rate,
+                    args.speed,
+                    args.turn,
+                    args.key_timeout,
+                )
+            case "record":
+                from mecanav.tools.record import record
+
+                return record(node, args.file, args.keys, args.duration)
+            case "play":
+                from mecanav.tools.record import play
+
+                if args.speed <= 0:
+                    log.error("--speed must be above 0, got %g", args.speed)
+                    return 2
+                return play(node, args.file, args.speed, args.loop)
     raise AssertionError(f"unhandled command {args.command}")

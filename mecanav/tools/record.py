@@ -1,0 +1,249 @@
+"""``mecanav record`` and ``mecanav play``: the robot's messages in MCAP files.
+
+Each message is stored twice, on two channels of the same key:
+
+- ``json``: the message as JSON, with its JSON Schema (``msgspec.json.schema``),
+  so Foxglove Studio and other MCAP tools can open the file;
+- ``mecanav-msgpack``: the payload exactly as it travelled, so ``play`` puts
+  the same bytes back on the same key, with the recorded timing.
+
+Log times are the receive times (ns since the epoch); publish times are the
+messages' own stamps where they have one.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import time
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import msgspec
+import zenoh
+import zenoh.ext
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+from mecanav.runtime import Node
+from mecanav.runtime.codec import any_decoder
+from schemas import KeyNameError, Keys, Message, Stamped
+
+log = logging.getLogger(__name__)
+
+RAW_ENCODING = "mecanav-msgpack"
+JSON_ENCODING = "json"
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """One raw message of a recording: its key, receive time and payload."""
+
+    key: str
+    log_time_ns: int
+    data: bytes
+
+
+def read_recording(path: Path) -> Iterator[Recorded]:
+    """The raw messages of an MCAP file made by ``record``, in log-time order."""
+    with open(path, "rb") as stream:
+        reader = make_reader(stream)
+        for _schema, channel, message in reader.iter_messages(log_time_order=True):
+            if channel.message_encoding == RAW_ENCODING:
+                yield Recorded(channel.topic, message.log_time, message.data)
+
+
+@dataclass(frozen=True)
+class RecordedMessage:
+    key: str
+    log_time_ns: int
+    message: Message
+
+
+def read_messages(path: Path) -> Iterator[RecordedMessage]:
+    """Each message of a recording decoded, in order (for offline replays
+    such as ``mecanav slam replay``).
+    """
+    decode = any_decoder().decode
+    for item in read_recording(path):
+        yield RecordedMessage(item.key, item.log_time_ns, decode(item.data))
+
+
+class _Channels:
+    """The MCAP schemas and channels of one file, registered as keys appear."""
+
+    def __init__(self, writer: Writer) -> None:
+        self._writer = writer
+        self._schemas: dict[type, int] = {}
+        self._raw: dict[str, int] = {}
+        self._json: dict[tuple[str, type], int] = {}
+
+    def raw(self, key: str) -> int:
+        if key not in self._raw:
+            self._raw[key] = self._writer.register_channel(
+                topic=key, message_encoding=RAW_ENCODING, schema_id=0
+            )
+        return self._raw[key]
+
+    def json(self, key: str, message_type: type) -> int:
+        if (key, message_type) not in self._json:
+            if message_type not in self._schemas:
+                self._schemas[message_type] = self._writer.register_schema(
+                    name=message_type.__name__,
+                    encoding="jsonschema",
+                    data=msgspec.json.encode(msgspec.json.schema(message_type)),
+                )
+            self._json[key, message_type] = self._writer.register_channel(
+                topic=key,
+                message_encoding=JSON_ENCODING,
+                schema_id=self._schemas[message_type],
+            )
+        return self._json[key, message_type]
+
+
+def record(
+    node: Node, path: Path, names: list[str], duration_s: float | None = None
+) -> int:
+    """Record every message on ``names`` (default ``<robot>/**``) until
+    SIGINT/SIGTERM or ``duration_s``.
+    """
+    exprs = [_expr(node, name) for name in names] or [f"{node.keys.robot}/**"]
+    arrivals: queue.Queue[Recorded] = queue.Queue()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        # Only enqueue here: encoding and writing happen on the main thread.
+        arrivals.put(
+            Recorded(str(sample.key_expr), time.time_ns(), sample.payload.to_bytes())
+        )
+
+    for expr in exprs:
+        # Advanced subscribers also fetch what latched publishers hold (the map).
+        zenoh.ext.declare_advanced_subscriber(
+            node.session,
+            expr,
+            on_sample,
+            history=zenoh.ext.HistoryConfig(detect_late_publishers=True),
+        )
+    log.info("recording %s to %s (Ctrl-C stops)", ", ".join(exprs), path)
+    deadline = None if duration_s is None else time.monotonic() + duration_s
+    counts: Counter[str] = Counter()
+    undecodable: set[str] = set()
+    decode = any_decoder().decode
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="", library="mecanav")
+        channels = _Channels(writer)
+        while True:
+            finished = node.stopping or (
+                deadline is not None and time.monotonic() >= deadline
+            )
+            try:
+                item = arrivals.get(timeout=0.0 if finished else 0.1)
+            except queue.Empty:
+                if finished:
+                    break
+                continue
+            counts[item.key] += 1
+            try:
+                message = decode(item.data)
+            except (msgspec.DecodeError, msgspec.ValidationError) as err:
+                message = None
+                if item.key not in undecodable:
+                    undecodable.add(item.key)
+                    log.warning(
+                        "%s: not a mecanav message, kept raw (%s)", item.key, err
+                    )
+            publish_time_ns = item.log_time_ns
+            if isinstance(message, Stamped) and message.stamp_ns > 0:
+                publish_time_ns = message.stamp_ns
+            writer.add_message(
+                channels.raw(item.key),
+                log_time=item.log_time_ns,
+                data=item.data,
+                publish_time=publish_time_ns,
+                sequence=counts[item.key],
+            )
+            if message is not None:
+                writer.add_message(
+                    channels.json(item.key, type(message)),
+                    log_time=item.log_time_ns,
+                    data=msgspec.json.encode(message),
+                    publish_time=publish_time_ns,
+                    sequence=counts[item.key],
+                )
+        writer.finish()
+    log.info(
+        "recorded %d messages on %d keys to %s",
+        sum(counts.values()),
+        len(counts),
+        path,
+    )
+    return 0
+
+
+def play(node: Node, path: Path, speed: float = 1.0, loop: bool = False) -> int:
+    """Publish a recording's raw payloads on their keys with the recorded
+    timing divided by ``speed``; again from the start with ``loop``.
+    """
+    try:
+        items = list(read_recording(path))
+    except (OSError, ValueError) as err:
+        log.error("%s: cannot read the recording: %s", path, err)
+        return 2
+    if not items:
+        log.error(
+            "%s holds no %s channels: was it made by mecanav record?",
+            path,
+            RAW_ENCODING,
+        )
+        return 2
+    publishers = {key: _publisher(node, key) for key in {i.key for i in items}}
+    node.wait(0.5)  # let subscribers discover the new publishers
+    first_ns = items[0].log_time_ns
+    log.info(
+        "playing %d messages (%.1f s) from %s at ×%g",
+        len(items),
+        (items[-1].log_time_ns - first_ns) / 1e9,
+        path,
+        speed,
+    )
+    while True:
+        start_s = time.monotonic()
+        for item in items:
+            delay_s = start_s + (item.log_time_ns - first_ns) / 1e9 / speed
+            if node.wait(max(0.0, delay_s - time.monotonic())):
+                return 0
+            publishers[item.key].put(item.data)
+        if not loop:
+            break
+    node.wait(0.2)  # let the last messages leave before the session closes
+    return 0
+
+
+def _publisher(node: Node, key: str):
+    """A raw publisher for ``key``; latched keys keep their last sample."""
+    robot = key.split("/", 1)[0]
+    try:
+        latched = Keys(robot).resolve(key).latched
+    except KeyNameError:
+        latched = False
+    if latched:
+        return zenoh.ext.declare_advanced_publisher(
+            node.session,
+            key,
+            cache=zenoh.ext.CacheConfig(max_samples=1),
+            publisher_detection=True,
+        )
+    return node.session.declare_publisher(key)
+
+
+def _expr(node: Node, name: str) -> str:
+    """A topic's key (``scan``, ``tf/odom/base_link``) or a key expression."""
+    try:
+        return node.keys.resolve(name).expr
+    except KeyNameError:
+        if "*" not in name and "/" not in name:
+            raise
+        return name
