@@ -1,0 +1,212 @@
+"""``mecanav record`` → ``mecanav play`` over real Zenoh on loopback.
+
+The round trip must put the very bytes back on the same keys in the same
+order; the JSON channels must validate against the exported JSON Schemas
+(those ``mecanav schemas --json-schema`` prints).
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import signal
+import threading
+import time
+
+import jsonschema
+import msgspec
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from mecanav.geometry import Transform
+from mecanav.runtime import Node
+from mecanav.runtime.codec import encode
+from mecanav.tools.record import JSON_ENCODING, read_recording
+from schemas import (
+    MESSAGE_TYPES,
+    LaserScan,
+    OccupancyGrid,
+    Odometry,
+    Pose,
+    PoseWithCovariance,
+)
+from tests.conftest import free_port, loopback
+
+pytestmark = pytest.mark.slow
+
+
+def wait_line(stream, needle: str, timeout_s: float = 15.0) -> None:
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(
+        target=lambda: [lines.put(line) for line in stream], daemon=True
+    ).start()
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            if needle in lines.get(timeout=0.2):
+                return
+        except queue.Empty:
+            continue
+    raise AssertionError(f"never printed {needle!r}")
+
+
+def publish_session(node: Node) -> list[tuple[str, bytes]]:
+    """Scans, odometry and transforms at 50 Hz; what went out, in order."""
+    sent = []
+    for i in range(40):
+        scan = LaserScan.from_arrays(
+            np.full(90, 1.0 + i / 10, np.float32),
+            stamp_ns=1_000_000_000 + i * 20_000_000,
+            frame_id="laser",
+            angle_increment=np.pi / 45,
+        )
+        odom = Odometry(
+            stamp_ns=scan.stamp_ns,
+            frame_id="odom",
+            pose=PoseWithCovariance(pose=Pose.planar(0.01 * i, 0.0, 0.0)),
+        )
+        node.publish(node.keys.scan, scan)
+        sent.append((node.keys.scan.expr, encode(scan)))
+        node.publish(node.keys.odom, odom)
+        sent.append((node.keys.odom.expr, encode(odom)))
+        if i % 10 == 0:
+            t = Transform.planar(0.01 * i, 0.0, 0.0)
+            node.publish_transform("odom", "base_link", t, scan.stamp_ns)
+        time.sleep(0.02)
+    return sent
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """Record a short session in a child process; the file and what was sent."""
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO
+
+    path = tmp_path_factory.mktemp("rec") / "session.mcap"
+    port = free_port()
+    grid = OccupancyGrid.from_array(np.eye(8, dtype=np.int8) * 100, frame_id="map")
+    with Node("source", loopback(listen_port=port)) as node:
+        transforms: queue.Queue = queue.Queue()
+        node.session.declare_subscriber(
+            "robot/tf/**", lambda s: transforms.put(s.payload.to_bytes())
+        )
+        node.publish(node.keys.map, grid)  # latched, before the recorder joins
+        recorder = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "mecanav",
+                "record",
+                str(path),
+                "--no-multicast",
+                "--connect",
+                f"tcp/127.0.0.1:{port}",
+            ],
+            cwd=REPO,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            wait_line(recorder.stderr, "recording")
+            node.wait(1.5)  # the recorder's subscription reaches us
+            sent = publish_session(node)
+            tf_bytes = [transforms.get(timeout=5) for _ in range(4)]
+            node.wait(0.5)
+            recorder.send_signal(signal.SIGINT)
+            assert recorder.wait(timeout=15) == 0
+        finally:
+            if recorder.poll() is None:
+                recorder.kill()
+    # The transforms interleave with scans and odometry: put them where they went.
+    tf_iter = iter(tf_bytes)
+    expected = [("robot/map", encode(grid))]
+    for i, item in enumerate(sent):
+        expected.append(item)
+        if i % 20 == 1:
+            expected.append(("robot/tf/odom/base_link", next(tf_iter)))
+    return path, expected
+
+
+def test_record_keeps_every_message_byte_for_byte_in_order(recording):
+    path, expected = recording
+    got = [(r.key, r.data) for r in read_recording(path)]
+    assert got == expected
+
+
+def test_the_json_channels_validate_against_the_exported_schemas(recording):
+    path, expected = recording
+    # As `mecanav schemas --json-schema` writes them (JSON, so tuples are lists).
+    _, components = msgspec.json.schema_components(MESSAGE_TYPES)
+    components = json.loads(msgspec.json.encode(components))
+    checked = 0
+    with open(path, "rb") as stream:
+        reader = make_reader(stream)
+        for schema, channel, message in reader.iter_messages():
+            if channel.message_encoding != JSON_ENCODING:
+                continue
+            assert schema.encoding == "jsonschema"
+            document = json.loads(schema.data)
+            assert document["$defs"][schema.name] == components[schema.name]
+            jsonschema.validate(json.loads(message.data), document)
+            checked += 1
+    assert checked == len(expected)
+
+
+def test_play_puts_the_same_bytes_back_in_order(recording, spawn):
+    path, expected = recording
+    port = free_port()
+    got: queue.Queue = queue.Queue()
+    with Node("listener", loopback(listen_port=port)) as node:
+        node.session.declare_subscriber(
+            "robot/**",
+            lambda s: got.put((str(s.key_expr), s.payload.to_bytes())),
+        )
+        started = time.monotonic()
+        player = spawn(
+            "-m",
+            "mecanav",
+            "play",
+            str(path),
+            "--speed",
+            "2",
+            "--no-multicast",
+            "--connect",
+            f"tcp/127.0.0.1:{port}",
+        )
+        played = [got.get(timeout=20) for _ in expected]
+        assert player.wait(timeout=20) == 0, player.stderr.read()
+        elapsed_s = time.monotonic() - started
+    assert played == expected
+    recorded = list(read_recording(path))
+    span_s = (recorded[-1].log_time_ns - recorded[0].log_time_ns) / 1e9
+    assert elapsed_s >= span_s / 2, "play ran faster than --speed 2"
+
+
+def test_play_with_loop_starts_again(recording, spawn):
+    path, expected = recording
+    port = free_port()
+    got: queue.Queue = queue.Queue()
+    with Node("listener", loopback(listen_port=port)) as node:
+        node.session.declare_subscriber(
+            "robot/scan", lambda s: got.put(s.payload.to_bytes())
+        )
+        player = spawn(
+            "-m",
+            "mecanav",
+            "play",
+            str(path),
+            "--speed",
+            "10",
+            "--loop",
+            "--no-multicast",
+            "--connect",
+            f"tcp/127.0.0.1:{port}",
+        )
+        scans = [data for key, data in expected if key == "robot/scan"]
+        twice = [got.get(timeout=20) for _ in range(2 * len(scans))]
+        player.send_signal(signal.SIGINT)
+        assert player.wait(timeout=10) == 0
+    assert twice == scans + scans
