@@ -49,6 +49,9 @@ log = logging.getLogger(__name__)
 
 
 def run(config: MecanavConfig, node: Node) -> None:
+    """Serve the page; send it grids as they change and a live frame per tick;
+    carry out what the pages ask between ticks.
+    """
     cfg, keys = config.console, node.keys
     scene = Scene(keys, cfg, config.robot, node.transforms())
     layers = {
@@ -206,7 +209,9 @@ class Operator:
                 twist = teleop_twist(
                     command, t.linear_mps, t.angular_radps, self._config.robot.limits
                 )
-                self._deadman.hold(twist, now_ns, owner=client)
+                # The dead-man runs on wall time: the operator's hand is not
+                # simulated, whatever the simulator's clock does.
+                self._deadman.hold(twist, time.monotonic_ns(), owner=client)
             case Stop():
                 self._deadman.release(client)
             case SaveMap(path=path):
@@ -236,8 +241,10 @@ class Operator:
         future.add_done_callback(done)
 
     def drive(self, now_ns: int) -> None:
-        """Publish the teleop command due now (nothing when nobody drives)."""
-        twist = self._deadman.step(now_ns)
+        """Publish the teleop command due now (nothing when nobody drives),
+        stamped ``now_ns`` of the node's clock.
+        """
+        twist = self._deadman.step(time.monotonic_ns())
         self._scene.teleop = self._deadman.active
         if twist is not None:
             command = TwistStamped(

@@ -247,3 +247,25 @@ def test_holding_a_teleop_key_drives_and_releasing_stops(page):
     time.sleep(0.5)
     while not robot.cmd_vels.empty():
         assert robot.cmd_vels.get_nowait().twist.linear.y == 0
+
+
+def test_the_on_screen_pad_drives_while_held_and_stops_on_release(page):
+    driver, robot = page
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    button = driver.find_element(By.CSS_SELECTOR, "#pad button[data-teleop='0,0,1']")
+    ActionChains(driver).click_and_hold(button).perform()
+    turning = latest_after(robot.cmd_vels, lambda m: m.twist.angular.z != 0)
+    assert turning.twist.angular.z > 0
+    ActionChains(driver).release(button).perform()
+    latest_after(robot.cmd_vels, lambda m: m.twist.angular.z == 0)
+
+
+def test_no_console_errors_after_all_the_tools_were_used(page):
+    driver, _ = page
+    errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    assert errors == []
+    assert driver.execute_script("return consoleState.errors") == []
+    driver.find_element("id", "show-costmap").click()
+    driver.save_screenshot(str(ARTIFACTS / "final.png"))

@@ -15,7 +15,7 @@ import pytest
 from websockets.sync.client import connect
 
 from mecanav.runtime import Call
-from schemas import NavigateToPoseResponse, OccupancyGridUpdate
+from schemas import NavigateToPoseResponse, OccupancyGrid, OccupancyGridUpdate, Pose2D
 from services.console.core.frames import unpack_frame
 from tests.console.helpers import (
     publish_scene,
@@ -135,6 +135,31 @@ def test_the_live_frame_places_robot_scan_and_particles_in_the_map(console):
     np.testing.assert_allclose(np.hypot(*(scan - laser).T), 2.0, atol=2e-3)
     assert len(live["particles"]) == 3 * 300
     assert live["nav"]["state"] == "following"
+    alive = next_matching(page.live, lambda f: f["alive"])
+    assert alive["alive"] == ["robot_side"]  # liveliness, the console itself left out
+    page.close()
+
+
+def test_the_costmaps_come_as_their_own_layers(console):
+    running, node = console
+    page = Page(running.ws_url)
+    page.hello.get(timeout=10)
+    costmap = OccupancyGrid.from_array(
+        np.full((128, 128), 50, np.int8), frame_id="map", origin=Pose2D(x=-1.0)
+    )
+    node.publish(node.keys.costmap, costmap)
+    local = OccupancyGrid.from_array(
+        np.full((60, 60), 99, np.int8), frame_id="map", origin=Pose2D(x=0.5, y=0.5)
+    )
+    node.publish(node.keys.local_costmap, local)
+    layers = {}
+    while len(layers) < 2:
+        frame = page.grids.get(timeout=10)
+        layers[frame.header["layer"]] = frame
+    assert layers["costmap"].header["width"] == 128
+    assert layers["local_costmap"].header["origin"] == {"x": 0.5, "y": 0.5, "yaw": 0.0}
+    cells = np.frombuffer(zlib.decompress(layers["local_costmap"].payload), np.int8)
+    assert cells.size == 3600 and (cells == 99).all()
     page.close()
 
 
