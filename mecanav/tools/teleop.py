@@ -108,7 +108,7 @@ class _Terminal:
 
     def __enter__(self) -> _Terminal:
         if self._saved is not None:
-            tty.setcbreak(self.fd)
+            tty.setcbreak(self.fd, termios.TCSANOW)
             mode = termios.tcgetattr(self.fd)
             mode[tty.LFLAG] &= ~termios.ISIG
             termios.tcsetattr(self.fd, termios.TCSANOW, mode)
@@ -144,8 +144,6 @@ def teleop(
     publisher = node.publisher(node.keys.cmd_vel)
     state = KeyState(speed_mps=speed_mps, turn_radps=turn_radps)
     period_s = 1.0 / rate_hz
-    print(__doc__.split("\n\n", 1)[1].rstrip(), flush=True)
-    print(_speeds(state), flush=True)
 
     def publish(twist: Twist) -> None:
         publisher.put(
@@ -155,6 +153,10 @@ def teleop(
         )
 
     with _Terminal(stdin_fd) as terminal:
+        # Only now: keys typed before the terminal was set up are kept, and
+        # the banner tells that they will be read.
+        print(__doc__.split("\n\n", 1)[1].rstrip(), flush=True)
+        print(_speeds(state), flush=True)
         next_s = time.monotonic()
         last_key_s = time.monotonic()
         while not node.stopping:

@@ -254,11 +254,13 @@ def test_a_save_map_nobody_serves_comes_back_as_an_error(console):
 
 def test_the_page_is_served_and_nothing_outside_its_folder(console):
     running, _ = console
-    html = urllib.request.urlopen(running.url, timeout=5).read().decode()
+    with urllib.request.urlopen(running.url, timeout=5) as response:
+        html = response.read().decode()
     assert "<canvas" in html and "app.js" in html
-    script = urllib.request.urlopen(running.url + "app.js", timeout=5)
-    assert script.headers["Content-Type"].startswith("text/javascript")
+    with urllib.request.urlopen(running.url + "app.js", timeout=5) as script:
+        assert script.headers["Content-Type"].startswith("text/javascript")
     for path in ("nope.html", "../config.py", "%2e%2e/config.py"):
         with pytest.raises(urllib.error.HTTPError) as err:
             urllib.request.urlopen(running.url + path, timeout=5)
         assert err.value.code == 404
+        err.value.close()
