@@ -7,9 +7,11 @@ import signal
 import subprocess
 import sys
 import time
+from importlib.util import find_spec
 
 import pytest
 
+from mecanav.config import SERVICES
 from tests.conftest import REPO, free_port
 
 pytestmark = pytest.mark.slow
@@ -113,10 +115,11 @@ def test_pub_with_json_that_does_not_fit_the_topic_says_so():
 
 
 def test_run_of_a_service_missing_from_the_build_says_so_plainly(tmp_path):
+    missing = [s for s in SERVICES if find_spec(f"services.{s}.node") is None]
+    if not missing:
+        pytest.skip("every service is part of this build")
     out = mecanav(
-        "run", "console", "--no-multicast", "--listen", f"tcp/127.0.0.1:{free_port()}"
+        "run", missing[0], "--no-multicast", "--listen", f"tcp/127.0.0.1:{free_port()}"
     )
-    if out.returncode == 0:
-        pytest.skip("the console is part of this build")
     assert out.returncode == 2
     assert "not part of this build" in out.stderr
