@@ -44,7 +44,9 @@ class ConsoleConfig(
     path_max_points: Count = 400
     alive_period_s: Positive = 2.0
     pose_timeout_s: Positive = 2.0
-    """A pose estimate older than this no longer places the robot."""
+    """A pose estimate or scan older than this is no longer drawn."""
+    tf_tolerance_s: Positive = 0.5
+    """How far past the newest transform the display still uses it."""
     converged_std_xy_m: Positive = 0.15
     converged_std_yaw_rad: Positive = math.radians(10.0)
     initial_pose_std_xy_m: Positive = 0.5

@@ -53,7 +53,9 @@ def run(config: MecanavConfig, node: Node) -> None:
     carry out what the pages ask between ticks.
     """
     cfg, keys = config.console, node.keys
-    scene = Scene(keys, cfg, config.robot, node.transforms())
+    scene = Scene(
+        keys, cfg, config.robot, node.transforms(tolerance_s=cfg.tf_tolerance_s)
+    )
     layers = {
         keys.map.expr: ("map", GridLayer(cfg.tile_cells)),
         keys.costmap.expr: ("costmap", GridLayer(cfg.tile_cells)),
@@ -108,7 +110,7 @@ def run(config: MecanavConfig, node: Node) -> None:
                         next_alive_s = time.monotonic() + cfg.alive_period_s
                         calls.submit(operator.poll_alive)
                     if web.clients:
-                        web.send(scene.frame())
+                        web.send(scene.frame(now_ns))
         deadman.release()
         operator.drive(node.clock.now_ns())
 

@@ -116,27 +116,46 @@ class Scene:
             return None
         return held.message
 
-    def robot(self) -> PoseView | None:
-        """The best pose at hand: AMCL, then SLAM, then odometry (put in the
-        map through map→odom when that transform is known).
+    def robot(self, now_ns: int) -> PoseView | None:
+        """The best pose at hand, as rviz would draw the robot.
+
+        First the transform tree's map→base_link (the localizer's last
+        correction carried forward by odometry), at the newest odometry's
+        stamp or ``now_ns``; then the newest AMCL or SLAM estimate; then bare
+        odometry in the odom frame. The spread is AMCL's (or SLAM's) last one.
         """
         k = self._keys
+        spread: PoseView | None = None
+        for key, source in ((k.amcl_pose.expr, "amcl"), (k.slam_pose.expr, "slam")):
+            held = self._held.get(key)
+            if held is not None and isinstance(held.message, PoseWithCovarianceStamped):
+                spread = pose_view(held.message, source)
+                break
+        odom = self._fresh(k.odom.expr)
+        stamp_ns = odom.stamp_ns if isinstance(odom, Odometry) else now_ns
+        try:
+            base = _pose2d(
+                self._transforms.lookup(frames.MAP, frames.BASE_LINK, stamp_ns)
+            )
+        except TransformError:
+            base = None
+        if base is not None:
+            return PoseView(
+                x=base.x,
+                y=base.y,
+                yaw=base.yaw,
+                source="tf",
+                std_xy_m=spread.std_xy_m if spread else None,
+                std_yaw_rad=spread.std_yaw_rad if spread else None,
+            )
         for key, source in ((k.amcl_pose.expr, "amcl"), (k.slam_pose.expr, "slam")):
             estimate = self._fresh(key)
             if isinstance(estimate, PoseWithCovarianceStamped):
                 return pose_view(estimate, source)
-        odom = self._fresh(k.odom.expr)
-        if not isinstance(odom, Odometry):
-            return None
-        in_odom = odom.pose.pose.to_2d()
-        try:
-            map_odom = self._transforms.lookup(frames.MAP, frames.ODOM, odom.stamp_ns)
-        except TransformError:
-            return PoseView(
-                x=in_odom.x, y=in_odom.y, yaw=in_odom.yaw, frame="odom", source="odom"
-            )
-        in_map = _pose2d(map_odom @ _transform(in_odom))
-        return PoseView(x=in_map.x, y=in_map.y, yaw=in_map.yaw, source="odom")
+        if isinstance(odom, Odometry):
+            p = odom.pose.pose.to_2d()
+            return PoseView(x=p.x, y=p.y, yaw=p.yaw, frame=frames.ODOM, source="odom")
+        return None
 
     def _laser_pose(self, scan: LaserScan, robot: PoseView) -> Pose2D:
         """The laser in the robot's display frame at the scan's time: from the
@@ -170,11 +189,12 @@ class Scene:
         )
         return flat_points(points, 2)
 
-    def frame(self) -> str:
+    def frame(self, now_ns: int) -> str:
         """The live frame as JSON text for the page."""
         k, cfg = self._keys, self._config
-        robot = self.robot()
-        amcl = self._fresh(k.amcl_pose.expr)
+        robot = self.robot(now_ns)
+        amcl = self._held.get(k.amcl_pose.expr)
+        amcl = amcl.message if amcl else None
         is_converged = None
         if isinstance(amcl, PoseWithCovarianceStamped):
             is_converged = converged(
@@ -188,9 +208,7 @@ class Scene:
             robot=robot,
             scan=self._scan_points(robot),
             scan_frame=robot.frame if robot else "",
-            particles=self._cached.get(k.amcl_particles.expr)
-            if self._fresh(k.amcl_particles.expr)
-            else None,
+            particles=self._cached.get(k.amcl_particles.expr),
             plan=self._cached.get(k.plan.expr),
             local_plan=self._cached.get(k.local_plan.expr)
             if self._fresh(k.local_plan.expr)

@@ -18,6 +18,7 @@ import queue
 import threading
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import urlsplit
 
 from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.datastructures import Headers
@@ -187,11 +188,28 @@ class WebServer:
         except ConnectionClosed:
             pass
 
+    def _check_origin(self, ws: ServerConnection, request: Request) -> Response | None:
+        """Refuse a WebSocket opened by a page of another site: any web page
+        the operator visits could otherwise drive the robot through
+        localhost (cross-site WebSocket hijacking). Clients that are not
+        browsers send no Origin and are let in.
+        """
+        origin = request.headers.get("Origin")
+        if origin is None:
+            return None
+        host = request.headers.get("Host", "")
+        if urlsplit(origin).netloc == host:
+            return None
+        log.warning("refused a WebSocket from %s (this is %s)", origin, host)
+        return ws.respond(
+            http.HTTPStatus.FORBIDDEN, "the console takes its own page only\n"
+        )
+
     def _http(self, ws: ServerConnection, request: Request) -> Response | None:
         """Static files for plain GETs; None lets ``/ws`` upgrade."""
         path = request.path.split("?", 1)[0]
         if path == "/ws":
-            return None
+            return self._check_origin(ws, request)
         name = "index.html" if path == "/" else path.lstrip("/")
         file = (self._static_dir / name).resolve()
         if file.parent != self._static_dir.resolve() or not file.is_file():

@@ -170,7 +170,7 @@ def test_the_map_and_the_robot_appear(page):
     )
     assert grid == [256, 192]
     robot = driver.execute_script("return consoleState.live.robot")
-    assert robot["source"] == "amcl"
+    assert robot["source"] == "tf"
     assert robot["x"] == pytest.approx(1.0) and robot["y"] == pytest.approx(0.5)
     assert len(driver.execute_script("return consoleState.live.scan")) == 720
     path = ARTIFACTS / "map_and_robot.png"

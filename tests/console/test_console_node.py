@@ -15,7 +15,15 @@ import pytest
 from websockets.sync.client import connect
 
 from mecanav.runtime import Call
-from schemas import NavigateToPoseResponse, OccupancyGrid, OccupancyGridUpdate, Pose2D
+from schemas import (
+    NavigateToPoseResponse,
+    OccupancyGrid,
+    OccupancyGridUpdate,
+    Odometry,
+    Pose,
+    Pose2D,
+    PoseWithCovariance,
+)
 from services.console.core.frames import unpack_frame
 from tests.console.helpers import (
     publish_scene,
@@ -128,7 +136,8 @@ def test_the_live_frame_places_robot_scan_and_particles_in_the_map(console):
     live = next_matching(page.live, lambda f: f["robot"] and f["scan"] and f["plan"])
     robot = live["robot"]
     assert (robot["x"], robot["y"], robot["yaw"]) == pytest.approx((1.0, 0.5, 0.3))
-    assert robot["source"] == "amcl" and live["converged"] is True
+    assert robot["source"] == "tf" and live["converged"] is True
+    assert robot["std_xy_m"] == pytest.approx(0.1)
     scan = np.array(live["scan"]).reshape(-1, 2)
     # Every return lies 2 m from the laser, mounted 0.1 m behind base_link.
     laser = np.array([1.0 - 0.1 * np.cos(0.3), 0.5 - 0.1 * np.sin(0.3)])
@@ -138,6 +147,30 @@ def test_the_live_frame_places_robot_scan_and_particles_in_the_map(console):
     alive = next_matching(page.live, lambda f: f["alive"])
     assert alive["alive"] == ["robot_side"]  # liveliness, the console itself left out
     page.close()
+
+
+def test_with_odometry_alone_the_robot_is_drawn_in_the_odom_frame(console):
+    running, node = console
+    page = Page(running.ws_url)
+    odom = Odometry(
+        stamp_ns=time.time_ns(),
+        frame_id="odom",
+        pose=PoseWithCovariance(pose=Pose.planar(0.3, -0.2, 1.0)),
+    )
+    node.publish(node.keys.odom, odom)
+    robot = next_matching(page.live, lambda f: f["robot"])["robot"]
+    assert (robot["frame"], robot["source"]) == ("odom", "odom")
+    assert (robot["x"], robot["y"], robot["yaw"]) == pytest.approx((0.3, -0.2, 1.0))
+    page.close()
+
+
+def test_a_page_from_another_origin_is_refused(console):
+    running, _ = console
+    from websockets.exceptions import InvalidStatus
+
+    with pytest.raises(InvalidStatus) as err:
+        connect(running.ws_url, origin="http://evil.example", legacy=True)
+    assert err.value.response.status_code == 403
 
 
 def test_the_costmaps_come_as_their_own_layers(console):
