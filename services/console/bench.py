@@ -17,6 +17,7 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -37,10 +38,19 @@ from schemas import (
 )
 
 REPO = Path(__file__).resolve().parents[2]
-SIDE = 2048
-WINDOWS = 5
-WINDOW_S = 2.0
-WARMUP_S = 3.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What the bench's robot publishes and how long the CPU is watched."""
+
+    map_side: int = 2048
+    region_side: int = 128
+    beams: int = 720
+    particles: int = 500
+    windows: int = 5
+    window_s: float = 2.0
+    warmup_s: float = 3.0
 
 
 def _free_port() -> int:
@@ -60,16 +70,20 @@ def _cpu_s(pid: int) -> float:
 class _Robot:
     """Publishes the bench's robot until stopped."""
 
-    def __init__(self, node: Node) -> None:
+    def __init__(self, node: Node, scenario: Scenario) -> None:
         self.node = node
+        self.scenario = scenario
         self.rng = np.random.default_rng(0)
-        self.cells = np.full((SIDE, SIDE), -1, np.int8)
-        self.cells[900:1150, 900:1150] = 0
+        side = scenario.map_side
+        self.cells = np.full((side, side), -1, np.int8)
+        self.cells[
+            side // 2 - 125 : side // 2 + 125, side // 2 - 125 : side // 2 + 125
+        ] = 0
         self.stop = threading.Event()
 
     def run(self) -> None:
         keys, node = self.node.keys, self.node
-        beams = 720
+        beams, n = self.scenario.beams, self.scenario.particles
         angles = np.linspace(-np.pi, np.pi, beams, endpoint=False)
         start = time.monotonic()
         tick = 0
@@ -106,9 +120,9 @@ class _Robot:
             if tick % 4 == 0:
                 particles = np.column_stack(
                     (
-                        self.rng.normal(x, 0.1, 500),
-                        self.rng.normal(y, 0.1, 500),
-                        self.rng.normal(yaw, 0.05, 500),
+                        self.rng.normal(x, 0.1, n),
+                        self.rng.normal(y, 0.1, n),
+                        self.rng.normal(yaw, 0.05, n),
                     )
                 )
                 node.publish(
@@ -131,10 +145,11 @@ class _Robot:
             self.stop.wait(0.05)
 
     def _change_map(self, keys, tick: int) -> None:
-        """A new 128 × 128 region of walls and free space, as SLAM grows the map."""
-        r0, c0 = self.rng.integers(0, SIDE - 128, 2)
-        region = np.where(self.rng.random((128, 128)) < 0.1, 100, 0).astype(np.int8)
-        self.cells[r0 : r0 + 128, c0 : c0 + 128] = region
+        """A new square region of walls and free space, as SLAM grows the map."""
+        side = self.scenario.region_side
+        r0, c0 = self.rng.integers(0, self.scenario.map_side - side, 2)
+        region = np.where(self.rng.random((side, side)) < 0.1, 100, 0).astype(np.int8)
+        self.cells[r0 : r0 + side, c0 : c0 + side] = region
         if tick % 100 == 0:
             self.node.publish(
                 keys.map, OccupancyGrid.from_array(self.cells, frame_id="map")
@@ -147,8 +162,8 @@ class _Robot:
                     frame_id="map",
                     x=int(c0),
                     y=int(r0),
-                    width=128,
-                    height=128,
+                    width=side,
+                    height=side,
                     cells=region.tobytes(),
                 ),
             )
@@ -172,7 +187,8 @@ def _client(url: str, stop: threading.Event, counts: dict[str, int]) -> None:
             time.sleep(0.1)
 
 
-def run(progress: Progress) -> dict[str, Metric]:
+def run(progress: Progress, scenario: Scenario | None = None) -> dict[str, Metric]:
+    sc = scenario or Scenario()
     zenoh_port, http_port = _free_port(), _free_port()
     with tempfile.TemporaryDirectory() as tmp:
         config = Path(tmp) / "robot.toml"
@@ -202,7 +218,7 @@ def run(progress: Progress) -> dict[str, Metric]:
         counts: dict[str, int] = {}
         try:
             with Node("bench_robot", settings) as node:
-                robot = _Robot(node)
+                robot = _Robot(node, sc)
                 threading.Thread(target=robot.run, daemon=True).start()
                 client = threading.Thread(
                     target=_client,
@@ -210,18 +226,20 @@ def run(progress: Progress) -> dict[str, Metric]:
                     daemon=True,
                 )
                 client.start()
-                progress(f"console pid {child.pid}: warming up {WARMUP_S:.0f} s")
-                time.sleep(WARMUP_S)
+                progress(f"console pid {child.pid}: warming up {sc.warmup_s:.0f} s")
+                time.sleep(sc.warmup_s)
                 samples = []
                 live_before = counts.get("live", 0)
                 measured_s = 0.0
-                for i in range(WINDOWS):
+                for i in range(sc.windows):
                     cpu0, wall0 = _cpu_s(child.pid), time.monotonic()
-                    time.sleep(WINDOW_S)
+                    time.sleep(sc.window_s)
                     cpu1, wall1 = _cpu_s(child.pid), time.monotonic()
                     measured_s += wall1 - wall0
                     samples.append(100.0 * (cpu1 - cpu0) / (wall1 - wall0))
-                    progress(f"window {i + 1}/{WINDOWS}: {samples[-1]:.1f} % of a core")
+                    progress(
+                        f"window {i + 1}/{sc.windows}: {samples[-1]:.1f} % of a core"
+                    )
                 live_hz = (counts.get("live", 0) - live_before) / measured_s
                 progress(f"the client got {counts} frames (live, grid)")
                 robot.stop.set()
