@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from mecanav.runtime import Call
-from schemas import NavigateToPoseResponse
+from schemas import NavigateToPoseResponse, OccupancyGrid
 from tests.conftest import REPO
 from tests.console.helpers import publish_scene, robot_node, room_map, running_console
 
@@ -74,6 +74,7 @@ def page():
 
     with running_console() as console, robot_node(console) as node:
         node.publish(node.keys.map, room_map())
+        node.publish(node.keys.costmap, inflated(room_map()))
         robot = Robot(node)
         options = webdriver.ChromeOptions()
         options.binary_location = str(CHROMIUM)
@@ -106,6 +107,16 @@ def page():
             yield driver, robot
         finally:
             driver.quit()
+
+
+def inflated(grid: OccupancyGrid) -> OccupancyGrid:
+    """A costmap of ``grid``: lethal walls, a band of cost 60 inside them."""
+    cells = np.where(grid.cells_array == 100, 100, 0).astype(np.int8)
+    cells[1:6, 1:-1] = np.maximum(cells[1:6, 1:-1], 60)
+    cells[-6:-1, 1:-1] = np.maximum(cells[-6:-1, 1:-1], 60)
+    return OccupancyGrid.from_array(
+        cells, frame_id="map", resolution_m=grid.resolution_m, origin=grid.origin
+    )
 
 
 def wait_until(driver, script: str, timeout_s: float = 15.0):
@@ -262,10 +273,58 @@ def test_the_on_screen_pad_drives_while_held_and_stops_on_release(page):
     latest_after(robot.cmd_vels, lambda m: m.twist.angular.z == 0)
 
 
+def test_the_wheel_zooms_and_a_drag_pans(page):
+    driver, _ = page
+    from selenium.webdriver.common.action_chains import ActionChains, ScrollOrigin
+    from selenium.webdriver.common.by import By
+
+    canvas = driver.find_element(By.ID, "view")
+    before = driver.execute_script("return {...consoleView.view}")
+    ActionChains(driver).scroll_from_origin(
+        ScrollOrigin.from_element(canvas), 0, -300
+    ).perform()
+    zoomed = wait_until(
+        driver,
+        f"return consoleView.view.scale > {before['scale']} * 1.2"
+        " && {...consoleView.view}",
+    )
+    start = (canvas.size["width"] / 2, canvas.size["height"] / 2)
+    drag(driver, start, (100, 0))  # pan mode: the map follows the pointer
+    after = driver.execute_script("return {...consoleView.view}")
+    assert after["cx"] == pytest.approx(zoomed["cx"] - 100 / zoomed["scale"], rel=0.05)
+    assert after["cy"] == pytest.approx(zoomed["cy"], abs=2 / zoomed["scale"])
+
+
+def test_the_costmap_overlay_shows_when_toggled(page):
+    driver, _ = page
+    from PIL import Image
+    from selenium.webdriver.common.by import By
+
+    driver.find_element(By.ID, "center").click()
+    driver.execute_script(
+        "consoleView.view.scale = 60; consoleView.view.cx = 1;"
+        "consoleView.view.cy = -0.5;"
+    )
+    driver.save_screenshot(str(ARTIFACTS / "costmap_off.png"))
+    wait_until(driver, "return !!consoleState.layers.costmap")
+    driver.find_element(By.ID, "show-costmap").click()
+    time.sleep(0.3)  # the next live frame redraws
+    driver.save_screenshot(str(ARTIFACTS / "costmap_on.png"))
+    off = np.asarray(Image.open(ARTIFACTS / "costmap_off.png").convert("RGB")).astype(
+        int
+    )
+    on = np.asarray(Image.open(ARTIFACTS / "costmap_on.png").convert("RGB")).astype(int)
+
+    def purple(image):
+        r, g, b = image[..., 0], image[..., 1], image[..., 2]
+        return ((r > 100) & (b > 100) & (g < 140)).sum()
+
+    assert purple(on) > purple(off) + 500, "the costmap overlay is not drawn"
+
+
 def test_no_console_errors_after_all_the_tools_were_used(page):
     driver, _ = page
     errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
     assert errors == []
     assert driver.execute_script("return consoleState.errors") == []
-    driver.find_element("id", "show-costmap").click()
     driver.save_screenshot(str(ARTIFACTS / "final.png"))
