@@ -9,6 +9,7 @@ import time
 import urllib.error
 import urllib.request
 import zlib
+from contextlib import ExitStack
 
 import numpy as np
 import pytest
@@ -39,7 +40,8 @@ class Page:
     """A WebSocket client that sorts what the console sends by kind."""
 
     def __init__(self, url: str) -> None:
-        self.ws = connect(url, legacy=True)
+        self._stack = ExitStack()
+        self.ws = self._stack.enter_context(connect(url))
         self.grids: queue.Queue = queue.Queue()
         self.live: queue.Queue = queue.Queue()
         self.notices: queue.Queue = queue.Queue()
@@ -64,7 +66,7 @@ class Page:
         self.ws.send(json.dumps(command))
 
     def close(self) -> None:
-        self.ws.close()
+        self._stack.close()
 
 
 def next_matching(q: queue.Queue, predicate, timeout_s: float = 10.0):
@@ -168,8 +170,11 @@ def test_a_page_from_another_origin_is_refused(console):
     running, _ = console
     from websockets.exceptions import InvalidStatus
 
-    with pytest.raises(InvalidStatus) as err:
-        connect(running.ws_url, origin="http://evil.example", legacy=True)
+    with (
+        pytest.raises(InvalidStatus) as err,
+        connect(running.ws_url, origin="http://evil.example"),
+    ):
+        pass
     assert err.value.response.status_code == 403
 
 
