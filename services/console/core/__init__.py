@@ -25,16 +25,23 @@ from services.console.core.commands import (
 )
 from services.console.core.deadman import Deadman
 from services.console.core.errors import BadCommand, ConsoleError, GridMismatch
-from services.console.core.frames import grid_frame, local_grid_frame, pack_frame
+from services.console.core.frames import (
+    Frame,
+    grid_frame,
+    local_grid_frame,
+    pack_frame,
+    unpack_frame,
+)
 from services.console.core.sampling import evenly
 from services.console.core.scan import project_scan
-from services.console.core.tiles import GridChange, GridLayer, Tile
+from services.console.core.tiles import GridChange, GridGeometry, GridLayer, Tile
 from services.console.core.views import (
     BaseView,
     LiveFrame,
     NavView,
     PoseView,
     base_view,
+    converged,
     flat_points,
     nav_view,
     pose_view,
@@ -47,8 +54,10 @@ __all__ = [
     "Command",
     "ConsoleError",
     "Deadman",
+    "Frame",
     "Goal",
     "GridChange",
+    "GridGeometry",
     "GridLayer",
     "GridMismatch",
     "LiveFrame",
@@ -60,6 +69,7 @@ __all__ = [
     "Teleop",
     "Tile",
     "base_view",
+    "converged",
     "evenly",
     "flat_points",
     "grid_frame",
@@ -72,4 +82,5 @@ __all__ = [
     "pose_view",
     "project_scan",
     "teleop_twist",
+    "unpack_frame",
 ]

@@ -1,0 +1,66 @@
+"""The console's web server alone: frames out, page events in, slow pages resynced."""
+
+from __future__ import annotations
+
+import time
+from contextlib import ExitStack
+
+import pytest
+from websockets.sync.client import connect
+
+from services.console.web import Joined, Left, Said, WebServer
+
+pytestmark = pytest.mark.slow
+
+
+def events_until(server: WebServer, predicate, timeout_s: float = 10.0) -> list:
+    seen: list = []
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        seen.extend(server.events())
+        if predicate(seen):
+            return seen
+        time.sleep(0.02)
+    raise AssertionError(f"events never matched; got {seen}")
+
+
+def test_pages_join_speak_and_leave_in_order():
+    with WebServer("127.0.0.1", 0) as server, ExitStack() as stack:
+        ws = stack.enter_context(connect(f"ws://127.0.0.1:{server.port}/ws"))
+        ws.send('{"op": "stop"}')
+        server.send("to everyone")
+        assert ws.recv(timeout=5) == "to everyone"
+        stack.close()
+        seen = events_until(server, lambda e: any(isinstance(x, Left) for x in e))
+    (cid,) = {e.client for e in seen}
+    assert seen == [Joined(cid), Said(cid, '{"op": "stop"}'), Left(cid)]
+
+
+def test_a_frame_for_one_page_reaches_only_that_page():
+    with WebServer("127.0.0.1", 0) as server, ExitStack() as stack:
+        url = f"ws://127.0.0.1:{server.port}/ws"
+        first = stack.enter_context(connect(url))
+        second = stack.enter_context(connect(url))
+        joined = events_until(server, lambda e: len(e) == 2)
+        server.send("only you", client=joined[1].client)
+        server.send("both")
+        assert second.recv(timeout=5) == "only you"
+        assert first.recv(timeout=5) == "both"
+
+
+def test_a_page_that_does_not_read_is_flushed_and_announced_again():
+    with WebServer("127.0.0.1", 0, client_queue=8) as server, ExitStack() as stack:
+        stack.enter_context(connect(f"ws://127.0.0.1:{server.port}/ws"))
+        (joined,) = events_until(server, lambda e: len(e) == 1)
+        frame = bytes(1 << 20)
+        for _ in range(64):  # far more than the socket buffers hold
+            server.send(frame)
+        seen = events_until(server, lambda e: Joined(joined.client) in e)
+        assert Joined(joined.client) in seen
+
+
+def test_a_port_in_use_says_so():
+    with WebServer("127.0.0.1", 0) as first:
+        with pytest.raises(ConnectionError, match="Is the port free"):
+            with WebServer("127.0.0.1", first.port):
+                pass
