@@ -68,7 +68,7 @@ class Robot:
 
 
 @pytest.fixture(scope="module")
-def page():
+def page(tmp_path_factory):
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     from selenium.webdriver.chrome.service import Service
 
@@ -78,7 +78,7 @@ def page():
         robot = Robot(node)
         options = webdriver.ChromeOptions()
         options.binary_location = str(CHROMIUM)
-        profile = ARTIFACTS / "profile"
+        profile = tmp_path_factory.mktemp("chromium-profile")
         for flag in (
             "--headless",
             "--no-sandbox",
@@ -90,7 +90,7 @@ def page():
             "--disable-sync",
             "--disable-dev-shm-usage",
             "--window-size=1200,800",
-            f"--user-data-dir={profile}-{time.monotonic_ns()}",
+            f"--user-data-dir={profile}",
         ):
             options.add_argument(flag)
         options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
