@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from mecanav.geometry import Transform
 from mecanav.runtime import Node
 from mecanav.runtime.codec import encode
 from mecanav.tools.record import JSON_ENCODING, read_recording
@@ -30,6 +29,8 @@ from schemas import (
     Odometry,
     Pose,
     PoseWithCovariance,
+    TransformStamped,
+    Vector3,
 )
 from tests.conftest import free_port, loopback
 
@@ -52,7 +53,9 @@ def wait_line(stream, needle: str, timeout_s: float = 15.0) -> None:
 
 
 def publish_session(node: Node) -> list[tuple[str, bytes]]:
-    """Scans, odometry and transforms at 50 Hz; what went out, in order."""
+    """Scans and odometry at 50 Hz, a transform now and then; what went out,
+    in order.
+    """
     sent = []
     for i in range(40):
         scan = LaserScan.from_arrays(
@@ -71,8 +74,14 @@ def publish_session(node: Node) -> list[tuple[str, bytes]]:
         node.publish(node.keys.odom, odom)
         sent.append((node.keys.odom.expr, encode(odom)))
         if i % 10 == 0:
-            t = Transform.planar(0.01 * i, 0.0, 0.0)
-            node.publish_transform("odom", "base_link", t, scan.stamp_ns)
+            tf = TransformStamped(
+                stamp_ns=scan.stamp_ns,
+                frame_id="odom",
+                child_frame_id="base_link",
+                translation=Vector3(x=0.01 * i),
+            )
+            node.publish(node.keys.tf("odom", "base_link"), tf)
+            sent.append((node.keys.tf("odom", "base_link").expr, encode(tf)))
         time.sleep(0.02)
     return sent
 
@@ -89,10 +98,6 @@ def recording(tmp_path_factory):
     port = free_port()
     grid = OccupancyGrid.from_array(np.eye(8, dtype=np.int8) * 100, frame_id="map")
     with Node("source", loopback(listen_port=port)) as node:
-        transforms: queue.Queue = queue.Queue()
-        node.session.declare_subscriber(
-            "robot/tf/**", lambda s: transforms.put(s.payload.to_bytes())
-        )
         node.publish(node.keys.map, grid)  # latched, before the recorder joins
         recorder = subprocess.Popen(
             [
@@ -113,21 +118,13 @@ def recording(tmp_path_factory):
             wait_line(recorder.stderr, "recording")
             node.wait(1.5)  # the recorder's subscription reaches us
             sent = publish_session(node)
-            tf_bytes = [transforms.get(timeout=5) for _ in range(4)]
             node.wait(0.5)
             recorder.send_signal(signal.SIGINT)
             assert recorder.wait(timeout=15) == 0
         finally:
             if recorder.poll() is None:
                 recorder.kill()
-    # The transforms interleave with scans and odometry: put them where they went.
-    tf_iter = iter(tf_bytes)
-    expected = [("robot/map", encode(grid))]
-    for i, item in enumerate(sent):
-        expected.append(item)
-        if i % 20 == 1:
-            expected.append(("robot/tf/odom/base_link", next(tf_iter)))
-    return path, expected
+    return path, [("robot/map", encode(grid)), *sent]
 
 
 def test_record_keeps_every_message_byte_for_byte_in_order(recording):
