@@ -8,9 +8,10 @@ INSTALLED := $(VENV)/.installed
 
 # Debian packages the tests use: g++ for the firmware's host build and tests,
 # the arm-none-eabi toolchain to prove the core builds for the Due's Cortex-M3,
-# docker-compose to validate compose.yaml.
+# docker-compose to validate compose.yaml, chromium and its driver for the
+# console's browser tests.
 DEBIAN_PACKAGES := g++ make gcc-arm-none-eabi libnewlib-arm-none-eabi \
-    libstdc++-arm-none-eabi-newlib docker-compose
+    libstdc++-arm-none-eabi-newlib docker-compose chromium chromium-driver
 
 .PHONY: setup debian-packages firmware test lint pytest demo bench clean
 

@@ -293,13 +293,18 @@ class Node:
     # -- the loop -----------------------------------------------------------
 
     def inputs(
-        self, *sources: Topic | Service, tick_s: float | None = None
+        self,
+        *sources: Topic | Service,
+        tick_s: float | None = None,
+        tick_clock: Clock | None = None,
     ) -> Iterator[Sample | Tick | Call]:
         """Yield each input as it comes, until the node is stopped.
 
         ``sources`` are topics (yielded as ``Sample``) and services this node
         answers (yielded as ``Call``); ``tick_s`` adds a ``Tick`` every so many
-        seconds of the node's clock (no backlog of ticks builds up).
+        seconds of the node's clock, or of ``tick_clock`` (a console that must
+        stay responsive while the simulator is paused ticks on the wall
+        clock); no backlog of ticks builds up.
         Subscriptions are declared at the call, before the first event.
         """
         for source in sources:
@@ -312,7 +317,9 @@ class Node:
                 self._enqueue(source)
         if tick_s is not None:
             threading.Thread(
-                target=self._tick, args=(int(tick_s * 1e9),), daemon=True
+                target=self._tick,
+                args=(int(tick_s * 1e9), tick_clock or self.clock),
+                daemon=True,
             ).start()
         return self._events()
 
@@ -324,6 +331,12 @@ class Node:
             if isinstance(event, Tick):
                 self._tick_pending.clear()
             yield event
+
+    def post(self, event: object) -> None:
+        """Hand ``event`` to the input loop from another thread (a serial
+        reader, a web server); it comes out of ``inputs()`` in arrival order.
+        """
+        self._inbox.put(event)
 
     def _enqueue(self, topic: Topic) -> None:
         put = self._inbox.put
@@ -361,10 +374,10 @@ class Node:
 
         self._declared.append(self.session.declare_queryable(service.expr, on_query))
 
-    def _tick(self, period_ns: int) -> None:
-        next_ns = self.clock.now_ns() + period_ns
-        while self.clock.sleep_until(next_ns, self._stop):
-            now_ns = self.clock.now_ns()
+    def _tick(self, period_ns: int, clock: Clock) -> None:
+        next_ns = clock.now_ns() + period_ns
+        while clock.sleep_until(next_ns, self._stop):
+            now_ns = clock.now_ns()
             if not self._tick_pending.is_set():
                 self._tick_pending.set()
                 self._inbox.put(Tick(now_ns=now_ns))

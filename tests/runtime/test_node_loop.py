@@ -6,7 +6,7 @@ import threading
 
 import pytest
 
-from mecanav.runtime import Call, Node, Sample, SettableClock, Tick
+from mecanav.runtime import Call, Node, Sample, SettableClock, Tick, WallClock
 from schemas import Imu, LaserScan, SetPoseRequest, SetPoseResponse
 from tests.conftest import loopback
 
@@ -91,3 +91,19 @@ def test_publishing_the_wrong_type_is_refused(pair):
     _, client = pair
     with pytest.raises(TypeError, match="robot/scan carries LaserScan, got Imu"):
         client.publish(client.keys.scan, Imu())
+
+
+def test_events_posted_from_another_thread_come_out_of_the_loop(pair):
+    server, _ = pair
+    events = server.inputs(server.keys.scan)
+    threading.Thread(target=server.post, args=("from a reader thread",)).start()
+    assert next(events) == "from a reader thread"
+
+
+def test_ticks_can_follow_the_wall_clock_while_the_node_follows_sim_time(pair):
+    server, _ = pair
+    # The node's (settable) clock stands still; wall-clock ticks still come.
+    events = server.inputs(tick_s=0.05, tick_clock=WallClock())
+    ticks = [next(events) for _ in range(3)]
+    assert all(isinstance(t, Tick) for t in ticks)
+    assert server.clock.now_ns() == 0
