@@ -1,0 +1,125 @@
+"""The planner's configuration: the seed's move_base values (thesis §6.3, Appendix G).
+
+Defaults come from the seed's ``costmap_common_params.yaml``,
+``global_costmap_params.yaml``, ``local_costmap_params.yaml`` and
+``base_local_planner_params.yaml``. Where we differ on purpose the field says why:
+goal tolerances are 5 cm and 3° (the seed ended goals up to ~50° off), the
+controller runs at 20 Hz (the seed's ``controller_frequency`` of 1 Hz is far too
+slow for a 0.7 m/s base), and the local window is 7 × 7 m (the seed's 20 × 10 m
+is larger than the 3 m ``raytrace_range`` it can ever fill). Velocity and
+acceleration limits and the footprint live in the shared ``RobotDescription``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import msgspec
+from msgspec import Meta
+
+Positive = Annotated[float, Meta(gt=0.0)]
+NonNegative = Annotated[float, Meta(ge=0.0)]
+Count = Annotated[int, Meta(ge=1)]
+
+
+class _Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    pass
+
+
+class CostmapConfig(_Section):
+    """Layers shared by the global and local costmaps (``costmap_common_params``)."""
+
+    obstacle_range_m: Positive = 2.5
+    raytrace_range_m: Positive = 3.0
+    inflation_radius_m: Positive = 0.55
+    cost_scaling_factor: NonNegative = 10.0
+    footprint_padding_m: NonNegative = 0.0
+    # map_server's occupied_thresh 0.65: map cells at or above this are lethal.
+    occupied_threshold: Annotated[int, Meta(ge=1, le=100)] = 65
+    # Costmaps track unknown space (costmap_2d track_unknown_space).
+    track_unknown_space: bool = True
+
+
+class GlobalCostmapConfig(_Section):
+    """The map-sized costmap (``global_costmap_params``)."""
+
+    update_frequency_hz: Positive = 1.0
+
+
+class LocalCostmapConfig(_Section):
+    """The rolling window around the robot (``local_costmap_params``)."""
+
+    update_frequency_hz: Positive = 5.0
+    width_m: Positive = 7.0
+    height_m: Positive = 7.0
+    resolution_m: Positive = 0.05
+
+
+class GlobalPlannerConfig(_Section):
+    """Search over the global costmap's cost and the replanning policy."""
+
+    algorithm: Literal["astar", "dijkstra"] = "astar"
+    # Traversal cost of a step = length · (1 + cost_weight · cost / 252).
+    cost_weight: NonNegative = 3.0
+    allow_unknown: bool = False
+    # Grids above this many cells are searched coarse-to-fine.
+    hierarchical_min_cells: Count = 40_000
+    coarse_factor: Annotated[int, Meta(ge=2, le=32)] = 8
+    corridor_radius_cells: Count = 1
+    smooth: bool = True
+    # Seed planner_patience 5 s: give up planning after this long.
+    timeout_s: Positive = 5.0
+    replan_frequency_hz: Positive = 1.0
+    # Goals inside an obstacle are moved to the nearest free cell within this.
+    goal_search_radius_m: NonNegative = 0.0
+
+
+class ControllerConfig(_Section):
+    """The sampling local controller (replaces TrajectoryPlannerROS)."""
+
+    frequency_hz: Positive = 20.0
+    sim_time_s: Positive = 1.5
+    sim_steps: Count = 10
+    vx_samples: Count = 9
+    vy_samples: Count = 9
+    wz_samples: Count = 9
+    path_distance_bias: NonNegative = 1.0
+    goal_distance_bias: NonNegative = 1.5
+    occdist_scale: NonNegative = 0.3
+    heading_bias: NonNegative = 0.3
+    lookahead_m: Positive = 1.0
+    # Within this distance of the goal the heading term aims at the goal yaw.
+    heading_blend_m: Positive = 1.0
+    # Within this distance the controller drives straight at the goal.
+    final_approach_m: Positive = 0.3
+    xy_goal_tolerance_m: Positive = 0.05
+    yaw_goal_tolerance_rad: Positive = math.radians(3.0)
+    latch_xy_goal_tolerance: bool = True
+    # Below this speed the robot counts as stopped at the goal.
+    stopped_speed: Positive = 0.01
+    min_in_place_vel_theta: NonNegative = 0.5
+
+
+class RecoveryConfig(_Section):
+    """What the navigator does when the controller is stuck."""
+
+    escape_vel: Annotated[float, Meta(le=0.0)] = -0.4
+    escape_distance_m: Positive = 0.3
+    max_retries: Annotated[int, Meta(ge=0)] = 3
+    # No progress of this much within the patience counts as stuck.
+    progress_m: Positive = 0.05
+    controller_patience_s: Positive = 2.0
+
+
+class PlannerConfig(_Section):
+    """Everything the planner service reads from the ``[planner]`` TOML section."""
+
+    costmap: CostmapConfig = CostmapConfig()
+    global_costmap: GlobalCostmapConfig = GlobalCostmapConfig()
+    local_costmap: LocalCostmapConfig = LocalCostmapConfig()
+    global_planner: GlobalPlannerConfig = GlobalPlannerConfig()
+    controller: ControllerConfig = ControllerConfig()
+    recovery: RecoveryConfig = RecoveryConfig()
+    # Display copies of costmaps are downsampled by this factor.
+    display_downsample: Count = 4

@@ -1,0 +1,187 @@
+"""Layered costmaps: the map-sized global one and the rolling local window.
+
+Layers combine as costmap_2d's ``updateWithMax``: the obstacle layer's lethal
+cells override, its free cells only overwrite unknown; then inflation runs on
+the result. The global costmap re-inflates only around what a scan changed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .costmap import FREE_SPACE, LETHAL, NO_INFORMATION, Costmap, static_layer
+from .errors import InvalidInput
+from .footprint import Footprint
+from .geometry import GridGeometry, Pose2D
+from .inflation import Inflation, inflate
+from .obstacle import CellBounds, ObstacleLayer, Scan
+
+
+def combine(static: np.ndarray | None, obstacle: np.ndarray) -> np.ndarray:
+    """Static costs overlaid with obstacle-layer observations (a new array)."""
+    if static is None:
+        return obstacle.copy()
+    out = static.copy()
+    out[(obstacle == FREE_SPACE) & (out == NO_INFORMATION)] = FREE_SPACE
+    out[obstacle == LETHAL] = LETHAL
+    return out
+
+
+def _inflation(
+    footprint: Footprint, inflation_radius_m: float, cost_scaling_factor: float
+) -> Inflation:
+    return Inflation(
+        inscribed_radius_m=footprint.inscribed_radius_m,
+        inflation_radius_m=max(inflation_radius_m, footprint.inscribed_radius_m),
+        cost_scaling_factor=cost_scaling_factor,
+    )
+
+
+class GlobalCostmap:
+    """Static layer from the map + obstacle layer from scans + inflation."""
+
+    def __init__(
+        self,
+        occupancy: np.ndarray,
+        geometry: GridGeometry,
+        *,
+        footprint: Footprint,
+        occupied_threshold: int,
+        obstacle_range_m: float,
+        raytrace_range_m: float,
+        inflation_radius_m: float,
+        cost_scaling_factor: float,
+        track_unknown_space: bool = True,
+    ) -> None:
+        if np.shape(occupancy) != geometry.shape:
+            raise InvalidInput(
+                f"occupancy grid shape {np.shape(occupancy)} does not match its "
+                f"geometry {geometry.shape}"
+            )
+        self.geometry = geometry
+        self._static = static_layer(occupancy, occupied_threshold)
+        if not track_unknown_space:
+            self._static[self._static == NO_INFORMATION] = FREE_SPACE
+        self._obstacles = ObstacleLayer(geometry, obstacle_range_m, raytrace_range_m)
+        self._inflation = _inflation(
+            footprint, inflation_radius_m, cost_scaling_factor
+        )
+        self._master = inflate(
+            self._static, geometry.resolution_m, self._inflation
+        )
+
+    def update_scan(self, scan: Scan, laser_pose: Pose2D) -> CellBounds:
+        """Fold one scan in; return the window whose costs may have changed."""
+        touched = self._obstacles.update(scan, laser_pose)
+        if touched.empty:
+            return touched
+        geo = self.geometry
+        reach = math.ceil(self._inflation.inflation_radius_m / geo.resolution_m) + 1
+        changed = CellBounds(
+            row0=max(0, touched.row0 - reach),
+            row1=min(geo.rows, touched.row1 + reach),
+            col0=max(0, touched.col0 - reach),
+            col1=min(geo.cols, touched.col1 + reach),
+        )
+        # Costs in `changed` depend on obstacles up to one more reach away.
+        r0, r1 = max(0, changed.row0 - reach), min(geo.rows, changed.row1 + reach)
+        c0, c1 = max(0, changed.col0 - reach), min(geo.cols, changed.col1 + reach)
+        base = combine(self._static[r0:r1, c0:c1], self._obstacles.cost[r0:r1, c0:c1])
+        inflated = inflate(base, geo.resolution_m, self._inflation)
+        self._master[changed.row0 : changed.row1, changed.col0 : changed.col1] = (
+            inflated[
+                changed.row0 - r0 : changed.row1 - r0,
+                changed.col0 - c0 : changed.col1 - c0,
+            ]
+        )
+        return changed
+
+    def clear_obstacles(self) -> None:
+        """Forget every scan (recovery); the map's obstacles stay."""
+        self._obstacles.reset()
+        self._master = inflate(self._static, self.geometry.resolution_m, self._inflation)
+
+    def costmap(self) -> Costmap:
+        """A read-only snapshot of the master costs."""
+        cost = self._master.copy()
+        cost.setflags(write=False)
+        return Costmap(cost=cost, geometry=self.geometry)
+
+
+class LocalCostmap:
+    """A rolling window centred on the robot: obstacle layer from scans + inflation."""
+
+    def __init__(
+        self,
+        *,
+        width_m: float,
+        height_m: float,
+        resolution_m: float,
+        footprint: Footprint,
+        obstacle_range_m: float,
+        raytrace_range_m: float,
+        inflation_radius_m: float,
+        cost_scaling_factor: float,
+        track_unknown_space: bool = False,
+        center: Pose2D | None = None,
+    ) -> None:
+        self._cols = max(1, round(width_m / resolution_m))
+        self._rows = max(1, round(height_m / resolution_m))
+        self._resolution_m = resolution_m
+        self._track_unknown = track_unknown_space
+        self._inflation = _inflation(
+            footprint, inflation_radius_m, cost_scaling_factor
+        )
+        self._obstacles = ObstacleLayer(
+            self._window(center or Pose2D(0.0, 0.0)),
+            obstacle_range_m,
+            raytrace_range_m,
+        )
+        self._master: np.ndarray | None = None
+
+    @property
+    def geometry(self) -> GridGeometry:
+        return self._obstacles.geometry
+
+    def _window(self, center: Pose2D) -> GridGeometry:
+        # Origins snap to whole cells of the frame so cells never resample.
+        res = self._resolution_m
+        ox = math.floor((center.x - 0.5 * self._cols * res) / res) * res
+        oy = math.floor((center.y - 0.5 * self._rows * res) / res) * res
+        return GridGeometry(
+            resolution_m=res,
+            origin_x_m=ox,
+            origin_y_m=oy,
+            rows=self._rows,
+            cols=self._cols,
+        )
+
+    def update_pose(self, robot_pose: Pose2D) -> None:
+        """Recentre the window on the robot, keeping what still overlaps."""
+        window = self._window(robot_pose)
+        if window != self.geometry:
+            self._obstacles.move_to(window)
+            self._master = None
+
+    def update_scan(self, scan: Scan, laser_pose: Pose2D) -> None:
+        """Fold one scan in (the laser pose in the window's frame)."""
+        self._obstacles.update(scan, laser_pose)
+        self._master = None
+
+    def clear(self) -> None:
+        """Forget every observation (recovery: clear the local costmap)."""
+        self._obstacles.reset()
+        self._master = None
+
+    def costmap(self) -> Costmap:
+        """A read-only snapshot of the window's costs."""
+        if self._master is None:
+            base = self._obstacles.cost.copy()
+            if not self._track_unknown:
+                base[base == NO_INFORMATION] = FREE_SPACE
+            master = inflate(base, self._resolution_m, self._inflation)
+            master.setflags(write=False)
+            self._master = master
+        return Costmap(cost=self._master, geometry=self.geometry)
