@@ -37,14 +37,14 @@ class CostmapConfig(_Section):
     footprint_padding_m: NonNegative = 0.0
     # map_server's occupied_thresh 0.65: map cells at or above this are lethal.
     occupied_threshold: Annotated[int, Meta(ge=1, le=100)] = 65
-    # Costmaps track unknown space (costmap_2d track_unknown_space).
-    track_unknown_space: bool = True
 
 
 class GlobalCostmapConfig(_Section):
     """The map-sized costmap (``global_costmap_params``)."""
 
     update_frequency_hz: Positive = 1.0
+    # Unknown map cells stay unknown (costmap_2d track_unknown_space).
+    track_unknown_space: bool = True
 
 
 class LocalCostmapConfig(_Section):
@@ -54,6 +54,8 @@ class LocalCostmapConfig(_Section):
     width_m: Positive = 7.0
     height_m: Positive = 7.0
     resolution_m: Positive = 0.05
+    # Cells no beam has seen count as free in the window.
+    track_unknown_space: bool = False
 
 
 class GlobalPlannerConfig(_Section):
@@ -93,12 +95,15 @@ class ControllerConfig(_Section):
     heading_blend_m: Positive = 1.0
     # Within this distance the controller drives straight at the goal.
     final_approach_m: Positive = 0.3
+    # Near the goal speed ≤ gain · error (1/s), so one lagging period cannot
+    # overshoot: gain · period stays well below 1.
+    approach_gain_per_s: Positive = 5.0
     xy_goal_tolerance_m: Positive = 0.05
     yaw_goal_tolerance_rad: Positive = math.radians(3.0)
     latch_xy_goal_tolerance: bool = True
-    # Below this speed the robot counts as stopped at the goal.
+    # Inside the xy tolerance the robot latches (only rotates) once it moves
+    # slower than this (m/s); it has arrived when it also turns slower (rad/s).
     stopped_speed: Positive = 0.01
-    min_in_place_vel_theta: NonNegative = 0.5
 
 
 class RecoveryConfig(_Section):

@@ -89,6 +89,13 @@ class GridGraph:
             shape=(self.n, self.n),
         )
 
+    def distance_field(self, source: int) -> np.ndarray:
+        """Path cost from ``source`` to every cell of the grid (∞ off the graph)."""
+        dist = dijkstra(self._matrix(self._weight), indices=source)
+        field = np.full(self.shape, np.inf)
+        field[self.rows, self.cols] = dist
+        return field
+
     def _octile(self, goal: int) -> np.ndarray:
         dr = np.abs(self.rows - self.rows[goal]).astype(np.float64)
         dc = np.abs(self.cols - self.cols[goal]).astype(np.float64)

@@ -1,0 +1,48 @@
+"""Constant-velocity rollouts of the holonomic base and their footprint costs."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .costmap import Costmap
+from .geometry import Pose2D
+
+
+def rollout(
+    pose: Pose2D, commands: np.ndarray, times_s: np.ndarray
+) -> np.ndarray:
+    """Poses (S, T, 3) reached holding each body-frame command (S, 3) for ``times_s``.
+
+    Exact SE(2) integration: with body velocity v = (vx, vy) and yaw rate ω,
+    p(t) = p0 + R(θ0) · [[sin ωt, −(1 − cos ωt)], [1 − cos ωt, sin ωt]] / ω · v,
+    θ(t) = θ0 + ωt (the ω → 0 limit is p0 + R(θ0) v t).
+    """
+    vx = commands[:, 0:1]
+    vy = commands[:, 1:2]
+    wz = commands[:, 2:3]
+    t = times_s[None, :]
+    wt = wz * t
+    small = np.abs(wz) < 1e-9
+    safe_w = np.where(small, 1.0, wz)
+    s = np.where(small, t, np.sin(wt) / safe_w)
+    c = np.where(small, 0.0, (1.0 - np.cos(wt)) / safe_w)
+    bx = s * vx - c * vy
+    by = c * vx + s * vy
+    cos0, sin0 = np.cos(pose.yaw), np.sin(pose.yaw)
+    out = np.empty(wt.shape + (3,))
+    out[..., 0] = pose.x + cos0 * bx - sin0 * by
+    out[..., 1] = pose.y + sin0 * bx + cos0 * by
+    out[..., 2] = pose.yaw + wt
+    return out
+
+
+def footprint_costs(
+    costmap: Costmap, poses: np.ndarray, outline: np.ndarray
+) -> np.ndarray:
+    """Costs (..., P + 1) under the footprint outline (P, 2) and centre at each pose."""
+    points = np.vstack((outline, np.zeros((1, 2))))
+    cos_y = np.cos(poses[..., 2:3])
+    sin_y = np.sin(poses[..., 2:3])
+    px = poses[..., 0:1] + cos_y * points[:, 0] - sin_y * points[:, 1]
+    py = poses[..., 1:2] + sin_y * points[:, 0] + cos_y * points[:, 1]
+    return costmap.cost_at(px, py)
