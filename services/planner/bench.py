@@ -7,6 +7,7 @@ start/goal pairs are drawn with a seeded RNG among free cells far apart.
 from __future__ import annotations
 
 import math
+import statistics
 import time
 
 import numpy as np
@@ -14,6 +15,20 @@ import numpy as np
 from mecanav.benchmark import Metric, Progress
 from mecanav.robot import RobotDescription
 from services.planner.config import PlannerConfig
+from services.planner.core import (
+    Controller,
+    Footprint,
+    GlobalCostmap,
+    GlobalPlanner,
+    GridGeometry,
+    LocalCostmap,
+    Pose2D,
+    Scan,
+    Velocity,
+)
+from services.planner.core.path import densify, with_headings
+
+RESOLUTION_M = 0.05
 
 
 def office_map(
@@ -25,10 +40,9 @@ def office_map(
     door = round(1.0 / resolution_m)
     room = round(5.0 / resolution_m)
     occ[:wall, :] = occ[-wall:, :] = occ[:, :wall] = occ[:, -wall:] = 100
-    for i, pos in enumerate(range(room, size_cells - wall, room)):
+    for pos in range(room, size_cells - wall, room):
         occ[pos : pos + wall, :] = 100
         occ[:, pos : pos + wall] = 100
-        del i
     # A door in every wall segment between two room corners.
     lines = list(range(room, size_cells - wall, room))
     edges = [wall, *lines, size_cells - wall]
@@ -42,8 +56,138 @@ def office_map(
             occ[start : start + door, pos : pos + wall] = 0
     # Furniture: boxes of 0.4..1.2 m, a few per room.
     n_boxes = max(1, (size_cells // room) ** 2 * 2)
-    side = rng.integers(round(0.4 / resolution_m), round(1.2 / resolution_m), (n_boxes, 2))
+    side = rng.integers(
+        round(0.4 / resolution_m), round(1.2 / resolution_m), (n_boxes, 2)
+    )
     corner = rng.integers(0, size_cells, (n_boxes, 2))
     for (r, c), (h, w) in zip(corner, side, strict=True):
         occ[r : r + h, c : c + w] = 100
     return occ
+
+
+def footprint_of(robot: RobotDescription, cfg: PlannerConfig) -> Footprint:
+    pad = 2.0 * cfg.costmap.footprint_padding_m
+    return Footprint(
+        length_m=robot.footprint.length_m + pad, width_m=robot.footprint.width_m + pad
+    )
+
+
+def global_costmap(occ: np.ndarray, cfg: PlannerConfig, robot: RobotDescription):
+    geo = GridGeometry(
+        resolution_m=RESOLUTION_M,
+        origin_x_m=0.0,
+        origin_y_m=0.0,
+        rows=occ.shape[0],
+        cols=occ.shape[1],
+    )
+    c = cfg.costmap
+    return GlobalCostmap(
+        occ,
+        geo,
+        footprint=footprint_of(robot, cfg),
+        occupied_threshold=c.occupied_threshold,
+        obstacle_range_m=c.obstacle_range_m,
+        raytrace_range_m=c.raytrace_range_m,
+        inflation_radius_m=c.inflation_radius_m,
+        cost_scaling_factor=c.cost_scaling_factor,
+        track_unknown_space=cfg.global_costmap.track_unknown_space,
+    ).costmap()
+
+
+def _plan_times_ms(
+    size_cells: int, pairs: int, cfg: PlannerConfig, robot: RobotDescription
+) -> list[float]:
+    rng = np.random.default_rng(size_cells)
+    costmap = global_costmap(office_map(size_cells, RESOLUTION_M, rng), cfg, robot)
+    free = np.argwhere(costmap.cost == 0)
+    planner = GlobalPlanner(cfg.global_planner)
+    geo = costmap.geometry
+    span_m = size_cells * RESOLUTION_M
+    times = []
+    while len(times) < pairs:
+        a, b = free[rng.integers(len(free), size=2)]
+        ax, ay = geo.cell_to_world(a[0], a[1])
+        bx, by = geo.cell_to_world(b[0], b[1])
+        # "Across the map": start and goal at least half the map apart.
+        if math.hypot(bx - ax, by - ay) < 0.5 * span_m:
+            continue
+        t0 = time.perf_counter()
+        planner.plan(
+            costmap, Pose2D(float(ax), float(ay)), Pose2D(float(bx), float(by))
+        )
+        times.append(1e3 * (time.perf_counter() - t0))
+    return times
+
+
+def _controller_times_ms(
+    cycles: int, cfg: PlannerConfig, robot: RobotDescription
+) -> list[float]:
+    """Cycles of the controller following a path past an unmapped box."""
+    c = cfg.costmap
+    local = LocalCostmap(
+        width_m=cfg.local_costmap.width_m,
+        height_m=cfg.local_costmap.height_m,
+        resolution_m=cfg.local_costmap.resolution_m,
+        footprint=footprint_of(robot, cfg),
+        obstacle_range_m=c.obstacle_range_m,
+        raytrace_range_m=c.raytrace_range_m,
+        inflation_radius_m=c.inflation_radius_m,
+        cost_scaling_factor=c.cost_scaling_factor,
+        track_unknown_space=cfg.local_costmap.track_unknown_space,
+    )
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    # A wall 2 m to the left and a 0.3 m box 2 m ahead, seen from the origin.
+    ranges = np.where(
+        np.abs(angles) < 0.07, 1.85, np.where(angles > 0, 2.0 / np.sin(angles), np.inf)
+    )
+    scan = Scan(ranges_m=ranges, angles_rad=angles, range_min_m=0.13, range_max_m=8.0)
+    controller = Controller(cfg.controller, robot.limits, footprint_of(robot, cfg))
+    goal = Pose2D(4.0, 0.0, math.pi / 2)
+    path = with_headings(densify(np.array([[0.0, 0.0], [4.0, 0.0]]), 0.05), goal.yaw)
+    controller.set_plan(path)
+    pose = np.zeros(3)
+    velocity = Velocity()
+    times = []
+    for _ in range(cycles):
+        p = Pose2D(*pose)
+        t0 = time.perf_counter()
+        local.update_pose(p)
+        local.update_scan(scan, Pose2D(0.0, 0.0, 0.0))
+        result = controller.compute(p, velocity, local.costmap())
+        times.append(1e3 * (time.perf_counter() - t0))
+        velocity = result.command
+        dt = controller.dt_s
+        c_, s_ = math.cos(pose[2]), math.sin(pose[2])
+        pose = pose + dt * np.array(
+            [
+                c_ * velocity.vx - s_ * velocity.vy,
+                s_ * velocity.vx + c_ * velocity.vy,
+                velocity.wz,
+            ]
+        )
+    return times
+
+
+def run(progress: Progress) -> dict[str, Metric]:
+    """Median planning times on office maps and the controller's cycle time."""
+    cfg = PlannerConfig()
+    robot = RobotDescription()
+    metrics = {}
+    for size, pairs, target in ((2048, 7, 250.0), (400, 21, 20.0)):
+        progress(f"planning on a {size}² office map, {pairs} start/goal pairs")
+        times = _plan_times_ms(size, pairs, cfg, robot)
+        metrics[f"global_plan_ms_{size}"] = Metric(
+            value=statistics.median(times), unit="ms", target=target, better="lower"
+        )
+        metrics[f"global_plan_ms_{size}_max"] = Metric(
+            value=max(times), unit="ms", better="lower"
+        )
+    progress("controller: 200 cycles past an unmapped box (local costmap + DWA)")
+    times = _controller_times_ms(200, cfg, robot)
+    metrics["controller_cycle_ms_median"] = Metric(
+        value=statistics.median(times), unit="ms", target=25.0, better="lower"
+    )
+    metrics["controller_cycle_ms_p95"] = Metric(
+        value=float(np.percentile(times, 95)), unit="ms", better="lower"
+    )
+    return metrics

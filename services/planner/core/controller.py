@@ -68,10 +68,16 @@ class Controller:
     def __init__(self, cfg, limits, footprint: Footprint) -> None:
         self.cfg = cfg
         self.dt_s = 1.0 / cfg.frequency_hz
-        self._vmax = np.array([limits.max_vel_x, limits.max_vel_y, limits.max_vel_theta])
-        self._amax = np.array([limits.acc_lim_x, limits.acc_lim_y, limits.acc_lim_theta])
+        self._vmax = np.array(
+            [limits.max_vel_x, limits.max_vel_y, limits.max_vel_theta]
+        )
+        self._amax = np.array(
+            [limits.acc_lim_x, limits.acc_lim_y, limits.acc_lim_theta]
+        )
         self._outline = footprint.perimeter(spacing_m=0.1)
-        self._times = np.linspace(cfg.sim_time_s / cfg.sim_steps, cfg.sim_time_s, cfg.sim_steps)
+        self._times = np.linspace(
+            cfg.sim_time_s / cfg.sim_steps, cfg.sim_time_s, cfg.sim_steps
+        )
         self._plan: np.ndarray | None = None
         self._latched = False
 
@@ -85,7 +91,9 @@ class Controller:
         if goal_changed:
             self._latched = False
 
-    def compute(self, pose: Pose2D, velocity: Velocity, costmap: Costmap) -> ControlResult:
+    def compute(
+        self, pose: Pose2D, velocity: Velocity, costmap: Costmap
+    ) -> ControlResult:
         """This cycle's command.
 
         Parameters
@@ -141,14 +149,16 @@ class Controller:
         if aligned and np.all(np.abs(command) <= cfg.stopped_speed):
             return self._result(np.zeros(3), ControlStatus.ARRIVED, dist, yaw_err)
         if not self._valid(pose, command[None, :], costmap).all():
-            return self._result(self._brake(lo, hi), ControlStatus.NO_VALID_TRAJECTORY, dist, yaw_err)
+            return self._result(
+                self._brake(lo, hi), ControlStatus.NO_VALID_TRAJECTORY, dist, yaw_err
+            )
         return self._result(command, ControlStatus.ROTATING, dist, yaw_err)
 
     def _brake(self, lo, hi) -> np.ndarray:
         return np.clip(np.zeros(3), lo, hi)
 
     def _toward(self, pose, target_xy, target_yaw, v0, lo, hi, dist) -> np.ndarray:
-        """Straight at a point with a speed it can stop from, turning to ``target_yaw``."""
+        """Straight at a point at a speed it can stop from, turning to the yaw."""
         dx, dy = target_xy[0] - pose.x, target_xy[1] - pose.y
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         bx, by = c * dx + s * dy, -s * dx + c * dy
@@ -186,7 +196,9 @@ class Controller:
         cost = footprint_costs(costmap, poses, self._outline)
         valid = ~((cost == LETHAL) | (cost == NO_INFORMATION)).any(axis=(1, 2))
         if not valid.any():
-            return self._result(self._brake(lo, hi), ControlStatus.NO_VALID_TRAJECTORY, dist, yaw_err)
+            return self._result(
+                self._brake(lo, hi), ControlStatus.NO_VALID_TRAJECTORY, dist, yaw_err
+            )
         end = poses[:, -1, :]
         path_d = np.sqrt(
             ((end[:, None, :2] - local[None, :, :2]) ** 2).sum(axis=2).min(axis=1)

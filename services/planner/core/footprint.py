@@ -1,4 +1,4 @@
-"""The robot's rectangular footprint: radii and perimeter points for collision checks."""
+"""The robot's rectangular footprint: radii and outline points for collisions."""
 
 from __future__ import annotations
 

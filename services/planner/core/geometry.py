@@ -12,7 +12,7 @@ from .errors import InvalidInput
 
 @dataclass(frozen=True, slots=True)
 class Pose2D:
-    """A planar pose: metres and radians, in the frame of the costmap it is used with."""
+    """A planar pose: metres and radians, in the frame of the costmap it goes with."""
 
     x: float
     y: float

@@ -65,12 +65,8 @@ class GlobalCostmap:
         if not track_unknown_space:
             self._static[self._static == NO_INFORMATION] = FREE_SPACE
         self._obstacles = ObstacleLayer(geometry, obstacle_range_m, raytrace_range_m)
-        self._inflation = _inflation(
-            footprint, inflation_radius_m, cost_scaling_factor
-        )
-        self._master = inflate(
-            self._static, geometry.resolution_m, self._inflation
-        )
+        self._inflation = _inflation(footprint, inflation_radius_m, cost_scaling_factor)
+        self._master = inflate(self._static, geometry.resolution_m, self._inflation)
 
     def update_scan(self, scan: Scan, laser_pose: Pose2D) -> CellBounds:
         """Fold one scan in; return the window whose costs may have changed."""
@@ -101,7 +97,9 @@ class GlobalCostmap:
     def clear_obstacles(self) -> None:
         """Forget every scan (recovery); the map's obstacles stay."""
         self._obstacles.reset()
-        self._master = inflate(self._static, self.geometry.resolution_m, self._inflation)
+        self._master = inflate(
+            self._static, self.geometry.resolution_m, self._inflation
+        )
 
     def costmap(self) -> Costmap:
         """A read-only snapshot of the master costs."""
@@ -131,9 +129,7 @@ class LocalCostmap:
         self._rows = max(1, round(height_m / resolution_m))
         self._resolution_m = resolution_m
         self._track_unknown = track_unknown_space
-        self._inflation = _inflation(
-            footprint, inflation_radius_m, cost_scaling_factor
-        )
+        self._inflation = _inflation(footprint, inflation_radius_m, cost_scaling_factor)
         self._obstacles = ObstacleLayer(
             self._window(center or Pose2D(0.0, 0.0)),
             obstacle_range_m,

@@ -137,9 +137,7 @@ class ObstacleLayer:
             hrow, hcol = geo.world_to_cell(
                 np.nan_to_num(hx, nan=-1e9), np.nan_to_num(hy, nan=-1e9)
             )
-            keep = geo.contains(row, col) & ~(
-                (row == hrow[beam]) & (col == hcol[beam])
-            )
+            keep = geo.contains(row, col) & ~((row == hrow[beam]) & (col == hcol[beam]))
             self._cost[row[keep], col[keep]] = FREE_SPACE
 
         mark = hit & (ranges <= self.obstacle_range_m)

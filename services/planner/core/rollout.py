@@ -8,9 +8,7 @@ from .costmap import Costmap
 from .geometry import Pose2D
 
 
-def rollout(
-    pose: Pose2D, commands: np.ndarray, times_s: np.ndarray
-) -> np.ndarray:
+def rollout(pose: Pose2D, commands: np.ndarray, times_s: np.ndarray) -> np.ndarray:
     """Poses (S, T, 3) reached holding each body-frame command (S, 3) for ``times_s``.
 
     Exact SE(2) integration: with body velocity v = (vx, vy) and yaw rate ω,

@@ -69,9 +69,7 @@ class GridGraph:
             for k, ok in enumerate(edge_ok):
                 missing[:, k] |= ~ok[self.rows, self.cols]
         safe = np.where(missing, 0, neighbour)
-        weight = (
-            _MOVE_LENGTH[None, :] * step_m * 0.5 * (f_node[:, None] + f_node[safe])
-        )
+        weight = _MOVE_LENGTH[None, :] * step_m * 0.5 * (f_node[:, None] + f_node[safe])
         weight[missing] = np.inf
         self_index = np.arange(self.n, dtype=np.int32)[:, None]
         neighbour = np.where(missing, self_index, neighbour)
@@ -97,43 +95,78 @@ class GridGraph:
         return field
 
     def _octile(self, goal: int) -> np.ndarray:
-        dr = np.abs(self.rows - self.rows[goal]).astype(np.float64)
-        dc = np.abs(self.cols - self.cols[goal]).astype(np.float64)
-        return self.step_m * (
-            np.maximum(dr, dc) + (math.sqrt(2.0) - 1.0) * np.minimum(dr, dc)
+        return octile(
+            self.rows, self.cols, self.rows[goal], self.cols[goal], self.step_m
         )
 
     def shortest_path(self, start: int, goal: int, algorithm: str) -> GridPath | None:
         """The cheapest path between two nodes, or None when none exists."""
-        if algorithm == "dijkstra":
-            dist, pred = dijkstra(
-                self._matrix(self._weight),
-                indices=start,
-                return_predecessors=True,
-            )
-            if not np.isfinite(dist[goal]):
-                return None
-            return GridPath(cells=self._trace(pred, start, goal), cost=dist[goal])
-        h = self._octile(goal)
-        reduced = self._weight - h[:, None] + h[self._neighbour]
-        np.maximum(reduced, 0.0, out=reduced)
-        graph = self._matrix(reduced)
-        bound = 0.25 * h[start] + 4.0 * self.step_m
-        for round_ in range(_A_STAR_ROUNDS + 1):
-            limit = bound * 2.0**round_ if round_ < _A_STAR_ROUNDS else np.inf
-            dist, pred = dijkstra(
-                graph, indices=start, return_predecessors=True, limit=limit
-            )
-            if np.isfinite(dist[goal]):
-                cost = dist[goal] + h[start] - h[goal]
-                return GridPath(cells=self._trace(pred, start, goal), cost=cost)
-        return None
+        h = self._octile(goal) if algorithm == "astar" else None
+        found = cheapest(
+            self._indptr,
+            self._neighbour.ravel(),
+            self._weight.ravel(),
+            np.repeat(np.arange(self.n), 8),
+            h,
+            start,
+            goal,
+            self.step_m,
+        )
+        if found is None:
+            return None
+        ids, cost = found
+        cells = np.column_stack((self.rows[ids], self.cols[ids])).astype(np.int64)
+        return GridPath(cells=cells, cost=cost)
 
-    def _trace(self, pred: np.ndarray, start: int, goal: int) -> np.ndarray:
-        chain = [goal]
-        node = goal
-        while node != start:
-            node = int(pred[node])
-            chain.append(node)
-        ids = np.array(chain[::-1])
-        return np.column_stack((self.rows[ids], self.cols[ids])).astype(np.int64)
+
+def octile(rows, cols, goal_row, goal_col, step_m: float) -> np.ndarray:
+    """Octile distance (metres) from cells to a goal cell on a grid of ``step_m``."""
+    dr = np.abs(np.asarray(rows, dtype=np.float64) - goal_row)
+    dc = np.abs(np.asarray(cols, dtype=np.float64) - goal_col)
+    return step_m * (np.maximum(dr, dc) + (math.sqrt(2.0) - 1.0) * np.minimum(dr, dc))
+
+
+def cheapest(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    weight: np.ndarray,
+    source: np.ndarray,
+    h: np.ndarray | None,
+    start: int,
+    goal: int,
+    step_m: float,
+) -> tuple[np.ndarray, float] | None:
+    """Node ids of the cheapest path in a CSR graph and its cost, or None.
+
+    ``source[e]`` is edge e's tail; ``h`` (consistent, per node) turns Dijkstra
+    into A* by reduced weights, stopped at a geometrically growing f-bound.
+    """
+    n = len(indptr) - 1
+    if h is None:
+        graph = csr_matrix((weight, indices, indptr), shape=(n, n))
+        dist, pred = dijkstra(graph, indices=start, return_predecessors=True)
+        if not np.isfinite(dist[goal]):
+            return None
+        return _trace(pred, start, goal), float(dist[goal])
+    reduced = weight - h[source] + h[indices]
+    np.maximum(reduced, 0.0, out=reduced)
+    graph = csr_matrix((reduced, indices, indptr), shape=(n, n))
+    bound = 0.5 * h[start] + 4.0 * step_m
+    for round_ in range(_A_STAR_ROUNDS + 1):
+        limit = bound * 2.0**round_ if round_ < _A_STAR_ROUNDS else np.inf
+        dist, pred = dijkstra(
+            graph, indices=start, return_predecessors=True, limit=limit
+        )
+        if np.isfinite(dist[goal]):
+            cost = float(dist[goal] + h[start] - h[goal])
+            return _trace(pred, start, goal), cost
+    return None
+
+
+def _trace(pred: np.ndarray, start: int, goal: int) -> np.ndarray:
+    chain = [goal]
+    node = goal
+    while node != start:
+        node = int(pred[node])
+        chain.append(node)
+    return np.array(chain[::-1])

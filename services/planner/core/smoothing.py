@@ -2,7 +2,7 @@
 
 From each anchor the farthest later cell is chosen whose straight segment
 crosses only traversable cells and costs no more than the grid path it
-replaces (the cost integral sampled every half cell). This is the
+replaces (the cost integral sampled once a cell). This is the
 post-smoothing of Theta*'s authors' "A* PS" (Daniel, Nash, Koenig & Felner
 2010, §3), made cost-aware.
 """
@@ -24,14 +24,13 @@ def _candidates(anchor: int, last: int) -> np.ndarray:
     return np.unique(np.append(anchor + offsets, last))
 
 
-def shortcut(cells: np.ndarray, factor: np.ndarray, passable: np.ndarray) -> np.ndarray:
+def shortcut(cells: np.ndarray, factor: np.ndarray) -> np.ndarray:
     """Indices into ``cells`` of the kept waypoints (first and last included).
 
     Parameters
     ----------
     cells : (n, 2) int grid path as (row, col).
-    factor : per-cell traversal cost factor (≥ 1), shape of the grid.
-    passable : bool grid, True where the robot may be.
+    factor : per-cell traversal cost factor (≥ 1, ∞ where untraversable).
     """
     n = len(cells)
     if n <= 2:
@@ -47,13 +46,12 @@ def shortcut(cells: np.ndarray, factor: np.ndarray, passable: np.ndarray) -> np.
         cand = _candidates(anchor, n - 1)
         delta = rc[cand] - rc[anchor]
         length = np.hypot(delta[:, 0], delta[:, 1])
-        samples = int(np.ceil(2.0 * length.max())) + 1
+        samples = int(np.ceil(length.max())) + 1
         t = np.linspace(0.0, 1.0, samples)
         pr = np.rint(rc[anchor, 0] + t[None, :] * delta[:, :1]).astype(np.int64)
         pc = np.rint(rc[anchor, 1] + t[None, :] * delta[:, 1:]).astype(np.int64)
-        ok = passable[pr, pc].all(axis=1)
         line_cost = length * factor[pr, pc].mean(axis=1)
-        ok &= line_cost <= prefix[cand] - prefix[anchor] + 1e-9
+        ok = line_cost <= prefix[cand] - prefix[anchor] + 1e-9
         # The next cell is always reachable: it is the grid path's own step.
         best = cand[ok].max() if ok.any() else anchor + 1
         keep.append(int(best))

@@ -1,0 +1,79 @@
+"""The planner's pure core: costmaps, global planning and the local controller.
+
+Numpy in, numpy out; no Zenoh, clocks or files (a planning timeout reads a
+clock the caller injects). Exceptions::
+
+    PlannerError
+    ├── InvalidInput (also ValueError)   bad array shape, pose or parameter
+    └── PlanningError                    the global planner found no plan
+        ├── StartOccupied                start lethal / inscribed / unknown / outside
+        ├── GoalOccupied                 goal likewise
+        ├── NoValidPathCouldBeFound      both free, nothing connects them
+        └── PlanningTimeout              past ``timeout_s``
+
+The controller does not raise when it cannot move: it returns
+``ControlStatus.NO_VALID_TRAJECTORY`` so the navigator can recover.
+"""
+
+from .controller import Controller, ControlResult, ControlStatus
+from .costmap import (
+    FREE_SPACE,
+    INSCRIBED,
+    LETHAL,
+    MAX_NON_OBSTACLE,
+    NO_INFORMATION,
+    Costmap,
+    downsample,
+    static_layer,
+)
+from .errors import (
+    GoalOccupied,
+    InvalidInput,
+    NoValidPathCouldBeFound,
+    PlannerError,
+    PlanningError,
+    PlanningTimeout,
+    StartOccupied,
+)
+from .footprint import Footprint
+from .geometry import GridGeometry, Pose2D, Velocity
+from .global_planner import GlobalPlanner
+from .inflation import Inflation, inflate, inflation_cost
+from .layered import GlobalCostmap, LocalCostmap
+from .obstacle import ObstacleLayer, Scan
+from .path import Plan, path_blocked
+
+__all__ = [
+    "FREE_SPACE",
+    "INSCRIBED",
+    "LETHAL",
+    "MAX_NON_OBSTACLE",
+    "NO_INFORMATION",
+    "ControlResult",
+    "ControlStatus",
+    "Controller",
+    "Costmap",
+    "Footprint",
+    "GlobalCostmap",
+    "GlobalPlanner",
+    "GoalOccupied",
+    "GridGeometry",
+    "Inflation",
+    "InvalidInput",
+    "LocalCostmap",
+    "NoValidPathCouldBeFound",
+    "ObstacleLayer",
+    "Plan",
+    "PlannerError",
+    "PlanningError",
+    "PlanningTimeout",
+    "Pose2D",
+    "Scan",
+    "StartOccupied",
+    "Velocity",
+    "downsample",
+    "inflate",
+    "inflation_cost",
+    "path_blocked",
+    "static_layer",
+]
