@@ -215,6 +215,11 @@ class Controller:
         )
         score[~valid] = np.inf
         best = samples[int(np.argmin(score))]
+        # Standing still is a safe choice, but not progress: when it is the best
+        # left and the robot is already still, it is stuck.
+        still = cfg.stopped_speed
+        if np.all(np.abs(best) <= still) and np.all(np.abs(v0) <= still):
+            return self._result(best, ControlStatus.NO_VALID_TRAJECTORY, dist, yaw_err)
         return self._result(best, ControlStatus.FOLLOWING, dist, yaw_err)
 
     def _carrot_distance(self, costmap, pose, carrot_xy, points) -> np.ndarray:

@@ -68,6 +68,11 @@ class GlobalCostmap:
         self._inflation = _inflation(footprint, inflation_radius_m, cost_scaling_factor)
         self._master = inflate(self._static, geometry.resolution_m, self._inflation)
 
+    @property
+    def obstacle_cost(self) -> np.ndarray:
+        """A read-only view of the obstacle layer (0 seen free, 254 hit, 255)."""
+        return self._obstacles.cost
+
     def update_scan(self, scan: Scan, laser_pose: Pose2D) -> CellBounds:
         """Fold one scan in; return the window whose costs may have changed."""
         touched = self._obstacles.update(scan, laser_pose)
