@@ -1,0 +1,243 @@
+"""The local controller, closed loop with a perfect holonomic kinematic model.
+
+The model integrates each body-frame command exactly over one controller period
+(the same SE(2) arc the controller's rollouts use), so any error left at the goal
+is the controller's own.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from mecanav.robot import RobotDescription
+from services.planner.config import ControllerConfig, PlannerConfig
+from services.planner.core import (
+    LETHAL,
+    ControlStatus,
+    Controller,
+    Costmap,
+    Footprint,
+    GridGeometry,
+    InvalidInput,
+    LocalCostmap,
+    Pose2D,
+    Scan,
+    Velocity,
+    inflate,
+)
+from services.planner.core.geometry import wrap_angle
+from services.planner.core.inflation import Inflation
+from services.planner.core.path import densify, with_headings
+from services.planner.core.rollout import footprint_costs, rollout
+
+ROBOT = RobotDescription()
+LIMITS = ROBOT.limits
+FOOTPRINT = Footprint(length_m=0.4, width_m=0.4)
+SEED = Inflation(
+    inscribed_radius_m=0.2, inflation_radius_m=0.55, cost_scaling_factor=10
+)
+
+
+def empty_costmap() -> Costmap:
+    geo = GridGeometry(0.05, -3.0, -3.0, 140, 180)
+    return Costmap(cost=np.zeros(geo.shape, dtype=np.uint8), geometry=geo)
+
+
+def straight_plan(start, goal: Pose2D) -> np.ndarray:
+    points = np.array([[start[0], start[1]], [goal.x, goal.y]])
+    return with_headings(densify(points, 0.05), goal.yaw)
+
+
+def step(pose: np.ndarray, command: Velocity, dt: float) -> np.ndarray:
+    u = np.array([[command.vx, command.vy, command.wz]])
+    return rollout(Pose2D(*pose), u, np.array([dt]))[0, 0]
+
+
+def drive(controller, pose, costmap_for, cycles=600):
+    """Run the loop; return the poses, commands and statuses of every cycle."""
+    velocity = Velocity()
+    poses, commands, statuses = [pose], [], []
+    for _ in range(cycles):
+        result = controller.compute(Pose2D(*pose), velocity, costmap_for(pose))
+        velocity = result.command
+        commands.append([velocity.vx, velocity.vy, velocity.wz])
+        statuses.append(result.status)
+        pose = step(pose, velocity, controller.dt_s)
+        poses.append(pose)
+        if result.status is ControlStatus.ARRIVED:
+            break
+    return np.array(poses), np.array(commands), statuses
+
+
+@pytest.mark.parametrize(
+    "goal",
+    [Pose2D(3.0, 1.0, math.radians(120)), Pose2D(-1.5, 2.0, math.radians(-170))],
+)
+def test_reaches_goal_within_5cm_and_3deg_and_stays(goal):
+    cfg = ControllerConfig()
+    controller = Controller(cfg, LIMITS, FOOTPRINT)
+    controller.set_plan(straight_plan((0.0, 0.0), goal))
+    cm = empty_costmap()
+    poses, commands, statuses = drive(controller, np.zeros(3), lambda p: cm)
+    assert statuses[-1] is ControlStatus.ARRIVED
+    final = poses[-1]
+    assert math.hypot(final[0] - goal.x, final[1] - goal.y) <= 0.05
+    assert abs(wrap_angle(final[2] - goal.yaw)) <= math.radians(3.0)
+    # Arrived means still: further cycles keep commanding zero.
+    velocity = Velocity()
+    for _ in range(20):
+        result = controller.compute(Pose2D(*final), velocity, cm)
+        assert result.status is ControlStatus.ARRIVED
+        assert (result.command.vx, result.command.vy, result.command.wz) == (0, 0, 0)
+
+
+def test_never_exceeds_velocity_or_acceleration_limits():
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT)
+    goal = Pose2D(3.0, 1.0, math.radians(120))
+    controller.set_plan(straight_plan((0.0, 0.0), goal))
+    cm = empty_costmap()
+    _, commands, _ = drive(controller, np.zeros(3), lambda p: cm)
+    vmax = np.array([LIMITS.max_vel_x, LIMITS.max_vel_y, LIMITS.max_vel_theta])
+    amax = np.array([LIMITS.acc_lim_x, LIMITS.acc_lim_y, LIMITS.acc_lim_theta])
+    assert (np.abs(commands) <= vmax + 1e-12).all()
+    accel = np.abs(np.diff(np.vstack((np.zeros(3), commands)), axis=0))
+    accel /= controller.dt_s
+    assert (accel <= amax + 1e-9).all()
+    assert np.abs(commands[:, :2]).max() == pytest.approx(0.7)  # it does hurry
+
+
+def test_no_oscillation_at_the_goal():
+    """Inside the last 0.3 m the distance only shrinks; once rotating in place
+    the robot never translates again and its yaw error never changes sign."""
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT)
+    goal = Pose2D(2.0, -1.0, math.radians(-100))
+    controller.set_plan(straight_plan((0.0, 0.0), goal))
+    cm = empty_costmap()
+    poses, commands, statuses = drive(controller, np.zeros(3), lambda p: cm)
+    dist = np.hypot(poses[:, 0] - goal.x, poses[:, 1] - goal.y)
+    near = int(np.argmax(dist <= 0.3))
+    assert (np.diff(dist[near:]) <= 1e-12).all()
+    rotating = [i for i, s in enumerate(statuses) if s is ControlStatus.ROTATING]
+    if rotating:
+        first = rotating[0]
+        assert (commands[first:, :2] == 0).all()
+        err = wrap_angle(goal.yaw - poses[first:, 2])
+        assert (np.sign(err[np.abs(err) > math.radians(3)]) == np.sign(err[0])).all()
+
+
+def test_rotates_in_place_when_only_the_heading_is_wrong():
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT)
+    goal = Pose2D(0.0, 0.0, math.radians(90))
+    controller.set_plan(straight_plan((0.0, 0.0), goal))
+    cm = empty_costmap()
+    poses, commands, statuses = drive(controller, np.zeros(3), lambda p: cm)
+    assert statuses[-1] is ControlStatus.ARRIVED
+    assert (commands[:, :2] == 0).all()
+    assert abs(wrap_angle(poses[-1, 2] - goal.yaw)) <= math.radians(3)
+    assert np.hypot(poses[:, 0], poses[:, 1]).max() == 0.0
+
+
+def box_scan(laser: Pose2D, box, n: int = 360, range_max=8.0) -> Scan:
+    """Ranges from ``laser`` to an axis-aligned box (x0, y0, x1, y1): slab method."""
+    angles = np.linspace(-math.pi, math.pi, n, endpoint=False)
+    dx, dy = np.cos(angles + laser.yaw), np.sin(angles + laser.yaw)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = np.stack(((box[0] - laser.x) / dx, (box[2] - laser.x) / dx))
+        ty = np.stack(((box[1] - laser.y) / dy, (box[3] - laser.y) / dy))
+    t_near = np.maximum(np.nanmin(tx, 0), np.nanmin(ty, 0))
+    t_far = np.minimum(np.nanmax(tx, 0), np.nanmax(ty, 0))
+    hit = (t_near <= t_far) & (t_near > 0)
+    ranges = np.where(hit, t_near, np.inf)
+    return Scan(ranges_m=ranges, angles_rad=angles, range_min_m=0.13, range_max_m=8.0)
+
+
+def laser_pose(pose: np.ndarray) -> Pose2D:
+    m = ROBOT.laser
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return Pose2D(
+        pose[0] + c * m.x - s * m.y, pose[1] + s * m.x + c * m.y, pose[2] + m.yaw
+    )
+
+
+def footprint_hits_box(pose: np.ndarray, box) -> bool:
+    outline = FOOTPRINT.perimeter(spacing_m=0.01)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    x = pose[0] + c * outline[:, 0] - s * outline[:, 1]
+    y = pose[1] + s * outline[:, 0] + c * outline[:, 1]
+    inside = (x >= box[0]) & (x <= box[2]) & (y >= box[1]) & (y <= box[3])
+    return bool(inside.any())
+
+
+def test_avoids_an_obstacle_missing_from_the_global_map():
+    """The plan runs straight through a 0.3 m box that only the laser sees."""
+    cfg = PlannerConfig()
+    box = (1.85, -0.15, 2.15, 0.15)
+    local = LocalCostmap(
+        width_m=cfg.local_costmap.width_m,
+        height_m=cfg.local_costmap.height_m,
+        resolution_m=0.05,
+        footprint=FOOTPRINT,
+        obstacle_range_m=2.5,
+        raytrace_range_m=3.0,
+        inflation_radius_m=0.55,
+        cost_scaling_factor=10.0,
+    )
+
+    def sense(pose):
+        local.update_pose(Pose2D(*pose))
+        laser = laser_pose(pose)
+        local.update_scan(box_scan(laser, box), laser)
+        return local.costmap()
+
+    controller = Controller(cfg.controller, LIMITS, FOOTPRINT)
+    goal = Pose2D(4.0, 0.0, 0.0)
+    controller.set_plan(straight_plan((0.0, 0.0), goal))
+    poses, _, statuses = drive(controller, np.zeros(3), sense, cycles=800)
+    assert statuses[-1] is ControlStatus.ARRIVED
+    assert not any(footprint_hits_box(p, box) for p in poses)
+    assert math.hypot(poses[-1, 0] - goal.x, poses[-1, 1] - goal.y) <= 0.05
+
+
+def test_chosen_rollouts_never_enter_lethal_cells():
+    rng = np.random.default_rng(0)
+    geo = GridGeometry(0.05, -3.0, -3.0, 120, 120)
+    base = np.zeros(geo.shape, dtype=np.uint8)
+    base[rng.integers(0, 120, 60), rng.integers(0, 120, 60)] = LETHAL
+    base[50:70, 50:70] = 0  # the robot starts clear
+    cm = Costmap(cost=inflate(base, 0.05, SEED), geometry=geo)
+    cfg = ControllerConfig()
+    controller = Controller(cfg, LIMITS, FOOTPRINT)
+    controller.set_plan(straight_plan((0.0, 0.0), Pose2D(2.5, 2.0, 0.0)))
+    times = np.linspace(cfg.sim_time_s / cfg.sim_steps, cfg.sim_time_s, cfg.sim_steps)
+    outline = FOOTPRINT.perimeter(spacing_m=0.1)
+    pose, velocity = np.zeros(3), Velocity()
+    for _ in range(200):
+        result = controller.compute(Pose2D(*pose), velocity, cm)
+        if result.status in (ControlStatus.ARRIVED, ControlStatus.NO_VALID_TRAJECTORY):
+            break
+        u = np.array([[result.command.vx, result.command.vy, result.command.wz]])
+        traj = rollout(Pose2D(*pose), u, times)
+        assert not (footprint_costs(cm, traj, outline) == LETHAL).any()
+        velocity = result.command
+        pose = step(pose, velocity, controller.dt_s)
+
+
+def test_boxed_in_robot_reports_no_valid_trajectory():
+    geo = GridGeometry(0.05, -1.0, -1.0, 40, 40)
+    base = np.zeros(geo.shape, dtype=np.uint8)
+    # Walls 5 cm beyond the footprint's sides: too close to turn the corners
+    # (circumscribed radius 0.28 m) or to drive for a rollout's length.
+    base[15:26, 15] = base[15:26, 25] = base[15, 15:26] = base[25, 15:26] = LETHAL
+    cm = Costmap(cost=base, geometry=geo)
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT)
+    controller.set_plan(straight_plan((0.0, 0.0), Pose2D(0.8, 0.0, 0.0)))
+    result = controller.compute(Pose2D(0.0, 0.0, 0.0), Velocity(), cm)
+    assert result.status is ControlStatus.NO_VALID_TRAJECTORY
+    assert (result.command.vx, result.command.vy, result.command.wz) == (0, 0, 0)
+
+
+def test_compute_without_a_plan_is_rejected():
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT)
+    with pytest.raises(InvalidInput, match="set_plan"):
+        controller.compute(Pose2D(0, 0), Velocity(), empty_costmap())
