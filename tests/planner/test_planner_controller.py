@@ -14,8 +14,8 @@ from mecanav.robot import RobotDescription
 from services.planner.config import ControllerConfig, PlannerConfig
 from services.planner.core import (
     LETHAL,
-    ControlStatus,
     Controller,
+    ControlStatus,
     Costmap,
     Footprint,
     GridGeometry,
