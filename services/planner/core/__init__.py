@@ -40,6 +40,7 @@ from .geometry import GridGeometry, Pose2D, Velocity
 from .global_planner import GlobalPlanner
 from .inflation import Inflation, inflate, inflation_cost
 from .layered import GlobalCostmap, LocalCostmap
+from .navigator import Navigator, NavState, NavStatus, NavStep, Recovery
 from .obstacle import ObstacleLayer, Scan
 from .path import Plan, path_blocked
 
@@ -61,6 +62,10 @@ __all__ = [
     "Inflation",
     "InvalidInput",
     "LocalCostmap",
+    "NavState",
+    "NavStatus",
+    "NavStep",
+    "Navigator",
     "NoValidPathCouldBeFound",
     "ObstacleLayer",
     "Plan",
@@ -68,6 +73,7 @@ __all__ = [
     "PlanningError",
     "PlanningTimeout",
     "Pose2D",
+    "Recovery",
     "Scan",
     "StartOccupied",
     "Velocity",

@@ -1,0 +1,294 @@
+"""Navigate-to-pose: plan, follow, replan, recover, and say how it ended.
+
+States::
+
+    idle ─start→ following ─arrived→ succeeded
+                  │  ↑ replan at replan_frequency_hz or when the path is blocked
+                  └→ recovering (clear local costmap → rotate in place → back off
+                     at escape_vel) ─→ following, or failed after max_retries
+    any active state ─cancel→ cancelled
+
+The navigator reads no clock: every call carries ``now_s`` from the caller's
+clock (wall or simulated), so it runs faster than real time in simulation.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controller import Controller, ControlStatus
+from .costmap import LETHAL, NO_INFORMATION, Costmap
+from .errors import PlanningError
+from .footprint import Footprint
+from .geometry import Pose2D, Velocity
+from .global_planner import GlobalPlanner
+from .path import Plan, nearest_index, path_blocked, polyline_length
+from .rollout import footprint_costs, rollout
+
+
+class NavState(enum.Enum):
+    IDLE = "idle"
+    FOLLOWING = "following"
+    RECOVERING = "recovering"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+
+TERMINAL = (NavState.IDLE, NavState.SUCCEEDED, NavState.FAILED, NavState.CANCELLED)
+
+
+class Recovery(enum.Enum):
+    CLEAR_COSTMAP = "clear_costmap"
+    ROTATE = "rotate"
+    BACK_OFF = "back_off"
+
+
+@dataclass(frozen=True, slots=True)
+class NavStatus:
+    """Feedback for ``nav/status``: state, why it failed, and what is left."""
+
+    state: NavState
+    reason: str = ""
+    distance_remaining_m: float = 0.0
+    eta_s: float = 0.0
+    recoveries: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class NavStep:
+    """One tick's output.
+
+    command : body-frame velocity to send.
+    status : the navigation's state after this tick.
+    plan : the new global plan when one was made this tick, else None.
+    clear_local_costmap : the caller should forget the local obstacle layer.
+    """
+
+    command: Velocity
+    status: NavStatus
+    plan: Plan | None = None
+    clear_local_costmap: bool = False
+
+
+class Navigator:
+    """Drives one goal at a time with a ``GlobalPlanner`` and a ``Controller``.
+
+    Parameters
+    ----------
+    cfg : the ``PlannerConfig`` (global_planner, recovery sections are read).
+    planner, controller : the cores it drives.
+    limits : the base's ``Limits``; footprint : the robot's ``Footprint``.
+    """
+
+    def __init__(
+        self,
+        cfg,
+        planner: GlobalPlanner,
+        controller: Controller,
+        limits,
+        footprint: Footprint,
+    ) -> None:
+        self.cfg = cfg
+        self.planner = planner
+        self.controller = controller
+        self._limits = limits
+        self._outline = footprint.perimeter(spacing_m=0.1)
+        self._state = NavState.IDLE
+        self._reason = ""
+        self._goal: Pose2D | None = None
+        self._plan: Plan | None = None
+        self._planned_at = -math.inf
+        self._recoveries = 0
+        self._recovery: Recovery | None = None
+        self._recovery_until = 0.0
+        self._progress_pose: Pose2D | None = None
+        self._progress_at = 0.0
+        self._remaining_m = 0.0
+        self._eta_s = 0.0
+
+    @property
+    def state(self) -> NavState:
+        return self._state
+
+    def status(self) -> NavStatus:
+        return NavStatus(
+            state=self._state,
+            reason=self._reason,
+            distance_remaining_m=self._remaining_m,
+            eta_s=self._eta_s,
+            recoveries=self._recoveries,
+        )
+
+    def start(self, goal: Pose2D, now_s: float) -> NavStatus:
+        """Begin (or preempt with) a new goal; the next tick plans."""
+        self._goal = goal
+        self._plan = None
+        self._planned_at = -math.inf
+        self._recoveries = 0
+        self._recovery = None
+        self._progress_pose = None
+        self._progress_at = now_s
+        self._state = NavState.FOLLOWING
+        self._reason = ""
+        return self.status()
+
+    def cancel(self) -> NavStatus:
+        """Stop pursuing the goal; the robot is commanded to stop."""
+        if self._state not in TERMINAL:
+            self._state = NavState.CANCELLED
+            self._reason = "cancelled by request"
+        return self.status()
+
+    def tick(
+        self,
+        now_s: float,
+        pose: Pose2D,
+        velocity: Velocity,
+        global_costmap: Costmap,
+        local_costmap: Costmap,
+    ) -> NavStep:
+        """Advance one controller period; poses and costmaps in one frame."""
+        if self._state in TERMINAL:
+            return NavStep(command=self._stop(velocity), status=self.status())
+        if self._state is NavState.RECOVERING:
+            return self._recover(now_s, pose, velocity, global_costmap, local_costmap)
+
+        new_plan = None
+        if self._needs_plan(now_s, pose, global_costmap):
+            try:
+                new_plan = self.planner.plan(global_costmap, pose, self._goal)
+            except PlanningError as exc:
+                return self._begin_recovery(now_s, velocity, exc)
+            self._plan = new_plan
+            self._planned_at = now_s
+            self.controller.set_plan(new_plan.poses)
+
+        result = self.controller.compute(pose, velocity, local_costmap)
+        self._feedback(pose, result.yaw_error_rad)
+        if result.status is ControlStatus.ARRIVED:
+            self._state = NavState.SUCCEEDED
+            self._remaining_m = self._eta_s = 0.0
+            return NavStep(command=result.command, status=self.status(), plan=new_plan)
+        if result.status is ControlStatus.NO_VALID_TRAJECTORY:
+            return self._begin_recovery(now_s, velocity, "no valid trajectory")
+        if self._stalled(now_s, pose, result.status):
+            return self._begin_recovery(now_s, velocity, "no progress")
+        return NavStep(command=result.command, status=self.status(), plan=new_plan)
+
+    def _needs_plan(self, now_s: float, pose: Pose2D, costmap: Costmap) -> bool:
+        if self._plan is None:
+            return True
+        goal = self._goal
+        # Close to the goal the controller's final approach owns the motion.
+        if math.hypot(goal.x - pose.x, goal.y - pose.y) <= (
+            self.controller.cfg.final_approach_m
+        ):
+            return False
+        period = 1.0 / self.cfg.global_planner.replan_frequency_hz
+        if now_s - self._planned_at >= period:
+            return True
+        here = nearest_index(self._plan.poses, pose.x, pose.y)
+        return path_blocked(costmap, self._plan.poses, from_index=here)
+
+    def _stalled(self, now_s: float, pose: Pose2D, status: ControlStatus) -> bool:
+        rec = self.cfg.recovery
+        if status is ControlStatus.ROTATING:
+            self._progress_pose, self._progress_at = pose, now_s
+            return False
+        if self._progress_pose is None:
+            self._progress_pose, self._progress_at = pose, now_s
+            return False
+        moved = math.hypot(
+            pose.x - self._progress_pose.x, pose.y - self._progress_pose.y
+        )
+        if moved >= rec.progress_m:
+            self._progress_pose, self._progress_at = pose, now_s
+            return False
+        return now_s - self._progress_at > rec.controller_patience_s
+
+    def _feedback(self, pose: Pose2D, yaw_error_rad: float) -> None:
+        poses = self._plan.poses
+        here = nearest_index(poses, pose.x, pose.y)
+        remaining = polyline_length(poses[here:]) + math.hypot(
+            poses[here, 0] - pose.x, poses[here, 1] - pose.y
+        )
+        self._remaining_m = remaining
+        # A rough ETA: cruise at the x limit, then turn at the yaw-rate limit.
+        self._eta_s = remaining / self._limits.max_vel_x + abs(yaw_error_rad) / (
+            self._limits.max_vel_theta
+        )
+
+    def _begin_recovery(self, now_s, velocity, why) -> NavStep:
+        rec = self.cfg.recovery
+        reason = why if isinstance(why, str) else f"{type(why).__name__}: {why}"
+        if self._recoveries >= rec.max_retries:
+            self._state = NavState.FAILED
+            self._reason = f"{reason} (after {self._recoveries} recoveries)"
+            return NavStep(command=self._stop(velocity), status=self.status())
+        order = list(Recovery)
+        self._recovery = order[self._recoveries % len(order)]
+        self._recoveries += 1
+        self._state = NavState.RECOVERING
+        self._reason = reason
+        self._recovery_until = now_s + self._recovery_duration(self._recovery)
+        clear = self._recovery is Recovery.CLEAR_COSTMAP
+        return NavStep(
+            command=self._stop(velocity),
+            status=self.status(),
+            clear_local_costmap=clear,
+        )
+
+    def _recovery_duration(self, recovery: Recovery) -> float:
+        rec = self.cfg.recovery
+        if recovery is Recovery.ROTATE:
+            # Half a turn at half the yaw-rate limit: the laser sees around.
+            return math.pi / (0.5 * self._limits.max_vel_theta)
+        if recovery is Recovery.BACK_OFF:
+            return rec.escape_distance_m / abs(rec.escape_vel)
+        return 0.0
+
+    def _recover(self, now_s, pose, velocity, global_costmap, local_costmap):
+        if now_s >= self._recovery_until:
+            self._recovery = None
+            self._state = NavState.FOLLOWING
+            self._plan = None  # replan from where the recovery left the robot
+            self._progress_pose, self._progress_at = pose, now_s
+            return NavStep(command=self._stop(velocity), status=self.status())
+        if self._recovery is Recovery.ROTATE:
+            want = Velocity(0.0, 0.0, 0.5 * self._limits.max_vel_theta)
+        else:
+            want = Velocity(self.cfg.recovery.escape_vel, 0.0, 0.0)
+        command = self._ramp(velocity, want)
+        if not self._safe(pose, command, local_costmap):
+            self._recovery_until = now_s  # this motion would collide: skip it
+            command = self._stop(velocity)
+        return NavStep(command=command, status=self.status())
+
+    def _safe(self, pose: Pose2D, command: Velocity, costmap: Costmap) -> bool:
+        dt = 1.0 / self.controller.cfg.frequency_hz
+        u = np.array([[command.vx, command.vy, command.wz]])
+        poses = rollout(pose, u, np.linspace(dt, 10 * dt, 10))
+        cost = footprint_costs(costmap, poses, self._outline)
+        return not ((cost == LETHAL) | (cost == NO_INFORMATION)).any()
+
+    def _ramp(self, velocity: Velocity, want: Velocity) -> Velocity:
+        """``want`` approached within one period's acceleration limits."""
+        dt = 1.0 / self.controller.cfg.frequency_hz
+        lim = self._limits
+        return Velocity(
+            _toward(velocity.vx, want.vx, lim.acc_lim_x * dt),
+            _toward(velocity.vy, want.vy, lim.acc_lim_y * dt),
+            _toward(velocity.wz, want.wz, lim.acc_lim_theta * dt),
+        )
+
+    def _stop(self, velocity: Velocity) -> Velocity:
+        return self._ramp(velocity, Velocity())
+
+
+def _toward(value: float, target: float, max_step: float) -> float:
+    return value + float(np.clip(target - value, -max_step, max_step))
