@@ -56,6 +56,7 @@ class LocalCostmapConfig(_Section):
     resolution_m: Positive = 0.05
     # Cells no beam has seen count as free in the window.
     track_unknown_space: bool = False
+    publish_frequency_hz: Positive = 1.0
 
 
 class GlobalPlannerConfig(_Section):
@@ -126,5 +127,11 @@ class PlannerConfig(_Section):
     global_planner: GlobalPlannerConfig = GlobalPlannerConfig()
     controller: ControllerConfig = ControllerConfig()
     recovery: RecoveryConfig = RecoveryConfig()
+    # Seed global_frame /map and robot_base_frame /base_link.
+    global_frame: str = "map"
+    robot_base_frame: str = "base_link"
+    # How stale the robot's pose may be before the planner stops the base.
+    transform_tolerance_s: Positive = 0.3
     # Display copies of costmaps are downsampled by this factor.
     display_downsample: Count = 4
+    status_frequency_hz: Positive = 1.0

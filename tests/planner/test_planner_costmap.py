@@ -226,3 +226,10 @@ def test_local_costmap_rolls_and_keeps_obstacles_in_place():
     assert after.cost_at(np.array([3.5]), np.array([3.0]))[0] == FREE_SPACE
     local.clear()
     assert (local.costmap().cost == FREE_SPACE).all()
+
+
+def test_costs_translate_to_display_occupancy_like_costmap_2d():
+    from services.planner.core import to_occupancy
+
+    cost = np.array([0, 1, 128, 252, 253, 254, 255], dtype=np.uint8)
+    assert to_occupancy(cost).tolist() == [0, 1, 1 + 97 * 127 // 251, 98, 99, 100, -1]

@@ -25,6 +25,7 @@ from .costmap import (
     Costmap,
     downsample,
     static_layer,
+    to_occupancy,
 )
 from .errors import (
     GoalOccupied,
@@ -82,4 +83,5 @@ __all__ = [
     "inflation_cost",
     "path_blocked",
     "static_layer",
+    "to_occupancy",
 ]

@@ -80,6 +80,20 @@ class Controller:
         )
         self._plan: np.ndarray | None = None
         self._latched = False
+        self._xy_tolerance_m = cfg.xy_goal_tolerance_m
+        self._yaw_tolerance_rad = cfg.yaw_goal_tolerance_rad
+
+    def set_tolerances(
+        self, xy_m: float | None = None, yaw_rad: float | None = None
+    ) -> None:
+        """Goal tolerances for the current goal; None keeps the configured ones."""
+        for value, what in ((xy_m, "xy"), (yaw_rad, "yaw")):
+            if value is not None and not value > 0.0:
+                raise InvalidInput(f"{what} goal tolerance must be > 0, got {value}")
+        self._xy_tolerance_m = self.cfg.xy_goal_tolerance_m if xy_m is None else xy_m
+        self._yaw_tolerance_rad = (
+            self.cfg.yaw_goal_tolerance_rad if yaw_rad is None else yaw_rad
+        )
 
     def set_plan(self, poses: np.ndarray) -> None:
         """Follow a new plan (n, 3) x, y, yaw; the goal is its last pose."""
@@ -112,7 +126,7 @@ class Controller:
         lo = np.maximum(v0 - self._amax * self.dt_s, -self._vmax)
         hi = np.minimum(v0 + self._amax * self.dt_s, self._vmax)
 
-        inside = dist <= cfg.xy_goal_tolerance_m
+        inside = dist <= self._xy_tolerance_m
         settled = math.hypot(v0[0], v0[1]) <= cfg.stopped_speed
         if inside and settled and cfg.latch_xy_goal_tolerance:
             self._latched = True
@@ -145,7 +159,7 @@ class Controller:
         cfg = self.cfg
         want = np.array([0.0, 0.0, self._yaw_rate(yaw_err)])
         command = np.clip(want, lo, hi)
-        aligned = abs(yaw_err) <= cfg.yaw_goal_tolerance_rad
+        aligned = abs(yaw_err) <= self._yaw_tolerance_rad
         if aligned and np.all(np.abs(command) <= cfg.stopped_speed):
             return self._result(np.zeros(3), ControlStatus.ARRIVED, dist, yaw_err)
         if not self._valid(pose, command[None, :], costmap).all():

@@ -97,3 +97,14 @@ def downsample(costmap: Costmap, factor: int) -> Costmap:
             cols=cols,
         ),
     )
+
+
+def to_occupancy(cost: np.ndarray) -> np.ndarray:
+    """Costs as int8 occupancy for display, costmap_2d_publisher's translation:
+    0 → 0, 1..252 → 1..98, 253 → 99, 254 → 100, 255 → -1."""
+    table = np.zeros(256, dtype=np.int8)
+    table[1:253] = 1 + (97 * (np.arange(1, 253) - 1)) // 251
+    table[INSCRIBED] = 99
+    table[LETHAL] = 100
+    table[NO_INFORMATION] = -1
+    return table[cost]

@@ -2,7 +2,7 @@
 
 States::
 
-    idle ─start→ following ─arrived→ succeeded
+    idle ─start→ following ⇄ rotating (at the goal) ─arrived→ succeeded
                   │  ↑ replan at replan_frequency_hz or when the path is blocked
                   └→ recovering (clear local costmap → rotate in place → back off
                      at escape_vel) ─→ following, or failed after max_retries
@@ -33,6 +33,7 @@ from .rollout import footprint_costs, rollout
 class NavState(enum.Enum):
     IDLE = "idle"
     FOLLOWING = "following"
+    ROTATING = "rotating"
     RECOVERING = "recovering"
     SUCCEEDED = "succeeded"
     FAILED = "failed"
@@ -115,6 +116,10 @@ class Navigator:
     def state(self) -> NavState:
         return self._state
 
+    @property
+    def goal(self) -> Pose2D | None:
+        return self._goal
+
     def status(self) -> NavStatus:
         return NavStatus(
             state=self._state,
@@ -124,8 +129,18 @@ class Navigator:
             recoveries=self._recoveries,
         )
 
-    def start(self, goal: Pose2D, now_s: float) -> NavStatus:
-        """Begin (or preempt with) a new goal; the next tick plans."""
+    def start(
+        self,
+        goal: Pose2D,
+        now_s: float,
+        xy_tolerance_m: float | None = None,
+        yaw_tolerance_rad: float | None = None,
+    ) -> NavStatus:
+        """Begin (or preempt with) a new goal; the next tick plans.
+
+        Tolerances of None are the controller's configured ones.
+        """
+        self.controller.set_tolerances(xy_tolerance_m, yaw_tolerance_rad)
         self._goal = goal
         self._plan = None
         self._planned_at = -math.inf
@@ -178,6 +193,8 @@ class Navigator:
             return self._begin_recovery(now_s, velocity, "no valid trajectory")
         if self._stalled(now_s, pose, result.status):
             return self._begin_recovery(now_s, velocity, "no progress")
+        rotating = result.status is ControlStatus.ROTATING
+        self._state = NavState.ROTATING if rotating else NavState.FOLLOWING
         return NavStep(command=result.command, status=self.status(), plan=new_plan)
 
     def _needs_plan(self, now_s: float, pose: Pose2D, costmap: Costmap) -> bool:

@@ -1,0 +1,406 @@
+"""The planner node: map, scans and goals in; cmd_vel, plan, costmaps and status out."""
+
+from __future__ import annotations
+
+import logging
+import math
+import uuid
+
+import numpy as np
+
+from mecanav.runtime import Call, Node, Sample, Tick, TransformError
+from schemas import (
+    CancelRequest,
+    CancelResponse,
+    LaserScan,
+    NavigateToPoseRequest,
+    NavigateToPoseResponse,
+    NavResult,
+    NavStatus,
+    OccupancyGrid,
+    Odometry,
+    Path,
+    Pose,
+    PoseStamped,
+    TwistStamped,
+)
+from schemas import Pose2D as WirePose2D
+from schemas.geometry import Twist, Vector3
+from services.planner.core import (
+    Controller,
+    Costmap,
+    Footprint,
+    GlobalCostmap,
+    GlobalPlanner,
+    GridGeometry,
+    LocalCostmap,
+    Navigator,
+    NavState,
+    NavStep,
+    Pose2D,
+    Scan,
+    Velocity,
+    downsample,
+    to_occupancy,
+)
+from services.planner.core.navigator import TERMINAL
+
+log = logging.getLogger(__name__)
+
+# Navigator states as the wire's NavStatus names them (it has no "recovering").
+_WIRE_STATE = {
+    NavState.IDLE: "idle",
+    NavState.FOLLOWING: "following",
+    NavState.ROTATING: "rotating",
+    NavState.RECOVERING: "following",
+    NavState.SUCCEEDED: "succeeded",
+    NavState.FAILED: "failed",
+    NavState.CANCELLED: "cancelled",
+}
+
+
+def run(config, node: Node) -> None:
+    """Plan and drive to goals until the node stops."""
+    planner = Planner(config, node)
+    keys = node.keys
+    period_s = 1.0 / config.planner.controller.frequency_hz
+    for event in node.inputs(
+        keys.map,
+        keys.scan,
+        keys.odom,
+        keys.goal,
+        keys.navigate,
+        keys.cancel,
+        tick_s=period_s,
+    ):
+        match event:
+            case Sample(message=OccupancyGrid() as grid):
+                planner.on_map(grid)
+            case Sample(message=LaserScan() as scan):
+                planner.on_scan(scan)
+            case Sample(message=Odometry() as odom):
+                planner.on_odom(odom)
+            case Sample(message=PoseStamped() as goal):
+                planner.start(goal.pose.to_2d(), node.clock.now_ns())
+            case Call(request=NavigateToPoseRequest() as request):
+                event.reply(planner.on_navigate(request, node.clock.now_ns()))
+            case Call(request=CancelRequest() as request):
+                event.reply(planner.on_cancel(request, node.clock.now_ns()))
+            case Tick(now_ns=now_ns):
+                planner.on_tick(now_ns)
+
+
+class Planner:
+    """The node's state: costmaps, the navigator, and what it last published."""
+
+    def __init__(self, config, node: Node) -> None:
+        self.cfg = config.planner
+        self.robot = config.robot
+        self.node = node
+        self.keys = node.keys
+        self.tf = node.transforms(tolerance_s=self.cfg.transform_tolerance_s)
+        pad = 2.0 * self.cfg.costmap.footprint_padding_m
+        self.footprint = Footprint(
+            length_m=self.robot.footprint.length_m + pad,
+            width_m=self.robot.footprint.width_m + pad,
+        )
+        c = self.cfg.costmap
+        self.local = LocalCostmap(
+            width_m=self.cfg.local_costmap.width_m,
+            height_m=self.cfg.local_costmap.height_m,
+            resolution_m=self.cfg.local_costmap.resolution_m,
+            footprint=self.footprint,
+            obstacle_range_m=c.obstacle_range_m,
+            raytrace_range_m=c.raytrace_range_m,
+            inflation_radius_m=c.inflation_radius_m,
+            cost_scaling_factor=c.cost_scaling_factor,
+            track_unknown_space=self.cfg.local_costmap.track_unknown_space,
+        )
+        self.global_costmap: GlobalCostmap | None = None
+        controller = Controller(self.cfg.controller, self.robot.limits, self.footprint)
+        self.navigator = Navigator(
+            self.cfg,
+            GlobalPlanner(self.cfg.global_planner),
+            controller,
+            self.robot.limits,
+            self.footprint,
+        )
+        self.velocity = Velocity()
+        self.goal_id = ""
+        self.was_active = False
+        self.last_status = None
+        self.next_status_ns = 0
+        self.next_local_ns = 0
+        self.next_global_ns = 0
+
+    # -- inputs -------------------------------------------------------------
+
+    def on_map(self, grid: OccupancyGrid) -> None:
+        if abs(grid.origin.yaw) > 1e-6:
+            log.error(
+                "map origin yaw %.3f rad is not supported: map ignored", grid.origin.yaw
+            )
+            return
+        geometry = GridGeometry(
+            resolution_m=grid.resolution_m,
+            origin_x_m=grid.origin.x,
+            origin_y_m=grid.origin.y,
+            rows=grid.height,
+            cols=grid.width,
+        )
+        c = self.cfg.costmap
+        self.global_costmap = GlobalCostmap(
+            grid.cells_array,
+            geometry,
+            footprint=self.footprint,
+            occupied_threshold=c.occupied_threshold,
+            obstacle_range_m=c.obstacle_range_m,
+            raytrace_range_m=c.raytrace_range_m,
+            inflation_radius_m=c.inflation_radius_m,
+            cost_scaling_factor=c.cost_scaling_factor,
+            track_unknown_space=self.cfg.global_costmap.track_unknown_space,
+        )
+        log.info("map %d x %d at %.3f m", grid.width, grid.height, grid.resolution_m)
+        self.publish_costmap(
+            self.keys.costmap, self.global_costmap.costmap(), grid.stamp_ns
+        )
+
+    def on_odom(self, odom: Odometry) -> None:
+        twist = odom.twist.twist
+        self.velocity = Velocity(twist.linear.x, twist.linear.y, twist.angular.z)
+
+    def on_scan(self, scan: LaserScan) -> None:
+        robot = self.pose(scan.stamp_ns)
+        if robot is None:
+            return
+        laser = self.laser_pose(robot)
+        observation = Scan(
+            ranges_m=scan.ranges_m.astype(np.float64),
+            angles_rad=scan.angles_rad,
+            range_min_m=scan.range_min,
+            range_max_m=scan.range_max,
+        )
+        self.local.update_pose(robot)
+        self.local.update_scan(observation, laser)
+        if self.global_costmap is not None:
+            self.global_costmap.update_scan(observation, laser)
+
+    def on_navigate(self, request: NavigateToPoseRequest, now_ns: int):
+        if self.global_costmap is None:
+            return NavigateToPoseResponse(
+                ok=False, error_code="NoMap", error="no map received yet on map"
+            )
+        goal = request.goal.pose.to_2d()
+        costmap = self.global_costmap.costmap()
+        cost = costmap.cost_at(np.array([goal.x]), np.array([goal.y]))[0]
+        if cost >= 253:
+            return NavigateToPoseResponse(
+                ok=False,
+                error_code="GoalOccupied",
+                error=(
+                    f"goal ({goal.x:.2f}, {goal.y:.2f}) m has cost {cost} "
+                    "(lethal, inscribed, unknown or outside the map)"
+                ),
+            )
+        goal_id = self.start(
+            goal,
+            now_ns,
+            request.xy_tolerance_m or None,
+            request.yaw_tolerance_rad or None,
+        )
+        return NavigateToPoseResponse(goal_id=goal_id)
+
+    def on_cancel(self, request: CancelRequest, now_ns: int) -> CancelResponse:
+        if request.goal_id and request.goal_id != self.goal_id:
+            return CancelResponse(
+                ok=False,
+                error_code="UnknownGoal",
+                error=(
+                    f"goal {request.goal_id!r} is not the active one ({self.goal_id!r})"
+                ),
+            )
+        self.navigator.cancel()
+        self.finish(now_ns)
+        return CancelResponse()
+
+    def start(self, goal, now_ns: int, xy_tol=None, yaw_tol=None) -> str:
+        self.goal_id = uuid.uuid4().hex[:12]
+        self.navigator.start(
+            Pose2D(goal.x, goal.y, goal.yaw), now_ns / 1e9, xy_tol, yaw_tol
+        )
+        self.was_active = True
+        log.info(
+            "goal %s: (%.2f, %.2f, %.1f°)",
+            self.goal_id,
+            goal.x,
+            goal.y,
+            math.degrees(goal.yaw),
+        )
+        self.publish_status(now_ns)
+        return self.goal_id
+
+    def on_tick(self, now_ns: int) -> None:
+        robot = self.pose(now_ns)
+        active = self.navigator.state not in TERMINAL
+        if robot is None or self.global_costmap is None:
+            if active:
+                self.command(Velocity(), now_ns)
+            return
+        self.local.update_pose(robot)
+        local = self.local.costmap()
+        if active:
+            step = self.navigator.tick(
+                now_s=now_ns / 1e9,
+                pose=robot,
+                velocity=self.velocity,
+                global_costmap=self.global_costmap.costmap(),
+                local_costmap=local,
+            )
+            self.apply(step, now_ns)
+        self.publish_periodic(now_ns, local)
+
+    # -- outputs ------------------------------------------------------------
+
+    def apply(self, step: NavStep, now_ns: int) -> None:
+        if step.clear_local_costmap:
+            self.local.clear()
+        if step.plan is not None:
+            self.node.publish(
+                self.keys.plan,
+                Path.from_array(
+                    step.plan.poses, stamp_ns=now_ns, frame_id=self.cfg.global_frame
+                ),
+            )
+        self.command(step.command, now_ns)
+        if step.status.state in TERMINAL:
+            self.finish(now_ns)
+        elif step.status != self.last_status:
+            self.publish_status(now_ns)
+
+    def command(self, velocity: Velocity, now_ns: int) -> None:
+        self.node.publish(
+            self.keys.cmd_vel,
+            TwistStamped(
+                stamp_ns=now_ns,
+                frame_id=self.cfg.robot_base_frame,
+                twist=Twist(
+                    linear=Vector3(x=velocity.vx, y=velocity.vy),
+                    angular=Vector3(z=velocity.wz),
+                ),
+            ),
+        )
+
+    def finish(self, now_ns: int) -> None:
+        """Publish the result once when a goal ends (and stop the base)."""
+        if not self.was_active:
+            return
+        self.was_active = False
+        status = self.navigator.status()
+        if status.state is NavState.CANCELLED:
+            self.command(Velocity(), now_ns)
+        error_m, error_yaw = 0.0, 0.0
+        robot = self.pose(now_ns)
+        goal = self.navigator.goal
+        if robot is not None and goal is not None:
+            error_m = math.hypot(goal.x - robot.x, goal.y - robot.y)
+            error_yaw = math.remainder(goal.yaw - robot.yaw, 2.0 * math.pi)
+        self.node.publish(
+            self.keys.nav_result,
+            NavResult(
+                stamp_ns=now_ns,
+                frame_id=self.cfg.global_frame,
+                goal_id=self.goal_id,
+                state=_WIRE_STATE[status.state],
+                error_code=_error_code(status.reason)
+                if status.state is NavState.FAILED
+                else "",
+                message=status.reason,
+                final_error_m=error_m,
+                final_yaw_error_rad=error_yaw,
+            ),
+        )
+        log.info("goal %s %s %s", self.goal_id, status.state.value, status.reason)
+        self.publish_status(now_ns)
+
+    def publish_status(self, now_ns: int) -> None:
+        status = self.navigator.status()
+        self.last_status = status
+        self.next_status_ns = now_ns + int(1e9 / self.cfg.status_frequency_hz)
+        goal = self.navigator.goal or Pose2D(0.0, 0.0)
+        message = status.reason
+        if status.state is NavState.RECOVERING:
+            message = f"recovering ({status.recoveries}) after: {status.reason}"
+        self.node.publish(
+            self.keys.nav_status,
+            NavStatus(
+                stamp_ns=now_ns,
+                frame_id=self.cfg.global_frame,
+                goal_id=self.goal_id,
+                state=_WIRE_STATE[status.state],
+                goal=Pose.planar(goal.x, goal.y, goal.yaw),
+                distance_remaining_m=status.distance_remaining_m,
+                error_code=_error_code(status.reason)
+                if status.state is NavState.FAILED
+                else "",
+                message=message,
+            ),
+        )
+
+    def publish_periodic(self, now_ns: int, local: Costmap) -> None:
+        if now_ns >= self.next_status_ns:
+            self.publish_status(now_ns)
+        if now_ns >= self.next_local_ns:
+            self.next_local_ns = now_ns + int(
+                1e9 / self.cfg.local_costmap.publish_frequency_hz
+            )
+            self.publish_costmap(self.keys.local_costmap, local, now_ns)
+        if now_ns >= self.next_global_ns and self.global_costmap is not None:
+            self.next_global_ns = now_ns + int(
+                1e9 / self.cfg.global_costmap.update_frequency_hz
+            )
+            self.publish_costmap(
+                self.keys.costmap, self.global_costmap.costmap(), now_ns
+            )
+
+    def publish_costmap(self, topic, costmap: Costmap, now_ns: int) -> None:
+        small = downsample(costmap, self.cfg.display_downsample)
+        geo = small.geometry
+        self.node.publish(
+            topic,
+            OccupancyGrid.from_array(
+                to_occupancy(small.cost),
+                stamp_ns=now_ns,
+                frame_id=self.cfg.global_frame,
+                resolution_m=geo.resolution_m,
+                origin=WirePose2D(x=geo.origin_x_m, y=geo.origin_y_m),
+            ),
+        )
+
+    # -- frames -------------------------------------------------------------
+
+    def pose(self, stamp_ns: int) -> Pose2D | None:
+        """The robot in the global frame at ``stamp_ns``, or None (logged)."""
+        try:
+            t = self.tf.lookup(
+                self.cfg.global_frame, self.cfg.robot_base_frame, stamp_ns
+            )
+        except TransformError as err:
+            log.debug("no robot pose: %s", err)
+            return None
+        return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
+
+    def laser_pose(self, robot: Pose2D) -> Pose2D:
+        """The laser in the global frame, from the shared robot description."""
+        m = self.robot.laser
+        c, s = math.cos(robot.yaw), math.sin(robot.yaw)
+        return Pose2D(
+            robot.x + c * m.x - s * m.y, robot.y + s * m.x + c * m.y, robot.yaw + m.yaw
+        )
+
+
+def _error_code(reason: str) -> str:
+    """The failure's code: the planner exception's name, or a stuck code."""
+    head = reason.split(":", 1)[0]
+    if head.isidentifier() and head[:1].isupper():
+        return head
+    return "Stuck"

@@ -1,0 +1,109 @@
+"""The planner node over real Zenoh on loopback: navigate, plan, drive, cancel."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from mecanav.config import MecanavConfig
+from mecanav.geometry import Transform
+from mecanav.runtime import Node, Sample, ServiceError
+from schemas import (
+    CancelRequest,
+    NavigateToPoseRequest,
+    NavResult,
+    NavStatus,
+    OccupancyGrid,
+    Path,
+    Pose,
+    PoseStamped,
+    TwistStamped,
+)
+from services.planner.node import run
+from tests.conftest import loopback
+
+
+@pytest.fixture
+def planner_and_client(port):
+    with (
+        Node("planner", loopback(listen_port=port)) as server,
+        Node("client", loopback(connect_port=port)) as client,
+    ):
+        thread = threading.Thread(target=run, args=(MecanavConfig(), server))
+        thread.start()
+        client.wait(0.5)
+        try:
+            yield client
+        finally:
+            server.stop()
+            thread.join(10)
+
+
+def room_map() -> OccupancyGrid:
+    cells = np.zeros((100, 120), dtype=np.int8)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 100
+    cells[40:60, 80:85] = 100
+    return OccupancyGrid.from_array(cells, frame_id="map", resolution_m=0.05)
+
+
+def navigate(client, x, y, yaw=0.0):
+    request = NavigateToPoseRequest(
+        goal=PoseStamped(frame_id="map", pose=Pose.planar(x, y, yaw))
+    )
+    return client.call(client.keys.navigate, request, timeout_s=5)
+
+
+def until(events, predicate, timeout_s=20.0):
+    """The first event message satisfying ``predicate`` (fails after a timeout)."""
+    deadline = time.monotonic() + timeout_s
+    for event in events:
+        if isinstance(event, Sample) and predicate(event.message):
+            return event.message
+        assert time.monotonic() < deadline, "timed out waiting for a message"
+    raise AssertionError("the event stream ended")
+
+
+def test_navigate_plans_drives_and_cancels(planner_and_client):
+    client = planner_and_client
+    keys = client.keys
+    with pytest.raises(ServiceError, match="NoMap"):
+        navigate(client, 3.0, 1.0)
+
+    events = client.inputs(keys.plan, keys.cmd_vel, keys.nav_status, keys.nav_result)
+    client.publish(keys.map, room_map())
+    client.publish_transform("map", "odom", Transform.identity(), 0, static=True)
+    client.publish_transform(
+        "odom", "base_link", Transform.planar(1.0, 1.0, 0.0), 0, static=True
+    )
+    deadline = time.monotonic() + 10
+    while True:
+        try:
+            navigate(client, 5.0, 2.5)  # behind the box: no straight line
+            break
+        except ServiceError as err:
+            assert "NoMap" in str(err) and time.monotonic() < deadline
+            client.wait(0.2)
+    with pytest.raises(ServiceError, match="GoalOccupied"):
+        navigate(client, 4.1, 2.5)  # inside the box
+
+    plan = until(events, lambda m: isinstance(m, Path))
+    poses = plan.poses_array
+    assert poses[0, :2] == pytest.approx([1.0, 1.0], abs=1e-6)
+    assert poses[-1, :2] == pytest.approx([5.0, 2.5], abs=1e-6)
+    # Around the box (x 4.0..4.25, y 2.0..3.0), never through it.
+    inside = (poses[:, 0] > 3.8) & (poses[:, 0] < 4.45) & (poses[:, 1] > 1.8)
+    assert not (inside & (poses[:, 1] < 3.2)).any()
+    cmd = until(events, lambda m: isinstance(m, TwistStamped) and m.twist.linear.x > 0)
+    assert cmd.frame_id == "base_link"
+    status = until(events, lambda m: isinstance(m, NavStatus) and m.goal_id)
+    assert status.state == "following"
+    assert status.distance_remaining_m > 3.0
+
+    response = client.call(keys.cancel, CancelRequest(), timeout_s=5)
+    assert response.ok
+    result = until(events, lambda m: isinstance(m, NavResult))
+    assert result.state == "cancelled" and result.goal_id == status.goal_id
+    assert result.final_error_m > 3.0
