@@ -137,9 +137,9 @@ def _controller_times_ms(
     )
     angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
     # A wall 2 m to the left and a 0.3 m box 2 m ahead, seen from the origin.
-    ranges = np.where(
-        np.abs(angles) < 0.07, 1.85, np.where(angles > 0, 2.0 / np.sin(angles), np.inf)
-    )
+    with np.errstate(divide="ignore"):
+        wall = np.where(angles > 0, 2.0 / np.sin(angles), np.inf)
+    ranges = np.where(np.abs(angles) < 0.07, 1.85, wall)
     scan = Scan(ranges_m=ranges, angles_rad=angles, range_min_m=0.13, range_max_m=8.0)
     controller = Controller(cfg.controller, robot.limits, footprint_of(robot, cfg))
     goal = Pose2D(4.0, 0.0, math.pi / 2)

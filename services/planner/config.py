@@ -62,7 +62,10 @@ class LocalCostmapConfig(_Section):
 class GlobalPlannerConfig(_Section):
     """Search over the global costmap's cost and the replanning policy."""
 
-    algorithm: Literal["astar", "dijkstra"] = "astar"
+    # Both are exact on the graph they search. Measured (bench.py, office maps):
+    # inside the coarse corridor plain Dijkstra is faster than A*, whose
+    # reduced weights and f-bound rounds cost more than they prune there.
+    algorithm: Literal["astar", "dijkstra"] = "dijkstra"
     # Traversal cost of a step = length · (1 + cost_weight · cost / 252).
     cost_weight: NonNegative = 3.0
     allow_unknown: bool = False

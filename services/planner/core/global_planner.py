@@ -56,7 +56,7 @@ class GlobalPlanner:
         Unknown cells cost as much as the most expensive free cell when
         ``allow_unknown``, else they are untraversable like inscribed and lethal.
         """
-        levels = np.arange(256, dtype=np.float64)
+        levels = np.arange(256, dtype=np.float32)
         levels[NO_INFORMATION] = MAX_NON_OBSTACLE
         lut = 1.0 + self.cfg.cost_weight * levels / MAX_NON_OBSTACLE
         lut[INSCRIBED:NO_INFORMATION] = np.inf
@@ -85,9 +85,7 @@ class GlobalPlanner:
                     f"{geo.rows}×{geo.cols} costmap (coarse search)"
                 )
         else:
-            grid_path = self._search(
-                np.isfinite(factor), factor, s_cell, g_cell, geo.resolution_m
-            )
+            grid_path = self._search(None, factor, s_cell, g_cell, geo.resolution_m)
             if grid_path is None:
                 raise NoValidPathCouldBeFound(
                     f"no traversable path from {start} to {goal} on the "
@@ -152,14 +150,13 @@ class GlobalPlanner:
         """
         k = self.cfg.coarse_factor
         step = geo.resolution_m
-        passable = np.isfinite(factor)
         algorithm = self.cfg.algorithm
         blocked = 2.0 * (1.0 + self.cfg.cost_weight)
         blocks = block_path(factor, s_cell, g_cell, k, step, algorithm, blocked)
         self._check_time(t0, "the coarse search")
         if blocks is None:
             return None
-        found = self._corridor_search(blocks, passable, factor, s_cell, g_cell, step)
+        found = self._corridor_search(blocks, factor, s_cell, g_cell, step)
         self._check_time(t0, "the corridor search")
         if found is not None:
             return found
@@ -167,9 +164,10 @@ class GlobalPlanner:
         self._check_time(t0, "the coarse search over block pieces")
         if blocks is None:
             return None
-        return self._corridor_search(blocks, passable, factor, s_cell, g_cell, step)
+        return self._corridor_search(blocks, factor, s_cell, g_cell, step)
 
-    def _corridor_search(self, blocks, passable, factor, s_cell, g_cell, step):
+    def _corridor_search(self, blocks, factor, s_cell, g_cell, step):
         k = self.cfg.coarse_factor
         region = corridor_mask(blocks, self.cfg.corridor_radius_cells, k, factor.shape)
-        return self._search(passable & region, factor, s_cell, g_cell, step)
+        # GridGraph drops the untraversable cells of the corridor itself.
+        return self._search(region, factor, s_cell, g_cell, step)

@@ -36,7 +36,8 @@ class GridPath:
 
 
 class GridGraph:
-    """The 8-connected graph over ``nodes`` of a grid with per-cell cost factors.
+    """The 8-connected graph over ``nodes`` of a grid with per-cell cost factors
+    (``nodes`` None: every cell; cells with an infinite factor are never nodes).
 
     A step between neighbours u, v costs ``length · step_m · (f(u) + f(v)) / 2``.
     ``edge_ok[k]`` (optional, shape of the grid) says whether move ``_MOVES[k]``
@@ -45,22 +46,27 @@ class GridGraph:
 
     def __init__(
         self,
-        nodes: np.ndarray,
+        nodes: np.ndarray | None,
         factor: np.ndarray,
         step_m: float,
         edge_ok: list[np.ndarray] | None = None,
     ) -> None:
-        rows, cols = nodes.shape
+        rows, cols = factor.shape
         self.shape = (rows, cols)
         self.step_m = step_m
-        flat = np.flatnonzero(nodes)
+        # Nodes are the cells of ``nodes`` (all when None) with a finite factor.
+        if nodes is None:
+            flat = np.flatnonzero(np.isfinite(factor))
+        else:
+            flat = np.flatnonzero(nodes)
+            flat = flat[np.isfinite(factor.ravel()[flat])]
         self.n = flat.size
         self.rows = (flat // cols).astype(np.int32)
         self.cols = (flat % cols).astype(np.int32)
         index = np.full((rows + 2, cols + 2), -1, dtype=np.int32)
         index[self.rows + 1, self.cols + 1] = np.arange(self.n, dtype=np.int32)
         self.index = index[1:-1, 1:-1]
-        f_node = factor[self.rows, self.cols]
+        f_node = factor[self.rows, self.cols].astype(np.float64)
         padded_flat = (self.rows + 1) * (cols + 2) + (self.cols + 1)
         offsets = _MOVES[:, 0] * (cols + 2) + _MOVES[:, 1]
         neighbour = index.ravel()[padded_flat[:, None] + offsets[None, :]]

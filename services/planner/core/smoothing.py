@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 # Candidate look-ahead offsets along the path: dense near, geometric far.
-_GROWTH = 1.15
+_GROWTH = 1.25
 
 
 def _candidates(anchor: int, last: int) -> np.ndarray:
@@ -37,7 +37,7 @@ def shortcut(cells: np.ndarray, factor: np.ndarray) -> np.ndarray:
         return np.arange(n)
     rc = cells.astype(np.float64)
     step = np.hypot(*np.diff(rc, axis=0).T)
-    f = factor[cells[:, 0], cells[:, 1]]
+    f = factor[cells[:, 0], cells[:, 1]].astype(np.float64)
     edge_cost = step * 0.5 * (f[:-1] + f[1:])
     prefix = np.concatenate(([0.0], np.cumsum(edge_cost)))
     keep = [0]
@@ -50,7 +50,7 @@ def shortcut(cells: np.ndarray, factor: np.ndarray) -> np.ndarray:
         t = np.linspace(0.0, 1.0, samples)
         pr = np.rint(rc[anchor, 0] + t[None, :] * delta[:, :1]).astype(np.int64)
         pc = np.rint(rc[anchor, 1] + t[None, :] * delta[:, 1:]).astype(np.int64)
-        line_cost = length * factor[pr, pc].mean(axis=1)
+        line_cost = length * factor[pr, pc].mean(axis=1, dtype=np.float64)
         ok = line_cost <= prefix[cand] - prefix[anchor] + 1e-9
         # The next cell is always reachable: it is the grid path's own step.
         best = cand[ok].max() if ok.any() else anchor + 1
