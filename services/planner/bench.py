@@ -25,6 +25,7 @@ from services.planner.core import (
     Pose2D,
     Scan,
     Velocity,
+    inflation_for,
 )
 from services.planner.core.path import densify, with_headings
 
@@ -141,7 +142,9 @@ def _controller_times_ms(
         wall = np.where(angles > 0, 2.0 / np.sin(angles), np.inf)
     ranges = np.where(np.abs(angles) < 0.07, 1.85, wall)
     scan = Scan(ranges_m=ranges, angles_rad=angles, range_min_m=0.13, range_max_m=8.0)
-    controller = Controller(cfg.controller, robot.limits, footprint_of(robot, cfg))
+    footprint = footprint_of(robot, cfg)
+    inflation = inflation_for(footprint, c.inflation_radius_m, c.cost_scaling_factor)
+    controller = Controller(cfg.controller, robot.limits, footprint, inflation)
     goal = Pose2D(4.0, 0.0, math.pi / 2)
     path = with_headings(densify(np.array([[0.0, 0.0], [4.0, 0.0]]), 0.05), goal.yaw)
     controller.set_plan(path)

@@ -41,6 +41,7 @@ from services.planner.core import (
     Scan,
     Velocity,
     downsample,
+    inflation_for,
     to_occupancy,
 )
 from services.planner.core.navigator import TERMINAL
@@ -117,13 +118,17 @@ class Planner:
             track_unknown_space=self.cfg.local_costmap.track_unknown_space,
         )
         self.global_costmap: GlobalCostmap | None = None
-        controller = Controller(self.cfg.controller, self.robot.limits, self.footprint)
+        inflation = inflation_for(
+            self.footprint, c.inflation_radius_m, c.cost_scaling_factor
+        )
+        controller = Controller(
+            self.cfg.controller, self.robot.limits, self.footprint, inflation
+        )
         self.navigator = Navigator(
             self.cfg,
             GlobalPlanner(self.cfg.global_planner),
             controller,
             self.robot.limits,
-            self.footprint,
         )
         self.velocity = Velocity()
         self.goal_id = ""

@@ -76,7 +76,7 @@ def drive(controller, pose, costmap_for, cycles=600):
 )
 def test_reaches_goal_within_5cm_and_3deg_and_stays(goal):
     cfg = ControllerConfig()
-    controller = Controller(cfg, LIMITS, FOOTPRINT)
+    controller = Controller(cfg, LIMITS, FOOTPRINT, SEED)
     controller.set_plan(straight_plan((0.0, 0.0), goal))
     cm = empty_costmap()
     poses, commands, statuses = drive(controller, np.zeros(3), lambda p: cm)
@@ -93,7 +93,7 @@ def test_reaches_goal_within_5cm_and_3deg_and_stays(goal):
 
 
 def test_never_exceeds_velocity_or_acceleration_limits():
-    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT)
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
     goal = Pose2D(3.0, 1.0, math.radians(120))
     controller.set_plan(straight_plan((0.0, 0.0), goal))
     cm = empty_costmap()
@@ -110,7 +110,7 @@ def test_never_exceeds_velocity_or_acceleration_limits():
 def test_no_oscillation_at_the_goal():
     """Inside the last 0.3 m the distance only shrinks; once rotating in place
     the robot never translates again and its yaw error never changes sign."""
-    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT)
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
     goal = Pose2D(2.0, -1.0, math.radians(-100))
     controller.set_plan(straight_plan((0.0, 0.0), goal))
     cm = empty_costmap()
@@ -127,7 +127,7 @@ def test_no_oscillation_at_the_goal():
 
 
 def test_rotates_in_place_when_only_the_heading_is_wrong():
-    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT)
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
     goal = Pose2D(0.0, 0.0, math.radians(90))
     controller.set_plan(straight_plan((0.0, 0.0), goal))
     cm = empty_costmap()
@@ -190,7 +190,7 @@ def test_avoids_an_obstacle_missing_from_the_global_map():
         local.update_scan(box_scan(laser, box), laser)
         return local.costmap()
 
-    controller = Controller(cfg.controller, LIMITS, FOOTPRINT)
+    controller = Controller(cfg.controller, LIMITS, FOOTPRINT, SEED)
     goal = Pose2D(4.0, 0.0, 0.0)
     controller.set_plan(straight_plan((0.0, 0.0), goal))
     poses, _, statuses = drive(controller, np.zeros(3), sense, cycles=800)
@@ -207,7 +207,7 @@ def test_chosen_rollouts_never_enter_lethal_cells():
     base[50:70, 50:70] = 0  # the robot starts clear
     cm = Costmap(cost=inflate(base, 0.05, SEED), geometry=geo)
     cfg = ControllerConfig()
-    controller = Controller(cfg, LIMITS, FOOTPRINT)
+    controller = Controller(cfg, LIMITS, FOOTPRINT, SEED)
     controller.set_plan(straight_plan((0.0, 0.0), Pose2D(2.5, 2.0, 0.0)))
     times = np.linspace(cfg.sim_time_s / cfg.sim_steps, cfg.sim_time_s, cfg.sim_steps)
     outline = FOOTPRINT.perimeter(spacing_m=0.1)
@@ -229,8 +229,8 @@ def test_boxed_in_robot_reports_no_valid_trajectory():
     # Walls 5 cm beyond the footprint's sides: too close to turn the corners
     # (circumscribed radius 0.28 m) or to drive for a rollout's length.
     base[15:26, 15] = base[15:26, 25] = base[15, 15:26] = base[25, 15:26] = LETHAL
-    cm = Costmap(cost=base, geometry=geo)
-    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT)
+    cm = Costmap(cost=inflate(base, 0.05, SEED), geometry=geo)
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
     controller.set_plan(straight_plan((0.0, 0.0), Pose2D(0.8, 0.0, 0.0)))
     result = controller.compute(Pose2D(0.0, 0.0, 0.0), Velocity(), cm)
     assert result.status is ControlStatus.NO_VALID_TRAJECTORY
@@ -238,6 +238,6 @@ def test_boxed_in_robot_reports_no_valid_trajectory():
 
 
 def test_compute_without_a_plan_is_rejected():
-    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT)
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
     with pytest.raises(InvalidInput, match="set_plan"):
         controller.compute(Pose2D(0, 0), Velocity(), empty_costmap())

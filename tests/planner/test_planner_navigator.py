@@ -19,6 +19,8 @@ from services.planner.core import (
     NavState,
     Pose2D,
     Velocity,
+    inflate,
+    inflation_for,
 )
 from services.planner.core.geometry import wrap_angle
 from services.planner.core.rollout import rollout
@@ -48,9 +50,11 @@ def room(extra_walls=()) -> Costmap:
 
 
 def navigator() -> Navigator:
-    controller = Controller(CFG.controller, ROBOT.limits, FOOTPRINT)
+    controller = Controller(
+        CFG.controller, ROBOT.limits, FOOTPRINT, inflation_for(FOOTPRINT, 0.55, 10.0)
+    )
     planner = GlobalPlanner(CFG.global_planner)
-    return Navigator(CFG, planner, controller, ROBOT.limits, FOOTPRINT)
+    return Navigator(CFG, planner, controller, ROBOT.limits)
 
 
 def run(nav, costmap, pose, cycles=2000, local=None):
@@ -105,7 +109,8 @@ def test_boxed_in_robot_recovers_then_gives_up():
     local[r - 5, c - 5 : c + 6] = local[r + 5, c - 5 : c + 6] = LETHAL
     nav = navigator()
     nav.start(Pose2D(2.0, 3.0, 0.0), 0.0)
-    _, steps = run(nav, cm, np.array([1.0, 1.0, 0.0]), local=Costmap(local, geo))
+    inflated = inflate(local, 0.05, inflation_for(FOOTPRINT, 0.55, 10.0))
+    _, steps = run(nav, cm, np.array([1.0, 1.0, 0.0]), local=Costmap(inflated, geo))
     status = steps[-1].status
     assert status.state is NavState.FAILED
     assert "no valid trajectory" in status.reason or "no progress" in status.reason

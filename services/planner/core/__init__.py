@@ -40,7 +40,7 @@ from .footprint import Footprint
 from .geometry import GridGeometry, Pose2D, Velocity
 from .global_planner import GlobalPlanner
 from .inflation import Inflation, inflate, inflation_cost
-from .layered import GlobalCostmap, LocalCostmap
+from .layered import GlobalCostmap, LocalCostmap, inflation_for
 from .navigator import Navigator, NavState, NavStatus, NavStep, Recovery
 from .obstacle import ObstacleLayer, Scan
 from .path import Plan, path_blocked
@@ -81,6 +81,7 @@ __all__ = [
     "downsample",
     "inflate",
     "inflation_cost",
+    "inflation_for",
     "path_blocked",
     "static_layer",
     "to_occupancy",

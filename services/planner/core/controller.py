@@ -19,11 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .costmap import INSCRIBED, LETHAL, MAX_NON_OBSTACLE, NO_INFORMATION, Costmap
+from .costmap import INSCRIBED, MAX_NON_OBSTACLE, NO_INFORMATION, Costmap
 from .errors import InvalidInput
 from .footprint import Footprint
 from .geometry import Pose2D, Velocity, wrap_angle
-from .rollout import footprint_costs, rollout
+from .inflation import Inflation, inflation_cost
+from .rollout import collides, rollout
 from .search import GridGraph
 
 
@@ -63,10 +64,15 @@ class Controller:
     cfg : a ``ControllerConfig``.
     limits : the base's ``Limits`` (max_vel_x/y/theta, acc_lim_x/y/theta).
     footprint : the robot's footprint (padding included).
+    inflation : the local costmap's inflation, to skip outline checks far
+        from obstacles.
     """
 
-    def __init__(self, cfg, limits, footprint: Footprint) -> None:
+    def __init__(self, cfg, limits, footprint: Footprint, inflation: Inflation) -> None:
         self.cfg = cfg
+        self._footprint = footprint
+        self._inflation = inflation
+        self._clear_below: dict[float, int] = {}
         self.dt_s = 1.0 / cfg.frequency_hz
         self._vmax = np.array(
             [limits.max_vel_x, limits.max_vel_y, limits.max_vel_theta]
@@ -114,7 +120,7 @@ class Controller:
         ----------
         pose : the robot in the costmap's (and plan's) frame.
         velocity : the robot's current body-frame velocity.
-        costmap : the local costmap.
+        costmap : the local costmap, inflated with ``inflation``.
         """
         if self._plan is None:
             raise InvalidInput("compute() needs a plan: call set_plan() first")
@@ -186,9 +192,24 @@ class Controller:
         return np.clip(np.array([lin[0], lin[1], wz]), lo, hi)
 
     def _valid(self, pose, commands, costmap) -> np.ndarray:
+        return ~self.collides(pose, commands, costmap)
+
+    def collides(self, pose: Pose2D, commands: np.ndarray, costmap: Costmap):
+        """Per command (S, 3): does holding it for ``sim_time_s`` hit anything?"""
         poses = rollout(pose, commands, self._times)
-        cost = footprint_costs(costmap, poses, self._outline)
-        return ~((cost == LETHAL) | (cost == NO_INFORMATION)).any(axis=(1, 2))
+        return collides(costmap, poses, self._outline, self._threshold(costmap)).any(
+            axis=1
+        )
+
+    def _threshold(self, costmap: Costmap) -> int:
+        """The centre cost below which the whole footprint is clear."""
+        res = costmap.geometry.resolution_m
+        if res not in self._clear_below:
+            reach = self._footprint.circumscribed_radius_m + res * math.sqrt(0.5)
+            self._clear_below[res] = int(
+                inflation_cost(np.array(reach), self._inflation)
+            )
+        return self._clear_below[res]
 
     def _dwa(self, pose, v0, lo, hi, costmap, dist, yaw_err) -> ControlResult:
         cfg = self.cfg
@@ -207,8 +228,9 @@ class Controller:
         samples = np.vstack((samples, direct, np.clip(np.zeros(3), lo, hi)))
 
         poses = rollout(pose, samples, self._times)
-        cost = footprint_costs(costmap, poses, self._outline)
-        valid = ~((cost == LETHAL) | (cost == NO_INFORMATION)).any(axis=(1, 2))
+        centre = costmap.cost_at(poses[..., 0], poses[..., 1])
+        hit = collides(costmap, poses, self._outline, self._threshold(costmap), centre)
+        valid = ~hit.any(axis=1)
         if not valid.any():
             return self._result(
                 self._brake(lo, hi), ControlStatus.NO_VALID_TRAJECTORY, dist, yaw_err
@@ -218,8 +240,8 @@ class Controller:
             ((end[:, None, :2] - local[None, :, :2]) ** 2).sum(axis=2).min(axis=1)
         )
         goal_d = self._carrot_distance(costmap, pose, carrot_xy, end)
-        known = np.where(cost >= INSCRIBED, MAX_NON_OBSTACLE, cost)
-        occ = known.max(axis=(1, 2)) / MAX_NON_OBSTACLE
+        known = np.where(centre >= INSCRIBED, MAX_NON_OBSTACLE, centre)
+        occ = known.max(axis=1) / MAX_NON_OBSTACLE
         heading = np.abs(wrap_angle(end[:, 2] - target_yaw))
         score = (
             cfg.path_distance_bias * path_d

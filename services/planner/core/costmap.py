@@ -37,10 +37,15 @@ class Costmap:
 
     def cost_at(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
         """Cost at world points; points outside the grid read as unknown."""
-        row, col = self.geometry.world_to_cell(x_m, y_m)
-        inside = self.geometry.contains(row, col)
-        out = np.full(np.shape(row), NO_INFORMATION, dtype=np.uint8)
-        out[inside] = self.cost[row[inside], col[inside]]
+        geo = self.geometry
+        inv = 1.0 / geo.resolution_m
+        col = (np.asarray(x_m, dtype=np.float64) - geo.origin_x_m) * inv
+        row = (np.asarray(y_m, dtype=np.float64) - geo.origin_y_m) * inv
+        inside = (col >= 0.0) & (col < geo.cols) & (row >= 0.0) & (row < geo.rows)
+        # Truncation is floor for the non-negative coordinates kept.
+        flat = row.astype(np.int32) * geo.cols + col.astype(np.int32)
+        out = np.full(np.shape(flat), NO_INFORMATION, dtype=np.uint8)
+        out[inside] = self.cost.ravel()[flat[inside]]
         return out
 
 

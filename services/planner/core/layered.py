@@ -29,9 +29,10 @@ def combine(static: np.ndarray | None, obstacle: np.ndarray) -> np.ndarray:
     return out
 
 
-def _inflation(
+def inflation_for(
     footprint: Footprint, inflation_radius_m: float, cost_scaling_factor: float
 ) -> Inflation:
+    """The inflation around ``footprint``: inscribed radius from its sides."""
     return Inflation(
         inscribed_radius_m=footprint.inscribed_radius_m,
         inflation_radius_m=max(inflation_radius_m, footprint.inscribed_radius_m),
@@ -65,7 +66,9 @@ class GlobalCostmap:
         if not track_unknown_space:
             self._static[self._static == NO_INFORMATION] = FREE_SPACE
         self._obstacles = ObstacleLayer(geometry, obstacle_range_m, raytrace_range_m)
-        self._inflation = _inflation(footprint, inflation_radius_m, cost_scaling_factor)
+        self._inflation = inflation_for(
+            footprint, inflation_radius_m, cost_scaling_factor
+        )
         self._master = inflate(self._static, geometry.resolution_m, self._inflation)
 
     @property
@@ -134,7 +137,9 @@ class LocalCostmap:
         self._rows = max(1, round(height_m / resolution_m))
         self._resolution_m = resolution_m
         self._track_unknown = track_unknown_space
-        self._inflation = _inflation(footprint, inflation_radius_m, cost_scaling_factor)
+        self._inflation = inflation_for(
+            footprint, inflation_radius_m, cost_scaling_factor
+        )
         self._obstacles = ObstacleLayer(
             self._window(center or Pose2D(0.0, 0.0)),
             obstacle_range_m,

@@ -21,13 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .controller import Controller, ControlStatus
-from .costmap import LETHAL, NO_INFORMATION, Costmap
+from .costmap import Costmap
 from .errors import PlanningError
-from .footprint import Footprint
 from .geometry import Pose2D, Velocity
 from .global_planner import GlobalPlanner
 from .path import Plan, nearest_index, path_blocked, polyline_length
-from .rollout import footprint_costs, rollout
 
 
 class NavState(enum.Enum):
@@ -83,22 +81,16 @@ class Navigator:
     ----------
     cfg : the ``PlannerConfig`` (global_planner, recovery sections are read).
     planner, controller : the cores it drives.
-    limits : the base's ``Limits``; footprint : the robot's ``Footprint``.
+    limits : the base's ``Limits``.
     """
 
     def __init__(
-        self,
-        cfg,
-        planner: GlobalPlanner,
-        controller: Controller,
-        limits,
-        footprint: Footprint,
+        self, cfg, planner: GlobalPlanner, controller: Controller, limits
     ) -> None:
         self.cfg = cfg
         self.planner = planner
         self.controller = controller
         self._limits = limits
-        self._outline = footprint.perimeter(spacing_m=0.1)
         self._state = NavState.IDLE
         self._reason = ""
         self._goal: Pose2D | None = None
@@ -287,11 +279,8 @@ class Navigator:
         return NavStep(command=command, status=self.status())
 
     def _safe(self, pose: Pose2D, command: Velocity, costmap: Costmap) -> bool:
-        dt = 1.0 / self.controller.cfg.frequency_hz
         u = np.array([[command.vx, command.vy, command.wz]])
-        poses = rollout(pose, u, np.linspace(dt, 10 * dt, 10))
-        cost = footprint_costs(costmap, poses, self._outline)
-        return not ((cost == LETHAL) | (cost == NO_INFORMATION)).any()
+        return not self.controller.collides(pose, u, costmap)[0]
 
     def _ramp(self, velocity: Velocity, want: Velocity) -> Velocity:
         """``want`` approached within one period's acceleration limits."""

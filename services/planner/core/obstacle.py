@@ -3,7 +3,7 @@
 costmap_2d ``ObstacleLayer`` semantics: every beam first clears the cells it
 crossed, out to ``raytrace_range`` (beams with no return clear their whole
 length), then every hit within ``obstacle_range`` is marked lethal. Rays are
-traced by sampling at a quarter cell, vectorised over all beams.
+traced by sampling every half cell, vectorised over all beams.
 """
 
 from __future__ import annotations
@@ -122,7 +122,7 @@ class ObstacleLayer:
         )
         cos_a, sin_a = np.cos(angles), np.sin(angles)
 
-        step = 0.25 * geo.resolution_m
+        step = 0.5 * geo.resolution_m
         n_steps = int(np.ceil(clear_len.max(initial=0.0) / step))
         if n_steps > 0:
             s = np.arange(n_steps) * step

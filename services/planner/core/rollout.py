@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .costmap import Costmap
+from .costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
 from .geometry import Pose2D
 
 
@@ -44,3 +44,28 @@ def footprint_costs(
     px = poses[..., 0:1] + cos_y * points[:, 0] - sin_y * points[:, 1]
     py = poses[..., 1:2] + sin_y * points[:, 0] + cos_y * points[:, 1]
     return costmap.cost_at(px, py)
+
+
+def collides(
+    costmap: Costmap,
+    poses: np.ndarray,
+    outline: np.ndarray,
+    clear_below: int,
+    centre: np.ndarray | None = None,
+) -> np.ndarray:
+    """Whether the footprint at each pose (..., 3) meets a lethal or unknown cell.
+
+    costmap_2d's shortcut: a centre cost of 253 or more (a lethal cell within
+    the inscribed radius) collides whatever the outline; a centre cost below
+    ``clear_below`` (the inflated cost just beyond the circumscribed radius plus
+    half a cell) cannot; only the poses between are checked along the outline.
+    ``centre`` may pass the centre costs when the caller has them.
+    """
+    if centre is None:
+        centre = costmap.cost_at(poses[..., 0], poses[..., 1])
+    hit = (centre >= INSCRIBED) & (centre != NO_INFORMATION)
+    unsure = ((centre >= clear_below) & ~hit) | (centre == NO_INFORMATION)
+    if unsure.any():
+        edge = footprint_costs(costmap, poses[unsure], outline)
+        hit[unsure] = ((edge == LETHAL) | (edge == NO_INFORMATION)).any(axis=-1)
+    return hit
