@@ -18,20 +18,11 @@ import numpy as np
 from scipy import ndimage
 
 from .search import _MOVES, GridGraph, cheapest, octile
-
-
-def _pad(grid: np.ndarray, k: int, fill) -> np.ndarray:
-    rows, cols = grid.shape
-    rb, cb = -(-rows // k), -(-cols // k)
-    if (rb * k, cb * k) == grid.shape:
-        return grid
-    out = np.full((rb * k, cb * k), fill, dtype=grid.dtype)
-    out[:rows, :cols] = grid
-    return out
+from .traversal import CostFactor
 
 
 def block_path(
-    factor: np.ndarray,
+    factor: CostFactor,
     s_cell,
     g_cell,
     k: int,
@@ -45,7 +36,7 @@ def block_path(
     cost is the mean factor over every other row and column of it, untraversable
     cells counting ``blocked_factor``; only the border cells are read in full.
     """
-    f = _pad(factor, k, np.inf)
+    f = factor.padded(k)
     rb, cb = f.shape[0] // k, f.shape[1] // k
     stride = 2 if k % 2 == 0 else 1
     half = k // stride
@@ -92,10 +83,10 @@ def _crossing(dr, dc, east, south, se, sw) -> np.ndarray:
 
 
 def component_path(
-    factor: np.ndarray, s_cell, g_cell, k: int, step_m: float, algorithm: str
+    factor: CostFactor, s_cell, g_cell, k: int, step_m: float, algorithm: str
 ) -> np.ndarray | None:
     """Blocks (n, 2) of the coarse path over pieces of blocks, or None."""
-    f = _pad(factor, k, np.inf)
+    f = factor.padded(k)[:, :]
     p = np.isfinite(f)
     rows, cols = p.shape
     rb, cb = rows // k, cols // k

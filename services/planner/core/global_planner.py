@@ -15,7 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .coarse import block_path, component_path, corridor_mask
-from .costmap import INSCRIBED, MAX_NON_OBSTACLE, NO_INFORMATION, Costmap
+from .costmap import INSCRIBED, Costmap
 from .errors import (
     GoalOccupied,
     InvalidInput,
@@ -27,6 +27,7 @@ from .geometry import Pose2D
 from .path import Plan, densify, polyline_length, with_headings
 from .search import GridGraph, GridPath
 from .smoothing import shortcut
+from .traversal import CostFactor
 
 
 class GlobalPlanner:
@@ -50,19 +51,13 @@ class GlobalPlanner:
         self.cfg = cfg
         self._clock = clock
 
-    def traversal(self, costmap: Costmap) -> np.ndarray:
+    def traversal(self, costmap: Costmap) -> CostFactor:
         """Each cell's traversal cost factor ``1 + w·cost/252``; ∞ where untraversable.
 
         Unknown cells cost as much as the most expensive free cell when
         ``allow_unknown``, else they are untraversable like inscribed and lethal.
         """
-        levels = np.arange(256, dtype=np.float32)
-        levels[NO_INFORMATION] = MAX_NON_OBSTACLE
-        lut = 1.0 + self.cfg.cost_weight * levels / MAX_NON_OBSTACLE
-        lut[INSCRIBED:NO_INFORMATION] = np.inf
-        if not self.cfg.allow_unknown:
-            lut[NO_INFORMATION] = np.inf
-        return lut[costmap.cost]
+        return CostFactor(costmap.cost, self.cfg.cost_weight, self.cfg.allow_unknown)
 
     def plan(self, costmap: Costmap, start: Pose2D, goal: Pose2D) -> Plan:
         """The cheapest path from ``start`` to ``goal`` (poses in the costmap frame).

@@ -56,17 +56,19 @@ class GridGraph:
         self.step_m = step_m
         # Nodes are the cells of ``nodes`` (all when None) with a finite factor.
         if nodes is None:
-            flat = np.flatnonzero(np.isfinite(factor))
+            flat = np.flatnonzero(np.isfinite(factor[:, :]))
         else:
             flat = np.flatnonzero(nodes)
-            flat = flat[np.isfinite(factor.ravel()[flat])]
-        self.n = flat.size
-        self.rows = (flat // cols).astype(np.int32)
-        self.cols = (flat % cols).astype(np.int32)
+        rows_all = (flat // cols).astype(np.int32)
+        cols_all = (flat % cols).astype(np.int32)
+        f_all = factor[rows_all, cols_all]
+        finite = np.isfinite(f_all)
+        self.rows, self.cols = rows_all[finite], cols_all[finite]
+        self.n = self.rows.size
+        f_node = f_all[finite].astype(np.float64)
         index = np.full((rows + 2, cols + 2), -1, dtype=np.int32)
         index[self.rows + 1, self.cols + 1] = np.arange(self.n, dtype=np.int32)
         self.index = index[1:-1, 1:-1]
-        f_node = factor[self.rows, self.cols].astype(np.float64)
         padded_flat = (self.rows + 1) * (cols + 2) + (self.cols + 1)
         offsets = _MOVES[:, 0] * (cols + 2) + _MOVES[:, 1]
         neighbour = index.ravel()[padded_flat[:, None] + offsets[None, :]]
