@@ -121,6 +121,19 @@ class RecoveryConfig(_Section):
     controller_patience_s: Positive = 2.0
 
 
+class SafetyConfig(_Section):
+    """The collision monitor on the raw scan (independent of the costmaps)."""
+
+    enabled: bool = True
+    # Zones: the footprint grown by these margins on every side.
+    stop_margin_m: NonNegative = 0.05
+    slowdown_margin_m: NonNegative = 0.3
+    slowdown_ratio: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.4
+    # The command is held this long to see whether it closes in on a point.
+    horizon_s: Positive = 0.5
+    horizon_steps: Count = 5
+
+
 class PlannerConfig(_Section):
     """Everything the planner service reads from the ``[planner]`` TOML section."""
 
@@ -130,6 +143,7 @@ class PlannerConfig(_Section):
     global_planner: GlobalPlannerConfig = GlobalPlannerConfig()
     controller: ControllerConfig = ControllerConfig()
     recovery: RecoveryConfig = RecoveryConfig()
+    safety: SafetyConfig = SafetyConfig()
     # Seed global_frame /map and robot_base_frame /base_link.
     global_frame: str = "map"
     robot_base_frame: str = "base_link"

@@ -27,6 +27,7 @@ from schemas import (
 from schemas import Pose2D as WirePose2D
 from schemas.geometry import Twist, Vector3
 from services.planner.core import (
+    CollisionMonitor,
     Controller,
     Costmap,
     Footprint,
@@ -38,6 +39,7 @@ from services.planner.core import (
     NavState,
     NavStep,
     Pose2D,
+    SafetyAction,
     Scan,
     Velocity,
     downsample,
@@ -130,6 +132,8 @@ class Planner:
             controller,
             self.robot.limits,
         )
+        self.monitor = CollisionMonitor(self.cfg.safety, self.footprint)
+        self.safety_action = SafetyAction.CLEAR
         self.velocity = Velocity()
         self.goal_id = ""
         self.was_active = False
@@ -185,6 +189,8 @@ class Planner:
             range_min_m=scan.range_min,
             range_max_m=scan.range_max,
         )
+        m = self.robot.laser
+        self.monitor.update(observation, Pose2D(m.x, m.y, m.yaw))
         self.local.update_pose(robot)
         self.local.update_scan(observation, laser)
         if self.global_costmap is not None:
@@ -283,6 +289,13 @@ class Planner:
             self.publish_status(now_ns)
 
     def command(self, velocity: Velocity, now_ns: int) -> None:
+        """Publish ``velocity`` as cmd_vel after the collision monitor."""
+        if self.cfg.safety.enabled:
+            verdict = self.monitor.check(velocity)
+            if verdict.action is not self.safety_action:
+                log.warning("collision monitor: %s", verdict.action.value)
+                self.safety_action = verdict.action
+            velocity = verdict.command
         self.node.publish(
             self.keys.cmd_vel,
             TwistStamped(

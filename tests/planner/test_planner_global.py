@@ -233,3 +233,35 @@ def test_unknown_algorithm_is_rejected():
         GlobalPlanner(types.SimpleNamespace(**fields))
     with pytest.raises(msgspec.ValidationError, match="algorithm"):
         msgspec.convert({"algorithm": "rrt"}, GlobalPlannerConfig)
+
+
+def test_coarse_graphs_are_complete_and_the_piece_graph_is_sound():
+    """Whenever the fine grid connects start and goal, both coarse graphs find a
+    path; the corridor of the block-piece path always holds a fine path."""
+    from services.planner.core.coarse import block_path, component_path, corridor_mask
+    from services.planner.core.search import GridGraph
+    from services.planner.core.traversal import CostFactor
+
+    rng = np.random.default_rng(5)
+    connected = 0
+    for _ in range(30):
+        cost = np.zeros((64, 72), dtype=np.uint8)
+        cost[rng.random(cost.shape) < 0.35] = LETHAL
+        cost[3, 3] = cost[60, 68] = 0
+        factor = CostFactor(cost, 3.0, allow_unknown=False)
+        exact = GridGraph(None, factor, RES)
+        reachable = exact.shortest_path(
+            exact.node(3, 3), exact.node(60, 68), "dijkstra"
+        )
+        blocks = block_path(factor, (3, 3), (60, 68), 8, RES, "dijkstra", 8.0)
+        pieces = component_path(factor, (3, 3), (60, 68), 8, RES, "astar")
+        if reachable is None:
+            assert pieces is None
+            continue
+        connected += 1
+        assert blocks is not None and pieces is not None
+        region = corridor_mask(pieces, 0, 8, cost.shape)
+        inside = GridGraph(region, factor, RES)
+        found = inside.shortest_path(inside.node(3, 3), inside.node(60, 68), "dijkstra")
+        assert found is not None
+    assert connected >= 5

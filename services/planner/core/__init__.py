@@ -44,6 +44,7 @@ from .layered import GlobalCostmap, LocalCostmap, inflation_for
 from .navigator import Navigator, NavState, NavStatus, NavStep, Recovery
 from .obstacle import ObstacleLayer, Scan
 from .path import Plan, path_blocked
+from .safety import CollisionMonitor, SafetyAction, Verdict
 
 __all__ = [
     "FREE_SPACE",
@@ -51,6 +52,7 @@ __all__ = [
     "LETHAL",
     "MAX_NON_OBSTACLE",
     "NO_INFORMATION",
+    "CollisionMonitor",
     "ControlResult",
     "ControlStatus",
     "Controller",
@@ -75,9 +77,11 @@ __all__ = [
     "PlanningTimeout",
     "Pose2D",
     "Recovery",
+    "SafetyAction",
     "Scan",
     "StartOccupied",
     "Velocity",
+    "Verdict",
     "downsample",
     "inflate",
     "inflation_cost",
