@@ -241,3 +241,15 @@ def test_compute_without_a_plan_is_rejected():
     controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
     with pytest.raises(InvalidInput, match="set_plan"):
         controller.compute(Pose2D(0, 0), Velocity(), empty_costmap())
+
+
+def test_per_goal_tolerances_replace_the_configured_ones():
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
+    controller.set_plan(straight_plan((0.0, 0.0), Pose2D(0.0, 0.0, 0.0)))
+    here = Pose2D(0.0, 0.0, math.radians(20))
+    cm = empty_costmap()
+    assert controller.compute(here, Velocity(), cm).status is ControlStatus.ROTATING
+    controller.set_tolerances(xy_m=0.1, yaw_rad=math.radians(30))
+    assert controller.compute(here, Velocity(), cm).status is ControlStatus.ARRIVED
+    with pytest.raises(InvalidInput, match="yaw goal tolerance must be > 0"):
+        controller.set_tolerances(yaw_rad=0.0)

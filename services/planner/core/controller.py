@@ -166,7 +166,10 @@ class Controller:
         want = np.array([0.0, 0.0, self._yaw_rate(yaw_err)])
         command = np.clip(want, lo, hi)
         aligned = abs(yaw_err) <= self._yaw_tolerance_rad
-        if aligned and np.all(np.abs(command) <= cfg.stopped_speed):
+        # Arrived: inside both tolerances and either already still, or the
+        # decaying turn has come to (almost) nothing.
+        still = np.all(np.abs(v0) <= cfg.stopped_speed)
+        if aligned and (still or np.all(np.abs(command) <= cfg.stopped_speed)):
             return self._result(np.zeros(3), ControlStatus.ARRIVED, dist, yaw_err)
         if not self._valid(pose, command[None, :], costmap).all():
             return self._result(
