@@ -146,6 +146,7 @@ class PlannerConfig(_Section):
     safety: SafetyConfig = SafetyConfig()
     # Seed global_frame /map and robot_base_frame /base_link.
     global_frame: str = "map"
+    odom_frame: str = "odom"
     robot_base_frame: str = "base_link"
     # How stale the robot's pose may be before the planner stops the base.
     transform_tolerance_s: Positive = 0.3

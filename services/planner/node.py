@@ -8,7 +8,15 @@ import uuid
 
 import numpy as np
 
-from mecanav.runtime import Call, Node, Sample, Tick, TransformError
+from mecanav.runtime import (
+    Call,
+    ExtrapolationError,
+    Node,
+    Sample,
+    Tick,
+    TransformError,
+)
+from mecanav.runtime.tf import to_transform
 from schemas import (
     CancelRequest,
     CancelResponse,
@@ -102,6 +110,10 @@ class Planner:
         self.node = node
         self.keys = node.keys
         self.tf = node.transforms(tolerance_s=self.cfg.transform_tolerance_s)
+        # The localizer may publish map -> odom only now and then.
+        self.map_to_odom = node.latest(
+            self.keys.tf(self.cfg.global_frame, self.cfg.odom_frame)
+        )
         pad = 2.0 * self.cfg.costmap.footprint_padding_m
         self.footprint = Footprint(
             length_m=self.robot.footprint.length_m + pad,
@@ -397,11 +409,27 @@ class Planner:
     # -- frames -------------------------------------------------------------
 
     def pose(self, stamp_ns: int) -> Pose2D | None:
-        """The robot in the global frame at ``stamp_ns``, or None (logged)."""
+        """The robot in the global frame at ``stamp_ns``, or None (logged).
+
+        When the localizer's map -> odom is older than the lookup tolerance, its
+        newest value is composed with odom -> base_link at ``stamp_ns``.
+        """
+        cfg = self.cfg
         try:
-            t = self.tf.lookup(
-                self.cfg.global_frame, self.cfg.robot_base_frame, stamp_ns
-            )
+            t = self.tf.lookup(cfg.global_frame, cfg.robot_base_frame, stamp_ns)
+        except ExtrapolationError as err:
+            latest = self.map_to_odom.value
+            if latest is None:
+                log.debug("no robot pose: %s", err)
+                return None
+            try:
+                odom_base = self.tf.lookup(
+                    cfg.odom_frame, cfg.robot_base_frame, stamp_ns
+                )
+            except TransformError as err2:
+                log.debug("no robot pose: %s", err2)
+                return None
+            t = to_transform(latest) @ odom_base
         except TransformError as err:
             log.debug("no robot pose: %s", err)
             return None

@@ -10,18 +10,22 @@ import pytest
 
 from mecanav.config import MecanavConfig
 from mecanav.geometry import Transform
-from mecanav.runtime import Node, Sample, ServiceError
+from mecanav.runtime import Node, Sample, ServiceError, WallClock
 from schemas import (
     CancelRequest,
     NavigateToPoseRequest,
     NavResult,
     NavStatus,
     OccupancyGrid,
+    Odometry,
     Path,
     Pose,
     PoseStamped,
     TwistStamped,
 )
+from schemas.geometry import Twist, TwistWithCovariance, Vector3
+from services.planner.core import Pose2D as CorePose
+from services.planner.core.rollout import rollout
 from services.planner.node import run
 from tests.conftest import loopback
 
@@ -107,3 +111,61 @@ def test_navigate_plans_drives_and_cancels(planner_and_client):
     result = until(events, lambda m: isinstance(m, NavResult))
     assert result.state == "cancelled" and result.goal_id == status.goal_id
     assert result.final_error_m > 3.0
+
+
+class FakeBase:
+    """A perfect holonomic base on the client node: integrates cmd_vel at 50 Hz,
+    publishes odom -> base_link and odometry stamped with the wall clock."""
+
+    def __init__(self, node: Node, x: float, y: float, yaw: float) -> None:
+        self.node = node
+        self.pose = np.array([x, y, yaw])
+        self.command = np.zeros(3)
+        node.subscribe(node.keys.cmd_vel, self._on_cmd)
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+
+    def _on_cmd(self, msg: TwistStamped) -> None:
+        t = msg.twist
+        self.command = np.array([t.linear.x, t.linear.y, t.angular.z])
+
+    def _loop(self) -> None:
+        clock, dt = WallClock(), 0.02
+        while not self.node.wait(dt):
+            u = self.command.copy()
+            self.pose = rollout(CorePose(*self.pose), u[None, :], np.array([dt]))[0, 0]
+            now = clock.now_ns()
+            x, y, yaw = (float(v) for v in self.pose)
+            self.node.publish_transform(
+                "odom", "base_link", Transform.planar(x, y, yaw), now
+            )
+            twist = Twist(linear=Vector3(x=u[0], y=u[1]), angular=Vector3(z=u[2]))
+            self.node.publish(
+                self.node.keys.odom,
+                Odometry(
+                    stamp_ns=now,
+                    frame_id="odom",
+                    twist=TwistWithCovariance(twist=twist),
+                ),
+            )
+
+
+def test_drives_a_fake_base_to_the_goal_pose(planner_and_client):
+    client = planner_and_client
+    keys = client.keys
+    events = client.inputs(keys.nav_result)
+    base = FakeBase(client, 1.0, 1.0, 0.0)
+    client.publish(keys.map, room_map())
+    client.publish_transform("map", "odom", Transform.identity(), 0, static=True)
+    base.thread.start()
+    deadline = time.monotonic() + 10
+    while True:
+        try:
+            navigate(client, 2.2, 1.8, yaw=1.5)
+            break
+        except ServiceError as err:
+            assert "NoMap" in str(err) and time.monotonic() < deadline
+            client.wait(0.2)
+    result = until(events, lambda m: isinstance(m, NavResult), timeout_s=40)
+    assert result.state == "succeeded", result.message
+    assert result.final_error_m <= 0.05
+    assert abs(result.final_yaw_error_rad) <= np.radians(3)
