@@ -233,3 +233,25 @@ def test_costs_translate_to_display_occupancy_like_costmap_2d():
 
     cost = np.array([0, 1, 128, 252, 253, 254, 255], dtype=np.uint8)
     assert to_occupancy(cost).tolist() == [0, 1, 1 + 97 * 127 // 251, 98, 99, 100, -1]
+
+
+def test_global_costmap_snapshots_do_not_change_after_later_scans():
+    occ = np.zeros((100, 100), dtype=np.int8)
+    gc = GlobalCostmap(
+        occ,
+        GridGeometry(0.05, 0.0, 0.0, 100, 100),
+        footprint=Footprint(length_m=0.4, width_m=0.4),
+        occupied_threshold=65,
+        obstacle_range_m=2.5,
+        raytrace_range_m=3.0,
+        inflation_radius_m=0.55,
+        cost_scaling_factor=10.0,
+    )
+    before = gc.costmap()
+    assert gc.costmap() is before  # nothing changed: the same snapshot
+    gc.update_scan(ring_scan(1.0), Pose2D(2.5, 2.5, 0.0))
+    after = gc.costmap()
+    assert (before.cost == 0).all()
+    assert (after.cost == LETHAL).sum() > 0
+    with pytest.raises(ValueError):
+        after.cost[0, 0] = 1

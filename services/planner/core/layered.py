@@ -70,6 +70,7 @@ class GlobalCostmap:
             footprint, inflation_radius_m, cost_scaling_factor
         )
         self._master = inflate(self._static, geometry.resolution_m, self._inflation)
+        self._snapshot: Costmap | None = None
 
     @property
     def obstacle_cost(self) -> np.ndarray:
@@ -81,6 +82,7 @@ class GlobalCostmap:
         touched = self._obstacles.update(scan, laser_pose)
         if touched.empty:
             return touched
+        self._snapshot = None
         geo = self.geometry
         reach = math.ceil(self._inflation.inflation_radius_m / geo.resolution_m) + 1
         changed = CellBounds(
@@ -108,12 +110,15 @@ class GlobalCostmap:
         self._master = inflate(
             self._static, self.geometry.resolution_m, self._inflation
         )
+        self._snapshot = None
 
     def costmap(self) -> Costmap:
-        """A read-only snapshot of the master costs."""
-        cost = self._master.copy()
-        cost.setflags(write=False)
-        return Costmap(cost=cost, geometry=self.geometry)
+        """A read-only snapshot of the master costs (one copy per change)."""
+        if self._snapshot is None:
+            cost = self._master.copy()
+            cost.setflags(write=False)
+            self._snapshot = Costmap(cost=cost, geometry=self.geometry)
+        return self._snapshot
 
 
 class LocalCostmap:
