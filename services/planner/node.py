@@ -23,17 +23,11 @@ from schemas import (
     LaserScan,
     NavigateToPoseRequest,
     NavigateToPoseResponse,
-    NavResult,
-    NavStatus,
     OccupancyGrid,
     Odometry,
-    Path,
-    Pose,
     PoseStamped,
-    TwistStamped,
 )
-from schemas import Pose2D as WirePose2D
-from schemas.geometry import Twist, Vector3
+from services.planner import wire
 from services.planner.core import (
     CollisionMonitor,
     Controller,
@@ -41,33 +35,19 @@ from services.planner.core import (
     Footprint,
     GlobalCostmap,
     GlobalPlanner,
-    GridGeometry,
+    InvalidInput,
     LocalCostmap,
     Navigator,
     NavState,
     NavStep,
     Pose2D,
     SafetyAction,
-    Scan,
     Velocity,
-    downsample,
     inflation_for,
-    to_occupancy,
 )
 from services.planner.core.navigator import TERMINAL
 
 log = logging.getLogger(__name__)
-
-# Navigator states as the wire's NavStatus names them (it has no "recovering").
-_WIRE_STATE = {
-    NavState.IDLE: "idle",
-    NavState.FOLLOWING: "following",
-    NavState.ROTATING: "rotating",
-    NavState.RECOVERING: "following",
-    NavState.SUCCEEDED: "succeeded",
-    NavState.FAILED: "failed",
-    NavState.CANCELLED: "cancelled",
-}
 
 
 def run(config, node: Node) -> None:
@@ -157,18 +137,11 @@ class Planner:
     # -- inputs -------------------------------------------------------------
 
     def on_map(self, grid: OccupancyGrid) -> None:
-        if abs(grid.origin.yaw) > 1e-6:
-            log.error(
-                "map origin yaw %.3f rad is not supported: map ignored", grid.origin.yaw
-            )
+        try:
+            geometry = wire.grid_geometry(grid)
+        except InvalidInput as err:
+            log.error("map ignored: %s", err)
             return
-        geometry = GridGeometry(
-            resolution_m=grid.resolution_m,
-            origin_x_m=grid.origin.x,
-            origin_y_m=grid.origin.y,
-            rows=grid.height,
-            cols=grid.width,
-        )
         c = self.cfg.costmap
         self.global_costmap = GlobalCostmap(
             grid.cells_array,
@@ -182,9 +155,8 @@ class Planner:
             track_unknown_space=self.cfg.global_costmap.track_unknown_space,
         )
         log.info("map %d x %d at %.3f m", grid.width, grid.height, grid.resolution_m)
-        self.publish_costmap(
-            self.keys.costmap, self.global_costmap.costmap(), grid.stamp_ns
-        )
+        costmap = self.global_costmap.costmap()
+        self.publish_costmap(self.keys.costmap, costmap, grid.stamp_ns)
 
     def on_odom(self, odom: Odometry) -> None:
         twist = odom.twist.twist
@@ -195,12 +167,7 @@ class Planner:
         if robot is None:
             return
         laser = self.laser_pose(robot)
-        observation = Scan(
-            ranges_m=scan.ranges_m.astype(np.float64),
-            angles_rad=scan.angles_rad,
-            range_min_m=scan.range_min,
-            range_max_m=scan.range_max,
-        )
+        observation = wire.scan(scan)
         m = self.robot.laser
         self.monitor.update(observation, Pose2D(m.x, m.y, m.yaw))
         self.local.update_pose(robot)
@@ -289,10 +256,7 @@ class Planner:
             self.local.clear()
         if step.plan is not None:
             self.node.publish(
-                self.keys.plan,
-                Path.from_array(
-                    step.plan.poses, stamp_ns=now_ns, frame_id=self.cfg.global_frame
-                ),
+                self.keys.plan, wire.path(step.plan, now_ns, self.cfg.global_frame)
             )
         self.command(step.command, now_ns)
         if step.status.state in TERMINAL:
@@ -309,15 +273,7 @@ class Planner:
                 self.safety_action = verdict.action
             velocity = verdict.command
         self.node.publish(
-            self.keys.cmd_vel,
-            TwistStamped(
-                stamp_ns=now_ns,
-                frame_id=self.cfg.robot_base_frame,
-                twist=Twist(
-                    linear=Vector3(x=velocity.vx, y=velocity.vy),
-                    angular=Vector3(z=velocity.wz),
-                ),
-            ),
+            self.keys.cmd_vel, wire.twist(velocity, now_ns, self.cfg.robot_base_frame)
         )
 
     def finish(self, now_ns: int) -> None:
@@ -336,17 +292,8 @@ class Planner:
             error_yaw = math.remainder(goal.yaw - robot.yaw, 2.0 * math.pi)
         self.node.publish(
             self.keys.nav_result,
-            NavResult(
-                stamp_ns=now_ns,
-                frame_id=self.cfg.global_frame,
-                goal_id=self.goal_id,
-                state=_WIRE_STATE[status.state],
-                error_code=_error_code(status.reason)
-                if status.state is NavState.FAILED
-                else "",
-                message=status.reason,
-                final_error_m=error_m,
-                final_yaw_error_rad=error_yaw,
+            wire.nav_result(
+                status, self.goal_id, error_m, error_yaw, now_ns, self.cfg.global_frame
             ),
         )
         log.info("goal %s %s %s", self.goal_id, status.state.value, status.reason)
@@ -356,23 +303,10 @@ class Planner:
         status = self.navigator.status()
         self.last_status = status
         self.next_status_ns = now_ns + int(1e9 / self.cfg.status_frequency_hz)
-        goal = self.navigator.goal or Pose2D(0.0, 0.0)
-        message = status.reason
-        if status.state is NavState.RECOVERING:
-            message = f"recovering ({status.recoveries}) after: {status.reason}"
         self.node.publish(
             self.keys.nav_status,
-            NavStatus(
-                stamp_ns=now_ns,
-                frame_id=self.cfg.global_frame,
-                goal_id=self.goal_id,
-                state=_WIRE_STATE[status.state],
-                goal=Pose.planar(goal.x, goal.y, goal.yaw),
-                distance_remaining_m=status.distance_remaining_m,
-                error_code=_error_code(status.reason)
-                if status.state is NavState.FAILED
-                else "",
-                message=message,
+            wire.nav_status(
+                status, self.navigator.goal, self.goal_id, now_ns, self.cfg.global_frame
             ),
         )
 
@@ -393,18 +327,9 @@ class Planner:
             )
 
     def publish_costmap(self, topic, costmap: Costmap, now_ns: int) -> None:
-        small = downsample(costmap, self.cfg.display_downsample)
-        geo = small.geometry
-        self.node.publish(
-            topic,
-            OccupancyGrid.from_array(
-                to_occupancy(small.cost),
-                stamp_ns=now_ns,
-                frame_id=self.cfg.global_frame,
-                resolution_m=geo.resolution_m,
-                origin=WirePose2D(x=geo.origin_x_m, y=geo.origin_y_m),
-            ),
-        )
+        factor = self.cfg.display_downsample
+        grid = wire.costmap_grid(costmap, factor, now_ns, self.cfg.global_frame)
+        self.node.publish(topic, grid)
 
     # -- frames -------------------------------------------------------------
 
@@ -442,11 +367,3 @@ class Planner:
         return Pose2D(
             robot.x + c * m.x - s * m.y, robot.y + s * m.x + c * m.y, robot.yaw + m.yaw
         )
-
-
-def _error_code(reason: str) -> str:
-    """The failure's code: the planner exception's name, or a stuck code."""
-    head = reason.split(":", 1)[0]
-    if head.isidentifier() and head[:1].isupper():
-        return head
-    return "Stuck"

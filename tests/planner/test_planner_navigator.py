@@ -95,7 +95,8 @@ def test_unreachable_goal_fails_with_the_planner_reason_after_retries():
     _, steps = run(nav, cm, np.array([1.0, 1.0, 0.0]))
     status = steps[-1].status
     assert status.state is NavState.FAILED
-    assert "NoValidPathCouldBeFound" in status.reason
+    assert status.error_code == "NoValidPathCouldBeFound"
+    assert "after 3 recoveries" in status.reason
     assert status.recoveries == CFG.recovery.max_retries
     assert any(s.clear_local_costmap for s in steps)
 
@@ -113,7 +114,7 @@ def test_boxed_in_robot_recovers_then_gives_up():
     _, steps = run(nav, cm, np.array([1.0, 1.0, 0.0]), local=Costmap(inflated, geo))
     status = steps[-1].status
     assert status.state is NavState.FAILED
-    assert "no valid trajectory" in status.reason or "no progress" in status.reason
+    assert status.error_code in ("NoValidTrajectory", "NoProgress")
     assert {s.status.state for s in steps} >= {NavState.RECOVERING}
 
 

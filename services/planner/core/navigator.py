@@ -49,10 +49,16 @@ class Recovery(enum.Enum):
 
 @dataclass(frozen=True, slots=True)
 class NavStatus:
-    """Feedback for ``nav/status``: state, why it failed, and what is left."""
+    """Feedback for ``nav/status``: state, why it failed, and what is left.
+
+    ``error_code`` names the last failure: a planner exception's class name
+    (``GoalOccupied``, ``NoValidPathCouldBeFound`` …), ``NoValidTrajectory``
+    or ``NoProgress``; ``reason`` says it in words.
+    """
 
     state: NavState
     reason: str = ""
+    error_code: str = ""
     distance_remaining_m: float = 0.0
     eta_s: float = 0.0
     recoveries: int = 0
@@ -93,6 +99,7 @@ class Navigator:
         self._limits = limits
         self._state = NavState.IDLE
         self._reason = ""
+        self._error_code = ""
         self._goal: Pose2D | None = None
         self._plan: Plan | None = None
         self._planned_at = -math.inf
@@ -116,6 +123,7 @@ class Navigator:
         return NavStatus(
             state=self._state,
             reason=self._reason,
+            error_code=self._error_code,
             distance_remaining_m=self._remaining_m,
             eta_s=self._eta_s,
             recoveries=self._recoveries,
@@ -142,6 +150,7 @@ class Navigator:
         self._progress_at = now_s
         self._state = NavState.FOLLOWING
         self._reason = ""
+        self._error_code = ""
         return self.status()
 
     def cancel(self) -> NavStatus:
@@ -170,7 +179,9 @@ class Navigator:
             try:
                 new_plan = self.planner.plan(global_costmap, pose, self._goal)
             except PlanningError as exc:
-                return self._begin_recovery(now_s, velocity, exc)
+                return self._begin_recovery(
+                    now_s, velocity, type(exc).__name__, str(exc)
+                )
             self._plan = new_plan
             self._planned_at = now_s
             self.controller.set_plan(new_plan.poses)
@@ -182,9 +193,11 @@ class Navigator:
             self._remaining_m = self._eta_s = 0.0
             return NavStep(command=result.command, status=self.status(), plan=new_plan)
         if result.status is ControlStatus.NO_VALID_TRAJECTORY:
-            return self._begin_recovery(now_s, velocity, "no valid trajectory")
+            return self._begin_recovery(
+                now_s, velocity, "NoValidTrajectory", "no valid trajectory"
+            )
         if self._stalled(now_s, pose, result.status):
-            return self._begin_recovery(now_s, velocity, "no progress")
+            return self._begin_recovery(now_s, velocity, "NoProgress", "no progress")
         rotating = result.status is ControlStatus.ROTATING
         self._state = NavState.ROTATING if rotating else NavState.FOLLOWING
         return NavStep(command=result.command, status=self.status(), plan=new_plan)
@@ -232,9 +245,10 @@ class Navigator:
             self._limits.max_vel_theta
         )
 
-    def _begin_recovery(self, now_s, velocity, why) -> NavStep:
+    def _begin_recovery(self, now_s, velocity, code: str, why: str) -> NavStep:
         rec = self.cfg.recovery
-        reason = why if isinstance(why, str) else f"{type(why).__name__}: {why}"
+        self._error_code = code
+        reason = f"{code}: {why}"
         if self._recoveries >= rec.max_retries:
             self._state = NavState.FAILED
             self._reason = f"{reason} (after {self._recoveries} recoveries)"
