@@ -28,6 +28,7 @@ from schemas import (
     PoseStamped,
 )
 from services.planner import wire
+from services.planner.background import BackgroundPlanner
 from services.planner.core import (
     CollisionMonitor,
     Controller,
@@ -79,6 +80,7 @@ def run(config, node: Node) -> None:
                 event.reply(planner.on_cancel(request, node.clock.now_ns()))
             case Tick(now_ns=now_ns):
                 planner.on_tick(now_ns)
+    planner.background.close()
 
 
 class Planner:
@@ -118,9 +120,10 @@ class Planner:
         controller = Controller(
             self.cfg.controller, self.robot.limits, self.footprint, inflation
         )
+        self.background = BackgroundPlanner(GlobalPlanner(self.cfg.global_planner))
         self.navigator = Navigator(
             self.cfg,
-            GlobalPlanner(self.cfg.global_planner),
+            self.background,
             controller,
             self.robot.limits,
         )

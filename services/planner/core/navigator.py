@@ -86,7 +86,9 @@ class Navigator:
     Parameters
     ----------
     cfg : the ``PlannerConfig`` (global_planner, recovery sections are read).
-    planner, controller : the cores it drives.
+    planner, controller : the cores it drives. ``planner.plan`` may return None
+        for "no new plan yet" (a planner working in the background); the
+        navigator then keeps following the plan it has.
     limits : the base's ``Limits``.
     """
 
@@ -182,9 +184,13 @@ class Navigator:
                 return self._begin_recovery(
                     now_s, velocity, type(exc).__name__, str(exc)
                 )
-            self._plan = new_plan
-            self._planned_at = now_s
-            self.controller.set_plan(new_plan.poses)
+            if new_plan is not None:
+                self._plan = new_plan
+                self._planned_at = now_s
+                self.controller.set_plan(new_plan.poses)
+        if self._plan is None:
+            # The planner is still working on the first plan: wait, stopped.
+            return NavStep(command=self._stop(velocity), status=self.status())
 
         result = self.controller.compute(pose, velocity, local_costmap)
         self._feedback(pose, result.yaw_error_rad)
