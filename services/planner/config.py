@@ -48,9 +48,9 @@ class GlobalCostmapConfig(_Section):
 
 
 class LocalCostmapConfig(_Section):
-    """The rolling window around the robot (``local_costmap_params``)."""
+    """The rolling window around the robot (``local_costmap_params``); it is
+    updated with every scan."""
 
-    update_frequency_hz: Positive = 5.0
     width_m: Positive = 7.0
     height_m: Positive = 7.0
     resolution_m: Positive = 0.05
@@ -77,8 +77,6 @@ class GlobalPlannerConfig(_Section):
     # Seed planner_patience 5 s: give up planning after this long.
     timeout_s: Positive = 5.0
     replan_frequency_hz: Positive = 1.0
-    # Goals inside an obstacle are moved to the nearest free cell within this.
-    goal_search_radius_m: NonNegative = 0.0
 
 
 class ControllerConfig(_Section):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 import uuid
 
 import numpy as np
@@ -120,7 +121,9 @@ class Planner:
         controller = Controller(
             self.cfg.controller, self.robot.limits, self.footprint, inflation
         )
-        self.background = BackgroundPlanner(GlobalPlanner(self.cfg.global_planner))
+        # The planning budget is compute time: the wall clock even in simulation.
+        planner = GlobalPlanner(self.cfg.global_planner, clock=time.monotonic)
+        self.background = BackgroundPlanner(planner)
         self.navigator = Navigator(
             self.cfg,
             self.background,
