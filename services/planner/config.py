@@ -6,7 +6,9 @@ Defaults come from the seed's ``costmap_common_params.yaml``,
 goal tolerances are 5 cm and 3° (the seed ended goals up to ~50° off), the
 controller runs at 20 Hz (the seed's ``controller_frequency`` of 1 Hz is far too
 slow for a 0.7 m/s base), and the local window is 7 × 7 m (the seed's 20 × 10 m
-is larger than the 3 m ``raytrace_range`` it can ever fill). Velocity and
+is larger than the 3 m ``raytrace_range`` it can ever fill). The seed's
+``min_vel_x/y`` 0.3 m/s and ``min_in_place_vel_theta`` 0.5 rad/s are not kept: a
+base that cannot go slower than 0.3 m/s cannot stop within 5 cm. Velocity and
 acceleration limits and the footprint live in the shared ``RobotDescription``.
 """
 
@@ -84,7 +86,9 @@ class ControllerConfig(_Section):
 
     frequency_hz: Positive = 20.0
     sim_time_s: Positive = 1.5
-    sim_steps: Count = 10
+    # One rollout pose per control period: at 0.7 m/s, coarser steps let a
+    # footprint corner clip a door jamb between two checked poses.
+    sim_steps: Count = 30
     vx_samples: Count = 9
     vy_samples: Count = 9
     wz_samples: Count = 9

@@ -161,6 +161,10 @@ class Planner:
             track_unknown_space=self.cfg.global_costmap.track_unknown_space,
         )
         log.info("map %d x %d at %.3f m", grid.width, grid.height, grid.resolution_m)
+        try:
+            self.local.set_static_map(self.global_costmap.static_cost, geometry)
+        except InvalidInput as err:
+            log.warning("local costmap runs without the map: %s", err)
         costmap = self.global_costmap.costmap()
         self.publish_costmap(self.keys.costmap, costmap, grid.stamp_ns)
 

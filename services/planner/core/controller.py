@@ -80,7 +80,7 @@ class Controller:
         self._amax = np.array(
             [limits.acc_lim_x, limits.acc_lim_y, limits.acc_lim_theta]
         )
-        self._outline = footprint.perimeter(spacing_m=0.1)
+        self._outlines: dict[float, np.ndarray] = {}
         self._times = np.linspace(
             cfg.sim_time_s / cfg.sim_steps, cfg.sim_time_s, cfg.sim_steps
         )
@@ -200,15 +200,25 @@ class Controller:
     def collides(self, pose: Pose2D, commands: np.ndarray, costmap: Costmap):
         """Per command (S, 3): does holding it for ``sim_time_s`` hit anything?"""
         poses = rollout(pose, commands, self._times)
-        return collides(costmap, poses, self._outline, self._threshold(costmap)).any(
-            axis=1
-        )
+        outline = self._outline(costmap)
+        hit = collides(costmap, poses, outline, self._threshold(costmap))
+        return hit.any(axis=1)
+
+    def _outline(self, costmap: Costmap) -> np.ndarray:
+        """Outline points half a cell apart: no lethal cell fits between two."""
+        res = costmap.geometry.resolution_m
+        if res not in self._outlines:
+            self._outlines[res] = self._footprint.perimeter(spacing_m=0.5 * res)
+        return self._outlines[res]
 
     def _threshold(self, costmap: Costmap) -> int:
         """The centre cost below which the whole footprint is clear."""
         res = costmap.geometry.resolution_m
         if res not in self._clear_below:
-            reach = self._footprint.circumscribed_radius_m + res * math.sqrt(0.5)
+            # The centre point and the touched point each sit up to half a cell
+            # diagonal from the centres of their cells, whose distance the
+            # inflation measured.
+            reach = self._footprint.circumscribed_radius_m + res * math.sqrt(2.0)
             self._clear_below[res] = int(
                 inflation_cost(np.array(reach), self._inflation)
             )
@@ -232,7 +242,9 @@ class Controller:
 
         poses = rollout(pose, samples, self._times)
         centre = costmap.cost_at(poses[..., 0], poses[..., 1])
-        hit = collides(costmap, poses, self._outline, self._threshold(costmap), centre)
+        hit = collides(
+            costmap, poses, self._outline(costmap), self._threshold(costmap), centre
+        )
         valid = ~hit.any(axis=1)
         if not valid.any():
             return self._result(

@@ -73,6 +73,13 @@ class GlobalCostmap:
         self._snapshot: Costmap | None = None
 
     @property
+    def static_cost(self) -> np.ndarray:
+        """A read-only view of the map's layer (0 free, 254 lethal, 255)."""
+        view = self._static.view()
+        view.setflags(write=False)
+        return view
+
+    @property
     def obstacle_cost(self) -> np.ndarray:
         """A read-only view of the obstacle layer (0 seen free, 254 hit, 255)."""
         return self._obstacles.cost
@@ -122,7 +129,12 @@ class GlobalCostmap:
 
 
 class LocalCostmap:
-    """A rolling window centred on the robot: obstacle layer from scans + inflation."""
+    """A rolling window centred on the robot: obstacle layer from scans + inflation.
+
+    With ``set_static_map`` the map's obstacles are laid under the scans'
+    (the seed ran its local costmap without them, and drove into what its
+    laser had not marked yet); the window's cells then align with the map's.
+    """
 
     def __init__(
         self,
@@ -142,6 +154,9 @@ class LocalCostmap:
         self._rows = max(1, round(height_m / resolution_m))
         self._resolution_m = resolution_m
         self._track_unknown = track_unknown_space
+        self._static: np.ndarray | None = None
+        self._static_geometry: GridGeometry | None = None
+        self._anchor = (0.0, 0.0)
         self._inflation = inflation_for(
             footprint, inflation_radius_m, cost_scaling_factor
         )
@@ -159,8 +174,9 @@ class LocalCostmap:
     def _window(self, center: Pose2D) -> GridGeometry:
         # Origins snap to whole cells of the frame so cells never resample.
         res = self._resolution_m
-        ox = math.floor((center.x - 0.5 * self._cols * res) / res) * res
-        oy = math.floor((center.y - 0.5 * self._rows * res) / res) * res
+        ax, ay = self._anchor
+        ox = ax + math.floor((center.x - 0.5 * self._cols * res - ax) / res) * res
+        oy = ay + math.floor((center.y - 0.5 * self._rows * res - ay) / res) * res
         return GridGeometry(
             resolution_m=res,
             origin_x_m=ox,
@@ -168,6 +184,45 @@ class LocalCostmap:
             rows=self._rows,
             cols=self._cols,
         )
+
+    def set_static_map(self, static_cost: np.ndarray, geometry: GridGeometry) -> None:
+        """Lay the map's lethal cells (``static_layer`` costs) under the scans.
+
+        The map must have the window's resolution; observations so far are
+        dropped, as the window re-aligns to the map's cells.
+        """
+        if not math.isclose(geometry.resolution_m, self._resolution_m):
+            raise InvalidInput(
+                f"static map resolution {geometry.resolution_m} m differs from the "
+                f"local costmap's {self._resolution_m} m"
+            )
+        self._static = static_cost == LETHAL
+        self._static_geometry = geometry
+        self._anchor = (geometry.origin_x_m, geometry.origin_y_m)
+        centre = self.geometry
+        self._obstacles.reset()
+        self._obstacles.geometry = self._window(
+            Pose2D(
+                centre.origin_x_m + 0.5 * centre.cols * self._resolution_m,
+                centre.origin_y_m + 0.5 * centre.rows * self._resolution_m,
+            )
+        )
+        self._master = None
+
+    def _static_window(self) -> np.ndarray | None:
+        """The map's lethal cells under the window (bool), or None."""
+        if self._static is None:
+            return None
+        win, geo = self.geometry, self._static_geometry
+        res = self._resolution_m
+        r0 = round((win.origin_y_m - geo.origin_y_m) / res)
+        c0 = round((win.origin_x_m - geo.origin_x_m) / res)
+        out = np.zeros(win.shape, dtype=bool)
+        rs, re = max(r0, 0), min(r0 + win.rows, geo.rows)
+        cs, ce = max(c0, 0), min(c0 + win.cols, geo.cols)
+        if rs < re and cs < ce:
+            out[rs - r0 : re - r0, cs - c0 : ce - c0] = self._static[rs:re, cs:ce]
+        return out
 
     def update_pose(self, robot_pose: Pose2D) -> None:
         """Recentre the window on the robot, keeping what still overlaps."""
@@ -192,6 +247,9 @@ class LocalCostmap:
             base = self._obstacles.cost.copy()
             if not self._track_unknown:
                 base[base == NO_INFORMATION] = FREE_SPACE
+            static = self._static_window()
+            if static is not None:
+                base[static] = LETHAL
             master = inflate(base, self._resolution_m, self._inflation)
             master.setflags(write=False)
             self._master = master

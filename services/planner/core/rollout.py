@@ -58,7 +58,7 @@ def collides(
     costmap_2d's shortcut: a centre cost of 253 or more (a lethal cell within
     the inscribed radius) collides whatever the outline; a centre cost below
     ``clear_below`` (the inflated cost just beyond the circumscribed radius plus
-    half a cell) cannot; only the poses between are checked along the outline.
+    a cell diagonal) cannot; only the poses between are checked along the outline.
     ``centre`` may pass the centre costs when the caller has them.
     """
     if centre is None:
