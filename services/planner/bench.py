@@ -1,4 +1,4 @@
-"""``mecanav bench planner``: global planning and controller cycle times.
+"""``mecanav bench planner``: planning and controller times, kinematic missions.
 
 Maps are generated office floors (rooms off corridors, 1 m doors, furniture);
 start/goal pairs are drawn with a seeded RNG among free cells far apart.
@@ -14,6 +14,7 @@ import numpy as np
 
 from mecanav.benchmark import Metric, Progress
 from mecanav.robot import RobotDescription
+from services.planner import kinematic
 from services.planner.config import PlannerConfig
 from services.planner.core import (
     Controller,
@@ -22,6 +23,7 @@ from services.planner.core import (
     GlobalPlanner,
     GridGeometry,
     LocalCostmap,
+    NavState,
     Pose2D,
     Scan,
     Velocity,
@@ -193,4 +195,56 @@ def run(progress: Progress) -> dict[str, Metric]:
     metrics["controller_cycle_ms_p95"] = Metric(
         value=float(np.percentile(times, 95)), unit="ms", better="lower"
     )
+    metrics.update(_kinematic_missions(10, cfg, robot, progress))
     return metrics
+
+
+def _kinematic_missions(
+    count: int, cfg: PlannerConfig, robot: RobotDescription, progress: Progress
+) -> dict[str, Metric]:
+    """Planner-only missions: exact base, ideal laser, boxes missing from the map."""
+    rng = np.random.default_rng(11)
+    occ, world = kinematic.office_world(200, RESOLUTION_M, rng, office_map)
+    pairs = kinematic.mission_pairs(world, count, rng, min_m=4.0)
+    results = []
+    for i, (start, goal) in enumerate(pairs):
+        result = kinematic.run_mission(cfg, robot, occ, world, start, goal)
+        progress(
+            f"kinematic mission {i + 1}/{count}: {result.state.value} "
+            f"{result.error_code} {result.final_error_m:.3f} m "
+            f"{math.degrees(result.final_yaw_error_rad):.2f}°"
+        )
+        results.append(result)
+    ok = [r for r in results if r.state is NavState.SUCCEEDED]
+    lower_bound = [r.straight_line_m / robot.limits.max_vel_x for r in ok]
+    return {
+        "kinematic_success_rate": Metric(
+            value=len(ok) / count, unit="", better="higher"
+        ),
+        "kinematic_collisions": Metric(
+            value=float(sum(r.collided for r in results)), unit="", better="lower"
+        ),
+        "kinematic_final_error_median_m": Metric(
+            value=statistics.median(r.final_error_m for r in ok) if ok else math.nan,
+            unit="m",
+            better="lower",
+        ),
+        "kinematic_final_yaw_error_median_deg": Metric(
+            value=statistics.median(
+                abs(math.degrees(r.final_yaw_error_rad)) for r in ok
+            )
+            if ok
+            else math.nan,
+            unit="deg",
+            better="lower",
+        ),
+        "kinematic_time_ratio_vs_straight_line": Metric(
+            value=statistics.median(
+                r.duration_s / b for r, b in zip(ok, lower_bound, strict=True)
+            )
+            if ok
+            else math.nan,
+            unit="",
+            better="lower",
+        ),
+    }
