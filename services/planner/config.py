@@ -36,7 +36,8 @@ class CostmapConfig(_Section):
     raytrace_range_m: Positive = 3.0
     inflation_radius_m: Positive = 0.55
     cost_scaling_factor: NonNegative = 10.0
-    footprint_padding_m: NonNegative = 0.0
+    # costmap_2d's default: the grid cannot resolve contact finer than this.
+    footprint_padding_m: NonNegative = 0.01
     # map_server's occupied_thresh 0.65: map cells at or above this are lethal.
     occupied_threshold: Annotated[int, Meta(ge=1, le=100)] = 65
 

@@ -97,6 +97,7 @@ def run_mission(
 ) -> MissionResult:
     """Drive from ``start`` to ``goal``; the map is what the planner is given."""
     c = cfg.costmap
+    body = Footprint(length_m=robot.footprint.length_m, width_m=robot.footprint.width_m)
     footprint = Footprint(
         length_m=robot.footprint.length_m + 2 * c.footprint_padding_m,
         width_m=robot.footprint.width_m + 2 * c.footprint_padding_m,
@@ -157,7 +158,7 @@ def run_mission(
         velocity = step.command
         u = np.array([[velocity.vx, velocity.vy, velocity.wz]])
         pose = rollout(Pose2D(*pose), u, np.array([dt]))[0, 0]
-        collided |= world.collides(pose, footprint)
+        collided |= world.collides(pose, body)
         t += dt
         k += 1
         if step.status.state in (NavState.SUCCEEDED, NavState.FAILED):
