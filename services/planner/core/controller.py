@@ -197,7 +197,9 @@ class Controller:
     def _valid(self, pose, commands, costmap) -> np.ndarray:
         return ~self.collides(pose, commands, costmap)
 
-    def collides(self, pose: Pose2D, commands: np.ndarray, costmap: Costmap):
+    def collides(
+        self, pose: Pose2D, commands: np.ndarray, costmap: Costmap
+    ) -> np.ndarray:
         """Per command (S, 3): does holding it for ``sim_time_s`` hit anything?"""
         poses = rollout(pose, commands, self._times)
         outline = self._outline(costmap)
