@@ -1,0 +1,158 @@
+"""The planner's configuration: the seed's move_base values (thesis §6.3, Appendix G).
+
+Defaults come from the seed's ``costmap_common_params.yaml``,
+``global_costmap_params.yaml``, ``local_costmap_params.yaml`` and
+``base_local_planner_params.yaml``. Where we differ on purpose the field says why:
+goal tolerances are 5 cm and 3° (the seed ended goals up to ~50° off), the
+controller runs at 20 Hz (the seed's ``controller_frequency`` of 1 Hz is far too
+slow for a 0.7 m/s base), and the local window is 7 × 7 m (the seed's 20 × 10 m
+is larger than the 3 m ``raytrace_range`` it can ever fill). The seed's
+``min_vel_x/y`` 0.3 m/s and ``min_in_place_vel_theta`` 0.5 rad/s are not kept: a
+base that cannot go slower than 0.3 m/s cannot stop within 5 cm. Velocity and
+acceleration limits and the footprint live in the shared ``RobotDescription``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import msgspec
+from msgspec import Meta
+
+Positive = Annotated[float, Meta(gt=0.0)]
+NonNegative = Annotated[float, Meta(ge=0.0)]
+Count = Annotated[int, Meta(ge=1)]
+
+
+class _Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    pass
+
+
+class CostmapConfig(_Section):
+    """Layers shared by the global and local costmaps (``costmap_common_params``)."""
+
+    obstacle_range_m: Positive = 2.5
+    raytrace_range_m: Positive = 3.0
+    inflation_radius_m: Positive = 0.55
+    cost_scaling_factor: NonNegative = 10.0
+    # costmap_2d's default: the grid cannot resolve contact finer than this.
+    footprint_padding_m: NonNegative = 0.01
+    # map_server's occupied_thresh 0.65: map cells at or above this are lethal.
+    occupied_threshold: Annotated[int, Meta(ge=1, le=100)] = 65
+
+
+class GlobalCostmapConfig(_Section):
+    """The map-sized costmap (``global_costmap_params``)."""
+
+    update_frequency_hz: Positive = 1.0
+    # Unknown map cells stay unknown (costmap_2d track_unknown_space).
+    track_unknown_space: bool = True
+
+
+class LocalCostmapConfig(_Section):
+    """The rolling window around the robot (``local_costmap_params``); it is
+    updated with every scan."""
+
+    width_m: Positive = 7.0
+    height_m: Positive = 7.0
+    resolution_m: Positive = 0.05
+    # Cells no beam has seen count as free in the window.
+    track_unknown_space: bool = False
+    publish_frequency_hz: Positive = 1.0
+
+
+class GlobalPlannerConfig(_Section):
+    """Search over the global costmap's cost and the replanning policy."""
+
+    # Both are exact on the graph they search. Measured (bench.py, office maps):
+    # inside the coarse corridor plain Dijkstra is faster than A*, whose
+    # reduced weights and f-bound rounds cost more than they prune there.
+    algorithm: Literal["astar", "dijkstra"] = "dijkstra"
+    # Traversal cost of a step = length · (1 + cost_weight · cost / 252).
+    cost_weight: NonNegative = 3.0
+    allow_unknown: bool = False
+    # Grids above this many cells are searched coarse-to-fine.
+    hierarchical_min_cells: Count = 40_000
+    coarse_factor: Annotated[int, Meta(ge=2, le=32)] = 8
+    corridor_radius_cells: Count = 1
+    smooth: bool = True
+    # Seed planner_patience 5 s: give up planning after this long.
+    timeout_s: Positive = 5.0
+    replan_frequency_hz: Positive = 1.0
+
+
+class ControllerConfig(_Section):
+    """The sampling local controller (replaces TrajectoryPlannerROS)."""
+
+    frequency_hz: Positive = 20.0
+    sim_time_s: Positive = 1.5
+    # One rollout pose per control period: at 0.7 m/s, coarser steps let a
+    # footprint corner clip a door jamb between two checked poses.
+    sim_steps: Count = 30
+    vx_samples: Count = 9
+    vy_samples: Count = 9
+    wz_samples: Count = 9
+    path_distance_bias: NonNegative = 1.0
+    goal_distance_bias: NonNegative = 1.5
+    occdist_scale: NonNegative = 0.3
+    heading_bias: NonNegative = 0.3
+    lookahead_m: Positive = 1.0
+    # Within this distance of the goal the heading term aims at the goal yaw.
+    heading_blend_m: Positive = 1.0
+    # Within this distance the controller drives straight at the goal.
+    final_approach_m: Positive = 0.3
+    # Near the goal speed ≤ gain · error (1/s), so one lagging period cannot
+    # overshoot: gain · period stays well below 1.
+    approach_gain_per_s: Positive = 5.0
+    xy_goal_tolerance_m: Positive = 0.05
+    yaw_goal_tolerance_rad: Positive = math.radians(3.0)
+    latch_xy_goal_tolerance: bool = True
+    # Inside the xy tolerance the robot latches (only rotates) once it moves
+    # slower than this (m/s); it has arrived when it also turns slower (rad/s).
+    stopped_speed: Positive = 0.01
+
+
+class RecoveryConfig(_Section):
+    """What the navigator does when the controller is stuck."""
+
+    escape_vel: Annotated[float, Meta(le=0.0)] = -0.4
+    escape_distance_m: Positive = 0.3
+    max_retries: Annotated[int, Meta(ge=0)] = 3
+    # No progress of this much within the patience counts as stuck.
+    progress_m: Positive = 0.05
+    controller_patience_s: Positive = 2.0
+
+
+class SafetyConfig(_Section):
+    """The collision monitor on the raw scan (independent of the costmaps)."""
+
+    enabled: bool = True
+    # Zones: the footprint grown by these margins on every side.
+    stop_margin_m: NonNegative = 0.05
+    slowdown_margin_m: NonNegative = 0.3
+    slowdown_ratio: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.4
+    # The command is held this long to see whether it closes in on a point.
+    horizon_s: Positive = 0.5
+    horizon_steps: Count = 5
+
+
+class PlannerConfig(_Section):
+    """Everything the planner service reads from the ``[planner]`` TOML section."""
+
+    costmap: CostmapConfig = CostmapConfig()
+    global_costmap: GlobalCostmapConfig = GlobalCostmapConfig()
+    local_costmap: LocalCostmapConfig = LocalCostmapConfig()
+    global_planner: GlobalPlannerConfig = GlobalPlannerConfig()
+    controller: ControllerConfig = ControllerConfig()
+    recovery: RecoveryConfig = RecoveryConfig()
+    safety: SafetyConfig = SafetyConfig()
+    # Seed global_frame /map and robot_base_frame /base_link.
+    global_frame: str = "map"
+    odom_frame: str = "odom"
+    robot_base_frame: str = "base_link"
+    # How stale the robot's pose may be before the planner stops the base.
+    transform_tolerance_s: Positive = 0.3
+    # Display copies of costmaps are downsampled by this factor.
+    display_downsample: Count = 4
+    status_frequency_hz: Positive = 1.0

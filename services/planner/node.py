@@ -1,0 +1,379 @@
+"""The planner node: map, scans and goals in; cmd_vel, plan, costmaps and status out."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import uuid
+
+import numpy as np
+
+from mecanav.runtime import (
+    Call,
+    ExtrapolationError,
+    Node,
+    Sample,
+    Tick,
+    TransformError,
+)
+from mecanav.runtime.tf import to_transform
+from schemas import (
+    CancelRequest,
+    CancelResponse,
+    LaserScan,
+    NavigateToPoseRequest,
+    NavigateToPoseResponse,
+    OccupancyGrid,
+    Odometry,
+    PoseStamped,
+)
+from services.planner import wire
+from services.planner.background import BackgroundPlanner
+from services.planner.core import (
+    CollisionMonitor,
+    Controller,
+    Costmap,
+    Footprint,
+    GlobalCostmap,
+    GlobalPlanner,
+    InvalidInput,
+    LocalCostmap,
+    Navigator,
+    NavState,
+    NavStep,
+    Pose2D,
+    SafetyAction,
+    Velocity,
+    inflation_for,
+)
+from services.planner.core.navigator import TERMINAL
+
+log = logging.getLogger(__name__)
+
+
+def run(config, node: Node) -> None:
+    """Plan and drive to goals until the node stops."""
+    planner = Planner(config, node)
+    keys = node.keys
+    period_s = 1.0 / config.planner.controller.frequency_hz
+    for event in node.inputs(
+        keys.map,
+        keys.scan,
+        keys.odom,
+        keys.goal,
+        keys.navigate,
+        keys.cancel,
+        tick_s=period_s,
+    ):
+        match event:
+            case Sample(message=OccupancyGrid() as grid):
+                planner.on_map(grid)
+            case Sample(message=LaserScan() as scan):
+                planner.on_scan(scan)
+            case Sample(message=Odometry() as odom):
+                planner.on_odom(odom)
+            case Sample(message=PoseStamped() as goal):
+                planner.start(goal.pose.to_2d(), node.clock.now_ns())
+            case Call(request=NavigateToPoseRequest() as request):
+                event.reply(planner.on_navigate(request, node.clock.now_ns()))
+            case Call(request=CancelRequest() as request):
+                event.reply(planner.on_cancel(request, node.clock.now_ns()))
+            case Tick(now_ns=now_ns):
+                planner.on_tick(now_ns)
+    planner.background.close()
+
+
+class Planner:
+    """The node's state: costmaps, the navigator, and what it last published."""
+
+    def __init__(self, config, node: Node) -> None:
+        self.cfg = config.planner
+        self.robot = config.robot
+        self.node = node
+        self.keys = node.keys
+        self.tf = node.transforms(tolerance_s=self.cfg.transform_tolerance_s)
+        # The localizer may publish map -> odom only now and then.
+        self.map_to_odom = node.latest(
+            self.keys.tf(self.cfg.global_frame, self.cfg.odom_frame)
+        )
+        pad = 2.0 * self.cfg.costmap.footprint_padding_m
+        self.footprint = Footprint(
+            length_m=self.robot.footprint.length_m + pad,
+            width_m=self.robot.footprint.width_m + pad,
+        )
+        c = self.cfg.costmap
+        self.local = LocalCostmap(
+            width_m=self.cfg.local_costmap.width_m,
+            height_m=self.cfg.local_costmap.height_m,
+            resolution_m=self.cfg.local_costmap.resolution_m,
+            footprint=self.footprint,
+            obstacle_range_m=c.obstacle_range_m,
+            raytrace_range_m=c.raytrace_range_m,
+            inflation_radius_m=c.inflation_radius_m,
+            cost_scaling_factor=c.cost_scaling_factor,
+            track_unknown_space=self.cfg.local_costmap.track_unknown_space,
+        )
+        self.global_costmap: GlobalCostmap | None = None
+        inflation = inflation_for(
+            self.footprint, c.inflation_radius_m, c.cost_scaling_factor
+        )
+        controller = Controller(
+            self.cfg.controller, self.robot.limits, self.footprint, inflation
+        )
+        # The planning budget is compute time: the wall clock even in simulation.
+        planner = GlobalPlanner(self.cfg.global_planner, clock=time.monotonic)
+        self.background = BackgroundPlanner(planner)
+        self.navigator = Navigator(
+            self.cfg,
+            self.background,
+            controller,
+            self.robot.limits,
+        )
+        self.monitor = CollisionMonitor(self.cfg.safety, self.footprint)
+        self.safety_action = SafetyAction.CLEAR
+        self.velocity = Velocity()
+        self.goal_id = ""
+        self.was_active = False
+        self.last_status = None
+        self.next_status_ns = 0
+        self.next_local_ns = 0
+        self.next_global_ns = 0
+
+    # -- inputs -------------------------------------------------------------
+
+    def on_map(self, grid: OccupancyGrid) -> None:
+        try:
+            geometry = wire.grid_geometry(grid)
+        except InvalidInput as err:
+            log.error("map ignored: %s", err)
+            return
+        c = self.cfg.costmap
+        self.global_costmap = GlobalCostmap(
+            grid.cells_array,
+            geometry,
+            footprint=self.footprint,
+            occupied_threshold=c.occupied_threshold,
+            obstacle_range_m=c.obstacle_range_m,
+            raytrace_range_m=c.raytrace_range_m,
+            inflation_radius_m=c.inflation_radius_m,
+            cost_scaling_factor=c.cost_scaling_factor,
+            track_unknown_space=self.cfg.global_costmap.track_unknown_space,
+        )
+        log.info("map %d x %d at %.3f m", grid.width, grid.height, grid.resolution_m)
+        try:
+            self.local.set_static_map(self.global_costmap.static_cost, geometry)
+        except InvalidInput as err:
+            log.warning("local costmap runs without the map: %s", err)
+        costmap = self.global_costmap.costmap()
+        self.publish_costmap(self.keys.costmap, costmap, grid.stamp_ns)
+
+    def on_odom(self, odom: Odometry) -> None:
+        twist = odom.twist.twist
+        self.velocity = Velocity(twist.linear.x, twist.linear.y, twist.angular.z)
+
+    def on_scan(self, scan: LaserScan) -> None:
+        robot = self.pose(scan.stamp_ns)
+        if robot is None:
+            return
+        laser = self.laser_pose(robot)
+        observation = wire.scan(scan)
+        m = self.robot.laser
+        self.monitor.update(observation, Pose2D(m.x, m.y, m.yaw))
+        self.local.update_pose(robot)
+        self.local.update_scan(observation, laser)
+        if self.global_costmap is not None:
+            self.global_costmap.update_scan(observation, laser)
+
+    def on_navigate(self, request: NavigateToPoseRequest, now_ns: int):
+        if self.global_costmap is None:
+            return NavigateToPoseResponse(
+                ok=False, error_code="NoMap", error="no map received yet on map"
+            )
+        goal = request.goal.pose.to_2d()
+        costmap = self.global_costmap.costmap()
+        cost = costmap.cost_at(np.array([goal.x]), np.array([goal.y]))[0]
+        if cost >= 253:
+            return NavigateToPoseResponse(
+                ok=False,
+                error_code="GoalOccupied",
+                error=(
+                    f"goal ({goal.x:.2f}, {goal.y:.2f}) m has cost {cost} "
+                    "(lethal, inscribed, unknown or outside the map)"
+                ),
+            )
+        goal_id = self.start(
+            goal,
+            now_ns,
+            request.xy_tolerance_m or None,
+            request.yaw_tolerance_rad or None,
+        )
+        return NavigateToPoseResponse(goal_id=goal_id)
+
+    def on_cancel(self, request: CancelRequest, now_ns: int) -> CancelResponse:
+        if request.goal_id and request.goal_id != self.goal_id:
+            return CancelResponse(
+                ok=False,
+                error_code="UnknownGoal",
+                error=(
+                    f"goal {request.goal_id!r} is not the active one ({self.goal_id!r})"
+                ),
+            )
+        self.navigator.cancel()
+        self.finish(now_ns)
+        return CancelResponse()
+
+    def start(self, goal, now_ns: int, xy_tol=None, yaw_tol=None) -> str:
+        self.goal_id = uuid.uuid4().hex[:12]
+        self.navigator.start(
+            Pose2D(goal.x, goal.y, goal.yaw), now_ns / 1e9, xy_tol, yaw_tol
+        )
+        self.was_active = True
+        log.info(
+            "goal %s: (%.2f, %.2f, %.1f°)",
+            self.goal_id,
+            goal.x,
+            goal.y,
+            math.degrees(goal.yaw),
+        )
+        self.publish_status(now_ns)
+        return self.goal_id
+
+    def on_tick(self, now_ns: int) -> None:
+        robot = self.pose(now_ns)
+        active = self.navigator.state not in TERMINAL
+        if robot is None or self.global_costmap is None:
+            if active:
+                self.command(Velocity(), now_ns)
+            return
+        self.local.update_pose(robot)
+        local = self.local.costmap()
+        if active:
+            step = self.navigator.tick(
+                now_s=now_ns / 1e9,
+                pose=robot,
+                velocity=self.velocity,
+                global_costmap=self.global_costmap.costmap(),
+                local_costmap=local,
+            )
+            self.apply(step, now_ns)
+        self.publish_periodic(now_ns, local)
+
+    # -- outputs ------------------------------------------------------------
+
+    def apply(self, step: NavStep, now_ns: int) -> None:
+        if step.clear_local_costmap:
+            self.local.clear()
+        if step.plan is not None:
+            self.node.publish(
+                self.keys.plan, wire.path(step.plan, now_ns, self.cfg.global_frame)
+            )
+        self.command(step.command, now_ns)
+        if step.status.state in TERMINAL:
+            self.finish(now_ns)
+        elif step.status != self.last_status:
+            self.publish_status(now_ns)
+
+    def command(self, velocity: Velocity, now_ns: int) -> None:
+        """Publish ``velocity`` as cmd_vel after the collision monitor."""
+        if self.cfg.safety.enabled:
+            verdict = self.monitor.check(velocity)
+            if verdict.action is not self.safety_action:
+                log.warning("collision monitor: %s", verdict.action.value)
+                self.safety_action = verdict.action
+            velocity = verdict.command
+        self.node.publish(
+            self.keys.cmd_vel, wire.twist(velocity, now_ns, self.cfg.robot_base_frame)
+        )
+
+    def finish(self, now_ns: int) -> None:
+        """Publish the result once when a goal ends (and stop the base)."""
+        if not self.was_active:
+            return
+        self.was_active = False
+        status = self.navigator.status()
+        if status.state is NavState.CANCELLED:
+            self.command(Velocity(), now_ns)
+        error_m, error_yaw = 0.0, 0.0
+        robot = self.pose(now_ns)
+        goal = self.navigator.goal
+        if robot is not None and goal is not None:
+            error_m = math.hypot(goal.x - robot.x, goal.y - robot.y)
+            error_yaw = math.remainder(goal.yaw - robot.yaw, 2.0 * math.pi)
+        self.node.publish(
+            self.keys.nav_result,
+            wire.nav_result(
+                status, self.goal_id, error_m, error_yaw, now_ns, self.cfg.global_frame
+            ),
+        )
+        log.info("goal %s %s %s", self.goal_id, status.state.value, status.reason)
+        self.publish_status(now_ns)
+
+    def publish_status(self, now_ns: int) -> None:
+        status = self.navigator.status()
+        self.last_status = status
+        self.next_status_ns = now_ns + int(1e9 / self.cfg.status_frequency_hz)
+        self.node.publish(
+            self.keys.nav_status,
+            wire.nav_status(
+                status, self.navigator.goal, self.goal_id, now_ns, self.cfg.global_frame
+            ),
+        )
+
+    def publish_periodic(self, now_ns: int, local: Costmap) -> None:
+        if now_ns >= self.next_status_ns:
+            self.publish_status(now_ns)
+        if now_ns >= self.next_local_ns:
+            self.next_local_ns = now_ns + int(
+                1e9 / self.cfg.local_costmap.publish_frequency_hz
+            )
+            self.publish_costmap(self.keys.local_costmap, local, now_ns)
+        if now_ns >= self.next_global_ns and self.global_costmap is not None:
+            self.next_global_ns = now_ns + int(
+                1e9 / self.cfg.global_costmap.update_frequency_hz
+            )
+            self.publish_costmap(
+                self.keys.costmap, self.global_costmap.costmap(), now_ns
+            )
+
+    def publish_costmap(self, topic, costmap: Costmap, now_ns: int) -> None:
+        factor = self.cfg.display_downsample
+        grid = wire.costmap_grid(costmap, factor, now_ns, self.cfg.global_frame)
+        self.node.publish(topic, grid)
+
+    # -- frames -------------------------------------------------------------
+
+    def pose(self, stamp_ns: int) -> Pose2D | None:
+        """The robot in the global frame at ``stamp_ns``, or None (logged).
+
+        When the localizer's map -> odom is older than the lookup tolerance, its
+        newest value is composed with odom -> base_link at ``stamp_ns``.
+        """
+        cfg = self.cfg
+        try:
+            t = self.tf.lookup(cfg.global_frame, cfg.robot_base_frame, stamp_ns)
+        except ExtrapolationError as err:
+            latest = self.map_to_odom.value
+            if latest is None:
+                log.debug("no robot pose: %s", err)
+                return None
+            try:
+                odom_base = self.tf.lookup(
+                    cfg.odom_frame, cfg.robot_base_frame, stamp_ns
+                )
+            except TransformError as err2:
+                log.debug("no robot pose: %s", err2)
+                return None
+            t = to_transform(latest) @ odom_base
+        except TransformError as err:
+            log.debug("no robot pose: %s", err)
+            return None
+        return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
+
+    def laser_pose(self, robot: Pose2D) -> Pose2D:
+        """The laser in the global frame, from the shared robot description."""
+        m = self.robot.laser
+        c, s = math.cos(robot.yaw), math.sin(robot.yaw)
+        return Pose2D(
+            robot.x + c * m.x - s * m.y, robot.y + s * m.x + c * m.y, robot.yaw + m.yaw
+        )
