@@ -142,6 +142,10 @@ class NavStatus(Stamped, frozen=True, kw_only=True):
     distance_remaining_m: float = 0.0
     error_code: str = ""
     message: str = ""
+    recoveries: int = 0
+    """Recovery behaviours run for this goal so far; ``state`` stays
+    ``following`` while one runs (added after ``state``'s values were fixed)."""
+    recovering: bool = False
 
 
 class NavResult(Stamped, frozen=True, kw_only=True):

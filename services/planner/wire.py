@@ -29,8 +29,8 @@ from services.planner.core import (
 )
 from services.planner.core import NavStatus as CoreStatus
 
-# Navigator states as the wire's NavStatus names them (it has no "recovering":
-# a recovering navigation reports "following" with a message saying so).
+# Navigator states as the wire's NavStatus names them: a recovering navigation
+# is "following" with ``recovering`` set (the state's values are fixed).
 WIRE_STATE = {
     NavState.IDLE: "idle",
     NavState.FOLLOWING: "following",
@@ -110,6 +110,8 @@ def nav_status(
         distance_remaining_m=status.distance_remaining_m,
         error_code=status.error_code if status.state is NavState.FAILED else "",
         message=message,
+        recoveries=status.recoveries,
+        recovering=status.state is NavState.RECOVERING,
     )
 
 
