@@ -22,6 +22,8 @@ from mecanav.tools.flags import add_common_flags, config_from_flags
 log = logging.getLogger("mecanav")
 
 BENCHES = ("transport", *SERVICES)
+PI_SERVICES = ("base_driver", "lidar", "imu_bridge", "fusion")
+SIM_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sim.toml"
 
 
 def run_service(name: str, config: MecanavConfig) -> int:
@@ -69,17 +71,27 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run one service in the foreground")
     p.add_argument("service", choices=SERVICES)
     add_common_flags(p)
+    _add_sim_flags(p)
 
     p = sub.add_parser("up", help="start a router and several services locally")
     p.add_argument(
         "services", nargs="*", choices=[[], *SERVICES], help="default: all but sim"
     )
-    p.add_argument("--sim", action="store_true", help="add the simulator, sim time")
+    p.add_argument(
+        "--sim",
+        action="store_true",
+        help="add the simulator, sim time (default: the Pi-side services, "
+        "config/sim.toml)",
+    )
     p.add_argument(
         "--endpoint", default="tcp/127.0.0.1:7447", help="the local router's endpoint"
     )
     p.add_argument("--config", type=Path, help="robot config file (TOML)")
     p.add_argument("--robot", help="robot name, the prefix of every key")
+    _add_sim_flags(p)
+
+    p = sub.add_parser("sim", help="the simulator's built-in worlds")
+    p.add_argument("what", choices=["worlds"], help="list the built-in worlds")
 
     p = sub.add_parser("explore", help="map an unknown world: drive to frontiers")
     p.add_argument(
@@ -127,6 +139,55 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_sim_flags(parser: argparse.ArgumentParser) -> None:
+    sim = parser.add_argument_group("sim (the simulator only)")
+    sim.add_argument("--world", help="built-in world name or world file ([sim] world)")
+    sim.add_argument(
+        "--speed",
+        type=float,
+        help="simulated seconds per wall second, 0 = as fast as possible",
+    )
+    sim.add_argument("--seed", type=int, help="random seed of the run ([sim] seed)")
+
+
+def _sim_argv(args: argparse.Namespace) -> list[str]:
+    """The sim flags that were given, as command-line arguments again."""
+    argv = []
+    for flag in ("world", "speed", "seed"):
+        value = getattr(args, flag)
+        if value is not None:
+            argv += [f"--{flag}", str(value)]
+    return argv
+
+
+def with_sim_flags(config: MecanavConfig, args: argparse.Namespace) -> MecanavConfig:
+    """``config`` with ``--world``, ``--speed`` and ``--seed`` put into ``[sim]``."""
+    given = {
+        flag: getattr(args, flag)
+        for flag in ("world", "speed", "seed")
+        if getattr(args, flag) is not None
+    }
+    if not given:
+        return config
+    try:
+        sim = msgspec.convert(
+            {**msgspec.to_builtins(config.sim), **given}, type(config.sim)
+        )
+    except msgspec.ValidationError as err:
+        raise ConfigError(f"sim flags: {err}") from err
+    return msgspec.structs.replace(config, sim=sim)
+
+
+def list_sim_worlds() -> int:
+    from services.sim.worlds import describe_world, list_worlds
+
+    names = list_worlds()
+    width = max(len(n) for n in names)
+    for name in names:
+        sys.stdout.write(f"{name:<{width}}  {describe_world(name)}\n")
+    return 0
+
+
 def _tool_node(config: MecanavConfig) -> Node:
     return Node("cli", config.zenoh, robot=config.name, sim_time=config.sim_time)
 
@@ -148,21 +209,31 @@ def _dispatch(args: argparse.Namespace) -> int:
     match args.command:
         case "run":
             config = config_from_flags(args)
+            if _sim_argv(args) and args.service != "sim":
+                log.error("--world, --speed and --seed are flags of `run sim` only")
+                return 2
+            config = with_sim_flags(config, args)
             setup_logging(args.service, config.log_level)
             return run_service(args.service, config)
         case "up":
             from mecanav.tools.supervisor import plan, supervise
 
-            names = args.services or [s for s in SERVICES if s != "sim"]
+            if args.sim:
+                names = ["sim", *[n for n in args.services or PI_SERVICES if n != "sim"]]
+            else:
+                names = args.services or [s for s in SERVICES if s != "sim"]
+            config_path = args.config or (SIM_CONFIG if args.sim else None)
             common = []
-            if args.config:
-                common += ["--config", str(args.config)]
+            if config_path:
+                common += ["--config", str(config_path)]
             if args.robot:
                 common += ["--robot", args.robot]
             if args.sim:
-                names = ["sim", *[n for n in names if n != "sim"]]
                 common += ["--sim-time"]
-            return supervise(plan(names, args.endpoint, common))
+            extra = {"sim": _sim_argv(args)}
+            return supervise(plan(names, args.endpoint, common, extra))
+        case "sim":
+            return list_sim_worlds()
         case "explore":
             config = config_from_flags(args)
             if args.budget is not None:

@@ -102,8 +102,18 @@ def supervise(children: list[Child]) -> int:
     return 0
 
 
-def plan(services: list[str], endpoint: str, common_args: list[str]) -> list[Child]:
-    """The router first, then each service connected to it as a client."""
+def plan(
+    services: list[str],
+    endpoint: str,
+    common_args: list[str],
+    extra_args: dict[str, list[str]] | None = None,
+) -> list[Child]:
+    """The router first, then each service connected to it as a client.
+
+    ``extra_args`` adds arguments to the named services only (e.g. the sim's
+    ``--world``).
+    """
+    extra_args = extra_args or {}
     python = [sys.executable, "-m", "mecanav"]
     children = [
         Child("router", [*python, "router", "--listen", endpoint, *common_args])
@@ -121,6 +131,7 @@ def plan(services: list[str], endpoint: str, common_args: list[str]) -> list[Chi
                     "--connect",
                     endpoint,
                     *common_args,
+                    *extra_args.get(name, []),
                 ],
             )
         )

@@ -129,6 +129,9 @@ class WireConfig(_Config):
     # A symlink to the pseudo-terminal carrying the Delta-2A's bytes; the
     # lidar service opens it as it would /dev/ttyUSB0.
     lidar_link: str = "/tmp/mecanav/lidar"
+    # A symlink to the pseudo-terminal of the firmware in the loop; base_driver
+    # opens it as it would the Due's /dev/ttyACM0.
+    firmware_link: str = "/tmp/mecanav/base"
     # HyperIMU: the phone is the UDP client, imu_bridge listens here.
     phone_host: str = "127.0.0.1"
     phone_port: Annotated[int, Meta(ge=1, le=65535)] = 2055
@@ -148,7 +151,8 @@ class SimConfig(_Config):
     world: str = "lab"
     # Fixed step: 100 Hz, the firmware's control and MPU6050 output rate.
     dt_s: Annotated[float, Meta(gt=0.0, le=0.02)] = 0.01
-    speed: Positive = 1.0
+    # Simulated seconds per wall second; 0 runs as fast as the machine can.
+    speed: NonNegative = 1.0
     seed: Annotated[int, Meta(ge=0)] = 0
     # Cells at or above this value are solid in the world's truth.
     solid_min: Annotated[int, Meta(ge=1, le=100)] = 50

@@ -1,11 +1,12 @@
 """Runs the simulated robot and presents its devices to the drivers on their wires.
 
-Delta-2A bytes go to a pseudo-terminal (``[sim.wire] lidar_link``), phone
-samples to UDP as HyperIMU lines (or to Sensor Server WebSocket clients), and
-the node publishes ``sim/truth``, ``sim/collisions`` and the simulated
-``clock``. The wheels are driven by the firmware host library once it is in
-the loop; until then they hold PWM 0, so the robot stands still while the
-sensors stream.
+The firmware host library drives the wheels, stepped once per simulation
+step with the encoder counts and DMP packets; its serial link is a
+pseudo-terminal (``[sim.wire] firmware_link``) for ``base_driver``.
+Delta-2A bytes go to another (``lidar_link``), phone samples to UDP as
+HyperIMU lines (or to Sensor Server WebSocket clients), and the node
+publishes ``sim/truth``, ``sim/collisions`` and the simulated ``clock``
+that nodes started with ``--sim-time`` follow.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from schemas.geometry import (
 
 from .config import SimConfig
 from .core import CollisionEvent, Simulation, StepOutput, hyperimu_line
+from .firmware import FirmwareLoop
 from .wire import Pacer, SensorServerPhone, SerialPty, UdpSender
 from .worlds import load_world
 
@@ -76,21 +78,29 @@ def run(config: MecanavConfig, node: Node) -> None:
     clock_every = max(1, round(1.0 / (wire.clock_rate_hz * sim.dt_s)))
     pwm = np.zeros(4)
     unix_start_ms = time.time_ns() // 1_000_000
-    with SerialPty(wire.lidar_link) as lidar, _phone(cfg) as phone:
+    with (
+        FirmwareLoop(wire.firmware_link) as firmware,
+        SerialPty(wire.lidar_link) as lidar,
+        _phone(cfg) as phone,
+    ):
         log.info(
-            "world %s at %s; lidar on %s (%s); phone as %s; %.1fx real time",
+            "world %s at %s; firmware on %s (%s), lidar on %s (%s); phone as %s; %s",
             loaded.name,
             loaded.start,
+            wire.firmware_link,
+            firmware.slave_name,
             wire.lidar_link,
             lidar.slave_name,
             cfg.phone.source,
-            cfg.speed,
+            f"{cfg.speed:.1f}x real time" if cfg.speed else "as fast as possible",
         )
         pacer = Pacer(cfg.speed, wire.lag_warning_s)
         step = 0
         while not node.stopping:
             out = sim.step(pwm)
             step += 1
+            dmp = None if out.mpu is None else sim.mpu.dmp_packet(out.mpu)
+            pwm = firmware.step(out.stamp_ns, out.encoder_counts, dmp)
             for frame in out.lidar_frames:
                 lidar.write(frame.data)
             if isinstance(phone, SensorServerPhone) and out.phone is not None:
@@ -112,7 +122,17 @@ def run(config: MecanavConfig, node: Node) -> None:
                 node.publish(keys.sim_truth, truth_message(out))
             if step % clock_every == 0:
                 node.publish(keys.clock, Clock(stamp_ns=out.stamp_ns, speed=cfg.speed))
-            if node.wait(pacer.delay_s(sim.t_s)):
+            delay_s = pacer.delay_s(sim.t_s)
+            if delay_s > 0 and node.wait(delay_s):
                 break
-        if lidar.dropped_bytes:
-            log.info("lidar bytes dropped with no reader: %d", lidar.dropped_bytes)
+        log.info(
+            "stopped at %.1f s of simulated time, %.1fx real time on average",
+            sim.t_s,
+            pacer.achieved(sim.t_s),
+        )
+        if lidar.dropped_bytes or firmware.pty.dropped_bytes:
+            log.info(
+                "bytes dropped with no reader: lidar %d, firmware %d",
+                lidar.dropped_bytes,
+                firmware.pty.dropped_bytes,
+            )

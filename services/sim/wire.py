@@ -29,7 +29,8 @@ class SerialPty:
     """A pseudo-terminal standing in for a USB serial device.
 
     The driver opens ``link`` (a symlink to the pty's slave) with pyserial as if
-    it were ``/dev/ttyUSB0``; bytes written here come out there. With nobody
+    it were ``/dev/ttyUSB0``; bytes written here come out there, and what it
+    writes is returned by :meth:`read`. With nobody
     reading, the kernel buffer fills and further bytes are dropped, as a
     device streaming into a closed port loses them.
     """
@@ -45,6 +46,21 @@ class SerialPty:
             self.link.unlink()
         self.link.symlink_to(self.slave_name)
         self.dropped_bytes = 0
+
+    def read(self) -> bytes:
+        """Everything the port's user has written since the last call."""
+        chunks = []
+        while True:
+            try:
+                chunk = os.read(self.master_fd, 4096)
+            except OSError as err:
+                if err.errno not in (errno.EAGAIN, errno.EIO):
+                    raise
+                break
+            if not chunk:
+                break
+            chunks.append(chunk)
+        return b"".join(chunks)
 
     def write(self, data: bytes) -> None:
         """Send ``data`` to whoever has the port open; drop what does not fit."""
@@ -175,7 +191,10 @@ class SensorServerPhone:
 
 
 class Pacer:
-    """Holds simulated time to ``speed`` × wall time, and says when it cannot."""
+    """Holds simulated time to ``speed`` × wall time, and says when it cannot.
+
+    ``speed`` 0 runs as fast as the machine can (no waits, no warnings).
+    """
 
     def __init__(self, speed: float, lag_warning_s: float) -> None:
         self.speed = speed
@@ -185,13 +204,22 @@ class Pacer:
 
     def delay_s(self, sim_s: float) -> float:
         """Wall seconds to wait before simulating past ``sim_s`` (0 when late)."""
+        if self.speed == 0:
+            return 0.0
         now = time.monotonic()
         lag = now - (self._start_wall + sim_s / self.speed)
         if lag > self.lag_warning_s and now - self._warned_at > 10.0:
             self._warned_at = now
             log.warning(
-                "the simulation cannot keep up with %.1fx real time: %.2f s behind",
+                "the simulation cannot keep up with %.1fx real time: %.2f s behind, "
+                "running at %.1fx",
                 self.speed,
                 lag,
+                self.achieved(sim_s),
             )
         return max(0.0, -lag)
+
+    def achieved(self, sim_s: float) -> float:
+        """Simulated seconds per wall second since the start."""
+        wall = time.monotonic() - self._start_wall
+        return sim_s / wall if wall > 0 else 0.0

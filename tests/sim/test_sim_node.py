@@ -54,7 +54,11 @@ def test_node_streams_lidar_phone_truth_and_clock(tmp_path, port):
     link = tmp_path / "lidar"
     cfg = SimConfig(
         speed=2.0,
-        wire=WireConfig(lidar_link=str(link), phone_port=udp.getsockname()[1]),
+        wire=WireConfig(
+            lidar_link=str(link),
+            firmware_link=str(tmp_path / "base"),
+            phone_port=udp.getsockname()[1],
+        ),
     )
     config = MecanavConfig(sim=cfg)
     truth: queue.Queue = queue.Queue()
@@ -101,7 +105,11 @@ def test_node_serves_sensor_server_websocket_clients(tmp_path, port):
     cfg = SimConfig(
         speed=2.0,
         phone=PhoneConfig(source="sensorserver"),
-        wire=WireConfig(lidar_link=str(tmp_path / "lidar"), sensorserver_port=ws_port),
+        wire=WireConfig(
+            lidar_link=str(tmp_path / "lidar"),
+            firmware_link=str(tmp_path / "base"),
+            sensorserver_port=ws_port,
+        ),
     )
     with Node("sim", loopback(listen_port=port)) as sim_node:
         thread = threading.Thread(

@@ -104,6 +104,16 @@ def list_worlds() -> list[str]:
     return sorted(p.stem for p in HERE.glob("*.toml"))
 
 
+def describe_world(name_or_path: str | Path) -> str:
+    """The world file's leading comment, joined into one line."""
+    lines = []
+    for line in world_path(name_or_path).read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        lines.append(line.lstrip("#").strip())
+    return " ".join(lines)
+
+
 def world_path(name_or_path: str | Path) -> Path:
     """A built-in world's file, or the given path when it is a file."""
     path = Path(name_or_path)

@@ -1,0 +1,300 @@
+"""The simulator with the real Pi-side drivers as processes, on loopback, in sim time.
+
+sim (firmware in the loop) + base_driver + lidar + imu_bridge, each its own
+process on private pty paths and ports, at 2× real time; the test's node is
+the Zenoh router and follows the simulator's clock. It drives a scripted
+``cmd_vel`` sequence in simulated time and checks each driver's output
+against ``sim/truth``: wheel odometry within the slip model's error, every
+scan against ray casting from the true pose within the lidar noise model,
+the phone's yaw within its rotation-vector noise.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from mecanav import firmware_host
+from mecanav.config import MecanavConfig, load_config
+from mecanav.runtime import Node, ZenohSettings
+from schemas import ResetOdometryRequest, Twist, TwistStamped, Vector3
+from services.sim.core import wrap_angle
+from services.sim.stack import Stack, stack_config
+from services.sim.worlds import HERE, load_world
+from tests.conftest import free_port
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.timeout(90),
+    pytest.mark.skipif(
+        not firmware_host.library_path().exists(),
+        reason="firmware host library not built (make -C firmware lib)",
+    ),
+]
+
+SPEED = 2.0
+CMD_PERIOD_NS = 50_000_000
+# (vx, vy, wz, seconds): forward, strafe left, turn, diagonal; rest between.
+SCRIPT = (
+    (0.3, 0.0, 0.0, 3.0),
+    (0.0, 0.2, 0.0, 2.0),
+    (0.0, 0.0, 0.5, 2.0),
+    (0.2, -0.15, 0.0, 2.5),
+)
+REST_S = 1.0
+# A world of the lab's map and one box walking across the far end of the room.
+WORLD = f"""
+map = "{HERE / "lab.yaml"}"
+[start]
+x = 1.0
+y = 1.0
+yaw = 0.0
+[[moving_boxes]]
+waypoints = [[5.5, 4.6], [7.0, 4.6]]
+length_m = 0.4
+width_m = 0.3
+speed_m_s = 0.4
+"""
+
+
+class Recorder:
+    """Every message of the checked topics, in arrival order (Zenoh threads)."""
+
+    def __init__(self, node: Node) -> None:
+        self.lock = threading.Lock()
+        self.truth, self.odom, self.scans, self.phone, self.states = [], [], [], [], []
+        self.collisions = []
+        for topic, store in (
+            (node.keys.sim_truth, self.truth),
+            (node.keys.odom_wheel, self.odom),
+            (node.keys.scan, self.scans),
+            (node.keys.imu_phone, self.phone),
+            (node.keys.base_state, self.states),
+            (node.keys.sim_collisions, self.collisions),
+        ):
+            node.subscribe(topic, lambda m, store=store: self._add(store, m))
+
+    def _add(self, store: list, message) -> None:
+        with self.lock:
+            store.append(message)
+
+    def latest(self, store: list):
+        with self.lock:
+            return store[-1] if store else None
+
+
+class Truth:
+    """sim/truth as arrays, interpolated at any stamp (yaw unwrapped)."""
+
+    def __init__(self, messages) -> None:
+        self.t = np.array([m.stamp_ns for m in messages], dtype=float)
+        poses = [m.pose.pose.to_2d() for m in messages]
+        self.x = np.array([p.x for p in poses])
+        self.y = np.array([p.y for p in poses])
+        self.yaw = np.unwrap([p.yaw for p in poses])
+        self.wz = np.array([m.twist.twist.angular.z for m in messages])
+        self.v = np.array(
+            [math.hypot(m.twist.twist.linear.x, m.twist.twist.linear.y) for m in messages]
+        )
+
+    def at(self, stamp_ns):
+        t = np.asarray(stamp_ns, dtype=float)
+        return (
+            np.interp(t, self.t, self.x),
+            np.interp(t, self.t, self.y),
+            np.interp(t, self.t, self.yaw),
+        )
+
+    def speed_near(self, stamp_ns: float, window_ns: float) -> tuple[float, float]:
+        """Largest |v| and |wz| within ``window_ns`` of ``stamp_ns``."""
+        near = np.abs(self.t - stamp_ns) <= window_ns
+        if not near.any():
+            return 0.0, 0.0
+        return float(self.v[near].max()), float(np.abs(self.wz[near]).max())
+
+
+def _wait(what: str, ready, stack: Stack, timeout_s: float = 40.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not ready():
+        dead = stack.dead()
+        if dead:
+            name = next(iter(dead))
+            pytest.fail(f"{name} exited with {dead[name]}:\n{stack.log(name)}")
+        if time.monotonic() > deadline:
+            logs = "\n".join(f"--- {n}\n{stack.log(n)}" for n in stack.services)
+            pytest.fail(f"{what} within {timeout_s} s wall time\n{logs}")
+        time.sleep(0.05)
+
+
+def _drive(node: Node, vx: float, vy: float, wz: float, seconds: float) -> None:
+    """Publish cmd_vel every 50 ms of simulated time for ``seconds`` of it."""
+    pub = node.publisher(node.keys.cmd_vel)
+    cmd = TwistStamped(twist=Twist(linear=Vector3(x=vx, y=vy), angular=Vector3(z=wz)))
+    now = node.clock.now_ns()
+    end = now + round(seconds * 1e9)
+    while now < end:
+        pub.put(cmd)
+        assert node.clock.sleep_until(now + CMD_PERIOD_NS, threading.Event())
+        now = node.clock.now_ns()
+
+
+def _relative(origin, x, y, yaw):
+    """A world pose in the frame of ``origin`` (x, y, yaw)."""
+    ox, oy, oyaw = origin
+    c, s = math.cos(oyaw), math.sin(oyaw)
+    dx, dy = x - ox, y - oy
+    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(yaw - oyaw)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """Run the stack once through the script; every test checks one driver."""
+    run_dir = tmp_path_factory.mktemp("sim_stack")
+    (run_dir / "world.toml").write_text(WORLD)
+    router = f"tcp/127.0.0.1:{free_port()}"
+    config_path = stack_config(
+        run_dir, router, free_port(), world=str(run_dir / "world.toml"), speed=SPEED
+    )
+    settings = ZenohSettings(mode="router", listen=[router], multicast_scouting=False)
+    with Node("test", settings, sim_time=True) as node, Stack(config_path) as stack:
+        rec = Recorder(node)
+        node.publisher(node.keys.cmd_vel)
+        _wait(
+            "base_driver connected, scans and phone samples flowing",
+            lambda: (s := rec.latest(rec.states)) is not None
+            and s.link == "connected"
+            and rec.latest(rec.scans) is not None
+            and rec.latest(rec.phone) is not None,
+            stack,
+        )
+        node.call(node.keys.reset_odometry, ResetOdometryRequest(), timeout_s=5.0)
+        _drive(node, 0.0, 0.0, 0.0, REST_S)
+        origin = rec.latest(rec.truth).pose.pose.to_2d()
+        legs = []
+        for vx, vy, wz, seconds in SCRIPT:
+            _drive(node, vx, vy, wz, seconds)
+            _drive(node, 0.0, 0.0, 0.0, REST_S)
+            legs.append((rec.latest(rec.odom), rec.latest(rec.truth)))
+        assert not stack.dead(), stack.dead()
+        with rec.lock:
+            recorded = {
+                name: list(getattr(rec, name))
+                for name in ("truth", "scans", "phone", "states", "collisions")
+            }
+    return {
+        "config": load_config(config_path),
+        "world": load_world(run_dir / "world.toml"),
+        "origin": (origin.x, origin.y, origin.yaw),
+        "legs": legs,
+        **recorded,
+        "truth": Truth(recorded["truth"]),
+    }
+
+
+def test_wheel_odometry_tracks_the_truth_within_the_slip_models_error(run):
+    """Each leg ends at rest. Odometry counts wheel turns, the ground moved
+    (1 − s) of them: s is 2 % ± 3 % (0.5 s correlation) per wheel, so the
+    position error stays within (|mean| + 3 σ √(2τ/T)) of the path, T the
+    shortest leg, plus 1 cm of quantisation and timing; the heading comes
+    from the DMP (drift ~2e-4 rad/s) and is held to 0.02 rad.
+    """
+    config: MecanavConfig = run["config"]
+    slip = config.sim.slip
+    t_leg = min(seconds for *_, seconds in SCRIPT)
+    per_m = abs(slip.mean) + 3 * slip.std * math.sqrt(2 * slip.correlation_time_s / t_leg)
+    path_m = 0.0
+    previous = (0.0, 0.0)
+    for odom, truth in run["legs"]:
+        t = truth.pose.pose.to_2d()
+        x, y, yaw = _relative(run["origin"], t.x, t.y, t.yaw)
+        path_m += math.hypot(x - previous[0], y - previous[1])
+        previous = (x, y)
+        o = odom.pose.pose.to_2d()
+        error_m = math.hypot(o.x - x, o.y - y)
+        assert error_m < per_m * path_m + 0.01, (error_m, path_m, (o.x, o.y), (x, y))
+        assert abs(wrap_angle(o.yaw - yaw)) < 0.02
+    assert path_m > 1.8  # the robot really drove the script
+    # Slip loses ground: on the first leg (straight ahead) the wheels claim more.
+    odom, truth = run["legs"][0]
+    t = truth.pose.pose.to_2d()
+    assert odom.pose.pose.to_2d().x > _relative(run["origin"], t.x, t.y, t.yaw)[0]
+    states = run["states"]
+    assert all(s.link == "connected" for s in states[-50:])
+    assert not run["collisions"]
+
+
+def test_each_scan_matches_ray_casting_from_the_true_pose(run):
+    """Beam k (laser frame, counter-clockwise) against rays cast from the
+    laser's true pose at the beam's own time. The scan's bins take the
+    nearest return within ±0.5°, and its stamp (arrival of the turn's first
+    frame, batched by 4) can lie up to ~70 ms after the measurement, so each
+    beam is compared with the rays over ±(0.5° + |wz|·70 ms) and accepted
+    within 3 σ(r) = 3 (0.01 + 0.002 r) plus |v|·70 ms. Dropouts (no return)
+    are allowed, but a return where there is nothing is not.
+    """
+    config: MecanavConfig = run["config"]
+    lidar = config.sim.lidar
+    mount = config.robot.laser
+    truth: Truth = run["truth"]
+    world = run["world"].world
+    scans = [s for s in run["scans"] if truth.t[0] <= s.stamp_ns <= truth.t[-1]]
+    assert len(scans) > 40  # ~7 Hz over the script
+    late_s = 0.07
+    fractions = []
+    for scan in scans:
+        ranges = scan.ranges_m.astype(float)
+        n = ranges.shape[0]
+        angles = scan.angle_min + scan.angle_increment * np.arange(n)
+        # Clockwise head: the laser angle a was measured at device angle 2π − a.
+        device = (-angles) % (2 * math.pi)
+        t_beam = scan.stamp_ns - late_s / 2 * 1e9 + device / (2 * math.pi) * (
+            scan.scan_time * 1e9
+        )
+        v, wz = truth.speed_near(scan.stamp_ns, 0.3e9)
+        half = math.radians(0.5) + wz * late_s
+        offsets = np.linspace(-half, half, 5)
+        x, y, yaw = truth.at(t_beam)
+        c, s = np.cos(yaw), np.sin(yaw)
+        ox = x + c * mount.x - s * mount.y
+        oy = y + s * mount.x + c * mount.y
+        cast = np.stack(
+            [
+                world.cast(
+                    ox, oy, yaw + mount.yaw + angles + d, t_beam * 1e-9, 9.0
+                ).range_m
+                for d in offsets
+            ]
+        )
+        lo, hi = cast.min(axis=0), cast.max(axis=0)
+        valid = np.isfinite(ranges)
+        sigma = lidar.range_noise_m + lidar.range_noise_per_m * ranges
+        tol = 3 * sigma + v * late_s
+        ok = (ranges >= lo - tol) & (ranges <= hi + tol)
+        fractions.append(ok[valid].mean())
+        assert valid.sum() > 0.5 * n  # the lab's walls are all in range
+    fractions = np.array(fractions)
+    assert np.median(fractions) > 0.99
+    assert fractions.min() > 0.95, fractions.min()
+
+
+def test_phone_yaw_matches_the_truth_within_its_noise(run):
+    """Rotation-vector noise 5 mrad per axis (σ); stamps mapped from the
+    phone's clock lie within a few 10 ms clock ticks of the truth's, worth
+    |wz|·30 ms."""
+    truth: Truth = run["truth"]
+    noise = run["config"].sim.phone.rotation_noise_rad
+    errors = []
+    for imu in run["phone"]:
+        if not truth.t[0] <= imu.stamp_ns <= truth.t[-1]:
+            continue
+        _, _, yaw = truth.at(imu.stamp_ns)
+        _, wz = truth.speed_near(imu.stamp_ns, 0.05e9)
+        error = abs(wrap_angle(imu.orientation.yaw - float(yaw)))
+        assert error < 6 * noise + wz * 0.03, (imu.stamp_ns, error)
+        errors.append(error)
+    assert len(errors) > 500  # 50 Hz over ~20 s of simulated time
+    assert np.sqrt(np.mean(np.square(errors))) < 2 * noise
