@@ -219,7 +219,10 @@ def _dispatch(args: argparse.Namespace) -> int:
             from mecanav.tools.supervisor import plan, supervise
 
             if args.sim:
-                names = ["sim", *[n for n in args.services or PI_SERVICES if n != "sim"]]
+                names = [
+                    "sim",
+                    *[n for n in args.services or PI_SERVICES if n != "sim"],
+                ]
             else:
                 names = args.services or [s for s in SERVICES if s != "sim"]
             config_path = args.config or (SIM_CONFIG if args.sim else None)

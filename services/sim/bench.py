@@ -3,24 +3,46 @@
 ``speed_sim_only``: the lab world with its moving person, the robot driven
 round the table by a fixed PWM script, every sensor on: lidar ray casting and
 Delta-2A frame encoding, MPU6050 samples and DMP packets, phone samples as
-HyperIMU lines. Median of three runs of 30 simulated seconds.
+HyperIMU lines, and the firmware host library stepped each step when it is
+built (its PWM unused: nobody commands it). In one process, no Zenoh.
+Median of three runs of 30 simulated seconds.
+
+``speed_with_drivers``: ``mecanav run sim`` at ``speed = 0`` (as fast as it
+can) with base_driver, lidar and imu_bridge as processes on loopback, a
+bench node as the Zenoh router sending ``cmd_vel`` every 50 ms of simulated
+time; the simulated clock's advance over 10 wall seconds, once the drivers
+stream. Progress lines say how much of each driver's output arrived per
+simulated second (scans 7/s, odometry 50/s, phone 50/s when they keep up).
 """
 
 from __future__ import annotations
 
 import statistics
+import tempfile
+import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
+from mecanav import firmware_host
 from mecanav.benchmark import Metric, Progress
+from mecanav.runtime import Node, ZenohSettings
+from schemas import Twist, TwistStamped, Vector3
 
 from .config import SimConfig
 from .core import Simulation, hyperimu_line
+from .firmware import wrap_int32
+from .stack import Stack, free_port, stack_config
 from .worlds import load_world
 
 SIM_SECONDS = 30.0
 REPEATS = 3
+DRIVERS_WALL_S = 10.0
+STARTUP_TIMEOUT_S = 60.0
+CMD_PERIOD_NS = 50_000_000
+# (seconds, vx, wz) in sim time for the driven bench: out, back, turn in place.
+CMD_SCRIPT = ((2.0, 0.2, 0.0), (2.0, -0.2, 0.0), (2.0, 0.0, 0.5))
 # (seconds, PWM for wheels 1..4): forward, strafe, turn, forward, reverse.
 SCRIPT = (
     (4.0, (90.0, 90.0, 90.0, 90.0)),
@@ -46,6 +68,7 @@ def run_once(cfg: SimConfig, seconds: float = SIM_SECONDS) -> float:
     lab = load_world("lab", solid_min=cfg.solid_min)
     sim = Simulation(lab.world, lab.start, cfg)
     sensors = cfg.phone.hyperimu_sensors
+    fw = firmware_host.HostFirmware() if firmware_host.library_path().exists() else None
     wire_bytes = 0
     steps = round(seconds / sim.dt_s)
     start = time.perf_counter()
@@ -53,15 +76,112 @@ def run_once(cfg: SimConfig, seconds: float = SIM_SECONDS) -> float:
         out = sim.step(_pwm_at(sim.t_s))
         for frame in out.lidar_frames:
             wire_bytes += len(frame.data)
-        if out.mpu is not None:
-            wire_bytes += len(sim.mpu.dmp_packet(out.mpu))
+        dmp = None if out.mpu is None else sim.mpu.dmp_packet(out.mpu)
+        if dmp is not None:
+            wire_bytes += len(dmp)
+        if fw is not None:
+            fw.step(out.stamp_ns // 1000, wrap_int32(out.encoder_counts), dmp)
+            wire_bytes += len(fw.take_tx())
         if out.phone is not None:
             line = hyperimu_line(out.phone, sensors, unix_ms=out.stamp_ns // 1_000_000)
             wire_bytes += len(line)
     wall = time.perf_counter() - start
+    if fw is not None:
+        fw.close()
     if wire_bytes == 0:
         raise RuntimeError("bench: the simulation produced no sensor bytes")
     return sim.t_s / wall
+
+
+def _command(t_ns: int) -> tuple[float, float]:
+    period = sum(d for d, _, _ in CMD_SCRIPT)
+    t = (t_ns * 1e-9) % period
+    for duration, vx, wz in CMD_SCRIPT:
+        if t < duration:
+            return vx, wz
+        t -= duration
+    return 0.0, 0.0
+
+
+def run_with_drivers(progress: Progress, wall_s: float = DRIVERS_WALL_S) -> float:
+    """Simulated seconds per wall second of the sim with the drivers attached."""
+    with tempfile.TemporaryDirectory(prefix="mecanav-bench-sim-") as tmp:
+        run_dir = Path(tmp)
+        router = f"tcp/127.0.0.1:{free_port()}"
+        config = stack_config(run_dir, router, free_port(), speed=0.0)
+        settings = ZenohSettings(
+            mode="router", listen=[router], multicast_scouting=False
+        )
+        counts = {"scan": 0, "odom": 0, "phone": 0}
+        tripped = {"states": 0, "watchdog": 0}
+        lock = threading.Lock()
+
+        def count(name: str):
+            def add(_message) -> None:
+                with lock:
+                    counts[name] += 1
+
+            return add
+
+        with Node("bench", settings, sim_time=True) as node, Stack(config) as stack:
+            node.subscribe(node.keys.scan, count("scan"))
+            node.subscribe(node.keys.odom_wheel, count("odom"))
+            node.subscribe(node.keys.imu_phone, count("phone"))
+
+            def state(message) -> None:
+                with lock:
+                    tripped["states"] += 1
+                    tripped["watchdog"] += message.watchdog_tripped
+
+            node.subscribe(node.keys.base_state, state)
+            stop = threading.Event()
+            driver = threading.Thread(
+                target=_send_commands,
+                args=(node, stop),
+                daemon=True,
+            )
+            driver.start()
+            deadline = time.monotonic() + STARTUP_TIMEOUT_S
+            while not all(counts.values()):
+                dead = stack.dead()
+                if dead or time.monotonic() > deadline:
+                    stop.set()
+                    name = next(iter(dead), "sim")
+                    raise RuntimeError(
+                        f"bench: the drivers did not stream ({name}):\n"
+                        + stack.log(name)
+                    )
+                time.sleep(0.05)
+            with lock:
+                before = dict(counts)
+                tripped.update(states=0, watchdog=0)
+            sim0, wall0 = node.clock.now_ns(), time.monotonic()
+            time.sleep(wall_s)
+            sim1, wall1 = node.clock.now_ns(), time.monotonic()
+            with lock:
+                after = dict(counts)
+                watchdog = tripped["watchdog"] / max(1, tripped["states"])
+            stop.set()
+            driver.join(2.0)
+        sim_s = (sim1 - sim0) * 1e-9
+        rates = ", ".join(
+            f"{name} {(after[name] - before[name]) / sim_s:.1f}/s" for name in counts
+        )
+        progress(
+            f"with drivers: {sim_s:.1f} sim s in {wall1 - wall0:.1f} s; {rates}; "
+            f"firmware watchdog tripped in {100 * watchdog:.0f} % of base/state"
+        )
+        return sim_s / (wall1 - wall0)
+
+
+def _send_commands(node: Node, stop: threading.Event) -> None:
+    """cmd_vel every 50 ms of simulated time, from the script."""
+    pub = node.publisher(node.keys.cmd_vel)
+    next_ns = node.clock.now_ns()
+    while node.clock.sleep_until(next_ns, stop):
+        vx, wz = _command(node.clock.now_ns())
+        pub.put(TwistStamped(twist=Twist(linear=Vector3(x=vx), angular=Vector3(z=wz))))
+        next_ns = node.clock.now_ns() + CMD_PERIOD_NS
 
 
 def run(progress: Progress) -> dict[str, Metric]:
@@ -70,8 +190,15 @@ def run(progress: Progress) -> dict[str, Metric]:
     for i in range(REPEATS):
         speeds.append(run_once(cfg))
         progress(f"sim only, run {i + 1}/{REPEATS}: {speeds[-1]:.1f}x real time")
-    return {
+    metrics = {
         "speed_sim_only": Metric(
             value=statistics.median(speeds), unit="x", target=20.0, better="higher"
         )
     }
+    if not firmware_host.library_path().exists():
+        progress("with drivers: skipped, the firmware host library is not built")
+        return metrics
+    metrics["speed_with_drivers"] = Metric(
+        value=run_with_drivers(progress), unit="x", target=5.0, better="higher"
+    )
+    return metrics

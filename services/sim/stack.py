@@ -9,6 +9,7 @@ The config is ``config/sim.toml``'s, with those paths and ports replaced.
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 import time
@@ -20,6 +21,13 @@ import msgspec
 REPO = Path(__file__).resolve().parents[2]
 SIM_TOML = REPO / "config" / "sim.toml"
 DRIVERS = ("base_driver", "lidar", "imu_bridge")
+
+
+def free_port() -> int:
+    """A TCP port on loopback that nobody is listening on right now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def stack_config(

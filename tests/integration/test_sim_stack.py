@@ -98,7 +98,10 @@ class Truth:
         self.yaw = np.unwrap([p.yaw for p in poses])
         self.wz = np.array([m.twist.twist.angular.z for m in messages])
         self.v = np.array(
-            [math.hypot(m.twist.twist.linear.x, m.twist.twist.linear.y) for m in messages]
+            [
+                math.hypot(m.twist.twist.linear.x, m.twist.twist.linear.y)
+                for m in messages
+            ]
         )
 
     def at(self, stamp_ns):
@@ -165,10 +168,12 @@ def run(tmp_path_factory):
         node.publisher(node.keys.cmd_vel)
         _wait(
             "base_driver connected, scans and phone samples flowing",
-            lambda: (s := rec.latest(rec.states)) is not None
-            and s.link == "connected"
-            and rec.latest(rec.scans) is not None
-            and rec.latest(rec.phone) is not None,
+            lambda: (
+                (s := rec.latest(rec.states)) is not None
+                and s.link == "connected"
+                and rec.latest(rec.scans) is not None
+                and rec.latest(rec.phone) is not None
+            ),
             stack,
         )
         node.call(node.keys.reset_odometry, ResetOdometryRequest(), timeout_s=5.0)
@@ -205,7 +210,9 @@ def test_wheel_odometry_tracks_the_truth_within_the_slip_models_error(run):
     config: MecanavConfig = run["config"]
     slip = config.sim.slip
     t_leg = min(seconds for *_, seconds in SCRIPT)
-    per_m = abs(slip.mean) + 3 * slip.std * math.sqrt(2 * slip.correlation_time_s / t_leg)
+    per_m = abs(slip.mean) + 3 * slip.std * math.sqrt(
+        2 * slip.correlation_time_s / t_leg
+    )
     path_m = 0.0
     previous = (0.0, 0.0)
     for odom, truth in run["legs"]:
@@ -251,8 +258,10 @@ def test_each_scan_matches_ray_casting_from_the_true_pose(run):
         angles = scan.angle_min + scan.angle_increment * np.arange(n)
         # Clockwise head: the laser angle a was measured at device angle 2π − a.
         device = (-angles) % (2 * math.pi)
-        t_beam = scan.stamp_ns - late_s / 2 * 1e9 + device / (2 * math.pi) * (
-            scan.scan_time * 1e9
+        t_beam = (
+            scan.stamp_ns
+            - late_s / 2 * 1e9
+            + device / (2 * math.pi) * (scan.scan_time * 1e9)
         )
         v, wz = truth.speed_near(scan.stamp_ns, 0.3e9)
         half = math.radians(0.5) + wz * late_s
