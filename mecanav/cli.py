@@ -11,6 +11,7 @@ import importlib
 import logging
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import msgspec
 
@@ -18,6 +19,9 @@ from mecanav.benchmark import report
 from mecanav.config import SERVICES, ConfigError, MecanavConfig, dump_config
 from mecanav.runtime import Node, setup_logging, stop_on_signals
 from mecanav.tools.flags import add_common_flags, config_from_flags
+
+if TYPE_CHECKING:
+    from mecanav.tools.supervisor import Child
 
 log = logging.getLogger("mecanav")
 
@@ -178,6 +182,26 @@ def with_sim_flags(config: MecanavConfig, args: argparse.Namespace) -> MecanavCo
     return msgspec.structs.replace(config, sim=sim)
 
 
+def up_children(args: argparse.Namespace) -> list[Child]:
+    """What ``mecanav up`` starts: with ``--sim``, the sim and the Pi-side
+    services on ``config/sim.toml`` (unless ``--config``), in sim time."""
+    from mecanav.tools.supervisor import plan
+
+    if args.sim:
+        names = ["sim", *[n for n in args.services or PI_SERVICES if n != "sim"]]
+    else:
+        names = args.services or [s for s in SERVICES if s != "sim"]
+    config_path = args.config or (SIM_CONFIG if args.sim else None)
+    common = []
+    if config_path:
+        common += ["--config", str(config_path)]
+    if args.robot:
+        common += ["--robot", args.robot]
+    if args.sim:
+        common += ["--sim-time"]
+    return plan(names, args.endpoint, common, {"sim": _sim_argv(args)})
+
+
 def list_sim_worlds() -> int:
     from services.sim.worlds import describe_world, list_worlds
 
@@ -216,25 +240,9 @@ def _dispatch(args: argparse.Namespace) -> int:
             setup_logging(args.service, config.log_level)
             return run_service(args.service, config)
         case "up":
-            from mecanav.tools.supervisor import plan, supervise
+            from mecanav.tools.supervisor import supervise
 
-            if args.sim:
-                names = [
-                    "sim",
-                    *[n for n in args.services or PI_SERVICES if n != "sim"],
-                ]
-            else:
-                names = args.services or [s for s in SERVICES if s != "sim"]
-            config_path = args.config or (SIM_CONFIG if args.sim else None)
-            common = []
-            if config_path:
-                common += ["--config", str(config_path)]
-            if args.robot:
-                common += ["--robot", args.robot]
-            if args.sim:
-                common += ["--sim-time"]
-            extra = {"sim": _sim_argv(args)}
-            return supervise(plan(names, args.endpoint, common, extra))
+            return supervise(up_children(args))
         case "sim":
             return list_sim_worlds()
         case "explore":

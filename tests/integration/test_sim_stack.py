@@ -184,6 +184,10 @@ def run(tmp_path_factory):
             _drive(node, vx, vy, wz, seconds)
             _drive(node, 0.0, 0.0, 0.0, REST_S)
             legs.append((rec.latest(rec.odom), rec.latest(rec.truth)))
+        # Backwards, then silence: base_driver's own cmd_vel timeout stops it.
+        _drive(node, -0.3, 0.0, 0.0, 1.0)
+        last_cmd_ns = node.clock.now_ns()
+        assert node.clock.sleep_until(last_cmd_ns + 1_500_000_000, threading.Event())
         assert not stack.dead(), stack.dead()
         with rec.lock:
             recorded = {
@@ -195,6 +199,7 @@ def run(tmp_path_factory):
         "world": load_world(run_dir / "world.toml"),
         "origin": (origin.x, origin.y, origin.yaw),
         "legs": legs,
+        "last_cmd_ns": last_cmd_ns,
         **recorded,
         "truth": Truth(recorded["truth"]),
     }
@@ -232,6 +237,25 @@ def test_wheel_odometry_tracks_the_truth_within_the_slip_models_error(run):
     states = run["states"]
     assert all(s.link == "connected" for s in states[-50:])
     assert not run["collisions"]
+
+
+def test_the_drivers_timeouts_run_on_simulated_time(run):
+    """At 2× real time: base_driver re-sends commands every 50 ms of sim time,
+    so the firmware's 300 ms watchdog never trips once connected; when
+    cmd_vel stops, the driver's 0.5 s timeout (on its sim clock) commands
+    zero, and the robot stops 0.5 s + a tick + the ramp down later in sim
+    time, not 0.5 s of wall time (1 s of sim time) later.
+    """
+    connected = [s for s in run["states"] if s.link == "connected"]
+    # Tripped from boot until the first command (firmware README), never after.
+    armed = next(i for i, s in enumerate(connected) if not s.watchdog_tripped)
+    assert not any(s.watchdog_tripped for s in connected[armed:])
+    truth: Truth = run["truth"]
+    after = (truth.t > run["last_cmd_ns"]) & (truth.v < 0.005)
+    stopped_s = (truth.t[after][0] - run["last_cmd_ns"]) * 1e-9
+    assert 0.45 < stopped_s < 0.8, stopped_s
+    final = [s for s in connected if s.stamp_ns > run["last_cmd_ns"] + 1e9]
+    assert final and all(s.targets_mps == (0.0, 0.0, 0.0, 0.0) for s in final)
 
 
 def test_each_scan_matches_ray_casting_from_the_true_pose(run):
