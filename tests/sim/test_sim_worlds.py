@@ -9,8 +9,9 @@ import msgspec
 import numpy as np
 import pytest
 
+from mecanav.robot import RobotDescription
 from services.sim.config import SimConfig
-from services.sim.core import Pose2, Simulation
+from services.sim.core import Pose2, Simulation, World, footprint_samples
 from services.sim.worlds import WorldFileError, list_worlds, load_world
 from services.sim.worlds.generate import generate
 
@@ -152,3 +153,29 @@ def test_truth_occupancy_adds_obstacles_and_follows_the_moving_box():
     # A 1.0 x 0.5 m box covers 20 x 10 cells; the map itself is untouched.
     assert (at0 == 100).sum() == 200 + 100
     assert (world.grid.cells == 100).sum() == 0
+
+
+@pytest.mark.parametrize("name", list_worlds())
+def test_moving_obstacles_never_run_over_a_robot_at_its_start(name):
+    """A robot that stands still at the start is never hit (one full cycle of
+    every mover, every 0.1 s), and the movers stay clear of the map's walls."""
+    loaded = load_world(name)
+    world = loaded.world
+    fp = RobotDescription().footprint
+    samples = footprint_samples(fp.length_m, fp.width_m, 0.025)
+    cycle_s = max((m._cum[-1] / m.speed_m_s for m in world.moving), default=0.0)
+    for t in np.arange(0.0, cycle_s, 0.1):
+        contact = world.footprint_contact(
+            loaded.start, fp.length_m, fp.width_m, t, samples
+        )
+        assert contact is None, (t, contact)
+    walls = World(loaded.grid)  # the map alone: a mover as if it were a robot
+    for mover in world.moving:
+        box = footprint_samples(mover.length_m, mover.width_m, 0.025)
+        x, y = mover.centres_at(np.arange(0.0, cycle_s, 0.1))
+        for cx, cy in zip(x.tolist(), y.tolist(), strict=True):
+            pose = Pose2(x=cx, y=cy, yaw=mover.yaw)
+            contact = walls.footprint_contact(
+                pose, mover.length_m, mover.width_m, 0.0, box
+            )
+            assert contact is None, (name, cx, cy)
