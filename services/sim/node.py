@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from mecanav.config import MecanavConfig
+from mecanav.firmware_host import LibraryNotBuilt
 from mecanav.runtime import Node
 from schemas import Clock, Collision, Odometry, Pose2D
 from schemas.geometry import (
@@ -78,8 +79,13 @@ def run(config: MecanavConfig, node: Node) -> None:
     clock_every = max(1, round(1.0 / (wire.clock_rate_hz * sim.dt_s)))
     pwm = np.zeros(4)
     unix_start_ms = time.time_ns() // 1_000_000
+    try:
+        firmware = FirmwareLoop(wire.firmware_link)
+    except LibraryNotBuilt as err:
+        log.error("%s: the simulator runs the real firmware", err)
+        raise SystemExit(2) from err
     with (
-        FirmwareLoop(wire.firmware_link) as firmware,
+        firmware,
         SerialPty(wire.lidar_link) as lidar,
         _phone(cfg) as phone,
     ):
@@ -101,8 +107,8 @@ def run(config: MecanavConfig, node: Node) -> None:
             step += 1
             dmp = None if out.mpu is None else sim.mpu.dmp_packet(out.mpu)
             pwm = firmware.step(out.stamp_ns, out.encoder_counts, dmp)
-            for frame in out.lidar_frames:
-                lidar.write(frame.data)
+            if out.lidar_frames:
+                lidar.write(b"".join(frame.data for frame in out.lidar_frames))
             if isinstance(phone, SensorServerPhone) and out.phone is not None:
                 phone.send(out.phone, timestamp_ns=out.stamp_ns)
             elif out.phone is not None:
