@@ -80,6 +80,7 @@ def test_node_streams_lidar_phone_truth_and_clock(tmp_path, port):
         thread.start()
         try:
             _wait_for(link)
+            _wait_for(tmp_path / "base")  # the firmware in the loop's pty
             with serial.Serial(str(link), 230400, timeout=0.5) as port_:
                 frame = _read_one_frame(port_)
             assert frame[4:6] == b"\x61\xad" and len(frame) == 8 + 5 + 3 * 23 + 2
@@ -95,7 +96,7 @@ def test_node_streams_lidar_phone_truth_and_clock(tmp_path, port):
             thread.join(5.0)
             udp.close()
     assert not thread.is_alive()
-    assert not link.exists()
+    assert not link.exists() and not (tmp_path / "base").exists()
 
 
 @pytest.mark.timeout(60)
