@@ -10,9 +10,10 @@ Median of three runs of 30 simulated seconds.
 ``speed_with_drivers``: ``mecanav run sim`` at ``speed = 0`` (as fast as it
 can) with base_driver, lidar and imu_bridge as processes on loopback, a
 bench node as the Zenoh router sending ``cmd_vel`` every 50 ms of simulated
-time; the simulated clock's advance over 10 wall seconds, once the drivers
-stream. Progress lines say how much of each driver's output arrived per
-simulated second (scans 7/s, odometry 50/s, phone 50/s when they keep up).
+time; the simulated clock's advance over three windows of 4 wall seconds
+(median), once the drivers stream. Progress lines say how much of each
+driver's output arrived per simulated second (scans 7/s, odometry 50/s,
+phone 50/s when they keep up) and how often the firmware's watchdog tripped.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from .worlds import load_world
 
 SIM_SECONDS = 30.0
 REPEATS = 3
-DRIVERS_WALL_S = 10.0
+DRIVERS_WALL_S = 4.0
 STARTUP_TIMEOUT_S = 60.0
 CMD_PERIOD_NS = 50_000_000
 # (seconds, vx, wz) in sim time for the driven bench: out, back, turn in place.
@@ -103,8 +104,39 @@ def _command(t_ns: int) -> tuple[float, float]:
     return 0.0, 0.0
 
 
+class _Outputs:
+    """Counts what the drivers publish (Zenoh threads) between two reads."""
+
+    def __init__(self, node: Node) -> None:
+        self._lock = threading.Lock()
+        self.counts = {"scan": 0, "odom": 0, "phone": 0, "state": 0, "watchdog": 0}
+        for name, topic in (
+            ("scan", node.keys.scan),
+            ("odom", node.keys.odom_wheel),
+            ("phone", node.keys.imu_phone),
+            ("state", node.keys.base_state),
+        ):
+            node.subscribe(topic, lambda m, name=name: self._add(name, m))
+
+    def _add(self, name: str, message) -> None:
+        with self._lock:
+            self.counts[name] += 1
+            if name == "state":
+                self.counts["watchdog"] += message.watchdog_tripped
+
+    def take(self) -> dict[str, int]:
+        """The counts since the last call."""
+        with self._lock:
+            counts = dict(self.counts)
+            self.counts = dict.fromkeys(counts, 0)
+        return counts
+
+
 def run_with_drivers(progress: Progress, wall_s: float = DRIVERS_WALL_S) -> float:
-    """Simulated seconds per wall second of the sim with the drivers attached."""
+    """Simulated seconds per wall second of the sim with the drivers attached.
+
+    The median over ``REPEATS`` consecutive windows of ``wall_s`` each.
+    """
     with tempfile.TemporaryDirectory(prefix="mecanav-bench-sim-") as tmp:
         run_dir = Path(tmp)
         router = f"tcp/127.0.0.1:{free_port()}"
@@ -112,66 +144,59 @@ def run_with_drivers(progress: Progress, wall_s: float = DRIVERS_WALL_S) -> floa
         settings = ZenohSettings(
             mode="router", listen=[router], multicast_scouting=False
         )
-        counts = {"scan": 0, "odom": 0, "phone": 0}
-        tripped = {"states": 0, "watchdog": 0}
-        lock = threading.Lock()
-
-        def count(name: str):
-            def add(_message) -> None:
-                with lock:
-                    counts[name] += 1
-
-            return add
-
         with Node("bench", settings, sim_time=True) as node, Stack(config) as stack:
-            node.subscribe(node.keys.scan, count("scan"))
-            node.subscribe(node.keys.odom_wheel, count("odom"))
-            node.subscribe(node.keys.imu_phone, count("phone"))
-
-            def state(message) -> None:
-                with lock:
-                    tripped["states"] += 1
-                    tripped["watchdog"] += message.watchdog_tripped
-
-            node.subscribe(node.keys.base_state, state)
+            outputs = _Outputs(node)
             stop = threading.Event()
-            driver = threading.Thread(
-                target=_send_commands,
-                args=(node, stop),
-                daemon=True,
+            commands = threading.Thread(
+                target=_send_commands, args=(node, stop), daemon=True
             )
-            driver.start()
-            deadline = time.monotonic() + STARTUP_TIMEOUT_S
-            while not all(counts.values()):
-                dead = stack.dead()
-                if dead or time.monotonic() > deadline:
-                    stop.set()
-                    name = next(iter(dead), "sim")
-                    raise RuntimeError(
-                        f"bench: the drivers did not stream ({name}):\n"
-                        + stack.log(name)
-                    )
-                time.sleep(0.05)
-            with lock:
-                before = dict(counts)
-                tripped.update(states=0, watchdog=0)
-            sim0, wall0 = node.clock.now_ns(), time.monotonic()
-            time.sleep(wall_s)
-            sim1, wall1 = node.clock.now_ns(), time.monotonic()
-            with lock:
-                after = dict(counts)
-                watchdog = tripped["watchdog"] / max(1, tripped["states"])
-            stop.set()
-            driver.join(2.0)
-        sim_s = (sim1 - sim0) * 1e-9
-        rates = ", ".join(
-            f"{name} {(after[name] - before[name]) / sim_s:.1f}/s" for name in counts
-        )
-        progress(
-            f"with drivers: {sim_s:.1f} sim s in {wall1 - wall0:.1f} s; {rates}; "
-            f"firmware watchdog tripped in {100 * watchdog:.0f} % of base/state"
-        )
-        return sim_s / (wall1 - wall0)
+            commands.start()
+            try:
+                _wait_for_streams(outputs, stack)
+                speeds = [
+                    _window(node, outputs, wall_s, progress, i) for i in range(REPEATS)
+                ]
+            finally:
+                stop.set()
+                commands.join(2.0)
+    return statistics.median(speeds)
+
+
+def _wait_for_streams(outputs: _Outputs, stack: Stack) -> None:
+    seen = dict.fromkeys(("scan", "odom", "phone"), 0)
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    while not all(seen.values()):
+        dead = stack.dead()
+        if dead or time.monotonic() > deadline:
+            name = next(iter(dead), "sim")
+            raise RuntimeError(
+                f"bench: the drivers did not stream ({name}):\n{stack.log(name)}"
+            )
+        for name, n in outputs.take().items():
+            if name in seen:
+                seen[name] += n
+        time.sleep(0.05)
+
+
+def _window(
+    node: Node, outputs: _Outputs, wall_s: float, progress: Progress, index: int
+) -> float:
+    """One measuring window: the sim clock's advance over ``wall_s``."""
+    outputs.take()
+    sim0, wall0 = node.clock.now_ns(), time.monotonic()
+    time.sleep(wall_s)
+    sim1, wall1 = node.clock.now_ns(), time.monotonic()
+    got = outputs.take()
+    sim_s = (sim1 - sim0) * 1e-9
+    rates = ", ".join(f"{k} {got[k] / sim_s:.1f}/s" for k in ("scan", "odom", "phone"))
+    watchdog = 100 * got["watchdog"] / max(1, got["state"])
+    speed = sim_s / (wall1 - wall0)
+    progress(
+        f"with drivers, run {index + 1}/{REPEATS}: {speed:.1f}x real time; {rates} "
+        f"of simulated time; firmware watchdog tripped in {watchdog:.0f} % of "
+        "base/state"
+    )
+    return speed
 
 
 def _send_commands(node: Node, stop: threading.Event) -> None:
