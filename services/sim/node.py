@@ -29,7 +29,7 @@ from schemas.geometry import (
 )
 
 from .config import SimConfig
-from .core import CollisionEvent, Simulation, StepOutput, hyperimu_line
+from .core import CollisionEvent, ImuSample, Simulation, StepOutput, hyperimu_line
 from .firmware import FirmwareLoop
 from .wire import Pacer, SensorServerPhone, SerialPty, UdpSender
 from .worlds import load_world
@@ -67,6 +67,28 @@ def _phone(cfg: SimConfig) -> UdpSender | SensorServerPhone:
     if cfg.phone.source == "sensorserver":
         return SensorServerPhone(wire.sensorserver_host, wire.sensorserver_port)
     return UdpSender(wire.phone_host, wire.phone_port)
+
+
+def _send_phone(
+    phone: UdpSender | SensorServerPhone,
+    sample: ImuSample,
+    cfg: SimConfig,
+    unix_start_ms: int,
+) -> None:
+    """One phone sample as the app sends it; HyperIMU stamps are the phone's
+    Unix clock, which starts at the sim's start and runs with simulated time."""
+    if isinstance(phone, SensorServerPhone):
+        phone.send(sample, timestamp_ns=sample.stamp_ns)
+        return
+    unix_ms = unix_start_ms + sample.stamp_ns // 1_000_000
+    phone.send(
+        hyperimu_line(
+            sample,
+            cfg.phone.hyperimu_sensors,
+            unix_ms=unix_ms if cfg.phone.hyperimu_timestamp else None,
+            line_end=cfg.phone.hyperimu_line_end,
+        )
+    )
 
 
 def run(config: MecanavConfig, node: Node) -> None:
@@ -109,18 +131,8 @@ def run(config: MecanavConfig, node: Node) -> None:
             pwm = firmware.step(out.stamp_ns, out.encoder_counts, dmp)
             if out.lidar_frames:
                 lidar.write(b"".join(frame.data for frame in out.lidar_frames))
-            if isinstance(phone, SensorServerPhone) and out.phone is not None:
-                phone.send(out.phone, timestamp_ns=out.stamp_ns)
-            elif out.phone is not None:
-                unix_ms = unix_start_ms + out.stamp_ns // 1_000_000
-                phone.send(
-                    hyperimu_line(
-                        out.phone,
-                        cfg.phone.hyperimu_sensors,
-                        unix_ms=unix_ms if cfg.phone.hyperimu_timestamp else None,
-                        line_end=cfg.phone.hyperimu_line_end,
-                    )
-                )
+            if out.phone is not None:
+                _send_phone(phone, out.phone, cfg, unix_start_ms)
             if out.collision is not None:
                 log.info("collision with %s", out.collision.kind)
                 node.publish(keys.sim_collisions, collision_message(out.collision))
