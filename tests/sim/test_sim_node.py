@@ -12,11 +12,17 @@ import time
 import pytest
 import serial
 
+from mecanav import firmware_host
 from mecanav.config import MecanavConfig
 from mecanav.runtime import Node
 from services.sim.config import PhoneConfig, SimConfig, WireConfig
 from services.sim.node import run
 from tests.conftest import loopback
+
+pytestmark = pytest.mark.skipif(
+    not firmware_host.library_path().exists(),
+    reason="the sim node runs the firmware host library (make -C firmware lib)",
+)
 
 
 def _wait_for(path, timeout_s: float = 5.0) -> None:
@@ -54,7 +60,11 @@ def test_node_streams_lidar_phone_truth_and_clock(tmp_path, port):
     link = tmp_path / "lidar"
     cfg = SimConfig(
         speed=2.0,
-        wire=WireConfig(lidar_link=str(link), phone_port=udp.getsockname()[1]),
+        wire=WireConfig(
+            lidar_link=str(link),
+            firmware_link=str(tmp_path / "base"),
+            phone_port=udp.getsockname()[1],
+        ),
     )
     config = MecanavConfig(sim=cfg)
     truth: queue.Queue = queue.Queue()
@@ -70,6 +80,7 @@ def test_node_streams_lidar_phone_truth_and_clock(tmp_path, port):
         thread.start()
         try:
             _wait_for(link)
+            _wait_for(tmp_path / "base")  # the firmware in the loop's pty
             with serial.Serial(str(link), 230400, timeout=0.5) as port_:
                 frame = _read_one_frame(port_)
             assert frame[4:6] == b"\x61\xad" and len(frame) == 8 + 5 + 3 * 23 + 2
@@ -85,7 +96,7 @@ def test_node_streams_lidar_phone_truth_and_clock(tmp_path, port):
             thread.join(5.0)
             udp.close()
     assert not thread.is_alive()
-    assert not link.exists()
+    assert not link.exists() and not (tmp_path / "base").exists()
 
 
 @pytest.mark.timeout(60)
@@ -101,7 +112,11 @@ def test_node_serves_sensor_server_websocket_clients(tmp_path, port):
     cfg = SimConfig(
         speed=2.0,
         phone=PhoneConfig(source="sensorserver"),
-        wire=WireConfig(lidar_link=str(tmp_path / "lidar"), sensorserver_port=ws_port),
+        wire=WireConfig(
+            lidar_link=str(tmp_path / "lidar"),
+            firmware_link=str(tmp_path / "base"),
+            sensorserver_port=ws_port,
+        ),
     )
     with Node("sim", loopback(listen_port=port)) as sim_node:
         thread = threading.Thread(
