@@ -72,6 +72,9 @@ class Stack:
         Children (and ``node``) follow the simulator's clock.
     start_timeout_s:
         How long the services get to come alive.
+    own_router:
+        Make ``node`` the router instead of starting a router process (one
+        process fewer on a small machine).
     """
 
     def __init__(
@@ -83,6 +86,7 @@ class Stack:
         sim_time: bool = False,
         start_timeout_s: float = 60.0,
         clock: Clock | None = None,
+        own_router: bool = False,
     ) -> None:
         self.parts = parts
         self.log_dir = Path(log_dir)
@@ -93,6 +97,7 @@ class Stack:
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self._clock = clock
+        self.own_router = own_router
         self._children: dict[str, subprocess.Popen] = {}
         self._logs: dict[str, object] = {}
         self.node: Node | None = None
@@ -129,47 +134,58 @@ class Stack:
         self.stop()
 
     def start(self) -> None:
-        self._spawn("router", ["router", "--listen", self.endpoint, *self._common()])
+        if self.own_router:
+            self.node = self._open_node(
+                ZenohSettings(
+                    mode="router", listen=[self.endpoint], multicast_scouting=False
+                )
+            )
+            self.node.__enter__()
+        else:
+            self._spawn(
+                "router", ["router", "--listen", self.endpoint, *self._common()]
+            )
         for part in self.parts:
             self._spawn(
                 part.service,
                 [
-                    "run",
-                    part.service,
-                    "--mode",
-                    "client",
-                    "--connect",
-                    self.endpoint,
-                    *self._common(),
-                    *part.args,
+                    "run", part.service, "--mode", "client", "--connect", self.endpoint,
+                    *self._common(), *part.args,
                 ],
-            )
-        settings = ZenohSettings(
-            mode="client",
-            connect=[self.endpoint],
-            multicast_scouting=False,
-            connect_timeout_s=2.0,
-        )
-        self.node = Node(
+            )  # fmt: skip
+        deadline = time.monotonic() + self.start_timeout_s
+        if not self.own_router:
+            self._join_router(deadline)
+        self.wait_alive([p.service for p in self.parts], deadline)
+
+    def _open_node(self, settings: ZenohSettings) -> Node:
+        return Node(
             "stack",
             settings,
             robot=self.robot,
             sim_time=self.sim_time,
             clock=self._clock,
         )
-        deadline = time.monotonic() + self.start_timeout_s
+
+    def _join_router(self, deadline: float) -> None:
+        self.node = self._open_node(
+            ZenohSettings(
+                mode="client",
+                connect=[self.endpoint],
+                multicast_scouting=False,
+                connect_timeout_s=2.0,
+            )
+        )
         last_error: Exception | None = None
         while time.monotonic() < deadline:
             self.check()
             try:
                 self.node.__enter__()
-                break
+                return
             except ConnectionError as err:  # the router is not listening yet
                 last_error = err
                 time.sleep(0.2)
-        else:
-            raise StackError(f"could not join the stack's router: {last_error}")
-        self.wait_alive([p.service for p in self.parts], deadline)
+        raise StackError(f"could not join the stack's router: {last_error}")
 
     def wait_alive(self, services: list[str], deadline: float) -> None:
         """Block until every service's liveliness token is up."""
@@ -183,14 +199,22 @@ class Stack:
                 return
             if time.monotonic() > deadline:
                 names = sorted(m.rsplit("/", 1)[1] for m in missing)
-                logs = "\n".join(
-                    f"--- {n}.log ---\n{tail(self.log_dir / f'{n}.log')}" for n in names
-                )
+                logs = "\n".join(f"--- {n}.log ---\n{self.log(n)}" for n in names)
                 raise StackError(
                     f"not alive after {self.start_timeout_s:.0f} s: "
                     f"{', '.join(names)}\n{logs}"
                 )
             time.sleep(0.2)
+
+    def log(self, service: str, lines: int = 30) -> str:
+        """The end of ``service``'s log."""
+        return tail(self.log_dir / f"{service}.log", lines)
+
+    def logs(self) -> str:
+        """The end of every service's log, for a failure message."""
+        return "\n".join(
+            f"--- {p.service}.log ---\n{self.log(p.service)}" for p in self.parts
+        )
 
     def check(self) -> None:
         """Raise ``StackError`` if any child has exited."""
@@ -199,7 +223,7 @@ class Stack:
             if code is not None:
                 raise StackError(
                     f"{name} exited with code {code}\n--- {name}.log ---\n"
-                    f"{tail(self.log_dir / f'{name}.log')}"
+                    f"{self.log(name)}"
                 )
 
     def stop(self, grace_s: float = 10.0) -> None:

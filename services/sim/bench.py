@@ -28,13 +28,14 @@ import numpy as np
 
 from mecanav import firmware_host
 from mecanav.benchmark import Metric, Progress
-from mecanav.runtime import Node, ZenohSettings
+from mecanav.runtime import Node
+from mecanav.stack import Part, Stack, free_port
 from schemas import Twist, TwistStamped, Vector3
 
 from .config import SimConfig
 from .core import Simulation, hyperimu_line
 from .firmware import wrap_int32
-from .stack import Stack, free_port, stack_config
+from .run_config import DRIVERS, run_config
 from .worlds import load_world
 
 SIM_SECONDS = 30.0
@@ -139,12 +140,12 @@ def run_with_drivers(progress: Progress, wall_s: float = DRIVERS_WALL_S) -> floa
     """
     with tempfile.TemporaryDirectory(prefix="mecanav-bench-sim-") as tmp:
         run_dir = Path(tmp)
-        router = f"tcp/127.0.0.1:{free_port()}"
-        config = stack_config(run_dir, router, free_port(), speed=0.0)
-        settings = ZenohSettings(
-            mode="router", listen=[router], multicast_scouting=False
-        )
-        with Node("bench", settings, sim_time=True) as node, Stack(config) as stack:
+        config = run_config(run_dir, free_port(), speed=0.0)
+        parts = [Part(service) for service in ("sim", *DRIVERS)]
+        with Stack(
+            parts, log_dir=run_dir, config=config, sim_time=True, own_router=True
+        ) as stack:
+            node = stack.node
             outputs = _Outputs(node)
             stop = threading.Event()
             commands = threading.Thread(
@@ -166,12 +167,9 @@ def _wait_for_streams(outputs: _Outputs, stack: Stack) -> None:
     seen = dict.fromkeys(("scan", "odom", "phone"), 0)
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
     while not all(seen.values()):
-        dead = stack.dead()
-        if dead or time.monotonic() > deadline:
-            name = next(iter(dead), "sim")
-            raise RuntimeError(
-                f"bench: the drivers did not stream ({name}):\n{stack.log(name)}"
-            )
+        stack.check()
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"bench: the drivers did not stream:\n{stack.logs()}")
         for name, n in outputs.take().items():
             if name in seen:
                 seen[name] += n

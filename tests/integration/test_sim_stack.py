@@ -20,10 +20,11 @@ import pytest
 
 from mecanav import firmware_host
 from mecanav.config import MecanavConfig, load_config
-from mecanav.runtime import Node, ZenohSettings
+from mecanav.runtime import Node
+from mecanav.stack import Part, Stack
 from schemas import ResetOdometryRequest, Twist, TwistStamped, Vector3
 from services.sim.core import wrap_angle
-from services.sim.stack import Stack, stack_config
+from services.sim.run_config import DRIVERS, run_config
 from services.sim.worlds import HERE, load_world
 from tests.conftest import free_port
 
@@ -123,13 +124,9 @@ class Truth:
 def _wait(what: str, ready, stack: Stack, timeout_s: float = 40.0) -> None:
     deadline = time.monotonic() + timeout_s
     while not ready():
-        dead = stack.dead()
-        if dead:
-            name = next(iter(dead))
-            pytest.fail(f"{name} exited with {dead[name]}:\n{stack.log(name)}")
+        stack.check()
         if time.monotonic() > deadline:
-            logs = "\n".join(f"--- {n}\n{stack.log(n)}" for n in stack.services)
-            pytest.fail(f"{what} within {timeout_s} s wall time\n{logs}")
+            pytest.fail(f"{what} within {timeout_s} s wall time\n{stack.logs()}")
         time.sleep(0.05)
 
 
@@ -158,12 +155,14 @@ def run(tmp_path_factory):
     """Run the stack once through the script; every test checks one driver."""
     run_dir = tmp_path_factory.mktemp("sim_stack")
     (run_dir / "world.toml").write_text(WORLD)
-    router = f"tcp/127.0.0.1:{free_port()}"
-    config_path = stack_config(
-        run_dir, router, free_port(), world=str(run_dir / "world.toml"), speed=SPEED
+    config_path = run_config(
+        run_dir, free_port(), world=str(run_dir / "world.toml"), speed=SPEED
     )
-    settings = ZenohSettings(mode="router", listen=[router], multicast_scouting=False)
-    with Node("test", settings, sim_time=True) as node, Stack(config_path) as stack:
+    parts = [Part(service) for service in ("sim", *DRIVERS)]
+    with Stack(
+        parts, log_dir=run_dir, config=config_path, sim_time=True, own_router=True
+    ) as stack:
+        node = stack.node
         rec = Recorder(node)
         node.publisher(node.keys.cmd_vel)
         _wait(
@@ -188,7 +187,7 @@ def run(tmp_path_factory):
         _drive(node, -0.3, 0.0, 0.0, 1.0)
         last_cmd_ns = node.clock.now_ns()
         assert node.clock.sleep_until(last_cmd_ns + 1_500_000_000, threading.Event())
-        assert not stack.dead(), stack.dead()
+        stack.check()
         with rec.lock:
             recorded = {
                 name: list(getattr(rec, name))
