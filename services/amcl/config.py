@@ -1,0 +1,147 @@
+"""AMCL's configuration: the seed's amcl parameters (thesis Table 6.1, Appendix F).
+
+Field names follow ROS amcl's parameters without their ``odom_`` / ``laser_``
+prefixes, grouped by concern. Values the seed did not set keep ROS amcl's
+defaults; values the seed could not express (global localization budget,
+convergence guard) are ours and say so.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import msgspec
+from msgspec import Meta
+
+Positive = Annotated[float, Meta(gt=0.0)]
+NonNegative = Annotated[float, Meta(ge=0.0)]
+Fraction = Annotated[float, Meta(ge=0.0, le=1.0)]
+Count = Annotated[int, Meta(ge=1)]
+
+
+class _Config(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """Shared options of every AMCL config struct."""
+
+
+class OdomConfig(_Config):
+    """Motion model (Table 6.1: ``odom_model omni``, alphas 0.25/0.25/0.25/0.25/0.1).
+
+    ``alpha1`` rotation noise from rotation, ``alpha2`` rotation from
+    translation, ``alpha3`` translation from translation, ``alpha4``
+    translation from rotation, ``alpha5`` strafe from translation (omni only).
+    """
+
+    model: Literal["omni", "omni_corrected", "diff"] = "omni"
+    alpha1: NonNegative = 0.25
+    alpha2: NonNegative = 0.25
+    alpha3: NonNegative = 0.25
+    alpha4: NonNegative = 0.25
+    alpha5: NonNegative = 0.1
+
+
+class LaserConfig(_Config):
+    """Sensor model (Table 6.1: ``likelihood_field``, 60 beams, z_hit 0.5, ...).
+
+    ``combine`` is ours: how per-beam likelihoods make a particle's weight.
+    ``log_sum`` multiplies them (Probabilistic Robotics; Nav2's
+    ``likelihood_field_prob``); ``cubes`` is amcl's ``1 + Σ pz³``, kept for
+    comparison with the seed, which tracks about three times worse here.
+    """
+
+    model: Literal["likelihood_field", "beam"] = "likelihood_field"
+    combine: Literal["log_sum", "cubes"] = "log_sum"
+    max_beams: Annotated[int, Meta(ge=2)] = 60
+    z_hit: NonNegative = 0.5
+    z_short: NonNegative = 0.05
+    z_max: NonNegative = 0.05
+    z_rand: NonNegative = 0.5
+    sigma_hit: Positive = 0.2
+    lambda_short: Positive = 0.1
+    likelihood_max_dist: Positive = 2.0
+
+
+class FilterConfig(_Config):
+    """Particle budget, KLD sampling, resampling, recovery and update gating.
+
+    ``kld_bin_xy_m`` / ``kld_bin_yaw_rad`` are amcl's fixed histogram cells
+    (0.5 m, 10°), used for both KLD sampling and clustering.
+    ``global_particles`` is ours: amcl spreads ``max_particles`` for global
+    localization, too few to find the robot reliably in a room; the larger
+    budget holds until the filter first converges, then ``max_particles`` caps.
+    """
+
+    min_particles: Count = 500
+    max_particles: Count = 2000
+    global_particles: Count = 20_000
+    kld_err: Positive = 0.05
+    kld_z: Positive = 0.99
+    kld_bin_xy_m: Positive = 0.5
+    kld_bin_yaw_rad: Positive = math.radians(10.0)
+    resample_interval: Count = 1
+    recovery_alpha_slow: Fraction = 0.001
+    recovery_alpha_fast: Fraction = 0.1
+    update_min_d: NonNegative = 0.2
+    update_min_a: NonNegative = 0.2
+
+
+class ConvergenceConfig(_Config):
+    """When the filter may say "converged" (ours; amcl has no such guard).
+
+    All must hold for ``min_updates`` filter updates in a row: the best
+    cluster carries at least ``min_cluster_weight`` of the weight, its
+    position spread (largest standard deviation) is at most ``max_xy_std_m``
+    and its yaw spread at most ``max_yaw_std_rad``, and at least
+    ``min_hit_fraction`` of the scan's returns, cast from the estimate, end
+    within ``hit_dist_m`` of a mapped obstacle. The last test is what keeps a
+    tight cluster in the wrong place from being reported as converged.
+    """
+
+    min_cluster_weight: Fraction = 0.7
+    max_xy_std_m: Positive = 0.15
+    max_yaw_std_rad: Positive = math.radians(8.0)
+    hit_dist_m: Positive = 0.15
+    min_hit_fraction: Fraction = 0.7
+    min_updates: Count = 3
+
+
+class MapConfig(_Config):
+    """How occupancy values (0..100, -1 unknown) split into free / occupied.
+
+    Same thresholds as the seed's map.yaml (occupied 0.65, free 0.196).
+    """
+
+    occupied_min: Annotated[int, Meta(ge=0, le=100)] = 65
+    free_max: Annotated[int, Meta(ge=0, le=100)] = 19
+
+
+class InitialPose(_Config):
+    """A starting pose in the map frame and its standard deviations (amcl's)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+    std_x_m: NonNegative = 0.5
+    std_y_m: NonNegative = 0.5
+    std_yaw_rad: NonNegative = math.pi / 12.0
+
+
+class AmclConfig(_Config):
+    """The ``[amcl]`` section of the robot's TOML file.
+
+    ``initial_pose`` absent means global localization at start: the seed had
+    to give amcl its pose by hand; here that is optional.
+    ``transform_tolerance_s`` (Table 6.1: 1.25) post-dates the published
+    map→odom transform, as amcl does.
+    """
+
+    base_frame_id: str = "base_link"
+    odom_frame_id: str = "odom"
+    global_frame_id: str = "map"
+    transform_tolerance_s: NonNegative = 1.25
+    initial_pose: InitialPose | None = None
+    odom: OdomConfig = OdomConfig()
+    laser: LaserConfig = LaserConfig()
+    filter: FilterConfig = FilterConfig()
+    convergence: ConvergenceConfig = ConvergenceConfig()
+    map: MapConfig = MapConfig()

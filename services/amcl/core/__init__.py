@@ -1,0 +1,52 @@
+"""AMCL's core: a particle filter on an occupancy grid, numpy in and numpy out.
+
+Exceptions::
+
+    AmclError
+    ├── MapError     the occupancy grid cannot be used
+    ├── ScanError    a scan's arrays or limits are inconsistent
+    └── PoseError    an initial pose or covariance is unusable
+"""
+
+from .cluster import Cluster, best_cluster, cluster_labels
+from .errors import AmclError, MapError, PoseError, ScanError
+from .filter import Amcl, Estimate, ParticleCloud
+from .gridmap import GridMap, build_grid
+from .motion import MOTION_MODELS, sample_diff, sample_omni, sample_omni_corrected
+from .pose import Pose2, wrap_angle
+from .raycast import cast_rays
+from .resample import kld_count, kld_limit, low_variance_resample, normalise
+from .scan import Beams, Scan, select_beams
+from .sensor import BeamModel, LikelihoodField, hit_fraction
+
+__all__ = [
+    "MOTION_MODELS",
+    "Amcl",
+    "AmclError",
+    "BeamModel",
+    "Beams",
+    "Cluster",
+    "Estimate",
+    "GridMap",
+    "LikelihoodField",
+    "MapError",
+    "ParticleCloud",
+    "PoseError",
+    "Pose2",
+    "Scan",
+    "ScanError",
+    "best_cluster",
+    "build_grid",
+    "cast_rays",
+    "cluster_labels",
+    "hit_fraction",
+    "kld_count",
+    "kld_limit",
+    "low_variance_resample",
+    "normalise",
+    "sample_diff",
+    "sample_omni",
+    "sample_omni_corrected",
+    "select_beams",
+    "wrap_angle",
+]

@@ -1,0 +1,284 @@
+"""The adaptive Monte Carlo localization filter: predict, weigh, resample, estimate."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .cluster import best_cluster, bin_indices, bin_keys
+from .errors import PoseError
+from .gridmap import GridMap
+from .motion import MOTION_MODELS
+from .pose import Pose2, wrap_angle
+from .resample import kld_count, low_variance_resample
+from .scan import Beams, Scan, select_beams
+from .sensor import BeamModel, LikelihoodField, hit_fraction
+
+if TYPE_CHECKING:
+    from services.amcl.config import AmclConfig
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """The filter's answer after one update.
+
+    Attributes
+    ----------
+    pose : ``base_link`` in the map frame (best cluster's weighted mean).
+    covariance : 3×3 over (x, y, yaw), m² and rad², of the best cluster.
+    converged : the convergence guard held (see ``ConvergenceConfig``).
+    particle_count : particles after this update's resampling.
+    effective_count : ``1/Σw²`` of the weights before resampling.
+    cluster_weight : share of the weight in the best cluster.
+    hit_fraction : share of the scan's returns that fit the map from ``pose``.
+    odom : ``base_link`` in ``odom`` for the scan this estimate belongs to.
+    """
+
+    pose: Pose2
+    covariance: np.ndarray
+    converged: bool
+    particle_count: int
+    effective_count: float
+    cluster_weight: float
+    hit_fraction: float
+    odom: Pose2
+
+    def map_to_odom(self) -> Pose2:
+        """The map→odom transform: ``pose ⊕ odom⁻¹``."""
+        return self.pose.compose(self.odom.inverse())
+
+
+@dataclass(frozen=True, eq=False)
+class ParticleCloud:
+    """Particle poses (N×3: x, y, yaw in the map frame) and normalised weights."""
+
+    poses: np.ndarray
+    weights: np.ndarray
+
+
+class Amcl:
+    """Augmented MCL with KLD sampling (Probabilistic Robotics tables 8.2-8.4).
+
+    Drive it with :meth:`update` for every scan, giving the odometry pose of
+    ``base_link`` at the scan's time; the filter runs when the robot moved
+    ``update_min_d`` / ``update_min_a`` since its last run (amcl's gating) and
+    returns the new :class:`Estimate`, else ``None``. Without an initial pose
+    it starts by global localization.
+
+    Parameters
+    ----------
+    cfg : the ``[amcl]`` configuration.
+    grid : the map, from :func:`build_grid`.
+    laser_mount : the laser's pose in ``base_link`` (``RobotDescription.laser``).
+    rng : the only source of randomness, so a seed reproduces a run.
+    """
+
+    def __init__(
+        self,
+        cfg: AmclConfig,
+        grid: GridMap,
+        laser_mount: Pose2,
+        rng: np.random.Generator,
+    ) -> None:
+        self._cfg = cfg
+        self._grid = grid
+        self._mount = laser_mount
+        self._rng = rng
+        self._motion = MOTION_MODELS[cfg.odom.model]
+        if cfg.laser.model == "beam":
+            self._sensor: LikelihoodField | BeamModel = BeamModel(grid, cfg.laser)
+        else:
+            self._sensor = LikelihoodField(grid, cfg.laser)
+        self._estimate: Estimate | None = None
+        if cfg.initial_pose is None:
+            self.initialise_global()
+        else:
+            ip = cfg.initial_pose
+            self.initialise_pose(
+                Pose2(x=ip.x, y=ip.y, yaw=ip.yaw),
+                np.diag([ip.std_x_m**2, ip.std_y_m**2, ip.std_yaw_rad**2]),
+            )
+
+    # -- (re)initialisation -------------------------------------------------
+
+    def initialise_pose(self, pose: Pose2, covariance: np.ndarray) -> None:
+        """Restart around ``pose`` (map frame) with a 3×3 (x, y, yaw) covariance.
+
+        What rviz's "2D Pose Estimate" (``initialpose``) asks for; draws
+        ``max_particles`` from the Gaussian, as amcl.
+
+        Raises
+        ------
+        PoseError : a non-finite pose or a covariance that is not 3×3 PSD.
+        """
+        cov = np.asarray(covariance, dtype=np.float64)
+        mean = pose.as_array()
+        if not np.isfinite(mean).all():
+            raise PoseError(f"initial pose: expected finite values, got {pose}")
+        if cov.shape != (3, 3) or not np.isfinite(cov).all():
+            raise PoseError(f"initial covariance: expected finite 3×3, got {cov.shape}")
+        if not np.allclose(cov, cov.T) or np.linalg.eigvalsh(cov).min() < -1e-12:
+            raise PoseError(
+                f"initial covariance: expected symmetric positive semi-definite, "
+                f"got eigenvalues {np.linalg.eigvalsh(cov)}"
+            )
+        n = self._cfg.filter.max_particles
+        draws = self._rng.multivariate_normal(mean, cov, size=n, method="eigh")
+        draws[:, 2] = wrap_angle(draws[:, 2])
+        self._reset(draws, tracking=True)
+
+    def initialise_global(self) -> None:
+        """Restart by spreading ``global_particles`` over the map's free space."""
+        n = self._cfg.filter.global_particles
+        self._reset(self._grid.sample_free(n, self._rng), tracking=False)
+
+    def _reset(self, particles: np.ndarray, *, tracking: bool) -> None:
+        self._particles = particles
+        self._weights = np.full(len(particles), 1.0 / len(particles))
+        self._tracking = tracking
+        self._w_slow = 0.0
+        self._w_fast = 0.0
+        self._streak = 0
+        self._updates = 0
+        self._force = True
+        self._last_odom: Pose2 | None = None
+
+    # -- the filter loop ----------------------------------------------------
+
+    def update(self, odom: Pose2, scan: Scan) -> Estimate | None:
+        """Feed one scan and the odometry pose of ``base_link`` at its time.
+
+        Returns the new estimate when the filter ran, ``None`` when the robot
+        had not moved enough since the last run (the last estimate stands).
+
+        Raises
+        ------
+        ScanError : the scan's arrays or limits are inconsistent.
+        """
+        fc = self._cfg.filter
+        beams = select_beams(scan, self._cfg.laser.max_beams, self._mount)
+        last = self._last_odom
+        if last is not None:
+            moved = (
+                abs(odom.x - last.x) > fc.update_min_d
+                or abs(odom.y - last.y) > fc.update_min_d
+                or abs(float(wrap_angle(odom.yaw - last.yaw))) > fc.update_min_a
+            )
+            if not (moved or self._force):
+                return None
+            self._particles = self._motion(
+                self._particles, last, odom, self._cfg.odom, self._rng
+            )
+        self._last_odom = odom
+        self._force = False
+
+        w_avg = self._weigh(beams)
+        effective = float(1.0 / np.sum(self._weights**2))
+
+        cluster = best_cluster(
+            self._particles, self._weights, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad
+        )
+        cc = self._cfg.convergence
+        fit = hit_fraction(self._grid, cluster.mean, beams, cc.hit_dist_m)
+        xy_std = float(np.sqrt(np.linalg.eigvalsh(cluster.covariance[:2, :2]).max()))
+        yaw_std = float(np.sqrt(cluster.covariance[2, 2]))
+        good = (
+            cluster.weight >= cc.min_cluster_weight
+            and xy_std <= cc.max_xy_std_m
+            and yaw_std <= cc.max_yaw_std_rad
+            and fit >= cc.min_hit_fraction
+        )
+        self._streak = self._streak + 1 if good else 0
+        converged = self._streak >= cc.min_updates
+        if converged and not self._tracking and np.isfinite(w_avg):
+            # The global search is over: cap the set and let the long-term
+            # average start from the converged filter's fit, so that a later
+            # kidnap shows up as w_fast falling below w_slow.
+            self._tracking = True
+            self._w_slow = self._w_fast = w_avg
+
+        self._updates += 1
+        if self._updates % fc.resample_interval == 0:
+            self._resample()
+        self._estimate = Estimate(
+            pose=cluster.mean,
+            covariance=cluster.covariance,
+            converged=converged,
+            particle_count=len(self._particles),
+            effective_count=effective,
+            cluster_weight=cluster.weight,
+            hit_fraction=fit,
+            odom=odom,
+        )
+        return self._estimate
+
+    def _weigh(self, beams: Beams) -> float:
+        """Multiply the weights by the scan's likelihood; return the scan's average.
+
+        Works in logs (a product of 60 beams spans hundreds of decades). The
+        average fed to the recovery filters is ``Σ wᵢ·pᵢ`` for ``cubes``
+        (amcl's); for ``log_sum`` it is taken per beam, ``(Σ wᵢ·pᵢ)^(1/B)``,
+        so scans with more or fewer returns stay comparable.
+        """
+        loglik = self._sensor.log_likelihood(self._particles, beams)
+        with np.errstate(divide="ignore"):
+            logw = np.log(self._weights) + loglik
+        top = float(logw.max())
+        w = np.exp(logw - top)
+        total = float(w.sum())
+        self._weights = w / total
+        log_avg = top + float(np.log(total))
+        n_beams = self._sensor.beam_count(beams)
+        if n_beams == 0:
+            return float("nan")
+        if self._cfg.laser.combine == "log_sum":
+            log_avg /= n_beams
+        w_avg = float(np.exp(log_avg))
+        self._track_average(w_avg)
+        return w_avg
+
+    def _track_average(self, w_avg: float) -> None:
+        """Short- and long-term averages of the measurement likelihood (table 8.3).
+
+        ``w_avg`` is ``Σ wᵢ·pᵢ`` over the normalised prior weights: the plain
+        mean of table 8.3 when the weights are equal, and independent of the
+        particle count as KLD sampling changes it. Like amcl, an average
+        starts at the first value seen.
+        """
+        fc = self._cfg.filter
+        if self._w_slow == 0.0:
+            self._w_slow = w_avg
+        else:
+            self._w_slow += fc.recovery_alpha_slow * (w_avg - self._w_slow)
+        if self._w_fast == 0.0:
+            self._w_fast = w_avg
+        else:
+            self._w_fast += fc.recovery_alpha_fast * (w_avg - self._w_fast)
+
+    def _resample(self) -> None:
+        """Low-variance draws, random injection, then KLD's count (table 8.4)."""
+        fc = self._cfg.filter
+        cap = fc.max_particles if self._tracking else fc.global_particles
+        idx = low_variance_resample(self._weights, cap, self._rng)
+        draws = self._particles[idx[self._rng.permutation(cap)]]
+        p_random = max(0.0, 1.0 - self._w_fast / self._w_slow) if self._w_slow else 0.0
+        if p_random > 0.0:
+            inject = self._rng.random(cap) < p_random
+            draws[inject] = self._grid.sample_free(int(inject.sum()), self._rng)
+        keys = bin_keys(bin_indices(draws, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad))
+        n = kld_count(keys, fc.kld_err, fc.kld_z, min(fc.min_particles, cap), cap)
+        self._particles = draws[:n]
+        self._weights = np.full(n, 1.0 / n)
+
+    # -- read-outs ----------------------------------------------------------
+
+    @property
+    def estimate(self) -> Estimate | None:
+        """The latest estimate, ``None`` before the first update."""
+        return self._estimate
+
+    def particles(self) -> ParticleCloud:
+        """A copy of the particle set, for display or inspection."""
+        return ParticleCloud(poses=self._particles.copy(), weights=self._weights.copy())

@@ -1,0 +1,130 @@
+"""Laser sensor models: amcl's likelihood field and beam model, over all particles."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .gridmap import GridMap, padded_index
+from .pose import Pose2, compose_many
+from .raycast import cast_rays
+from .scan import Beams
+
+if TYPE_CHECKING:
+    from services.amcl.config import LaserConfig
+
+
+def combine(pz: np.ndarray, how: str) -> np.ndarray:
+    """Per-particle log-likelihood from per-beam ``pz`` (N×B, or its table form).
+
+    ``"log_sum"``: ``log Π pz = Σ log pz``, the product of table 6.3 of
+    Probabilistic Robotics (Nav2's ``likelihood_field_prob``).
+    ``"cubes"``: ``log(1 + Σ pz³)``, amcl's ad-hoc sum of cubes.
+    """
+    if how == "log_sum":
+        return np.log(pz).sum(axis=1)
+    return np.log1p((pz**3).sum(axis=1))
+
+
+class LikelihoodField:
+    """The ``likelihood_field`` model (Probabilistic Robotics table 6.3).
+
+    Per beam ending at distance ``d`` from the nearest obstacle (capped at
+    ``likelihood_max_dist``; off the map reads the cap),
+    ``pz = z_hit·exp(-d²/(2σ²)) + z_rand/range_max``, as amcl. Beams without
+    a return are skipped. Beams combine by ``LaserConfig.combine``: the
+    default ``log_sum`` multiplies them like the textbook; ``cubes`` is amcl's
+    ``1 + Σ pz³``, which on the synthetic lab tracks about three times worse
+    (its weights hardly separate a pose from one 0.2 m away). The per-cell
+    term (``log pz`` or ``pz³``) is tabulated once per ``range_max``, so an
+    update is one table lookup per particle × beam.
+    """
+
+    def __init__(self, grid: GridMap, cfg: LaserConfig) -> None:
+        self._grid = grid
+        d = grid.obstacle_dist_m.astype(np.float64)
+        self._hit = cfg.z_hit * np.exp(-(d * d) / (2.0 * cfg.sigma_hit**2))
+        self._z_rand = cfg.z_rand
+        self._combine = cfg.combine
+        self._tables: dict[float, np.ndarray] = {}
+
+    def table(self, range_max_m: float) -> np.ndarray:
+        """``log pz`` (``log_sum``) or ``pz³`` (``cubes``) per padded cell."""
+        t = self._tables.get(range_max_m)
+        if t is None:
+            pz = self._hit + self._z_rand / range_max_m
+            t = np.log(pz) if self._combine == "log_sum" else pz**3
+            t = t.astype(np.float32)
+            self._tables = {range_max_m: t}
+        return t
+
+    def log_likelihood(self, particles: np.ndarray, beams: Beams) -> np.ndarray:
+        """Log-likelihood (N,) of the scan from each particle pose (N×3, map)."""
+        grid = self._grid
+        res = grid.resolution_m
+        ex = beams.end_x_m[beams.is_return] / res
+        ey = beams.end_y_m[beams.is_return] / res
+        u0, v0 = grid.to_grid(particles[:, 0], particles[:, 1])
+        a = grid.grid_yaw(particles[:, 2])
+        c = np.cos(a)[:, None]
+        s = np.sin(a)[:, None]
+        u = u0[:, None] + c * ex - s * ey
+        v = v0[:, None] + s * ex + c * ey
+        terms = self.table(beams.range_max_m)[padded_index(u, v, grid.shape)]
+        total = terms.sum(axis=1, dtype=np.float64)
+        return total if self._combine == "log_sum" else np.log1p(total)
+
+    def beam_count(self, beams: Beams) -> int:
+        """Beams that enter the likelihood (returns only)."""
+        return int(beams.is_return.sum())
+
+
+class BeamModel:
+    """The ``beam`` model (Probabilistic Robotics table 6.1, amcl's terms).
+
+    With ``z = r_obs - r_map`` and ``r_map`` ray-cast from the particle,
+    ``pz = z_hit·exp(-z²/(2σ²)) + [z<0]·z_short·λ·exp(-λ·r_obs)
+    + [r_obs = r_max]·z_max + [r_obs < r_max]·z_rand/r_max``, combined by
+    ``LaserConfig.combine`` like :class:`LikelihoodField`.
+    """
+
+    def __init__(self, grid: GridMap, cfg: LaserConfig) -> None:
+        self._grid = grid
+        self._cfg = cfg
+
+    def log_likelihood(self, particles: np.ndarray, beams: Beams) -> np.ndarray:
+        """Log-likelihood (N,) of the scan from each particle pose (N×3, map)."""
+        cfg = self._cfg
+        laser = compose_many(particles, beams.mount)
+        ray_yaw = laser[:, 2:3] + beams.bearing_rad[None, :]
+        expected = cast_rays(
+            self._grid, laser[:, 0:1], laser[:, 1:2], ray_yaw, beams.range_max_m
+        )
+        r = beams.range_m[None, :]
+        z = r - expected
+        pz = cfg.z_hit * np.exp(-(z * z) / (2.0 * cfg.sigma_hit**2))
+        short = cfg.z_short * cfg.lambda_short * np.exp(-cfg.lambda_short * r)
+        pz = pz + np.where(z < 0.0, short, 0.0)
+        is_max = ~beams.is_return[None, :]
+        pz = pz + np.where(is_max, cfg.z_max, cfg.z_rand / beams.range_max_m)
+        return combine(pz, cfg.combine)
+
+    def beam_count(self, beams: Beams) -> int:
+        """Beams that enter the likelihood (all of them, max-range included)."""
+        return int(beams.range_m.size)
+
+
+def hit_fraction(grid: GridMap, pose: Pose2, beams: Beams, hit_dist_m: float) -> float:
+    """Share of the scan's returns that end within ``hit_dist_m`` of an obstacle.
+
+    Cast from one pose (the estimate); 0 when the scan has no return.
+    """
+    n = int(beams.is_return.sum())
+    if n == 0:
+        return 0.0
+    ex = beams.end_x_m[beams.is_return]
+    ey = beams.end_y_m[beams.is_return]
+    c, s = np.cos(pose.yaw), np.sin(pose.yaw)
+    d = grid.distance_at(pose.x + c * ex - s * ey, pose.y + s * ex + c * ey)
+    return float((d <= hit_dist_m).mean())

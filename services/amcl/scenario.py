@@ -1,0 +1,256 @@
+"""A synthetic lab for exercising AMCL without the simulator: map, tour, scans, odometry.
+
+Pure numpy. The map is an 8 × 6 m room at 0.05 m with an unknown margin,
+a half wall, a cabinet, a pillar and tables seen as their legs, laid out so
+no rotation or mirror maps the room onto itself. The robot tours a loop;
+scans are ray-cast from the true laser pose with Gaussian noise and random
+drop-outs, odometry integrates the true body-frame motion with scale and
+heading errors. The bench's later switch to the simulator replaces this
+module, not the filter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.amcl.core import Amcl, GridMap, Pose2, Scan, cast_rays, wrap_angle
+
+
+@dataclass(frozen=True, eq=False)
+class SyntheticMap:
+    """An occupancy grid with its resolution and origin, as the node receives it."""
+
+    occupancy: np.ndarray
+    resolution_m: float
+    origin: Pose2
+
+
+@dataclass(frozen=True, eq=False)
+class Noise:
+    """Sensor and odometry errors of the synthetic robot."""
+
+    range_sd_m: float = 0.015
+    dropout: float = 0.03
+    odom_scale_sd: float = 0.03
+    odom_scale_bias: float = 0.02
+    odom_yaw_sd_per_m: float = math.radians(1.0)
+    odom_yaw_bias_per_m: float = math.radians(1.0)
+    odom_yaw_sd_per_rad: float = 0.02
+
+
+@dataclass(frozen=True, eq=False)
+class Tour:
+    """A driven path: truth and odometry per scan, scans, and distance travelled.
+
+    ``truth`` and ``odom`` are N×3 (x, y, yaw): ``base_link`` in ``map`` and
+    in ``odom``. ``ranges_m`` is N×M float32 (inf = no return).
+    """
+
+    truth: np.ndarray
+    odom: np.ndarray
+    ranges_m: np.ndarray
+    angles_rad: np.ndarray
+    travel_m: np.ndarray
+    range_min_m: float
+    range_max_m: float
+
+    def scan(self, i: int) -> Scan:
+        return Scan(
+            ranges_m=self.ranges_m[i],
+            angles_rad=self.angles_rad,
+            range_min_m=self.range_min_m,
+            range_max_m=self.range_max_m,
+        )
+
+
+def lab_map(resolution_m: float = 0.05) -> SyntheticMap:
+    """The 8 × 6 m lab: walls 0.1 m thick, 0.2 m unknown margin around them."""
+    margin = 0.2
+    width, height = 8.0 + 2 * margin, 6.0 + 2 * margin
+    cols, rows = round(width / resolution_m), round(height / resolution_m)
+    occ = np.full((rows, cols), -1, np.int8)
+
+    def box(x0: float, y0: float, x1: float, y1: float, value: int) -> None:
+        c0, c1 = round((x0 + margin) / resolution_m), round((x1 + margin) / resolution_m)
+        r0, r1 = round((y0 + margin) / resolution_m), round((y1 + margin) / resolution_m)
+        occ[r0:r1, c0:c1] = value
+
+    box(0.0, 0.0, 8.0, 6.0, 100)
+    box(0.1, 0.1, 7.9, 5.9, 0)
+    box(5.0, 0.1, 5.1, 2.4, 100)  # half wall from the south side
+    box(0.1, 4.6, 1.6, 5.9, 100)  # cabinet block in the north-west corner
+    box(2.6, 3.9, 2.9, 4.2, 100)  # pillar
+    box(6.8, 4.0, 7.9, 4.5, 100)  # shelf against the east wall
+    box(3.0, 0.1, 3.6, 0.5, 100)  # box on the south wall
+    for tx, ty in ((1.0, 1.2), (2.2, 1.2), (1.0, 1.8), (2.2, 1.8)):  # table legs
+        box(tx, ty, tx + 0.05, ty + 0.05, 100)
+    for tx, ty in ((5.8, 2.8), (6.6, 2.8), (5.8, 3.2), (6.6, 3.2)):
+        box(tx, ty, tx + 0.05, ty + 0.05, 100)
+    return SyntheticMap(
+        occupancy=occ, resolution_m=resolution_m, origin=Pose2(x=-margin, y=-margin)
+    )
+
+
+# A loop through both halves of the room, clear of furniture by ≥ 0.35 m.
+LAB_LOOP = np.array(
+    [
+        [0.8, 0.7],
+        [4.4, 0.9],
+        [4.4, 3.0],
+        [5.6, 3.9],
+        [7.3, 3.5],
+        [7.3, 1.0],
+        [6.0, 0.8],
+        [5.7, 2.2],
+        [4.2, 4.9],
+        [2.2, 5.3],
+        [2.0, 3.0],
+        [0.6, 3.2],
+    ]
+)
+
+
+def drive(
+    waypoints: np.ndarray,
+    distance_m: float,
+    *,
+    start_m: float = 0.0,
+    speed_mps: float = 0.3,
+    rate_hz: float = 7.0,
+    yaw_rate: float = 1.0,
+) -> np.ndarray:
+    """Truth poses (N×3) at ``rate_hz`` along a closed waypoint loop.
+
+    The robot moves at ``speed_mps`` along the loop from ``start_m`` and
+    turns toward its direction of travel at most ``yaw_rate`` rad/s (a
+    mecanum base strafes while it turns).
+    """
+    loop = np.vstack([waypoints, waypoints[:1]])
+    seg = np.diff(loop, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+    step = speed_mps / rate_hz
+    s = start_m + np.arange(0.0, distance_m + 1e-9, step)
+    s_mod = s % cum[-1]
+    k = np.minimum(np.searchsorted(cum, s_mod, side="right") - 1, len(seg) - 1)
+    frac = (s_mod - cum[k]) / seg_len[k]
+    xy = loop[k] + frac[:, None] * seg[k]
+    heading = np.arctan2(seg[k, 1], seg[k, 0])
+    yaw = np.empty(len(s))
+    yaw[0] = heading[0]
+    max_turn = yaw_rate / rate_hz
+    for i in range(1, len(s)):
+        turn = float(wrap_angle(heading[i] - yaw[i - 1]))
+        yaw[i] = wrap_angle(yaw[i - 1] + np.clip(turn, -max_turn, max_turn))
+    return np.column_stack([xy, yaw])
+
+
+def simulate(
+    grid: GridMap,
+    truth: np.ndarray,
+    laser_mount: Pose2,
+    rng: np.random.Generator,
+    *,
+    noise: Noise = Noise(),
+    kidnap_at: int | None = None,
+    beams: int = 360,
+    range_min_m: float = 0.13,
+    range_max_m: float = 8.0,
+) -> Tour:
+    """Scans and odometry along ``truth``; the step into ``kidnap_at`` is unseen.
+
+    At a kidnap the truth jumps but odometry reports no motion, as when the
+    robot is carried.
+    """
+    n = len(truth)
+    rel = np.zeros((n, 3))
+    prev, cur = truth[:-1], truth[1:]
+    c, s = np.cos(prev[:, 2]), np.sin(prev[:, 2])
+    dx, dy = cur[:, 0] - prev[:, 0], cur[:, 1] - prev[:, 1]
+    rel[1:, 0] = c * dx + s * dy
+    rel[1:, 1] = -s * dx + c * dy
+    rel[1:, 2] = wrap_angle(cur[:, 2] - prev[:, 2])
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    travel = np.cumsum(dist)
+    if kidnap_at is not None:
+        travel[kidnap_at:] -= dist[kidnap_at]
+        rel[kidnap_at] = 0.0
+    scale = 1.0 + noise.odom_scale_bias + noise.odom_scale_sd * rng.standard_normal(n)
+    yaw_err = (
+        noise.odom_yaw_bias_per_m * dist
+        + noise.odom_yaw_sd_per_m * np.sqrt(dist) * rng.standard_normal(n)
+        + noise.odom_yaw_sd_per_rad * np.abs(rel[:, 2]) * rng.standard_normal(n)
+    )
+    if kidnap_at is not None:
+        yaw_err[kidnap_at] = 0.0
+    odom = np.zeros((n, 3))
+    odom[0] = [0.0, 0.0, 0.0]
+    for i in range(1, n):
+        o = Pose2.from_array(odom[i - 1])
+        d = Pose2(x=rel[i, 0] * scale[i], y=rel[i, 1] * scale[i], yaw=rel[i, 2] + yaw_err[i])
+        odom[i] = o.compose(d).as_array()
+
+    angles = np.linspace(0.0, 2.0 * np.pi, beams, endpoint=False)
+    lc, ls = np.cos(truth[:, 2]), np.sin(truth[:, 2])
+    lx = truth[:, 0] + lc * laser_mount.x - ls * laser_mount.y
+    ly = truth[:, 1] + ls * laser_mount.x + lc * laser_mount.y
+    lyaw = truth[:, 2] + laser_mount.yaw
+    ranges = cast_rays(
+        grid, lx[:, None], ly[:, None], lyaw[:, None] + angles[None, :], range_max_m
+    )
+    ranges = ranges + noise.range_sd_m * rng.standard_normal(ranges.shape)
+    lost = (ranges >= range_max_m) | (rng.random(ranges.shape) < noise.dropout)
+    ranges = np.where(lost | (ranges < range_min_m), np.inf, ranges)
+    return Tour(
+        truth=truth,
+        odom=odom,
+        ranges_m=ranges.astype(np.float32),
+        angles_rad=angles,
+        travel_m=travel,
+        range_min_m=range_min_m,
+        range_max_m=range_max_m,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """What the filter reported at every scan of a tour (map frame)."""
+
+    pose: np.ndarray
+    converged: np.ndarray
+    particle_count: np.ndarray
+
+
+def run(amcl: Amcl, tour: Tour) -> Track:
+    """Feed a tour to the filter; the pose at each scan is map→odom ⊕ odom."""
+    n = len(tour.truth)
+    pose = np.full((n, 3), np.nan)
+    converged = np.zeros(n, bool)
+    count = np.zeros(n, np.int64)
+    for i in range(n):
+        odom = Pose2.from_array(tour.odom[i])
+        amcl.update(odom, tour.scan(i))
+        est = amcl.estimate
+        if est is None:
+            continue
+        pose[i] = est.map_to_odom().compose(odom).as_array()
+        converged[i] = est.converged
+        count[i] = est.particle_count
+    return Track(pose=pose, converged=converged, particle_count=count)
+
+
+@dataclass(frozen=True, eq=False)
+class TrackError:
+    """Position (m) and absolute heading (rad) error at every scan."""
+
+    xy_m: np.ndarray
+    yaw_rad: np.ndarray
+
+
+def errors(track: Track, tour: Tour) -> TrackError:
+    """How far the reported pose was from the truth at every scan."""
+    d = track.pose - tour.truth
+    return TrackError(xy_m=np.hypot(d[:, 0], d[:, 1]), yaw_rad=np.abs(wrap_angle(d[:, 2])))
