@@ -94,14 +94,18 @@ class ConvergenceConfig(_Config):
     and its yaw spread at most ``max_yaw_std_rad``, and at least
     ``min_hit_fraction`` of the scan's returns, cast from the estimate, end
     within ``hit_dist_m`` of a mapped obstacle. The last test is what keeps a
-    tight cluster in the wrong place from being reported as converged.
+    tight cluster in the wrong place from being reported as converged; it is
+    also checked on every scan between filter updates, from the estimate
+    carried forward by odometry, so a kidnap clears the flag at once. On the
+    synthetic lab a correct estimate fits ≥ 98 % of returns and a wrong one
+    along a wall about 80 %; unmapped clutter lowers the first.
     """
 
     min_cluster_weight: Fraction = 0.7
     max_xy_std_m: Positive = 0.15
     max_yaw_std_rad: Positive = math.radians(8.0)
-    hit_dist_m: Positive = 0.15
-    min_hit_fraction: Fraction = 0.7
+    hit_dist_m: Positive = 0.1
+    min_hit_fraction: Fraction = 0.85
     min_updates: Count = 3
 
 

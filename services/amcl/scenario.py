@@ -1,4 +1,4 @@
-"""A synthetic lab for exercising AMCL without the simulator: map, tour, scans, odometry.
+"""A synthetic lab to exercise AMCL without the simulator: map, tour, scans, odometry.
 
 Pure numpy. The map is an 8 × 6 m room at 0.05 m with an unknown margin,
 a half wall, a cabinet, a pillar and tables seen as their legs, laid out so
@@ -74,8 +74,14 @@ def lab_map(resolution_m: float = 0.05) -> SyntheticMap:
     occ = np.full((rows, cols), -1, np.int8)
 
     def box(x0: float, y0: float, x1: float, y1: float, value: int) -> None:
-        c0, c1 = round((x0 + margin) / resolution_m), round((x1 + margin) / resolution_m)
-        r0, r1 = round((y0 + margin) / resolution_m), round((y1 + margin) / resolution_m)
+        c0, c1 = (
+            round((x0 + margin) / resolution_m),
+            round((x1 + margin) / resolution_m),
+        )
+        r0, r1 = (
+            round((y0 + margin) / resolution_m),
+            round((y1 + margin) / resolution_m),
+        )
         occ[r0:r1, c0:c1] = value
 
     box(0.0, 0.0, 8.0, 6.0, 100)
@@ -190,7 +196,9 @@ def simulate(
     odom[0] = [0.0, 0.0, 0.0]
     for i in range(1, n):
         o = Pose2.from_array(odom[i - 1])
-        d = Pose2(x=rel[i, 0] * scale[i], y=rel[i, 1] * scale[i], yaw=rel[i, 2] + yaw_err[i])
+        d = Pose2(
+            x=rel[i, 0] * scale[i], y=rel[i, 1] * scale[i], yaw=rel[i, 2] + yaw_err[i]
+        )
         odom[i] = o.compose(d).as_array()
 
     angles = np.linspace(0.0, 2.0 * np.pi, beams, endpoint=False)
@@ -253,4 +261,6 @@ class TrackError:
 def errors(track: Track, tour: Tour) -> TrackError:
     """How far the reported pose was from the truth at every scan."""
     d = track.pose - tour.truth
-    return TrackError(xy_m=np.hypot(d[:, 0], d[:, 1]), yaw_rad=np.abs(wrap_angle(d[:, 2])))
+    return TrackError(
+        xy_m=np.hypot(d[:, 0], d[:, 1]), yaw_rad=np.abs(wrap_angle(d[:, 2]))
+    )

@@ -53,10 +53,11 @@ def cluster_labels(
     u_ix = u_xy // ny
     src: list[np.ndarray] = []
     dst: list[np.ndarray] = []
+    # Half of the 26 neighbours suffice: the graph is undirected.
     for ddx in (-1, 0, 1):
         for ddy in (-1, 0, 1):
             for dyaw in (-1, 0, 1):
-                if ddx == ddy == dyaw == 0:
+                if (ddx, ddy, dyaw) <= (0, 0, 0):
                     continue
                 nk = ((u_ix + ddx) * ny + (u_iy + ddy)) * n_yaw + (u_yaw + dyaw) % n_yaw
                 pos = np.minimum(np.searchsorted(uniq, nk), uniq.size - 1)

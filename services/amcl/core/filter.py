@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -167,6 +167,7 @@ class Amcl:
                 or abs(float(wrap_angle(odom.yaw - last.yaw))) > fc.update_min_a
             )
             if not (moved or self._force):
+                self._recheck(odom, beams)
                 return None
             self._particles = self._motion(
                 self._particles, last, odom, self._cfg.odom, self._rng
@@ -214,6 +215,17 @@ class Amcl:
         )
         return self._estimate
 
+    def _recheck(self, odom: Pose2, beams: Beams) -> None:
+        """Between updates, drop "converged" if the scan stops fitting the map."""
+        est = self._estimate
+        if est is None or not est.converged:
+            return
+        pose = est.map_to_odom().compose(odom)
+        cc = self._cfg.convergence
+        if hit_fraction(self._grid, pose, beams, cc.hit_dist_m) < cc.min_hit_fraction:
+            self._streak = 0
+            self._estimate = replace(est, converged=False)
+
     def _weigh(self, beams: Beams) -> float:
         """Multiply the weights by the scan's likelihood; return the scan's average.
 
@@ -258,12 +270,22 @@ class Amcl:
             self._w_fast += fc.recovery_alpha_fast * (w_avg - self._w_fast)
 
     def _resample(self) -> None:
-        """Low-variance draws, random injection, then KLD's count (table 8.4)."""
+        """Low-variance draws, random injection, then KLD's count (tables 8.3, 8.4).
+
+        Each draw is replaced by a pose uniform over free space with
+        probability ``max(0, 1 - w_fast/w_slow)``; the draws then pass through
+        KLD sampling, so injected particles widen the histogram and raise the
+        count. While tracking the cap is ``max_particles``; before the first
+        convergence, and whenever the filter is lost, ``global_particles``.
+        """
         fc = self._cfg.filter
-        cap = fc.max_particles if self._tracking else fc.global_particles
+        p_random = max(0.0, 1.0 - self._w_fast / self._w_slow) if self._w_slow else 0.0
+        # Lost (the fit fell and the flag is down): search with the global
+        # budget, as a kidnap is a global localization problem again.
+        lost = p_random > 0.0 and self._streak == 0
+        cap = fc.max_particles if self._tracking and not lost else fc.global_particles
         idx = low_variance_resample(self._weights, cap, self._rng)
         draws = self._particles[idx[self._rng.permutation(cap)]]
-        p_random = max(0.0, 1.0 - self._w_fast / self._w_slow) if self._w_slow else 0.0
         if p_random > 0.0:
             inject = self._rng.random(cap) < p_random
             draws[inject] = self._grid.sample_free(int(inject.sum()), self._rng)

@@ -126,7 +126,9 @@ def build_grid(
     """
     occ = np.asarray(occupancy)
     if occ.ndim != 2 or occ.shape[0] < 2 or occ.shape[1] < 2:
-        raise MapError(f"occupancy: expected a 2-D grid of at least 2×2, got {occ.shape}")
+        raise MapError(
+            f"occupancy: expected a 2-D grid of at least 2×2, got {occ.shape}"
+        )
     if not np.issubdtype(occ.dtype, np.integer):
         raise MapError(f"occupancy: expected integer cells (int8), got {occ.dtype}")
     bad = (occ < -1) | (occ > 100)

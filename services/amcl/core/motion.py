@@ -1,4 +1,4 @@
-"""Odometry motion models: amcl's ``omni`` (as-is and corrected) and textbook ``diff``."""
+"""Odometry motion models: amcl's ``omni`` (as-is, corrected) and textbook ``diff``."""
 
 from __future__ import annotations
 

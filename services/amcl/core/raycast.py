@@ -76,9 +76,13 @@ def cast_rays(
             mid = 0.5 * (lo + hi)
             col = np.floor(u0[hits] + mid * du[hits]).astype(np.intp)
             row = np.floor(v0[hits] + mid * dv[hits]).astype(np.intp)
-            blocked = grid.blocked[
-                np.clip(row, 0, rows - 1), np.clip(col, 0, cols - 1)
-            ] | (col < 0) | (col >= cols) | (row < 0) | (row >= rows)
+            blocked = (
+                grid.blocked[np.clip(row, 0, rows - 1), np.clip(col, 0, cols - 1)]
+                | (col < 0)
+                | (col >= cols)
+                | (row < 0)
+                | (row >= rows)
+            )
             hi = np.where(blocked, mid, hi)
             lo = np.where(blocked, lo, mid)
         out[hits] = np.minimum(hi, max_t)

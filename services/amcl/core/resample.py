@@ -47,7 +47,9 @@ def kld_limit(
     return np.clip(n, n_min, n_max).astype(np.int64)
 
 
-def kld_count(bin_keys: np.ndarray, err: float, z: float, n_min: int, n_max: int) -> int:
+def kld_count(
+    bin_keys: np.ndarray, err: float, z: float, n_min: int, n_max: int
+) -> int:
     """How many of these draws KLD-sampling keeps (Fox 2003, table 1).
 
     ``bin_keys`` are the histogram bins of candidate draws in the order they

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .gridmap import GridMap, padded_index
+from .gridmap import GridMap
 from .pose import Pose2, compose_many
 from .raycast import cast_rays
 from .scan import Beams
@@ -62,16 +62,23 @@ class LikelihoodField:
     def log_likelihood(self, particles: np.ndarray, beams: Beams) -> np.ndarray:
         """Log-likelihood (N,) of the scan from each particle pose (N×3, map)."""
         grid = self._grid
+        rows, cols = grid.shape
         res = grid.resolution_m
-        ex = beams.end_x_m[beams.is_return] / res
-        ey = beams.end_y_m[beams.is_return] / res
+        # float32 and flat indices: this is the filter's hot loop (N × B).
+        ex = (beams.end_x_m[beams.is_return] / res).astype(np.float32)
+        ey = (beams.end_y_m[beams.is_return] / res).astype(np.float32)
         u0, v0 = grid.to_grid(particles[:, 0], particles[:, 1])
         a = grid.grid_yaw(particles[:, 2])
-        c = np.cos(a)[:, None]
-        s = np.sin(a)[:, None]
-        u = u0[:, None] + c * ex - s * ey
-        v = v0[:, None] + s * ex + c * ey
-        terms = self.table(beams.range_max_m)[padded_index(u, v, grid.shape)]
+        c = np.cos(a).astype(np.float32)[:, None]
+        s = np.sin(a).astype(np.float32)[:, None]
+        # +1 for the padded border; truncation equals floor once clipped at 0.
+        u = (u0 + 1.0).astype(np.float32)[:, None] + (c * ex - s * ey)
+        v = (v0 + 1.0).astype(np.float32)[:, None] + (s * ex + c * ey)
+        col = np.clip(u, 0, cols + 1).astype(np.intp)
+        row = np.clip(v, 0, rows + 1).astype(np.intp)
+        row *= cols + 2
+        row += col
+        terms = np.take(self.table(beams.range_max_m).ravel(), row)
         total = terms.sum(axis=1, dtype=np.float64)
         return total if self._combine == "log_sum" else np.log1p(total)
 

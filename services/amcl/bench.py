@@ -1,0 +1,197 @@
+"""``mecanav bench amcl``: update time; tracking, global, kidnap on a synthetic lab.
+
+The localization figures come from :mod:`services.amcl.scenario` (a synthetic
+8 × 6 m lab, ray-cast scans, noisy odometry) until the bench is switched to
+the simulator and fusion; the metric names are already the contract's.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import msgspec
+import numpy as np
+
+from mecanav.benchmark import Metric, Progress
+from mecanav.robot import RobotDescription
+from services.amcl import scenario as sc
+from services.amcl.config import AmclConfig, InitialPose
+from services.amcl.core import Amcl, GridMap, Pose2, build_grid
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the bench drives and how it judges (the issue's thresholds)."""
+
+    tour_m: float = 54.0  # 3 minutes at 0.3 m/s
+    global_seeds: int = 20
+    global_budget_m: float = 10.0
+    wrong_m: float = 0.5
+    kidnap_seeds: int = 5
+    kidnap_budget_m: float = 30.0
+    recovered_m: float = 0.3
+    recovered_rad: float = math.radians(10.0)
+    timed_updates: int = 200
+
+
+def _setup(cfg: AmclConfig) -> tuple[GridMap, Pose2]:
+    lab = sc.lab_map()
+    grid = build_grid(
+        lab.occupancy,
+        lab.resolution_m,
+        lab.origin,
+        occupied_min=cfg.map.occupied_min,
+        free_max=cfg.map.free_max,
+        max_dist_m=cfg.laser.likelihood_max_dist,
+    )
+    m = RobotDescription().laser
+    return grid, Pose2(x=m.x, y=m.y, yaw=m.yaw)
+
+
+def _with_pose(
+    cfg: AmclConfig, pose: np.ndarray, std_m: float, std_rad: float
+) -> AmclConfig:
+    ip = InitialPose(
+        x=float(pose[0]),
+        y=float(pose[1]),
+        yaw=float(pose[2]),
+        std_x_m=std_m,
+        std_y_m=std_m,
+        std_yaw_rad=std_rad,
+    )
+    return msgspec.structs.replace(cfg, initial_pose=ip)
+
+
+def _loop_length() -> float:
+    loop = np.vstack([sc.LAB_LOOP, sc.LAB_LOOP[:1]])
+    return float(np.hypot(*np.diff(loop, axis=0).T).sum())
+
+
+def update_ms(cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan) -> float:
+    """Median time of one filter update, 2000 particles × 60 beams, none gated."""
+    fixed = msgspec.structs.replace(
+        cfg, filter=msgspec.structs.replace(cfg.filter, min_particles=2000)
+    )
+    rng = np.random.default_rng(7)
+    # 0.25 m between scans, so that every scan passes the 0.2 m gate.
+    truth = sc.drive(sc.LAB_LOOP, 0.25 * (plan.timed_updates + 10), rate_hz=1.2)
+    tour = sc.simulate(grid, truth, mount, rng)
+    amcl = Amcl(_with_pose(fixed, truth[0], 0.1, 0.05), grid, mount, rng)
+    times = []
+    for i in range(len(truth)):
+        odom = Pose2.from_array(tour.odom[i])
+        scan = tour.scan(i)
+        t0 = time.perf_counter()
+        ran = amcl.update(odom, scan)
+        dt = time.perf_counter() - t0
+        if ran is not None and i > 0:
+            times.append(dt)
+    return 1e3 * float(np.median(times))
+
+
+def tracking(cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan) -> sc.TrackError:
+    """Errors over a 3-minute tour from a rough initial pose, after convergence."""
+    rng = np.random.default_rng(11)
+    truth = sc.drive(sc.LAB_LOOP, plan.tour_m)
+    tour = sc.simulate(grid, truth, mount, rng)
+    start = truth[0] + np.array([0.15, -0.1, 0.08])
+    amcl = Amcl(_with_pose(cfg, start, 0.25, 0.15), grid, mount, rng)
+    track = sc.run(amcl, tour)
+    first = int(np.argmax(track.converged)) if track.converged.any() else len(truth)
+    err = sc.errors(track, tour)
+    return sc.TrackError(xy_m=err.xy_m[first:], yaw_rad=err.yaw_rad[first:])
+
+
+def global_runs(
+    cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan, progress: Progress
+) -> np.ndarray:
+    """Per seed: travel (m) until a correct convergence, inf if none or ever wrong."""
+    loop = _loop_length()
+    travel = []
+    for seed in range(plan.global_seeds):
+        rng = np.random.default_rng(1000 + seed)
+        truth = sc.drive(
+            sc.LAB_LOOP,
+            plan.global_budget_m + 2.0,
+            start_m=loop * seed / plan.global_seeds,
+        )
+        tour = sc.simulate(grid, truth, mount, rng)
+        track = sc.run(Amcl(cfg, grid, mount, rng), tour)
+        err = sc.errors(track, tour)
+        wrong = bool((track.converged & (err.xy_m > plan.wrong_m)).any())
+        ok = np.flatnonzero(track.converged)
+        t = float(tour.travel_m[ok[0]]) if ok.size and not wrong else math.inf
+        travel.append(t)
+        progress(f"amcl global seed {seed}: converged after {t:.1f} m")
+    return np.array(travel)
+
+
+def kidnap_runs(
+    cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan, progress: Progress
+) -> np.ndarray:
+    """Per seed: travel (m) after a kidnap until converged near the truth again."""
+    travel = []
+    for seed in range(plan.kidnap_seeds):
+        rng = np.random.default_rng(2000 + seed)
+        before = sc.drive(sc.LAB_LOOP, 5.0, start_m=5.0 * seed)
+        after = sc.drive(sc.LAB_LOOP, plan.kidnap_budget_m, start_m=5.0 * seed + 12.0)
+        truth = np.vstack([before, after])
+        k = len(before)
+        tour = sc.simulate(grid, truth, mount, rng, kidnap_at=k)
+        amcl = Amcl(_with_pose(cfg, truth[0], 0.1, 0.05), grid, mount, rng)
+        track = sc.run(amcl, tour)
+        err = sc.errors(track, tour)
+        ok = (
+            track.converged
+            & (err.xy_m < plan.recovered_m)
+            & (err.yaw_rad < plan.recovered_rad)
+        )
+        hit = np.flatnonzero(ok[k:])
+        t = (
+            float(tour.travel_m[k + hit[0]] - tour.travel_m[k])
+            if hit.size
+            else math.inf
+        )
+        travel.append(t)
+        progress(f"amcl kidnap seed {seed}: recovered after {t:.1f} m")
+    return np.array(travel)
+
+
+def run(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
+    cfg = AmclConfig()
+    grid, mount = _setup(cfg)
+    progress("amcl: timing updates (2000 particles x 60 beams)")
+    ms = update_ms(cfg, grid, mount, plan)
+    progress("amcl: tracking tour")
+    err = tracking(cfg, grid, mount, plan)
+    progress("amcl: global localization")
+    glob = global_runs(cfg, grid, mount, plan, progress)
+    progress("amcl: kidnap")
+    kid = kidnap_runs(cfg, grid, mount, plan, progress)
+    success = np.isfinite(glob) & (glob <= plan.global_budget_m)
+    return {
+        "update_ms_median": Metric(value=ms, unit="ms", target=5.0, better="lower"),
+        "tracking_error_mean_m": Metric(
+            value=float(err.xy_m.mean()), unit="m", target=0.05, better="lower"
+        ),
+        "tracking_error_mean_deg": Metric(
+            value=float(np.degrees(err.yaw_rad.mean())),
+            unit="deg",
+            target=2.0,
+            better="lower",
+        ),
+        "tracking_error_max_m": Metric(
+            value=float(err.xy_m.max()), unit="m", target=0.20, better="lower"
+        ),
+        "global_success_rate": Metric(
+            value=float(success.mean()), unit="", target=0.9, better="higher"
+        ),
+        "global_converge_m_median": Metric(
+            value=float(np.median(glob)), unit="m", better="lower"
+        ),
+        "kidnap_recovery_m": Metric(
+            value=float(np.median(kid)), unit="m", target=15.0, better="lower"
+        ),
+    }

@@ -1,0 +1,37 @@
+"""Shared fixtures for the AMCL tests: the synthetic lab and the seed robot's laser."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mecanav.robot import RobotDescription
+from services.amcl import scenario as sc
+from services.amcl.config import AmclConfig
+from services.amcl.core import GridMap, Pose2, build_grid
+
+
+@pytest.fixture(scope="session")
+def lab() -> GridMap:
+    m = sc.lab_map()
+    return build_grid(
+        m.occupancy,
+        m.resolution_m,
+        m.origin,
+        occupied_min=65,
+        free_max=19,
+        max_dist_m=AmclConfig().laser.likelihood_max_dist,
+    )
+
+
+@pytest.fixture(scope="session")
+def mount() -> Pose2:
+    m = RobotDescription().laser
+    return Pose2(x=m.x, y=m.y, yaw=m.yaw)
+
+
+def box_grid(rows: int = 40, cols: int = 60, res: float = 0.05) -> np.ndarray:
+    """A closed room: occupied border one cell thick, free inside."""
+    occ = np.zeros((rows, cols), np.int8)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 100
+    return occ

@@ -1,0 +1,194 @@
+"""The whole filter on the synthetic lab: tracking, global localization, kidnap.
+
+Probabilistic Robotics tables 8.2-8.4 (MCL, augmented MCL, KLD sampling).
+"""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+import numpy as np
+import pytest
+
+from services.amcl import scenario as sc
+from services.amcl.config import AmclConfig, InitialPose
+from services.amcl.core import Amcl, Pose2, PoseError
+
+
+def with_pose(pose, std_m=0.1, std_rad=0.05, **filter_kw) -> AmclConfig:
+    cfg = AmclConfig(
+        initial_pose=InitialPose(
+            x=float(pose[0]),
+            y=float(pose[1]),
+            yaw=float(pose[2]),
+            std_x_m=std_m,
+            std_y_m=std_m,
+            std_yaw_rad=std_rad,
+        )
+    )
+    if filter_kw:
+        cfg = msgspec.structs.replace(
+            cfg, filter=msgspec.structs.replace(cfg.filter, **filter_kw)
+        )
+    return cfg
+
+
+def test_tracking_in_a_synthetic_room_converges_and_follows_within_a_few_cm(lab, mount):
+    rng = np.random.default_rng(0)
+    truth = sc.drive(sc.LAB_LOOP, 20.0)
+    tour = sc.simulate(lab, truth, mount, rng)
+    start = truth[0] + [0.15, -0.1, 0.08]
+    track = sc.run(Amcl(with_pose(start, 0.25, 0.15), lab, mount, rng), tour)
+    first = int(np.argmax(track.converged))
+    assert track.converged.any() and tour.travel_m[first] < 2.0
+    err = sc.errors(track, tour)
+    assert err.xy_m[first:].mean() < 0.04
+    assert err.xy_m[first:].max() < 0.10
+    assert np.degrees(err.yaw_rad[first:].mean()) < 1.5
+    assert track.converged[first:].mean() > 0.95
+
+
+def test_kld_sampling_shrinks_the_set_when_particles_concentrate(lab, mount):
+    rng = np.random.default_rng(1)
+    truth = sc.drive(sc.LAB_LOOP, 4.0)
+    tour = sc.simulate(lab, truth, mount, rng)
+    amcl = Amcl(with_pose(truth[0], 0.5, 0.3), lab, mount, rng)
+    assert len(amcl.particles().poses) == 2000
+    track = sc.run(amcl, tour)
+    assert track.particle_count[-1] < 1000
+
+
+def test_weights_are_normalised_after_every_update(lab, mount):
+    rng = np.random.default_rng(2)
+    truth = sc.drive(sc.LAB_LOOP, 3.0)
+    tour = sc.simulate(lab, truth, mount, rng)
+    amcl = Amcl(with_pose(truth[0], resample_interval=3), lab, mount, rng)
+    sums = []
+    for i in range(len(truth)):
+        if amcl.update(Pose2.from_array(tour.odom[i]), tour.scan(i)) is not None:
+            cloud = amcl.particles()
+            sums.append(cloud.weights.sum())
+            assert (cloud.weights >= 0).all()
+    assert len(sums) > 5
+    np.testing.assert_allclose(sums, 1.0, rtol=1e-9)
+
+
+def test_updates_are_gated_by_update_min_d_and_update_min_a(lab, mount):
+    rng = np.random.default_rng(3)
+    truth = sc.drive(sc.LAB_LOOP, 1.0)
+    tour = sc.simulate(lab, truth, mount, rng)
+    amcl = Amcl(with_pose(truth[0]), lab, mount, rng)
+    scan = tour.scan(0)
+    assert amcl.update(Pose2(), scan) is not None  # the first scan always runs
+    assert amcl.update(Pose2(x=0.15, y=-0.15, yaw=0.15), scan) is None
+    assert amcl.update(Pose2(x=0.21), scan) is not None  # |dx| > 0.2 m
+    # The reference is now x = 0.21: 0.19 m sideways and 0.19 rad stay gated.
+    assert amcl.update(Pose2(x=0.21, y=0.19, yaw=0.19), scan) is None
+    assert amcl.update(Pose2(x=0.21, yaw=-0.21), scan) is not None  # |dyaw| > 0.2
+
+
+def test_global_localization_converges_in_a_non_symmetric_room(lab, mount):
+    rng = np.random.default_rng(4)
+    truth = sc.drive(sc.LAB_LOOP, 6.0, start_m=9.0)
+    tour = sc.simulate(lab, truth, mount, rng)
+    amcl = Amcl(AmclConfig(), lab, mount, rng)
+    assert len(amcl.particles().poses) == AmclConfig().filter.global_particles
+    track = sc.run(amcl, tour)
+    err = sc.errors(track, tour)
+    assert track.converged.any()
+    assert tour.travel_m[np.argmax(track.converged)] < 5.0
+    assert not (track.converged & (err.xy_m > 0.5)).any()  # never confidently wrong
+    assert err.xy_m[-1] < 0.1
+
+
+def test_not_converged_right_after_global_initialisation(lab, mount):
+    rng = np.random.default_rng(5)
+    truth = sc.drive(sc.LAB_LOOP, 0.5)
+    tour = sc.simulate(lab, truth, mount, rng)
+    amcl = Amcl(AmclConfig(), lab, mount, rng)
+    est = amcl.update(Pose2.from_array(tour.odom[0]), tour.scan(0))
+    # Even if one scan singles out a pose, "converged" needs min_updates in a row.
+    assert est is not None and not est.converged
+
+
+def kidnap_recovery_m(lab, mount, **filter_kw) -> float:
+    """Travel after a kidnap until converged within 0.3 m of the truth."""
+    rng = np.random.default_rng(6)
+    before = sc.drive(sc.LAB_LOOP, 4.0)
+    after = sc.drive(sc.LAB_LOOP, 12.0, start_m=13.0)
+    truth = np.vstack([before, after])
+    k = len(before)
+    tour = sc.simulate(lab, truth, mount, rng, kidnap_at=k)
+    track = sc.run(Amcl(with_pose(truth[0], **filter_kw), lab, mount, rng), tour)
+    err = sc.errors(track, tour)
+    assert track.converged[k - 1] and err.xy_m[k - 1] < 0.1
+    assert err.xy_m[k] > 1.0 and not track.converged[k]  # the flag drops at once
+    assert not (track.converged & (err.xy_m > 0.5)).any()  # never confidently wrong
+    ok = np.flatnonzero(track.converged[k:] & (err.xy_m[k:] < 0.3))
+    return float(tour.travel_m[k + ok[0]] - tour.travel_m[k]) if ok.size else math.inf
+
+
+def test_kidnapped_robot_recovers_with_augmented_mcl(lab, mount):
+    assert kidnap_recovery_m(lab, mount) < 5.0
+
+
+def test_without_random_particles_a_kidnapped_robot_stays_lost_longer(lab, mount):
+    # alpha_slow = alpha_fast = 0 keeps w_fast = w_slow: nothing is injected,
+    # and the filter is still lost where augmented MCL has recovered.
+    lost = kidnap_recovery_m(
+        lab, mount, recovery_alpha_slow=0.0, recovery_alpha_fast=0.0
+    )
+    assert lost > 7.0
+
+
+def test_same_seed_gives_the_same_result(lab, mount):
+    truth = sc.drive(sc.LAB_LOOP, 3.0)
+    tour = sc.simulate(lab, truth, mount, np.random.default_rng(7))
+
+    def once():
+        amcl = Amcl(AmclConfig(), lab, mount, np.random.default_rng(8))
+        return sc.run(amcl, tour), amcl.particles()
+
+    (t1, c1), (t2, c2) = once(), once()
+    np.testing.assert_array_equal(t1.pose, t2.pose)
+    np.testing.assert_array_equal(c1.poses, c2.poses)
+    np.testing.assert_array_equal(c1.weights, c2.weights)
+
+
+def test_initial_pose_reinitialises_around_the_given_pose(lab, mount):
+    rng = np.random.default_rng(9)
+    amcl = Amcl(AmclConfig(), lab, mount, rng)
+    amcl.initialise_pose(Pose2(x=2.0, y=3.0, yaw=3.1), np.diag([0.01, 0.04, 0.0025]))
+    p = amcl.particles().poses
+    assert len(p) == 2000
+    assert p[:, 0].mean() == pytest.approx(2.0, abs=0.01)
+    assert p[:, 1].std() == pytest.approx(0.2, rel=0.1)
+    yaw = np.arctan2(np.sin(p[:, 2]).mean(), np.cos(p[:, 2]).mean())
+    assert abs(math.remainder(yaw - 3.1, 2 * math.pi)) < 0.01
+    assert p[:, 2].max() < math.pi  # wrapped
+
+
+@pytest.mark.parametrize(
+    "cov",
+    [
+        np.eye(2),
+        np.diag([1.0, 1.0, -1.0]),
+        np.array([[1, 2, 0], [0, 1, 0], [0, 0, 1.0]]),
+    ],
+)
+def test_an_unusable_initial_covariance_fails(lab, mount, cov):
+    amcl = Amcl(AmclConfig(), lab, mount, np.random.default_rng(0))
+    with pytest.raises(PoseError, match="initial covariance"):
+        amcl.initialise_pose(Pose2(x=1.0, y=1.0), cov)
+
+
+def test_map_to_odom_maps_the_odometry_pose_onto_the_estimate(lab, mount):
+    rng = np.random.default_rng(10)
+    truth = sc.drive(sc.LAB_LOOP, 1.0)
+    tour = sc.simulate(lab, truth, mount, rng)
+    amcl = Amcl(with_pose(truth[0]), lab, mount, rng)
+    odom = Pose2(x=5.0, y=-3.0, yaw=1.0)
+    est = amcl.update(odom, tour.scan(0))
+    back = est.map_to_odom().compose(odom)
+    np.testing.assert_allclose(back.as_array(), est.pose.as_array(), atol=1e-12)
