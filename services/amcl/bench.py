@@ -36,18 +36,20 @@ class Plan:
     timed_updates: int = 200
 
 
-def _setup(cfg: AmclConfig) -> tuple[GridMap, Pose2]:
-    lab = sc.lab_map()
-    grid = build_grid(
-        lab.occupancy,
-        lab.resolution_m,
-        lab.origin,
+def _grid(cfg: AmclConfig, world: sc.SyntheticMap) -> GridMap:
+    return build_grid(
+        world.occupancy,
+        world.resolution_m,
+        world.origin,
         occupied_min=cfg.map.occupied_min,
         free_max=cfg.map.free_max,
         max_dist_m=cfg.laser.likelihood_max_dist,
     )
+
+
+def _setup(cfg: AmclConfig) -> tuple[GridMap, Pose2]:
     m = RobotDescription().laser
-    return grid, Pose2(x=m.x, y=m.y, yaw=m.yaw)
+    return _grid(cfg, sc.lab_map()), Pose2(x=m.x, y=m.y, yaw=m.yaw)
 
 
 def _with_pose(
@@ -64,8 +66,8 @@ def _with_pose(
     return msgspec.structs.replace(cfg, initial_pose=ip)
 
 
-def _loop_length() -> float:
-    loop = np.vstack([sc.LAB_LOOP, sc.LAB_LOOP[:1]])
+def _loop_length(waypoints: np.ndarray) -> float:
+    loop = np.vstack([waypoints, waypoints[:1]])
     return float(np.hypot(*np.diff(loop, axis=0).T).sum())
 
 
@@ -105,15 +107,20 @@ def tracking(cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan) -> sc.Tra
 
 
 def global_runs(
-    cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan, progress: Progress
+    cfg: AmclConfig,
+    grid: GridMap,
+    mount: Pose2,
+    plan: Plan,
+    progress: Progress,
+    waypoints: np.ndarray = sc.LAB_LOOP,
 ) -> np.ndarray:
     """Per seed: travel (m) until a correct convergence, inf if none or ever wrong."""
-    loop = _loop_length()
+    loop = _loop_length(waypoints)
     travel = []
     for seed in range(plan.global_seeds):
         rng = np.random.default_rng(1000 + seed)
         truth = sc.drive(
-            sc.LAB_LOOP,
+            waypoints,
             plan.global_budget_m + 2.0,
             start_m=loop * seed / plan.global_seeds,
         )
@@ -170,7 +177,11 @@ def run(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
     glob = global_runs(cfg, grid, mount, plan, progress)
     progress("amcl: kidnap")
     kid = kidnap_runs(cfg, grid, mount, plan, progress)
+    progress("amcl: global localization in the corridor")
+    corridor = _grid(cfg, sc.corridor_map())
+    glob_c = global_runs(cfg, corridor, mount, plan, progress, sc.CORRIDOR_LOOP)
     success = np.isfinite(glob) & (glob <= plan.global_budget_m)
+    success_c = np.isfinite(glob_c) & (glob_c <= plan.global_budget_m)
     return {
         "update_ms_median": Metric(value=ms, unit="ms", target=5.0, better="lower"),
         "tracking_error_mean_m": Metric(
@@ -190,6 +201,9 @@ def run(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
         ),
         "global_converge_m_median": Metric(
             value=float(np.median(glob)), unit="m", better="lower"
+        ),
+        "corridor_global_success_rate": Metric(
+            value=float(success_c.mean()), unit="", target=0.9, better="higher"
         ),
         "kidnap_recovery_m": Metric(
             value=float(np.median(kid)), unit="m", target=15.0, better="lower"

@@ -47,10 +47,16 @@ class LaserConfig(_Config):
     ``log_sum`` multiplies them (Probabilistic Robotics; Nav2's
     ``likelihood_field_prob``); ``cubes`` is amcl's ``1 + Σ pz³``, kept for
     comparison with the seed, which tracks about three times worse here.
+    ``tempering`` (ours, ``log_sum`` only) raises the product to this power:
+    neighbouring beams share map errors, so 60 beams are not 60 independent
+    measurements, and the untempered product kills the right hypothesis in
+    look-alike places (a synthetic corridor: 4 of 10 global runs confidently
+    wrong at 1.0, 1 of 10 at 0.3, for a lab tracking error of 1.8 → 2.3 cm).
     """
 
     model: Literal["likelihood_field", "beam"] = "likelihood_field"
     combine: Literal["log_sum", "cubes"] = "log_sum"
+    tempering: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.3
     max_beams: Annotated[int, Meta(ge=2)] = 60
     z_hit: NonNegative = 0.5
     z_short: NonNegative = 0.05
@@ -69,6 +75,9 @@ class FilterConfig(_Config):
     ``global_particles`` is ours: amcl spreads ``max_particles`` for global
     localization, too few to find the robot reliably in a room; the larger
     budget holds until the filter first converges, then ``max_particles`` caps.
+    ``global_random_fraction`` (ours) keeps injecting that share of random
+    particles until then, so that a look-alike place that won the first scans
+    keeps meeting challengers (a corridor seen from either end).
     """
 
     min_particles: Count = 500
@@ -78,6 +87,7 @@ class FilterConfig(_Config):
     kld_z: Positive = 0.99
     kld_bin_xy_m: Positive = 0.5
     kld_bin_yaw_rad: Positive = math.radians(10.0)
+    global_random_fraction: Fraction = 0.05
     resample_interval: Count = 1
     recovery_alpha_slow: Fraction = 0.001
     recovery_alpha_fast: Fraction = 0.1
@@ -105,7 +115,7 @@ class ConvergenceConfig(_Config):
     max_xy_std_m: Positive = 0.15
     max_yaw_std_rad: Positive = math.radians(8.0)
     hit_dist_m: Positive = 0.1
-    min_hit_fraction: Fraction = 0.85
+    min_hit_fraction: Fraction = 0.9
     min_updates: Count = 3
 
 

@@ -100,6 +100,44 @@ def lab_map(resolution_m: float = 0.05) -> SyntheticMap:
     )
 
 
+def corridor_map(resolution_m: float = 0.05) -> SyntheticMap:
+    """A 20 × 2.4 m corridor with five doorways and a bin: nearly symmetric.
+
+    Seen from either end it looks alike within the lidar's 8 m; the doorways
+    are offset by about a door's width against the 180° turn, which is all
+    that tells the two ends apart.
+    """
+    margin = 0.2
+    width, height = 20.0, 2.4
+    cols = round((width + 2 * margin) / resolution_m)
+    rows = round((height + 2 * margin) / resolution_m)
+    occ = np.full((rows, cols), -1, np.int8)
+
+    def box(x0: float, y0: float, x1: float, y1: float, value: int) -> None:
+        c0 = round((x0 + margin) / resolution_m)
+        c1 = round((x1 + margin) / resolution_m)
+        r0 = round((y0 + margin) / resolution_m)
+        r1 = round((y1 + margin) / resolution_m)
+        occ[r0:r1, c0:c1] = value
+
+    box(0.0, 0.0, width, height, 100)
+    box(0.1, 0.1, width - 0.1, height - 0.1, 0)
+    for x in (3.0, 8.0, 14.5):  # doorways on the north side, closed behind
+        box(x, height - 0.1, x + 0.9, height, 0)
+        box(x - 0.1, height, x + 1.0, height + 0.2, 100)
+    for x in (5.5, 17.0):  # doorways on the south side
+        box(x, 0.0, x + 0.9, 0.1, 0)
+        box(x - 0.1, -0.2, x + 1.0, 0.0, 100)
+    box(11.0, 0.1, 11.4, 0.5, 100)  # a bin
+    return SyntheticMap(
+        occupancy=occ, resolution_m=resolution_m, origin=Pose2(x=-margin, y=-margin)
+    )
+
+
+# Up and down the corridor's centre line.
+CORRIDOR_LOOP = np.array([[1.0, 1.2], [19.0, 1.2]])
+
+
 # A loop through both halves of the room, clear of furniture by ≥ 0.35 m.
 LAB_LOOP = np.array(
     [

@@ -130,16 +130,17 @@ def kidnap_recovery_m(lab, mount, **filter_kw) -> float:
 
 
 def test_kidnapped_robot_recovers_with_augmented_mcl(lab, mount):
-    assert kidnap_recovery_m(lab, mount) < 5.0
+    assert kidnap_recovery_m(lab, mount) < 7.0  # the issue asks for 15 m
 
 
 def test_without_random_particles_a_kidnapped_robot_stays_lost_longer(lab, mount):
     # alpha_slow = alpha_fast = 0 keeps w_fast = w_slow: nothing is injected,
-    # and the filter is still lost where augmented MCL has recovered.
-    lost = kidnap_recovery_m(
+    # and only the lost cluster's own drift can stumble on the truth.
+    with_recovery = kidnap_recovery_m(lab, mount)
+    without = kidnap_recovery_m(
         lab, mount, recovery_alpha_slow=0.0, recovery_alpha_fast=0.0
     )
-    assert lost > 7.0
+    assert without > with_recovery + 2.0
 
 
 def test_same_seed_gives_the_same_result(lab, mount):

@@ -232,9 +232,12 @@ class Amcl:
         Works in logs (a product of 60 beams spans hundreds of decades). The
         average fed to the recovery filters is ``Σ wᵢ·pᵢ`` for ``cubes``
         (amcl's); for ``log_sum`` it is taken per beam, ``(Σ wᵢ·pᵢ)^(1/B)``,
-        so scans with more or fewer returns stay comparable.
+        so scans with more or fewer returns stay comparable. ``log_sum``
+        likelihoods are tempered (raised to ``LaserConfig.tempering``) first.
         """
         loglik = self._sensor.log_likelihood(self._particles, beams)
+        if self._cfg.laser.combine == "log_sum":
+            loglik = self._cfg.laser.tempering * loglik
         with np.errstate(divide="ignore"):
             logw = np.log(self._weights) + loglik
         top = float(logw.max())
@@ -280,6 +283,8 @@ class Amcl:
         """
         fc = self._cfg.filter
         p_random = max(0.0, 1.0 - self._w_fast / self._w_slow) if self._w_slow else 0.0
+        if not self._tracking:
+            p_random = max(p_random, fc.global_random_fraction)
         # Lost (the fit fell and the flag is down): search with the global
         # budget, as a kidnap is a global localization problem again.
         lost = p_random > 0.0 and self._streak == 0
