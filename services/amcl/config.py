@@ -109,14 +109,23 @@ class ConvergenceConfig(_Config):
     carried forward by odometry, so a kidnap clears the flag at once. On the
     synthetic lab a correct estimate fits ≥ 98 % of returns and a wrong one
     along a wall about 80 %; unmapped clutter lowers the first.
+
+    ``replay_check``: before the first "converged" after a global start, an
+    independent global search replays the last ``replay_updates`` updates and
+    must end within ``replay_agree_m`` / ``replay_agree_rad`` of the estimate
+    (look-alike places fool one search far more often than two).
     """
 
-    min_cluster_weight: Fraction = 0.7
+    min_cluster_weight: Fraction = 0.9
     max_xy_std_m: Positive = 0.15
     max_yaw_std_rad: Positive = math.radians(8.0)
     hit_dist_m: Positive = 0.1
     min_hit_fraction: Fraction = 0.9
     min_updates: Count = 3
+    replay_check: bool = True
+    replay_updates: Count = 15
+    replay_agree_m: Positive = 0.5
+    replay_agree_rad: Positive = math.radians(20.0)
 
 
 class MapConfig(_Config):

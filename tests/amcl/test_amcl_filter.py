@@ -13,7 +13,7 @@ import pytest
 
 from services.amcl import scenario as sc
 from services.amcl.config import AmclConfig, InitialPose
-from services.amcl.core import Amcl, Pose2, PoseError
+from services.amcl.core import Amcl, Pose2, PoseError, build_grid
 
 
 def with_pose(pose, std_m=0.1, std_rad=0.05, **filter_kw) -> AmclConfig:
@@ -193,3 +193,39 @@ def test_map_to_odom_maps_the_odometry_pose_onto_the_estimate(lab, mount):
     est = amcl.update(odom, tour.scan(0))
     back = est.map_to_odom().compose(odom)
     np.testing.assert_allclose(back.as_array(), est.pose.as_array(), atol=1e-12)
+
+
+def corridor_global_run(mount, **convergence_kw):
+    """A global start in the look-alike corridor, from x = 19 m facing west."""
+    world = sc.corridor_map()
+    grid = build_grid(
+        world.occupancy,
+        world.resolution_m,
+        world.origin,
+        occupied_min=65,
+        free_max=19,
+        max_dist_m=2.0,
+    )
+    rng = np.random.default_rng(1010)
+    truth = sc.drive(sc.CORRIDOR_LOOP, 8.0, start_m=18.0)
+    tour = sc.simulate(grid, truth, mount, rng)
+    cfg = AmclConfig()
+    cfg = msgspec.structs.replace(
+        cfg,
+        convergence=msgspec.structs.replace(cfg.convergence, **convergence_kw),
+    )
+    track = sc.run(Amcl(cfg, grid, mount, rng), tour)
+    return track, sc.errors(track, tour)
+
+
+def test_in_a_look_alike_corridor_one_search_can_be_confidently_wrong(mount):
+    # Without the replay check this run converges on the corridor's other
+    # end, rotated by 180°, and says so: what the check is for.
+    track, err = corridor_global_run(mount, replay_check=False)
+    assert (track.converged & (err.xy_m > 0.5)).any()
+
+
+def test_replay_check_keeps_the_look_alike_corridor_from_fooling_the_filter(mount):
+    track, err = corridor_global_run(mount)
+    assert not (track.converged & (err.xy_m > 0.5)).any()
+    assert track.converged.any() and err.xy_m[-1] < 0.1

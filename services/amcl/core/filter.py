@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .cluster import best_cluster, bin_indices, bin_keys
+from .cluster import Cluster, best_cluster, bin_indices, bin_keys
 from .errors import PoseError
 from .gridmap import GridMap
 from .motion import MOTION_MODELS
@@ -48,6 +49,14 @@ class Estimate:
     def map_to_odom(self) -> Pose2:
         """The map→odom transform: ``pose ⊕ odom⁻¹``."""
         return self.pose.compose(self.odom.inverse())
+
+
+@dataclass(frozen=True, eq=False)
+class HistoryEntry:
+    """One filter update kept for the convergence replay: odometry and beams."""
+
+    odom: Pose2
+    beams: Beams
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,6 +153,9 @@ class Amcl:
         self._updates = 0
         self._force = True
         self._last_odom: Pose2 | None = None
+        self._history: deque[HistoryEntry] = deque(
+            maxlen=self._cfg.convergence.replay_updates
+        )
 
     # -- the filter loop ----------------------------------------------------
 
@@ -193,9 +205,23 @@ class Amcl:
         )
         self._streak = self._streak + 1 if good else 0
         converged = self._streak >= cc.min_updates
+        if (
+            self._tracking
+            and self._streak == 0
+            and self._p_random() > fc.global_random_fraction
+        ):
+            # Lost (the fit fell and recovery wants random particles): a kidnap
+            # is a global localization problem again, with the same guards.
+            self._tracking = False
+            self._history.clear()
+        if not self._tracking:
+            self._history.append(HistoryEntry(odom=odom, beams=beams))
+            if converged and cc.replay_check and not self._replay_agrees(cluster):
+                converged = False
+                self._streak = 0
         if converged and not self._tracking and np.isfinite(w_avg):
             # The global search is over: cap the set and let the long-term
-            # average start from the converged filter's fit, so that a later
+            # average restart from the converged filter's fit, so that a later
             # kidnap shows up as w_fast falling below w_slow.
             self._tracking = True
             self._w_slow = self._w_fast = w_avg
@@ -214,6 +240,56 @@ class Amcl:
             odom=odom,
         )
         return self._estimate
+
+    def _replay_agrees(self, cluster: Cluster) -> bool:
+        """Does an independent global search over the same scans end up here too?
+
+        A global search can lose the right hypothesis to a look-alike place
+        (a corridor seen from the other end) by chance, and afterwards nothing
+        challenges the winner. Before the first "converged", a fresh uniform
+        set of ``global_particles`` replays the stored updates (motion,
+        weighting, resampling); if its best cluster is elsewhere the claim is
+        refused and the replayed particles join the set, so both hypotheses
+        compete on the next scans. Two independent searches rarely make the
+        same mistake.
+        """
+        fc = self._cfg.filter
+        cc = self._cfg.convergence
+        n = fc.global_particles
+        particles = self._grid.sample_free(n, self._rng)
+        weights = np.full(n, 1.0 / n)
+        prev: Pose2 | None = None
+        for entry in self._history:
+            if prev is not None:
+                idx = low_variance_resample(weights, n, self._rng)
+                particles = self._motion(
+                    particles[idx], prev, entry.odom, self._cfg.odom, self._rng
+                )
+            prev = entry.odom
+            logw = self._log_likelihood(particles, entry.beams)
+            weights = np.exp(logw - logw.max())
+            weights /= weights.sum()
+        other = best_cluster(particles, weights, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad)
+        d_xy = float(
+            np.hypot(other.mean.x - cluster.mean.x, other.mean.y - cluster.mean.y)
+        )
+        d_yaw = abs(float(wrap_angle(other.mean.yaw - cluster.mean.yaw)))
+        if d_xy <= cc.replay_agree_m and d_yaw <= cc.replay_agree_rad:
+            return True
+        keep = low_variance_resample(weights, len(self._particles), self._rng)
+        self._particles = np.vstack([self._particles, particles[keep]])
+        self._weights = np.concatenate(
+            [self._weights, weights[keep] / weights[keep].sum()]
+        )
+        self._weights /= self._weights.sum()
+        return False
+
+    def _log_likelihood(self, particles: np.ndarray, beams: Beams) -> np.ndarray:
+        """The sensor model's log-likelihood, tempered for ``log_sum``."""
+        loglik = self._sensor.log_likelihood(particles, beams)
+        if self._cfg.laser.combine == "log_sum":
+            loglik = self._cfg.laser.tempering * loglik
+        return loglik
 
     def _recheck(self, odom: Pose2, beams: Beams) -> None:
         """Between updates, drop "converged" if the scan stops fitting the map."""
@@ -235,9 +311,7 @@ class Amcl:
         so scans with more or fewer returns stay comparable. ``log_sum``
         likelihoods are tempered (raised to ``LaserConfig.tempering``) first.
         """
-        loglik = self._sensor.log_likelihood(self._particles, beams)
-        if self._cfg.laser.combine == "log_sum":
-            loglik = self._cfg.laser.tempering * loglik
+        loglik = self._log_likelihood(self._particles, beams)
         with np.errstate(divide="ignore"):
             logw = np.log(self._weights) + loglik
         top = float(logw.max())
@@ -272,23 +346,27 @@ class Amcl:
         else:
             self._w_fast += fc.recovery_alpha_fast * (w_avg - self._w_fast)
 
+    def _p_random(self) -> float:
+        """Share of random particles augmented MCL asks for (table 8.3)."""
+        if self._w_slow <= 0.0:
+            return 0.0
+        return max(0.0, 1.0 - self._w_fast / self._w_slow)
+
     def _resample(self) -> None:
         """Low-variance draws, random injection, then KLD's count (tables 8.3, 8.4).
 
         Each draw is replaced by a pose uniform over free space with
         probability ``max(0, 1 - w_fast/w_slow)``; the draws then pass through
         KLD sampling, so injected particles widen the histogram and raise the
-        count. While tracking the cap is ``max_particles``; before the first
-        convergence, and whenever the filter is lost, ``global_particles``.
+        count. While tracking the cap is ``max_particles``; during a global
+        search (at start, or once lost) ``global_particles``, and at least
+        ``global_random_fraction`` of the draws are random.
         """
         fc = self._cfg.filter
-        p_random = max(0.0, 1.0 - self._w_fast / self._w_slow) if self._w_slow else 0.0
+        p_random = self._p_random()
         if not self._tracking:
             p_random = max(p_random, fc.global_random_fraction)
-        # Lost (the fit fell and the flag is down): search with the global
-        # budget, as a kidnap is a global localization problem again.
-        lost = p_random > 0.0 and self._streak == 0
-        cap = fc.max_particles if self._tracking and not lost else fc.global_particles
+        cap = fc.max_particles if self._tracking else fc.global_particles
         idx = low_variance_resample(self._weights, cap, self._rng)
         draws = self._particles[idx[self._rng.permutation(cap)]]
         if p_random > 0.0:
