@@ -63,7 +63,7 @@ def _with_pose(
         std_y_m=std_m,
         std_yaw_rad=std_rad,
     )
-    return msgspec.structs.replace(cfg, initial_pose=ip)
+    return msgspec.structs.replace(cfg, use_initial_pose=True, initial_pose=ip)
 
 
 def _loop_length(waypoints: np.ndarray) -> float:

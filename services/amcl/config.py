@@ -152,8 +152,10 @@ class InitialPose(_Config):
 class AmclConfig(_Config):
     """The ``[amcl]`` section of the robot's TOML file.
 
-    ``initial_pose`` absent means global localization at start: the seed had
-    to give amcl its pose by hand; here that is optional.
+    The filter starts by global localization unless ``use_initial_pose``:
+    the seed had to give amcl its pose by hand; here that is optional.
+    ``published_particles`` caps the particles sent on ``amcl/particles``
+    (for display); ``random_seed`` makes a run repeatable.
     ``transform_tolerance_s`` (Table 6.1: 1.25) post-dates the published
     map→odom transform, as amcl does.
     """
@@ -162,7 +164,10 @@ class AmclConfig(_Config):
     odom_frame_id: str = "odom"
     global_frame_id: str = "map"
     transform_tolerance_s: NonNegative = 1.25
-    initial_pose: InitialPose | None = None
+    use_initial_pose: bool = False
+    initial_pose: InitialPose = InitialPose()
+    published_particles: Annotated[int, Meta(ge=0)] = 500
+    random_seed: Annotated[int, Meta(ge=0)] = 0
     odom: OdomConfig = OdomConfig()
     laser: LaserConfig = LaserConfig()
     filter: FilterConfig = FilterConfig()

@@ -30,8 +30,13 @@ def mount() -> Pose2:
     return Pose2(x=m.x, y=m.y, yaw=m.yaw)
 
 
-def box_grid(rows: int = 40, cols: int = 60, res: float = 0.05) -> np.ndarray:
-    """A closed room: occupied border one cell thick, free inside."""
+def _box_grid(rows: int = 40, cols: int = 60) -> np.ndarray:
     occ = np.zeros((rows, cols), np.int8)
     occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 100
     return occ
+
+
+@pytest.fixture
+def box_grid():
+    """Makes a closed room: occupied border one cell thick, free inside."""
+    return _box_grid

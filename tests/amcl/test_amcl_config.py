@@ -35,7 +35,7 @@ def test_defaults_are_the_seeds_table_6_1():
     )
     assert (c.laser.sigma_hit, c.laser.lambda_short) == (0.2, 0.1)
     assert c.laser.likelihood_max_dist == 2.0
-    assert c.initial_pose is None  # global localization at start
+    assert not c.use_initial_pose  # global localization at start
 
 
 def test_models_are_chosen_by_name_and_a_bad_name_fails_with_its_path():
@@ -52,3 +52,8 @@ def test_unknown_fields_and_out_of_range_values_fail():
         msgspec.convert({"filter": {"max_particle": 10}}, AmclConfig)
     with pytest.raises(msgspec.ValidationError, match=r"\$\.laser\.sigma_hit"):
         msgspec.convert({"laser": {"sigma_hit": 0.0}}, AmclConfig)
+
+
+def test_config_survives_a_toml_round_trip():
+    c = AmclConfig()
+    assert msgspec.toml.decode(msgspec.toml.encode(c), type=AmclConfig) == c

@@ -18,6 +18,7 @@ from services.amcl.core import Amcl, Pose2, PoseError, build_grid
 
 def with_pose(pose, std_m=0.1, std_rad=0.05, **filter_kw) -> AmclConfig:
     cfg = AmclConfig(
+        use_initial_pose=True,
         initial_pose=InitialPose(
             x=float(pose[0]),
             y=float(pose[1]),
@@ -25,7 +26,7 @@ def with_pose(pose, std_m=0.1, std_rad=0.05, **filter_kw) -> AmclConfig:
             std_x_m=std_m,
             std_y_m=std_m,
             std_yaw_rad=std_rad,
-        )
+        ),
     )
     if filter_kw:
         cfg = msgspec.structs.replace(

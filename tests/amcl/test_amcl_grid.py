@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import box_grid
 
 from services.amcl.core import MapError, Pose2, build_grid
 
@@ -47,7 +46,7 @@ def test_distance_at_reads_map_frame_points_through_the_origin():
     )
 
 
-def test_free_space_samples_land_only_in_free_cells():
+def test_free_space_samples_land_only_in_free_cells(box_grid):
     occ = box_grid(20, 20)
     occ[5:15, 5:15] = -1
     g = grid_of(occ)

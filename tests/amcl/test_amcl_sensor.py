@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import box_grid
 
 from services.amcl import scenario as sc
 from services.amcl.config import LaserConfig
@@ -106,7 +105,7 @@ def test_scan_from_the_true_pose_is_likelier_than_from_nearby_poses(
         assert ll[0] > ll[1:].max(), (i, ll)
 
 
-def test_beam_model_single_beam_matches_the_formula():
+def test_beam_model_single_beam_matches_the_formula(box_grid):
     occ = box_grid(rows=40, cols=60)
     grid = build_grid(occ, RES, Pose2(), occupied_min=65, free_max=19, max_dist_m=2.0)
     cfg = LaserConfig(model="beam", combine="log_sum")
@@ -126,7 +125,7 @@ def test_beam_model_single_beam_matches_the_formula():
         assert got == pytest.approx(math.log(pz), abs=2e-3), r_obs
 
 
-def test_ray_casting_hits_walls_at_known_ranges():
+def test_ray_casting_hits_walls_at_known_ranges(box_grid):
     occ = box_grid(rows=40, cols=60)
     grid = build_grid(occ, RES, Pose2(), occupied_min=65, free_max=19, max_dist_m=2.0)
     # Inner faces: x = 0.05 and 2.95, y = 0.05 and 1.95.
@@ -154,7 +153,7 @@ def test_ray_casting_stops_at_unknown_cells_and_returns_max_range_off_map():
     assert float(short) == pytest.approx(0.6)
 
 
-def test_ray_casting_respects_a_rotated_map_origin():
+def test_ray_casting_respects_a_rotated_map_origin(box_grid):
     occ = box_grid(rows=40, cols=60)
     origin = Pose2(x=3.0, y=-1.0, yaw=math.pi / 2)
     grid = build_grid(occ, RES, origin, occupied_min=65, free_max=19, max_dist_m=2.0)

@@ -101,7 +101,7 @@ class Amcl:
         else:
             self._sensor = LikelihoodField(grid, cfg.laser)
         self._estimate: Estimate | None = None
-        if cfg.initial_pose is None:
+        if not cfg.use_initial_pose:
             self.initialise_global()
         else:
             ip = cfg.initial_pose
