@@ -1,0 +1,271 @@
+"""AMCL: localizes the robot on the ``map`` from ``scan`` and odometry.
+
+Publishes ``amcl/pose``, ``amcl/particles`` (downsampled), tf map→odom and
+``status/amcl`` (convergence flag, particle counts). Odometry is read from tf
+``odom``→``base_link`` at each scan's stamp, so the correction does not jump
+when odometry and scans arrive at different rates; the map→odom transform is
+post-dated by ``transform_tolerance_s`` and republished with every scan, as
+amcl does. ``initialpose`` and ``amcl/set_pose`` restart around a pose,
+``amcl/global_localization`` restarts the search over the whole map.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from mecanav.config import MecanavConfig
+from mecanav.geometry import Transform
+from mecanav.robot import Mount
+from mecanav.runtime import Call, Node, Sample, TransformBuffer, TransformError
+from schemas import (
+    Diagnostics,
+    GlobalLocalizationRequest,
+    GlobalLocalizationResponse,
+    LaserScan,
+    OccupancyGrid,
+    ParticleCloud,
+    Pose,
+    PoseWithCovariance,
+    PoseWithCovarianceStamped,
+    SetPoseRequest,
+    SetPoseResponse,
+)
+from schemas.arrays import FLOAT32, pack
+from schemas.geometry import covariance_matrix
+from services.amcl.config import AmclConfig
+from services.amcl.core import (
+    Amcl,
+    AmclError,
+    Estimate,
+    MapError,
+    Pose2,
+    PoseError,
+    Scan,
+    ScanError,
+    build_grid,
+)
+
+log = logging.getLogger(__name__)
+
+# Rows/columns of (x, y, yaw) in a 6 × 6 (x, y, z, roll, pitch, yaw) covariance.
+PLANAR = np.array([0, 1, 5])
+
+
+class NoMap(AmclError):
+    """A request that needs the map came before it."""
+
+
+class BadFrame(AmclError):
+    """A pose given in a frame other than the map's."""
+
+
+def error_code(err: AmclError) -> str:
+    """The one place core errors become reply codes."""
+    match err:
+        case MapError():
+            return "BadMap"
+        case PoseError():
+            return "BadPose"
+        case ScanError():
+            return "BadScan"
+        case NoMap():
+            return "NoMap"
+        case BadFrame():
+            return "BadFrame"
+    return "Failed"
+
+
+class Localizer:
+    """The node's state: the filter on the current map, and the last map→odom."""
+
+    def __init__(self, cfg: AmclConfig, laser: Mount) -> None:
+        self.cfg = cfg
+        self.mount = Pose2(x=laser.x, y=laser.y, yaw=laser.yaw)
+        self.rng = np.random.default_rng(cfg.random_seed)
+        self.amcl: Amcl | None = None
+
+    def set_map(self, grid: OccupancyGrid) -> None:
+        """Start on a new map, around the old estimate if it had converged."""
+        cfg = self.cfg
+        prepared = build_grid(
+            grid.cells_array,
+            grid.resolution_m,
+            Pose2(x=grid.origin.x, y=grid.origin.y, yaw=grid.origin.yaw),
+            occupied_min=cfg.map.occupied_min,
+            free_max=cfg.map.free_max,
+            max_dist_m=cfg.laser.likelihood_max_dist,
+        )
+        before = self.amcl.estimate if self.amcl is not None else None
+        self.amcl = Amcl(cfg, prepared, self.mount, self.rng)
+        if before is not None and before.converged:
+            self.amcl.initialise_pose(before.pose, before.covariance)
+
+    def set_pose(self, msg: PoseWithCovarianceStamped) -> None:
+        """Restart around a pose (``initialpose``, ``amcl/set_pose``)."""
+        if self.amcl is None:
+            raise NoMap("set pose: expected a map first, got none yet")
+        if msg.frame_id not in ("", self.cfg.global_frame_id):
+            raise BadFrame(
+                f"set pose: expected frame {self.cfg.global_frame_id!r}, "
+                f"got {msg.frame_id!r}"
+            )
+        p = msg.pose.pose.to_2d()
+        cov = covariance_matrix(msg.pose.covariance)[np.ix_(PLANAR, PLANAR)]
+        if not cov.any():
+            ip = self.cfg.initial_pose
+            cov = np.diag([ip.std_x_m**2, ip.std_y_m**2, ip.std_yaw_rad**2])
+        self.amcl.initialise_pose(Pose2(x=p.x, y=p.y, yaw=p.yaw), cov)
+
+    def global_localization(self) -> int:
+        """Restart the search over the whole map; the particles spread."""
+        if self.amcl is None:
+            raise NoMap("global localization: expected a map first, got none yet")
+        self.amcl.initialise_global()
+        return len(self.amcl.particles().poses)
+
+
+def run(config: MecanavConfig, node: Node) -> None:
+    """Localize until the node stops."""
+    cfg: AmclConfig = config.amcl
+    keys = node.keys
+    tf = node.transforms(tolerance_s=0.1)
+    loc = Localizer(cfg, config.robot.laser)
+    last_tf_error = ""
+    events = node.inputs(
+        keys.map, keys.scan, keys.initialpose, keys.set_pose, keys.global_localization
+    )
+    log.info("amcl waiting for the map")
+    for event in events:
+        match event:
+            case Sample(message=OccupancyGrid() as grid):
+                try:
+                    loc.set_map(grid)
+                    log.info(
+                        "map %d × %d at %.3f m",
+                        grid.width,
+                        grid.height,
+                        grid.resolution_m,
+                    )
+                except MapError as err:
+                    log.error("map refused: %s", err)
+            case Sample(message=LaserScan() as scan) if loc.amcl is not None:
+                try:
+                    odom = odom_at(tf, cfg, scan.stamp_ns)
+                    estimate = loc.amcl.update(odom, to_scan(scan))
+                except TransformError as err:
+                    if str(err) != last_tf_error:
+                        log.warning("scan skipped, no odometry at its stamp: %s", err)
+                    last_tf_error = str(err)
+                    continue
+                except ScanError as err:
+                    log.warning("scan refused: %s", err)
+                    continue
+                last_tf_error = ""
+                publish(node, cfg, loc.amcl, estimate, scan.stamp_ns)
+            case Sample(message=PoseWithCovarianceStamped() as initial):
+                try:
+                    loc.set_pose(initial)
+                    log.info("initial pose %s", initial.pose.pose.to_2d())
+                except AmclError as err:
+                    log.warning("initial pose refused: %s", err)
+            case Call(request=SetPoseRequest() as request) as call:
+                try:
+                    loc.set_pose(request.pose)
+                    call.reply(SetPoseResponse())
+                except AmclError as err:
+                    call.reply(
+                        SetPoseResponse(
+                            ok=False, error_code=error_code(err), error=str(err)
+                        )
+                    )
+            case Call(request=GlobalLocalizationRequest()) as call:
+                try:
+                    n = loc.global_localization()
+                    log.info("global localization over %d particles", n)
+                    call.reply(GlobalLocalizationResponse(particles=n))
+                except AmclError as err:
+                    call.reply(
+                        GlobalLocalizationResponse(
+                            ok=False, error_code=error_code(err), error=str(err)
+                        )
+                    )
+
+
+def odom_at(tf: TransformBuffer, cfg: AmclConfig, stamp_ns: int) -> Pose2:
+    """``base_link`` in ``odom`` at ``stamp_ns``, interpolated by the tf buffer."""
+    t = tf.lookup(cfg.odom_frame_id, cfg.base_frame_id, stamp_ns)
+    return Pose2(x=float(t.translation[0]), y=float(t.translation[1]), yaw=t.yaw)
+
+
+def to_scan(msg: LaserScan) -> Scan:
+    ranges = msg.ranges_m
+    angles = msg.angle_min + msg.angle_increment * np.arange(ranges.size)
+    return Scan(
+        ranges_m=ranges,
+        angles_rad=angles,
+        range_min_m=msg.range_min,
+        range_max_m=msg.range_max,
+    )
+
+
+def publish(
+    node: Node, cfg: AmclConfig, amcl: Amcl, estimate: Estimate | None, stamp_ns: int
+) -> None:
+    """tf map→odom with every scan; pose, particles and status after an update."""
+    current = amcl.estimate
+    if current is None:
+        return
+    m2o = current.map_to_odom()
+    node.publish_transform(
+        cfg.global_frame_id,
+        cfg.odom_frame_id,
+        Transform.planar(m2o.x, m2o.y, m2o.yaw),
+        stamp_ns=stamp_ns + int(cfg.transform_tolerance_s * 1e9),
+    )
+    if estimate is None:
+        return
+    keys = node.keys
+    cov6 = np.zeros((6, 6))
+    cov6[np.ix_(PLANAR, PLANAR)] = estimate.covariance
+    node.publish(
+        keys.amcl_pose,
+        PoseWithCovarianceStamped(
+            stamp_ns=stamp_ns,
+            frame_id=cfg.global_frame_id,
+            pose=PoseWithCovariance(
+                pose=Pose.planar(estimate.pose.x, estimate.pose.y, estimate.pose.yaw),
+                covariance=tuple(cov6.ravel().tolist()),
+            ),
+        ),
+    )
+    if cfg.published_particles:
+        cloud = amcl.particles()
+        n = len(cloud.poses)
+        pick = np.linspace(0, n - 1, min(n, cfg.published_particles)).astype(int)
+        node.publish(
+            keys.amcl_particles,
+            ParticleCloud.from_array(
+                cloud.poses[pick],
+                weights=pack(cloud.weights[pick], FLOAT32),
+                stamp_ns=stamp_ns,
+                frame_id=cfg.global_frame_id,
+            ),
+        )
+    node.publish(
+        keys.status("amcl"),
+        Diagnostics(
+            stamp_ns=stamp_ns,
+            service="amcl",
+            level="ok" if estimate.converged else "warn",
+            message="converged" if estimate.converged else "localizing",
+            values={
+                "converged": float(estimate.converged),
+                "particles": float(estimate.particle_count),
+                "effective_particles": estimate.effective_count,
+                "cluster_weight": estimate.cluster_weight,
+                "hit_fraction": estimate.hit_fraction,
+            },
+        ),
+    )
