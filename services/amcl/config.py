@@ -78,6 +78,10 @@ class FilterConfig(_Config):
     ``global_random_fraction`` (ours) keeps injecting that share of random
     particles until then, so that a look-alike place that won the first scans
     keeps meeting challengers (a corridor seen from either end).
+    ``lost_random_fraction`` (ours): when augmented MCL asks for more than
+    this share of random particles while the convergence guard fails, the
+    filter counts as lost and searches globally again (budget, challengers,
+    replay check), as after a kidnap.
     """
 
     min_particles: Count = 500
@@ -88,6 +92,7 @@ class FilterConfig(_Config):
     kld_bin_xy_m: Positive = 0.5
     kld_bin_yaw_rad: Positive = math.radians(10.0)
     global_random_fraction: Fraction = 0.05
+    lost_random_fraction: Fraction = 0.1
     resample_interval: Count = 1
     recovery_alpha_slow: Fraction = 0.001
     recovery_alpha_fast: Fraction = 0.1
@@ -108,7 +113,9 @@ class ConvergenceConfig(_Config):
     also checked on every scan between filter updates, from the estimate
     carried forward by odometry, so a kidnap clears the flag at once. On the
     synthetic lab a correct estimate fits ≥ 98 % of returns and a wrong one
-    along a wall about 80 %; unmapped clutter lowers the first.
+    along a wall about 80 %; unmapped clutter lowers the first. At 0.8 the
+    synthetic corridor was confidently wrong in 2 of 20 global runs, at 0.9
+    in none: lower it only where clutter demands.
 
     ``replay_check``: before the first "converged" after a global start, an
     independent global search replays the last ``replay_updates`` updates and

@@ -208,7 +208,7 @@ class Amcl:
         if (
             self._tracking
             and self._streak == 0
-            and self._p_random() > fc.global_random_fraction
+            and self._p_random() > fc.lost_random_fraction
         ):
             # Lost (the fit fell and recovery wants random particles): a kidnap
             # is a global localization problem again, with the same guards.
@@ -266,9 +266,8 @@ class Amcl:
                     particles[idx], prev, entry.odom, self._cfg.odom, self._rng
                 )
             prev = entry.odom
-            logw = self._log_likelihood(particles, entry.beams)
-            weights = np.exp(logw - logw.max())
-            weights /= weights.sum()
+            loglik = self._sensor.log_likelihood(particles, entry.beams)
+            weights = _normalised_exp(self._temper(loglik))
         other = best_cluster(particles, weights, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad)
         d_xy = float(
             np.hypot(other.mean.x - cluster.mean.x, other.mean.y - cluster.mean.y)
@@ -283,13 +282,6 @@ class Amcl:
         )
         self._weights /= self._weights.sum()
         return False
-
-    def _log_likelihood(self, particles: np.ndarray, beams: Beams) -> np.ndarray:
-        """The sensor model's log-likelihood, tempered for ``log_sum``."""
-        loglik = self._sensor.log_likelihood(particles, beams)
-        if self._cfg.laser.combine == "log_sum":
-            loglik = self._cfg.laser.tempering * loglik
-        return loglik
 
     def _recheck(self, odom: Pose2, beams: Beams) -> None:
         """Between updates, drop "converged" if the scan stops fitting the map."""
@@ -306,27 +298,32 @@ class Amcl:
         """Multiply the weights by the scan's likelihood; return the scan's average.
 
         Works in logs (a product of 60 beams spans hundreds of decades). The
-        average fed to the recovery filters is ``Σ wᵢ·pᵢ`` for ``cubes``
-        (amcl's); for ``log_sum`` it is taken per beam, ``(Σ wᵢ·pᵢ)^(1/B)``,
-        so scans with more or fewer returns stay comparable. ``log_sum``
-        likelihoods are tempered (raised to ``LaserConfig.tempering``) first.
+        weights take the tempered likelihood (``LaserConfig.tempering``); the
+        average fed to the recovery filters takes the untempered one:
+        ``Σ wᵢ·pᵢ`` for ``cubes`` (amcl's), and per beam,
+        ``(Σ wᵢ·pᵢ)^(1/B)``, for ``log_sum``, so scans with more or fewer
+        returns stay comparable.
         """
-        loglik = self._log_likelihood(self._particles, beams)
+        raw = self._sensor.log_likelihood(self._particles, beams)
         with np.errstate(divide="ignore"):
-            logw = np.log(self._weights) + loglik
-        top = float(logw.max())
-        w = np.exp(logw - top)
-        total = float(w.sum())
-        self._weights = w / total
-        log_avg = top + float(np.log(total))
+            log_prior = np.log(self._weights)
+        self._weights = _normalised_exp(log_prior + self._temper(raw))
         n_beams = self._sensor.beam_count(beams)
         if n_beams == 0:
             return float("nan")
+        joint = log_prior + raw
+        top = float(joint.max())
+        log_avg = top + float(np.log(np.exp(joint - top).sum()))
         if self._cfg.laser.combine == "log_sum":
             log_avg /= n_beams
         w_avg = float(np.exp(log_avg))
         self._track_average(w_avg)
         return w_avg
+
+    def _temper(self, loglik: np.ndarray) -> np.ndarray:
+        if self._cfg.laser.combine == "log_sum":
+            return self._cfg.laser.tempering * loglik
+        return loglik
 
     def _track_average(self, w_avg: float) -> None:
         """Short- and long-term averages of the measurement likelihood (table 8.3).
@@ -387,3 +384,9 @@ class Amcl:
     def particles(self) -> ParticleCloud:
         """A copy of the particle set, for display or inspection."""
         return ParticleCloud(poses=self._particles.copy(), weights=self._weights.copy())
+
+
+def _normalised_exp(log_w: np.ndarray) -> np.ndarray:
+    """``exp(log_w)`` scaled to sum to one, without overflow."""
+    w = np.exp(log_w - log_w.max())
+    return w / w.sum()
