@@ -150,6 +150,7 @@ class Amcl:
         self._w_slow = 0.0
         self._w_fast = 0.0
         self._streak = 0
+        self._was_converged = False
         self._updates = 0
         self._force = True
         self._last_odom: Pose2 | None = None
@@ -205,14 +206,18 @@ class Amcl:
         )
         self._streak = self._streak + 1 if good else 0
         converged = self._streak >= cc.min_updates
-        if (
+        if converged:
+            self._was_converged = True
+        elif (
             self._tracking
+            and self._was_converged
             and self._streak == 0
             and self._p_random() > fc.lost_random_fraction
         ):
-            # Lost (the fit fell and recovery wants random particles): a kidnap
-            # is a global localization problem again, with the same guards.
+            # Lost (it had converged, the fit fell, and recovery wants random
+            # particles): a kidnap is a global localization problem again.
             self._tracking = False
+            self._was_converged = False
             self._history.clear()
         if not self._tracking:
             self._history.append(HistoryEntry(odom=odom, beams=beams))
