@@ -194,42 +194,12 @@ class Amcl:
         cluster = best_cluster(
             self._particles, self._weights, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad
         )
-        cc = self._cfg.convergence
-        fit = hit_fraction(self._grid, cluster.mean, beams, cc.hit_dist_m)
-        xy_std = float(np.sqrt(np.linalg.eigvalsh(cluster.covariance[:2, :2]).max()))
-        yaw_std = float(np.sqrt(cluster.covariance[2, 2]))
-        good = (
-            cluster.weight >= cc.min_cluster_weight
-            and xy_std <= cc.max_xy_std_m
-            and yaw_std <= cc.max_yaw_std_rad
-            and fit >= cc.min_hit_fraction
+        fit = hit_fraction(
+            self._grid, cluster.mean, beams, self._cfg.convergence.hit_dist_m
         )
-        self._streak = self._streak + 1 if good else 0
-        converged = self._streak >= cc.min_updates
-        if converged:
-            self._was_converged = True
-        elif (
-            self._tracking
-            and self._was_converged
-            and self._streak == 0
-            and self._p_random() > fc.lost_random_fraction
-        ):
-            # Lost (it had converged, the fit fell, and recovery wants random
-            # particles): a kidnap is a global localization problem again.
-            self._tracking = False
-            self._was_converged = False
-            self._history.clear()
-        if not self._tracking:
-            self._history.append(HistoryEntry(odom=odom, beams=beams))
-            if converged and cc.replay_check and not self._replay_agrees(cluster):
-                converged = False
-                self._streak = 0
-        if converged and not self._tracking and np.isfinite(w_avg):
-            # The global search is over: cap the set and let the long-term
-            # average restart from the converged filter's fit, so that a later
-            # kidnap shows up as w_fast falling below w_slow.
-            self._tracking = True
-            self._w_slow = self._w_fast = w_avg
+        converged = self._judge(
+            cluster, fit, w_avg, HistoryEntry(odom=odom, beams=beams)
+        )
 
         self._updates += 1
         if self._updates % fc.resample_interval == 0:
@@ -245,6 +215,54 @@ class Amcl:
             odom=odom,
         )
         return self._estimate
+
+    def _judge(
+        self, cluster: Cluster, fit: float, w_avg: float, entry: HistoryEntry
+    ) -> bool:
+        """The convergence flag, and the switches between tracking and searching.
+
+        Converged: the guard of ``ConvergenceConfig`` held ``min_updates`` in
+        a row and, after a global search, the replay check agrees; the search
+        then ends. Lost: a filter that had converged fails the guard while
+        augmented MCL asks for more than ``lost_random_fraction`` random
+        particles; the search starts again, as after a kidnap.
+        """
+        cc = self._cfg.convergence
+        fc = self._cfg.filter
+        xy_std = float(np.sqrt(np.linalg.eigvalsh(cluster.covariance[:2, :2]).max()))
+        yaw_std = float(np.sqrt(cluster.covariance[2, 2]))
+        good = (
+            cluster.weight >= cc.min_cluster_weight
+            and xy_std <= cc.max_xy_std_m
+            and yaw_std <= cc.max_yaw_std_rad
+            and fit >= cc.min_hit_fraction
+        )
+        self._streak = self._streak + 1 if good else 0
+        converged = self._streak >= cc.min_updates
+        if not self._tracking:
+            self._history.append(entry)
+            if converged and cc.replay_check and not self._replay_agrees(cluster):
+                converged = False
+                self._streak = 0
+        if converged:
+            self._was_converged = True
+            if not self._tracking and np.isfinite(w_avg):
+                # The search is over: cap the set and restart the long-term
+                # average from the converged filter's fit, so that a later
+                # kidnap shows up as w_fast falling below w_slow.
+                self._tracking = True
+                self._w_slow = self._w_fast = w_avg
+        elif (
+            self._tracking
+            and self._was_converged
+            and self._streak == 0
+            and self._p_random() > fc.lost_random_fraction
+        ):
+            self._tracking = False
+            self._was_converged = False
+            self._history.clear()
+            self._history.append(entry)
+        return converged
 
     def _replay_agrees(self, cluster: Cluster) -> bool:
         """Does an independent global search over the same scans end up here too?
