@@ -106,21 +106,22 @@ class ConvergenceConfig(_Config):
     All must hold for ``min_updates`` filter updates in a row: the best
     cluster carries at least ``min_cluster_weight`` of the weight, its
     position spread (largest standard deviation) is at most ``max_xy_std_m``
-    and its yaw spread at most ``max_yaw_std_rad``, and at least
-    ``min_hit_fraction`` of the scan's returns, cast from the estimate, end
-    within ``hit_dist_m`` of a mapped obstacle. The last test is what keeps a
-    tight cluster in the wrong place from being reported as converged; it is
-    also checked on every scan between filter updates, from the estimate
-    carried forward by odometry, so a kidnap clears the flag at once. On the
-    synthetic lab a correct estimate fits ≥ 98 % of returns and a wrong one
-    along a wall about 80 %; unmapped clutter lowers the first. At 0.8 the
-    synthetic corridor was confidently wrong in 2 of 20 global runs, at 0.9
-    in none: lower it only where clutter demands.
+    and its yaw spread at most ``max_yaw_std_rad``, and the map explains at
+    least ``min_hit_fraction`` of the scan's returns cast from the estimate
+    (a return ending within ``hit_dist_m`` of a mapped obstacle, or short of
+    one, as at an unmapped chair; not one that passed through a wall). The
+    fit test is what keeps a tight cluster in the wrong place from being
+    reported as converged; it is also checked on every scan between filter
+    updates, from the estimate carried forward by odometry, so a kidnap
+    clears the flag at once. On the synthetic lab a correct estimate fits
+    ≥ 96 % of returns, with six unmapped chairs about 90 % of scans pass.
 
-    ``replay_check``: before the first "converged" after a global start, an
-    independent global search replays the last ``replay_updates`` updates and
-    must end within ``replay_agree_m`` / ``replay_agree_rad`` of the estimate
-    (look-alike places fool one search far more often than two).
+    ``replays``: before the first "converged" after a global start, that many
+    independent global searches replay the last ``replay_updates`` updates
+    and must each end within ``replay_agree_m`` / ``replay_agree_rad`` of the
+    estimate (0 turns the check off). Look-alike places fool one search far
+    more often than three: in the synthetic corridor 2 of 20 global runs
+    were confidently wrong without replays, 1 with one, none with two.
     """
 
     min_cluster_weight: Fraction = 0.9
@@ -129,7 +130,7 @@ class ConvergenceConfig(_Config):
     hit_dist_m: Positive = 0.1
     min_hit_fraction: Fraction = 0.9
     min_updates: Count = 3
-    replay_check: bool = True
+    replays: Annotated[int, Meta(ge=0)] = 2
     replay_updates: Count = 15
     replay_agree_m: Positive = 0.5
     replay_agree_rad: Positive = math.radians(20.0)

@@ -222,7 +222,7 @@ def corridor_global_run(mount, **convergence_kw):
 def test_in_a_look_alike_corridor_one_search_can_be_confidently_wrong(mount):
     # Without the replay check this run converges on the corridor's other
     # end, rotated by 180°, and says so: what the check is for.
-    track, err = corridor_global_run(mount, replay_check=False)
+    track, err = corridor_global_run(mount, replays=0)
     assert (track.converged & (err.xy_m > 0.5)).any()
 
 

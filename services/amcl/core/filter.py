@@ -241,7 +241,9 @@ class Amcl:
         converged = self._streak >= cc.min_updates
         if not self._tracking:
             self._history.append(entry)
-            if converged and cc.replay_check and not self._replay_agrees(cluster):
+            if converged and not all(
+                self._replay_agrees(cluster) for _ in range(cc.replays)
+            ):
                 converged = False
                 self._streak = 0
         if converged:

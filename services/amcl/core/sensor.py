@@ -123,9 +123,13 @@ class BeamModel:
 
 
 def hit_fraction(grid: GridMap, pose: Pose2, beams: Beams, hit_dist_m: float) -> float:
-    """Share of the scan's returns that end within ``hit_dist_m`` of an obstacle.
+    """Share of the scan's returns the map explains, seen from one pose.
 
-    Cast from one pose (the estimate); 0 when the scan has no return.
+    A return is explained when it ends within ``hit_dist_m`` of a mapped
+    obstacle, or short of the first blocked cell on its way (something not
+    on the map stands in front: a chair, a person). What the map cannot
+    explain is a beam that passed a wall to end beyond it — the signature of
+    a wrong pose. 0 when the scan has no return.
     """
     n = int(beams.is_return.sum())
     if n == 0:
@@ -134,4 +138,23 @@ def hit_fraction(grid: GridMap, pose: Pose2, beams: Beams, hit_dist_m: float) ->
     ey = beams.end_y_m[beams.is_return]
     c, s = np.cos(pose.yaw), np.sin(pose.yaw)
     d = grid.distance_at(pose.x + c * ex - s * ey, pose.y + s * ex + c * ey)
-    return float((d <= hit_dist_m).mean())
+    miss = d > hit_dist_m
+    if not miss.any():
+        return 1.0
+    # A miss sees through a wall when a blocked cell lies on its way, more
+    # than hit_dist_m before its end: walk the misses (few, when the pose is
+    # right) in half-cell steps.
+    laser = pose.compose(beams.mount)
+    a = laser.yaw + beams.bearing_rad[beams.is_return][miss]
+    reach = beams.range_m[beams.is_return][miss] - hit_dist_m
+    t = np.arange(0.0, max(float(reach.max()), 0.0), 0.5 * grid.resolution_m)
+    u, v = grid.to_grid(
+        laser.x + np.cos(a)[:, None] * t[None, :],
+        laser.y + np.sin(a)[:, None] * t[None, :],
+    )
+    rows, cols = grid.shape
+    row = np.clip(np.floor(v).astype(np.intp), 0, rows - 1)
+    col = np.clip(np.floor(u).astype(np.intp), 0, cols - 1)
+    on_way = grid.blocked[row, col] & (t[None, :] < reach[:, None])
+    short = ~on_way.any(axis=1)
+    return 1.0 - float((~short).sum()) / n
