@@ -120,8 +120,8 @@ class ConvergenceConfig(_Config):
     independent global searches replay the last ``replay_updates`` updates
     and must each end within ``replay_agree_m`` / ``replay_agree_rad`` of the
     estimate (0 turns the check off). Look-alike places fool one search far
-    more often than three: in the synthetic corridor 2 of 20 global runs
-    were confidently wrong without replays, 1 with one, none with two.
+    more often than three independent ones: in the synthetic corridor 1 of
+    20 global runs was confidently wrong with one replay, none with two.
     """
 
     min_cluster_weight: Fraction = 0.9

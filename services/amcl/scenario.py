@@ -134,6 +134,36 @@ def corridor_map(resolution_m: float = 0.05) -> SyntheticMap:
     )
 
 
+def cluttered(world: SyntheticMap, boxes: np.ndarray) -> SyntheticMap:
+    """``world`` with obstacles its map does not show: ``boxes`` (K×4) of
+    ``x0, y0, x1, y1`` in metres, in the map frame (origin yaw 0)."""
+    occ = world.occupancy.copy()
+    res = world.resolution_m
+    for x0, y0, x1, y1 in boxes:
+        c0 = round((x0 - world.origin.x) / res)
+        c1 = round((x1 - world.origin.x) / res)
+        r0 = round((y0 - world.origin.y) / res)
+        r1 = round((y1 - world.origin.y) / res)
+        occ[r0:r1, c0:c1] = 100
+    return SyntheticMap(occupancy=occ, resolution_m=res, origin=world.origin)
+
+
+# Six chairs (0.4 m squares) left where the lab's map shows free floor.
+LAB_CHAIRS = np.array(
+    [
+        [x, y, x + 0.4, y + 0.4]
+        for x, y in (
+            (1.6, 2.4),
+            (3.3, 2.0),
+            (6.2, 1.6),
+            (3.6, 4.6),
+            (0.6, 4.0),
+            (7.0, 2.2),
+        )
+    ]
+)
+
+
 # Up and down the corridor's centre line.
 CORRIDOR_LOOP = np.array([[1.0, 1.2], [19.0, 1.2]])
 

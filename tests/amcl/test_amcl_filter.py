@@ -230,3 +230,22 @@ def test_replay_check_keeps_the_look_alike_corridor_from_fooling_the_filter(moun
     track, err = corridor_global_run(mount)
     assert not (track.converged & (err.xy_m > 0.5)).any()
     assert track.converged.any() and err.xy_m[-1] < 0.1
+
+
+def test_unmapped_chairs_neither_break_tracking_nor_the_convergence_flag(lab, mount):
+    world = sc.cluttered(sc.lab_map(), sc.LAB_CHAIRS)
+    truth_grid = build_grid(
+        world.occupancy,
+        world.resolution_m,
+        world.origin,
+        occupied_min=65,
+        free_max=19,
+        max_dist_m=2.0,
+    )
+    rng = np.random.default_rng(12)
+    truth = sc.drive(sc.LAB_LOOP, 15.0)
+    tour = sc.simulate(truth_grid, truth, mount, rng)  # the filter keeps `lab`
+    track = sc.run(Amcl(with_pose(truth[0]), lab, mount, rng), tour)
+    err = sc.errors(track, tour)
+    assert err.xy_m.mean() < 0.05
+    assert track.converged.mean() > 0.7
