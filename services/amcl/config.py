@@ -1,0 +1,183 @@
+"""AMCL's configuration: the seed's amcl parameters (thesis Table 6.1, Appendix F).
+
+Field names follow ROS amcl's parameters without their ``odom_`` / ``laser_``
+prefixes, grouped by concern. Values the seed did not set keep ROS amcl's
+defaults; values the seed could not express (global localization budget,
+convergence guard) are ours and say so.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import msgspec
+from msgspec import Meta
+
+Positive = Annotated[float, Meta(gt=0.0)]
+NonNegative = Annotated[float, Meta(ge=0.0)]
+Fraction = Annotated[float, Meta(ge=0.0, le=1.0)]
+Count = Annotated[int, Meta(ge=1)]
+
+
+class _Config(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """Shared options of every AMCL config struct."""
+
+
+class OdomConfig(_Config):
+    """Motion model (Table 6.1: ``odom_model omni``, alphas 0.25/0.25/0.25/0.25/0.1).
+
+    ``alpha1`` rotation noise from rotation, ``alpha2`` rotation from
+    translation, ``alpha3`` translation from translation, ``alpha4``
+    translation from rotation, ``alpha5`` strafe from translation (omni only).
+    """
+
+    model: Literal["omni", "omni_corrected", "diff"] = "omni"
+    alpha1: NonNegative = 0.25
+    alpha2: NonNegative = 0.25
+    alpha3: NonNegative = 0.25
+    alpha4: NonNegative = 0.25
+    alpha5: NonNegative = 0.1
+
+
+class LaserConfig(_Config):
+    """Sensor model (Table 6.1: ``likelihood_field``, 60 beams, z_hit 0.5, ...).
+
+    ``combine`` is ours: how per-beam likelihoods make a particle's weight.
+    ``log_sum`` multiplies them (Probabilistic Robotics; Nav2's
+    ``likelihood_field_prob``); ``cubes`` is amcl's ``1 + Σ pz³``, kept for
+    comparison with the seed, which tracks about three times worse here.
+    ``tempering`` (ours, ``log_sum`` only) raises the product to this power:
+    neighbouring beams share map errors, so 60 beams are not 60 independent
+    measurements, and the untempered product kills the right hypothesis in
+    look-alike places (a synthetic corridor: 4 of 10 global runs confidently
+    wrong at 1.0, 1 of 10 at 0.3, for a lab tracking error of 1.8 → 2.3 cm).
+    """
+
+    model: Literal["likelihood_field", "beam"] = "likelihood_field"
+    combine: Literal["log_sum", "cubes"] = "log_sum"
+    tempering: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.3
+    max_beams: Annotated[int, Meta(ge=2)] = 60
+    z_hit: NonNegative = 0.5
+    z_short: NonNegative = 0.05
+    z_max: NonNegative = 0.05
+    z_rand: NonNegative = 0.5
+    sigma_hit: Positive = 0.2
+    lambda_short: Positive = 0.1
+    likelihood_max_dist: Positive = 2.0
+
+
+class FilterConfig(_Config):
+    """Particle budget, KLD sampling, resampling, recovery and update gating.
+
+    ``kld_bin_xy_m`` / ``kld_bin_yaw_rad`` are amcl's fixed histogram cells
+    (0.5 m, 10°), used for both KLD sampling and clustering.
+    ``global_particles`` is ours: amcl spreads ``max_particles`` for global
+    localization, too few to find the robot reliably in a room; the larger
+    budget holds until the filter first converges, then ``max_particles`` caps.
+    ``global_random_fraction`` (ours) keeps injecting that share of random
+    particles until then, so that a look-alike place that won the first scans
+    keeps meeting challengers (a corridor seen from either end).
+    ``lost_random_fraction`` (ours): when augmented MCL asks for more than
+    this share of random particles while the convergence guard fails, the
+    filter counts as lost and searches globally again (budget, challengers,
+    replay check), as after a kidnap.
+    """
+
+    min_particles: Count = 500
+    max_particles: Count = 2000
+    global_particles: Count = 20_000
+    kld_err: Positive = 0.05
+    kld_z: Positive = 0.99
+    kld_bin_xy_m: Positive = 0.5
+    kld_bin_yaw_rad: Positive = math.radians(10.0)
+    global_random_fraction: Fraction = 0.05
+    lost_random_fraction: Fraction = 0.1
+    resample_interval: Count = 1
+    recovery_alpha_slow: Fraction = 0.001
+    recovery_alpha_fast: Fraction = 0.1
+    update_min_d: NonNegative = 0.2
+    update_min_a: NonNegative = 0.2
+
+
+class ConvergenceConfig(_Config):
+    """When the filter may say "converged" (ours; amcl has no such guard).
+
+    All must hold for ``min_updates`` filter updates in a row: the best
+    cluster carries at least ``min_cluster_weight`` of the weight, its
+    position spread (largest standard deviation) is at most ``max_xy_std_m``
+    and its yaw spread at most ``max_yaw_std_rad``, and the map explains at
+    least ``min_hit_fraction`` of the scan's returns cast from the estimate
+    (a return ending within ``hit_dist_m`` of a mapped obstacle, or short of
+    one, as at an unmapped chair; not one that passed through a wall). The
+    fit test is what keeps a tight cluster in the wrong place from being
+    reported as converged; it is also checked on every scan between filter
+    updates, from the estimate carried forward by odometry, so a kidnap
+    clears the flag at once. On the synthetic lab a correct estimate fits
+    ≥ 96 % of returns, with six unmapped chairs about 90 % of scans pass.
+
+    ``replays``: before the first "converged" after a global start, that many
+    independent global searches replay the last ``replay_updates`` updates
+    and must each end within ``replay_agree_m`` / ``replay_agree_rad`` of the
+    estimate (0 turns the check off). Look-alike places fool one search far
+    more often than three independent ones: in the synthetic corridor 1 of
+    20 global runs was confidently wrong with one replay, none with two.
+    """
+
+    min_cluster_weight: Fraction = 0.9
+    max_xy_std_m: Positive = 0.15
+    max_yaw_std_rad: Positive = math.radians(8.0)
+    hit_dist_m: Positive = 0.1
+    min_hit_fraction: Fraction = 0.9
+    min_updates: Count = 3
+    replays: Annotated[int, Meta(ge=0)] = 2
+    replay_updates: Count = 15
+    replay_agree_m: Positive = 0.5
+    replay_agree_rad: Positive = math.radians(20.0)
+
+
+class MapConfig(_Config):
+    """How occupancy values (0..100, -1 unknown) split into free / occupied.
+
+    Same thresholds as the seed's map.yaml (occupied 0.65, free 0.196).
+    """
+
+    occupied_min: Annotated[int, Meta(ge=0, le=100)] = 65
+    free_max: Annotated[int, Meta(ge=0, le=100)] = 19
+
+
+class InitialPose(_Config):
+    """A starting pose in the map frame and its standard deviations (amcl's)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+    std_x_m: NonNegative = 0.5
+    std_y_m: NonNegative = 0.5
+    std_yaw_rad: NonNegative = math.pi / 12.0
+
+
+class AmclConfig(_Config):
+    """The ``[amcl]`` section of the robot's TOML file.
+
+    The filter starts by global localization unless ``use_initial_pose``:
+    the seed had to give amcl its pose by hand; here that is optional.
+    ``published_particles`` caps the particles sent on ``amcl/particles``
+    (for display); ``random_seed`` makes a run repeatable.
+    ``transform_tolerance_s`` (Table 6.1: 1.25) post-dates the published
+    map→odom transform, as amcl does.
+    """
+
+    base_frame_id: str = "base_link"
+    odom_frame_id: str = "odom"
+    global_frame_id: str = "map"
+    transform_tolerance_s: NonNegative = 1.25
+    use_initial_pose: bool = False
+    initial_pose: InitialPose = InitialPose()
+    published_particles: Annotated[int, Meta(ge=0)] = 500
+    random_seed: Annotated[int, Meta(ge=0)] = 0
+    odom: OdomConfig = OdomConfig()
+    laser: LaserConfig = LaserConfig()
+    filter: FilterConfig = FilterConfig()
+    convergence: ConvergenceConfig = ConvergenceConfig()
+    map: MapConfig = MapConfig()

@@ -1,0 +1,417 @@
+"""The adaptive Monte Carlo localization filter: predict, weigh, resample, estimate."""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .cluster import Cluster, best_cluster, bin_indices, bin_keys
+from .errors import PoseError
+from .gridmap import GridMap
+from .motion import MOTION_MODELS
+from .pose import Pose2, wrap_angle
+from .resample import kld_count, low_variance_resample
+from .scan import Beams, Scan, select_beams
+from .sensor import BeamModel, LikelihoodField, hit_fraction
+
+if TYPE_CHECKING:
+    from services.amcl.config import AmclConfig
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """The filter's answer after one update.
+
+    Attributes
+    ----------
+    pose : ``base_link`` in the map frame (best cluster's weighted mean).
+    covariance : 3×3 over (x, y, yaw), m² and rad², of the best cluster.
+    converged : the convergence guard held (see ``ConvergenceConfig``).
+    particle_count : particles after this update's resampling.
+    effective_count : ``1/Σw²`` of the weights before resampling.
+    cluster_weight : share of the weight in the best cluster.
+    hit_fraction : share of the scan's returns that fit the map from ``pose``.
+    odom : ``base_link`` in ``odom`` for the scan this estimate belongs to.
+    """
+
+    pose: Pose2
+    covariance: np.ndarray
+    converged: bool
+    particle_count: int
+    effective_count: float
+    cluster_weight: float
+    hit_fraction: float
+    odom: Pose2
+
+    def map_to_odom(self) -> Pose2:
+        """The map→odom transform: ``pose ⊕ odom⁻¹``."""
+        return self.pose.compose(self.odom.inverse())
+
+
+@dataclass(frozen=True, eq=False)
+class HistoryEntry:
+    """One filter update kept for the convergence replay: odometry and beams."""
+
+    odom: Pose2
+    beams: Beams
+
+
+@dataclass(frozen=True, eq=False)
+class ParticleCloud:
+    """Particle poses (N×3: x, y, yaw in the map frame) and normalised weights."""
+
+    poses: np.ndarray
+    weights: np.ndarray
+
+
+class Amcl:
+    """Augmented MCL with KLD sampling (Probabilistic Robotics tables 8.2-8.4).
+
+    Drive it with :meth:`update` for every scan, giving the odometry pose of
+    ``base_link`` at the scan's time; the filter runs when the robot moved
+    ``update_min_d`` / ``update_min_a`` since its last run (amcl's gating) and
+    returns the new :class:`Estimate`, else ``None``. Without an initial pose
+    it starts by global localization.
+
+    Parameters
+    ----------
+    cfg : the ``[amcl]`` configuration.
+    grid : the map, from :func:`build_grid`.
+    laser_mount : the laser's pose in ``base_link`` (``RobotDescription.laser``).
+    rng : the only source of randomness, so a seed reproduces a run.
+    """
+
+    def __init__(
+        self,
+        cfg: AmclConfig,
+        grid: GridMap,
+        laser_mount: Pose2,
+        rng: np.random.Generator,
+    ) -> None:
+        self._cfg = cfg
+        self._grid = grid
+        self._mount = laser_mount
+        self._rng = rng
+        self._motion = MOTION_MODELS[cfg.odom.model]
+        if cfg.laser.model == "beam":
+            self._sensor: LikelihoodField | BeamModel = BeamModel(grid, cfg.laser)
+        else:
+            self._sensor = LikelihoodField(grid, cfg.laser)
+        self._estimate: Estimate | None = None
+        if not cfg.use_initial_pose:
+            self.initialise_global()
+        else:
+            ip = cfg.initial_pose
+            self.initialise_pose(
+                Pose2(x=ip.x, y=ip.y, yaw=ip.yaw),
+                np.diag([ip.std_x_m**2, ip.std_y_m**2, ip.std_yaw_rad**2]),
+            )
+
+    # -- (re)initialisation -------------------------------------------------
+
+    def initialise_pose(self, pose: Pose2, covariance: np.ndarray) -> None:
+        """Restart around ``pose`` (map frame) with a 3×3 (x, y, yaw) covariance.
+
+        What rviz's "2D Pose Estimate" (``initialpose``) asks for; draws
+        ``max_particles`` from the Gaussian, as amcl.
+
+        Raises
+        ------
+        PoseError : a non-finite pose or a covariance that is not 3×3 PSD.
+        """
+        cov = np.asarray(covariance, dtype=np.float64)
+        mean = pose.as_array()
+        if not np.isfinite(mean).all():
+            raise PoseError(f"initial pose: expected finite values, got {pose}")
+        if cov.shape != (3, 3) or not np.isfinite(cov).all():
+            raise PoseError(f"initial covariance: expected finite 3×3, got {cov.shape}")
+        if not np.allclose(cov, cov.T) or np.linalg.eigvalsh(cov).min() < -1e-12:
+            raise PoseError(
+                f"initial covariance: expected symmetric positive semi-definite, "
+                f"got eigenvalues {np.linalg.eigvalsh(cov)}"
+            )
+        n = self._cfg.filter.max_particles
+        draws = self._rng.multivariate_normal(mean, cov, size=n, method="eigh")
+        draws[:, 2] = wrap_angle(draws[:, 2])
+        self._reset(draws, tracking=True)
+
+    def initialise_global(self) -> None:
+        """Restart by spreading ``global_particles`` over the map's free space."""
+        n = self._cfg.filter.global_particles
+        self._reset(self._grid.sample_free(n, self._rng), tracking=False)
+
+    def _reset(self, particles: np.ndarray, *, tracking: bool) -> None:
+        self._particles = particles
+        self._weights = np.full(len(particles), 1.0 / len(particles))
+        self._tracking = tracking
+        self._w_slow = 0.0
+        self._w_fast = 0.0
+        self._streak = 0
+        self._was_converged = False
+        self._updates = 0
+        self._force = True
+        self._last_odom: Pose2 | None = None
+        self._history: deque[HistoryEntry] = deque(
+            maxlen=self._cfg.convergence.replay_updates
+        )
+
+    # -- the filter loop ----------------------------------------------------
+
+    def update(self, odom: Pose2, scan: Scan) -> Estimate | None:
+        """Feed one scan and the odometry pose of ``base_link`` at its time.
+
+        Returns the new estimate when the filter ran, ``None`` when the robot
+        had not moved enough since the last run (the last estimate stands).
+
+        Raises
+        ------
+        ScanError : the scan's arrays or limits are inconsistent.
+        """
+        fc = self._cfg.filter
+        beams = select_beams(scan, self._cfg.laser.max_beams, self._mount)
+        last = self._last_odom
+        if last is not None:
+            moved = (
+                abs(odom.x - last.x) > fc.update_min_d
+                or abs(odom.y - last.y) > fc.update_min_d
+                or abs(float(wrap_angle(odom.yaw - last.yaw))) > fc.update_min_a
+            )
+            if not (moved or self._force):
+                self._recheck(odom, beams)
+                return None
+            self._particles = self._motion(
+                self._particles, last, odom, self._cfg.odom, self._rng
+            )
+        self._last_odom = odom
+        self._force = False
+
+        w_avg = self._weigh(beams)
+        effective = float(1.0 / np.sum(self._weights**2))
+
+        cluster = best_cluster(
+            self._particles, self._weights, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad
+        )
+        fit = hit_fraction(
+            self._grid, cluster.mean, beams, self._cfg.convergence.hit_dist_m
+        )
+        converged = self._judge(
+            cluster, fit, w_avg, HistoryEntry(odom=odom, beams=beams)
+        )
+
+        self._updates += 1
+        if self._updates % fc.resample_interval == 0:
+            self._resample()
+        self._estimate = Estimate(
+            pose=cluster.mean,
+            covariance=cluster.covariance,
+            converged=converged,
+            particle_count=len(self._particles),
+            effective_count=effective,
+            cluster_weight=cluster.weight,
+            hit_fraction=fit,
+            odom=odom,
+        )
+        return self._estimate
+
+    def _judge(
+        self, cluster: Cluster, fit: float, w_avg: float, entry: HistoryEntry
+    ) -> bool:
+        """The convergence flag, and the switches between tracking and searching.
+
+        Converged: the guard of ``ConvergenceConfig`` held ``min_updates`` in
+        a row and, after a global search, the replay check agrees; the search
+        then ends. Lost: a filter that had converged fails the guard while
+        augmented MCL asks for more than ``lost_random_fraction`` random
+        particles; the search starts again, as after a kidnap.
+        """
+        cc = self._cfg.convergence
+        fc = self._cfg.filter
+        xy_std = float(np.sqrt(np.linalg.eigvalsh(cluster.covariance[:2, :2]).max()))
+        yaw_std = float(np.sqrt(cluster.covariance[2, 2]))
+        good = (
+            cluster.weight >= cc.min_cluster_weight
+            and xy_std <= cc.max_xy_std_m
+            and yaw_std <= cc.max_yaw_std_rad
+            and fit >= cc.min_hit_fraction
+        )
+        self._streak = self._streak + 1 if good else 0
+        converged = self._streak >= cc.min_updates
+        if not self._tracking:
+            self._history.append(entry)
+            if converged and not all(
+                self._replay_agrees(cluster) for _ in range(cc.replays)
+            ):
+                converged = False
+                self._streak = 0
+        if converged:
+            self._was_converged = True
+            if not self._tracking and np.isfinite(w_avg):
+                # The search is over: cap the set and restart the long-term
+                # average from the converged filter's fit, so that a later
+                # kidnap shows up as w_fast falling below w_slow.
+                self._tracking = True
+                self._w_slow = self._w_fast = w_avg
+        elif (
+            self._tracking
+            and self._was_converged
+            and self._streak == 0
+            and self._p_random() > fc.lost_random_fraction
+        ):
+            self._tracking = False
+            self._was_converged = False
+            self._history.clear()
+            self._history.append(entry)
+        return converged
+
+    def _replay_agrees(self, cluster: Cluster) -> bool:
+        """Does an independent global search over the same scans end up here too?
+
+        A global search can lose the right hypothesis to a look-alike place
+        (a corridor seen from the other end) by chance, and afterwards nothing
+        challenges the winner. Before the first "converged", a fresh uniform
+        set of ``global_particles`` replays the stored updates (motion,
+        weighting, resampling); if its best cluster is elsewhere the claim is
+        refused and the replayed particles join the set, so both hypotheses
+        compete on the next scans. Two independent searches rarely make the
+        same mistake.
+        """
+        fc = self._cfg.filter
+        cc = self._cfg.convergence
+        n = fc.global_particles
+        particles = self._grid.sample_free(n, self._rng)
+        weights = np.full(n, 1.0 / n)
+        prev: Pose2 | None = None
+        for entry in self._history:
+            if prev is not None:
+                idx = low_variance_resample(weights, n, self._rng)
+                particles = self._motion(
+                    particles[idx], prev, entry.odom, self._cfg.odom, self._rng
+                )
+            prev = entry.odom
+            loglik = self._sensor.log_likelihood(particles, entry.beams)
+            weights = _normalised_exp(self._temper(loglik))
+        other = best_cluster(particles, weights, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad)
+        d_xy = float(
+            np.hypot(other.mean.x - cluster.mean.x, other.mean.y - cluster.mean.y)
+        )
+        d_yaw = abs(float(wrap_angle(other.mean.yaw - cluster.mean.yaw)))
+        if d_xy <= cc.replay_agree_m and d_yaw <= cc.replay_agree_rad:
+            return True
+        keep = low_variance_resample(weights, len(self._particles), self._rng)
+        self._particles = np.vstack([self._particles, particles[keep]])
+        self._weights = np.concatenate(
+            [self._weights, weights[keep] / weights[keep].sum()]
+        )
+        self._weights /= self._weights.sum()
+        return False
+
+    def _recheck(self, odom: Pose2, beams: Beams) -> None:
+        """Between updates, drop "converged" if the scan stops fitting the map."""
+        est = self._estimate
+        if est is None or not est.converged:
+            return
+        pose = est.map_to_odom().compose(odom)
+        cc = self._cfg.convergence
+        if hit_fraction(self._grid, pose, beams, cc.hit_dist_m) < cc.min_hit_fraction:
+            self._streak = 0
+            self._estimate = replace(est, converged=False)
+
+    def _weigh(self, beams: Beams) -> float:
+        """Multiply the weights by the scan's likelihood; return the scan's average.
+
+        Works in logs (a product of 60 beams spans hundreds of decades). The
+        weights take the tempered likelihood (``LaserConfig.tempering``); the
+        average fed to the recovery filters takes the untempered one:
+        ``Σ wᵢ·pᵢ`` for ``cubes`` (amcl's), and per beam,
+        ``(Σ wᵢ·pᵢ)^(1/B)``, for ``log_sum``, so scans with more or fewer
+        returns stay comparable.
+        """
+        raw = self._sensor.log_likelihood(self._particles, beams)
+        with np.errstate(divide="ignore"):
+            log_prior = np.log(self._weights)
+        self._weights = _normalised_exp(log_prior + self._temper(raw))
+        n_beams = self._sensor.beam_count(beams)
+        if n_beams == 0:
+            return float("nan")
+        joint = log_prior + raw
+        top = float(joint.max())
+        log_avg = top + float(np.log(np.exp(joint - top).sum()))
+        if self._cfg.laser.combine == "log_sum":
+            log_avg /= n_beams
+        w_avg = float(np.exp(log_avg))
+        self._track_average(w_avg)
+        return w_avg
+
+    def _temper(self, loglik: np.ndarray) -> np.ndarray:
+        if self._cfg.laser.combine == "log_sum":
+            return self._cfg.laser.tempering * loglik
+        return loglik
+
+    def _track_average(self, w_avg: float) -> None:
+        """Short- and long-term averages of the measurement likelihood (table 8.3).
+
+        ``w_avg`` is ``Σ wᵢ·pᵢ`` over the normalised prior weights: the plain
+        mean of table 8.3 when the weights are equal, and independent of the
+        particle count as KLD sampling changes it. Like amcl, an average
+        starts at the first value seen.
+        """
+        fc = self._cfg.filter
+        if self._w_slow == 0.0:
+            self._w_slow = w_avg
+        else:
+            self._w_slow += fc.recovery_alpha_slow * (w_avg - self._w_slow)
+        if self._w_fast == 0.0:
+            self._w_fast = w_avg
+        else:
+            self._w_fast += fc.recovery_alpha_fast * (w_avg - self._w_fast)
+
+    def _p_random(self) -> float:
+        """Share of random particles augmented MCL asks for (table 8.3)."""
+        if self._w_slow <= 0.0:
+            return 0.0
+        return max(0.0, 1.0 - self._w_fast / self._w_slow)
+
+    def _resample(self) -> None:
+        """Low-variance draws, random injection, then KLD's count (tables 8.3, 8.4).
+
+        Each draw is replaced by a pose uniform over free space with
+        probability ``max(0, 1 - w_fast/w_slow)``; the draws then pass through
+        KLD sampling, so injected particles widen the histogram and raise the
+        count. While tracking the cap is ``max_particles``; during a global
+        search (at start, or once lost) ``global_particles``, and at least
+        ``global_random_fraction`` of the draws are random.
+        """
+        fc = self._cfg.filter
+        p_random = self._p_random()
+        if not self._tracking:
+            p_random = max(p_random, fc.global_random_fraction)
+        cap = fc.max_particles if self._tracking else fc.global_particles
+        idx = low_variance_resample(self._weights, cap, self._rng)
+        draws = self._particles[idx[self._rng.permutation(cap)]]
+        if p_random > 0.0:
+            inject = self._rng.random(cap) < p_random
+            draws[inject] = self._grid.sample_free(int(inject.sum()), self._rng)
+        keys = bin_keys(bin_indices(draws, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad))
+        n = kld_count(keys, fc.kld_err, fc.kld_z, min(fc.min_particles, cap), cap)
+        self._particles = draws[:n]
+        self._weights = np.full(n, 1.0 / n)
+
+    # -- read-outs ----------------------------------------------------------
+
+    @property
+    def estimate(self) -> Estimate | None:
+        """The latest estimate, ``None`` before the first update."""
+        return self._estimate
+
+    def particles(self) -> ParticleCloud:
+        """A copy of the particle set, for display or inspection."""
+        return ParticleCloud(poses=self._particles.copy(), weights=self._weights.copy())
+
+
+def _normalised_exp(log_w: np.ndarray) -> np.ndarray:
+    """``exp(log_w)`` scaled to sum to one, without overflow."""
+    w = np.exp(log_w - log_w.max())
+    return w / w.sum()
