@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("mecanav")
 
-BENCHES = ("transport", *SERVICES)
+BENCHES = ("transport", *SERVICES, "missions")
 PI_SERVICES = ("base_driver", "lidar", "imu_bridge", "fusion")
 SIM_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sim.toml"
 
@@ -52,9 +52,10 @@ def run_service(name: str, config: MecanavConfig) -> int:
 
 
 def run_bench(name: str) -> int:
-    module_name = (
-        "mecanav.bench_transport" if name == "transport" else f"services.{name}.bench"
-    )
+    module_name = {
+        "transport": "mecanav.bench_transport",
+        "missions": "services.planner.missions",
+    }.get(name, f"services.{name}.bench")
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError:
