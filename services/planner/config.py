@@ -122,6 +122,9 @@ class RecoveryConfig(_Section):
     # No progress of this much within the patience counts as stuck.
     progress_m: Positive = 0.05
     controller_patience_s: Positive = 2.0
+    # A longer gap between ticks means the node held the base (no pose from
+    # the localizer, a starved machine): the progress clock restarts after it.
+    tick_gap_s: Positive = 0.25
 
 
 class SafetyConfig(_Section):

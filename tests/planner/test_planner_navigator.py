@@ -132,3 +132,28 @@ def test_cancel_stops_the_robot_within_acceleration_limits():
         velocity = step.command
     assert (velocity.vx, velocity.vy, velocity.wz) == (0.0, 0.0, 0.0)
     assert step.status.reason == "cancelled by request"
+
+
+def test_time_without_ticks_is_not_counted_as_no_progress():
+    """The node skips ticks while it has no pose (and holds the base): a robot
+    held for longer than the controller's patience has not stalled. Without
+    the gap rule the first tick after a 5 s hold would end in NoProgress."""
+    nav = navigator()
+    costmap = room()
+    pose = Pose2D(1.0, 1.0, 0.0)
+    nav.start(Pose2D(4.5, 1.0, 0.0), 0.0)
+    dt = 1.0 / CFG.controller.frequency_hz
+    nav.tick(0.0, pose, Velocity(), costmap, costmap)
+    step = nav.tick(dt, pose, Velocity(), costmap, costmap)
+    assert step.status.state is NavState.FOLLOWING
+    held_s = 2.5 * CFG.recovery.controller_patience_s
+    step = nav.tick(dt + held_s, pose, Velocity(), costmap, costmap)
+    assert step.status.state is NavState.FOLLOWING, step.status
+    # Standing still while ticked for longer than the patience still is.
+    t, k = dt + held_s, 0
+    while step.status.state is NavState.FOLLOWING and k < 200:
+        k += 1
+        step = nav.tick(t + k * dt, pose, Velocity(), costmap, costmap)
+    assert step.status.state is NavState.RECOVERING
+    assert step.status.error_code == "NoProgress"
+    assert k * dt > CFG.recovery.controller_patience_s

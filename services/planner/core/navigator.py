@@ -110,6 +110,7 @@ class Navigator:
         self._recovery_until = 0.0
         self._progress_pose: Pose2D | None = None
         self._progress_at = 0.0
+        self._last_tick_s = -math.inf
         self._remaining_m = 0.0
         self._eta_s = 0.0
 
@@ -173,6 +174,10 @@ class Navigator:
         """Advance one controller period; poses and costmaps in one frame."""
         if self._state in TERMINAL:
             return NavStep(command=self._stop(velocity), status=self.status())
+        if now_s - self._last_tick_s > self.cfg.recovery.tick_gap_s:
+            # Not driven in the meantime: standing still then was not stalling.
+            self._progress_pose = None
+        self._last_tick_s = now_s
         if self._state is NavState.RECOVERING:
             return self._recover(now_s, pose, velocity, global_costmap, local_costmap)
 
