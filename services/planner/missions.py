@@ -68,7 +68,7 @@ MISSIONS: dict[str, tuple[Goal, ...]] = {
         Goal(6.5, 3.0, 90.0, "right of the table"),
         Goal(6.0, 5.6, 180.0, "behind the unmapped box at (6.0, 4.8)"),
         Goal(4.0, 4.6, -90.0, "above the table"),
-        Goal(1.6, 4.8, 0.0, "past the unmapped chair leg at (1.6, 4.3)"),
+        Goal(1.6, 4.85, 0.0, "past the unmapped chair leg at (1.6, 4.3)"),
         Goal(1.0, 1.8, -90.0, "behind the chair leg, seen from the far side"),
         Goal(6.8, 0.9, 45.0, "by the bin"),
         Goal(4.5, 4.8, 180.0, "round the unmapped box from below"),

@@ -119,7 +119,10 @@ class Planner:
             self.footprint, c.inflation_radius_m, c.cost_scaling_factor
         )
         controller = Controller(
-            self.cfg.controller, self.robot.limits, self.footprint, inflation
+            self.cfg.controller,
+            self.robot.limits,
+            self.controller_footprint(),
+            inflation,
         )
         # The planning budget is compute time: the wall clock even in simulation.
         planner = GlobalPlanner(self.cfg.global_planner, clock=time.monotonic)
@@ -139,6 +142,21 @@ class Planner:
         self.next_status_ns = 0
         self.next_local_ns = 0
         self.next_global_ns = 0
+
+    def controller_footprint(self) -> Footprint:
+        """The footprint the controller keeps clear: the collision monitor's stop
+        zone on top of the padded one, so the monitor never vetoes the motion the
+        controller chose (on the stack the two deadlocked beside a bag in a
+        doorway until the navigator gave up with NoProgress).
+        """
+        safety = self.cfg.safety
+        # One more padding on top: the grid resolves contact no finer.
+        pad = safety.stop_margin_m + self.cfg.costmap.footprint_padding_m
+        margin = 2.0 * pad if safety.enabled else 0.0
+        return Footprint(
+            length_m=self.footprint.length_m + margin,
+            width_m=self.footprint.width_m + margin,
+        )
 
     # -- inputs -------------------------------------------------------------
 
