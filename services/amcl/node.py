@@ -152,7 +152,8 @@ def run(config: MecanavConfig, node: Node) -> None:
                     log.error("map refused: %s", err)
             case Sample(message=LaserScan() as scan) if loc.amcl is not None:
                 try:
-                    odom = odom_at(tf, cfg, scan.stamp_ns)
+                    stamp_ns = measured_at(scan)
+                    odom = odom_at(tf, cfg, stamp_ns)
                     estimate = loc.amcl.update(odom, to_scan(scan))
                 except TransformError as err:
                     if str(err) != last_tf_error:
@@ -163,7 +164,7 @@ def run(config: MecanavConfig, node: Node) -> None:
                     log.warning("scan refused: %s", err)
                     continue
                 last_tf_error = ""
-                publish(node, cfg, loc.amcl, estimate, scan.stamp_ns)
+                publish(node, cfg, loc.amcl, estimate, stamp_ns)
             case Sample(message=PoseWithCovarianceStamped() as initial):
                 try:
                     loc.set_pose(initial)
@@ -191,6 +192,15 @@ def run(config: MecanavConfig, node: Node) -> None:
                             ok=False, error_code=error_code(err), error=str(err)
                         )
                     )
+
+
+def measured_at(scan: LaserScan) -> int:
+    """The middle of the scan's revolution: its stamp is the revolution's start
+    and the beams were measured over ``scan_time`` after it. Taking odometry at
+    the stamp put the estimate half a turn (~70 ms) ahead of a moving robot:
+    2-3 cm on the simulator's missions, which stopped the robot that far short.
+    """
+    return scan.stamp_ns + round(0.5 * scan.scan_time * 1e9)
 
 
 def odom_at(tf: TransformBuffer, cfg: AmclConfig, stamp_ns: int) -> Pose2:
