@@ -131,10 +131,14 @@ class SafetyConfig(_Section):
     """The collision monitor on the raw scan (independent of the costmaps)."""
 
     enabled: bool = True
-    # Zones: the footprint grown by these margins on every side.
-    stop_margin_m: NonNegative = 0.05
-    slowdown_margin_m: NonNegative = 0.3
-    slowdown_ratio: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.4
+    # Zones: the footprint grown by these margins on every side. The
+    # controller keeps the stop zone clear (node.py), so it must stay small:
+    # with 5 cm a square base could not turn to its goal heading 0.35 m from
+    # a chair leg. Measured on the stack (bench missions): a 0.3 m slowdown
+    # zone at 0.4 had the robot crawl through the lab's and flat's 0.9 m gaps.
+    stop_margin_m: NonNegative = 0.02
+    slowdown_margin_m: NonNegative = 0.2
+    slowdown_ratio: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.5
     # The command is held this long to see whether it closes in on a point.
     horizon_s: Positive = 0.5
     horizon_steps: Count = 5

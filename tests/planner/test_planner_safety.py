@@ -44,8 +44,9 @@ def test_lets_the_robot_back_away_from_a_near_point():
 
 
 def test_slows_down_when_approaching_within_the_slowdown_zone():
-    # 0.1 m/s toward a point 0.5 m ahead: ends 0.25 m from the edge (< 0.3).
-    verdict = monitor_seeing(0.5, 0.0).check(Velocity(0.1, 0.0, 0.0))
+    # 0.1 m/s toward a point 0.4 m ahead: ends 0.15 m from the edge (< 0.2),
+    # well outside the 2 cm stop zone.
+    verdict = monitor_seeing(0.4, 0.0).check(Velocity(0.1, 0.0, 0.0))
     assert verdict.action is SafetyAction.SLOWDOWN
     assert verdict.command.vx == 0.1 * SafetyConfig().slowdown_ratio
 
