@@ -281,7 +281,11 @@ class Planner:
 
     def apply(self, step: NavStep, now_ns: int) -> None:
         if step.clear_local_costmap:
+            # move_base's clear_costmap_recovery: both costmaps forget what
+            # scans marked (stale marks from a poor pose can block the goal).
             self.local.clear()
+            if self.global_costmap is not None:
+                self.global_costmap.clear_obstacles()
         if step.plan is not None:
             self.node.publish(
                 self.keys.plan, wire.path(step.plan, now_ns, self.cfg.global_frame)

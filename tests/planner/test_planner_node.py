@@ -169,3 +169,40 @@ def test_drives_a_fake_base_to_the_goal_pose(planner_and_client):
     assert result.state == "succeeded", result.message
     assert result.final_error_m <= 0.05
     assert abs(result.final_yaw_error_rad) <= np.radians(3)
+
+
+def test_the_clearing_recovery_forgets_scan_marks_in_both_costmaps(port):
+    """move_base's clear_costmap_recovery: marks a poor pose left in the global
+    costmap (on the stack: a goal refused as occupied) go with the local ones;
+    the map's own walls stay."""
+    from services.planner.core import LETHAL, NavState, NavStatus, NavStep, Scan
+    from services.planner.core import Velocity as CoreVelocity
+    from services.planner.node import Planner
+
+    with Node("planner", loopback(listen_port=port)) as node:
+        planner = Planner(MecanavConfig(), node)
+        planner.on_map(room_map())
+        scan = Scan(
+            ranges_m=np.array([1.0]),
+            angles_rad=np.array([0.0]),
+            range_min_m=0.1,
+            range_max_m=8.0,
+        )
+        laser = CorePose(2.0, 2.5, 0.0)
+        planner.global_costmap.update_scan(scan, laser)
+        planner.local.update_pose(laser)
+        planner.local.update_scan(scan, laser)
+        mark = (np.array([3.0]), np.array([2.5]))
+        wall = (np.array([4.1]), np.array([2.5]))  # cells[40:60, 80:85]
+        assert planner.global_costmap.costmap().cost_at(*mark)[0] == LETHAL
+        assert planner.local.costmap().cost_at(*mark)[0] == LETHAL
+        step = NavStep(
+            command=CoreVelocity(),
+            status=NavStatus(state=NavState.RECOVERING),
+            clear_local_costmap=True,
+        )
+        planner.apply(step, 0)
+        assert planner.global_costmap.costmap().cost_at(*mark)[0] < LETHAL
+        assert planner.local.costmap().cost_at(*mark)[0] < LETHAL
+        assert planner.global_costmap.costmap().cost_at(*wall)[0] == LETHAL
+        planner.background.close()
