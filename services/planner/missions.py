@@ -29,6 +29,7 @@ import msgspec
 
 from mecanav.benchmark import Metric, Progress
 from mecanav.mapfile import to_message
+from mecanav.runtime import ServiceError, ServiceUnavailable
 from mecanav.stack import Part, Stack
 from schemas import NavigateToPoseRequest, Pose, PoseStamped
 from services.planner.config import GlobalPlannerConfig
@@ -302,7 +303,19 @@ class MissionStack:
                 pose=Pose.planar(target.x, target.y, target.yaw),
             )
         )
-        response = node.call(node.keys.navigate, request, timeout_s=10.0)
+        ready_by = time.monotonic() + 30.0
+        while True:
+            try:
+                response = node.call(node.keys.navigate, request, timeout_s=10.0)
+                break
+            except ServiceUnavailable:
+                # Alive, but its loop has not declared the queryable yet.
+                if time.monotonic() > ready_by:
+                    raise
+                self.stack.check()
+                time.sleep(0.5)
+            except ServiceError as err:
+                return self._refused(goal, str(err), sent_ns, shortest_m)
         goal_id = response.goal_id
         wall_deadline = time.monotonic() + 10.0 * limit_s + 60.0
         result = None
@@ -341,6 +354,24 @@ class MissionStack:
             shortest_m=shortest_m,
         )
 
+    def _refused(self, goal: Goal, why: str, sent_ns: int, shortest_m: float):
+        """A goal the planner would not take (it saw its cell occupied)."""
+        truth = self.record.truth_at(sent_ns)
+        target = goal.pose
+        return Outcome(
+            goal=goal,
+            state="refused",
+            message=why,
+            collisions=0,
+            error_m=math.hypot(target.x - truth.x, target.y - truth.y),
+            yaw_error_rad=abs(math.remainder(target.yaw - truth.yaw, 2 * math.pi)),
+            believed_error_m=math.nan,
+            localization_error_m=math.nan,
+            localization_yaw_error_rad=math.nan,
+            duration_s=0.0,
+            shortest_m=shortest_m,
+        )
+
 
 def _cancel(goal_id: str):
     from schemas import CancelRequest
@@ -363,7 +394,7 @@ def reached(outcome: Outcome, xy_m: float, yaw_rad: float) -> bool:
 # left to localization error.
 SUCCESS_XY_M = 0.10
 SUCCESS_YAW_RAD = math.radians(6.0)
-SPEED = 2.0
+SPEED = 1.5
 
 
 def run_world(
