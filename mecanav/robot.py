@@ -9,7 +9,7 @@ Delta-2A mounted 0.1 m behind the centre, 0.2 m up and turned by -90°.
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from typing import Annotated, Literal
 
 import msgspec
 from msgspec import Meta
@@ -27,6 +27,36 @@ class Mount(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=Tru
     roll: float = 0.0
     pitch: float = 0.0
     yaw: float = 0.0
+
+
+class PhoneMount(Mount, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """Where the phone sits and how it is turned: a named preset or roll/pitch/yaw.
+
+    ``flat``: lying screen up, top edge forward (yaw −90°, the phone's x axis
+    pointing right). ``upright``: portrait, screen facing backwards, rear
+    camera looking forward (roll 90°, yaw −90°). ``rpy``: the angles given.
+    The one description of the mounting: imu_bridge rotates the phone's
+    samples into base_link with it and the simulator places its phone by it.
+    """
+
+    preset: Literal["flat", "upright", "rpy"] = "flat"
+
+    def __post_init__(self) -> None:
+        if self.preset != "rpy" and (self.roll, self.pitch, self.yaw) != (0, 0, 0):
+            raise ValueError(
+                f"phone mount preset {self.preset!r} fixes the angles; "
+                'set preset = "rpy" to give roll, pitch and yaw'
+            )
+
+    def resolved(self) -> Mount:
+        """The mount with the preset's angles filled in."""
+        roll, yaw = {
+            "flat": (0.0, -math.pi / 2),
+            "upright": (math.pi / 2, -math.pi / 2),
+            "rpy": (self.roll, self.yaw),
+        }[self.preset]
+        pitch = self.pitch if self.preset == "rpy" else 0.0
+        return Mount(x=self.x, y=self.y, z=self.z, roll=roll, pitch=pitch, yaw=yaw)
 
 
 class Limits(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -64,7 +94,7 @@ class RobotDescription(
     footprint: Footprint = Footprint()
     laser: Mount = Mount(x=-0.1, z=0.2, yaw=-math.pi / 2)
     imu: Mount = Mount(z=0.2)
-    phone: Mount = Mount(z=0.2)
+    phone: PhoneMount = PhoneMount(z=0.2)
 
     @property
     def wheel_radius_m(self) -> float:

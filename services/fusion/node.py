@@ -127,7 +127,7 @@ def mount_rotations(robot: RobotDescription) -> dict[str, np.ndarray]:
     """Frame id → rotation (3 × 3) of each IMU mounted turned in ``base_link``."""
     return {
         frame: rpy_to_matrix(mount.roll, mount.pitch, mount.yaw)
-        for frame, mount in (("imu", robot.imu), ("phone", robot.phone))
+        for frame, mount in (("imu", robot.imu), ("phone", robot.phone.resolved()))
         if (mount.roll, mount.pitch, mount.yaw) != (0.0, 0.0, 0.0)
     }
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from mecanav.robot import Mount, PhoneMount
+
 from .config import ImuBridgeConfig
 from .core import ClockParams, CombineParams, Mounting, PhoneBridge, SensorKind
 
@@ -12,11 +14,9 @@ if TYPE_CHECKING:
     from .sources.base import NowNs
 
 
-def mounting(cfg: ImuBridgeConfig) -> Mounting:
-    m = cfg.mounting
-    if m.preset == "rpy":
-        return Mounting.from_rpy(m.roll, m.pitch, m.yaw)
-    return Mounting.preset(m.preset)
+def mounting(mount: Mount) -> Mounting:
+    """Sensor axes → base_link for a mount of the robot description."""
+    return Mounting.from_rpy(mount.roll, mount.pitch, mount.yaw)
 
 
 def sensors(cfg: ImuBridgeConfig) -> tuple[SensorKind, ...]:
@@ -31,10 +31,11 @@ def sensors(cfg: ImuBridgeConfig) -> tuple[SensorKind, ...]:
     return tuple(SensorKind)
 
 
-def bridge(cfg: ImuBridgeConfig) -> PhoneBridge:
+def bridge(cfg: ImuBridgeConfig, phone: PhoneMount) -> PhoneBridge:
+    """The phone pipeline for ``cfg``, rotating by the robot's phone mount."""
     c = cfg.covariance
     return PhoneBridge(
-        mounting(cfg),
+        mounting(phone.resolved()),
         combine=CombineParams(
             orientation_variance=c.orientation,
             angular_velocity_variance=c.angular_velocity,

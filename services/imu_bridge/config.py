@@ -70,19 +70,6 @@ class PhyphoxConfig(_Section):
     start_measurement: bool = True
 
 
-class MountingConfig(_Section):
-    """Phone axes → base_link: a preset, or roll/pitch/yaw (rad) when preset is rpy.
-
-    ``flat``: screen up, top edge forward. ``upright``: portrait, screen facing
-    backwards, top edge up.
-    """
-
-    preset: Literal["flat", "upright", "rpy"] = "flat"
-    roll: float = 0.0
-    pitch: float = 0.0
-    yaw: float = 0.0
-
-
 class CovarianceConfig(_Section):
     """Diagonal variances; the seed's android_sensors_driver fixed values."""
 
@@ -100,7 +87,9 @@ class ClockConfig(_Section):
 
 
 class ImuBridgeConfig(_Section):
-    """Which phone app (or the MPU6050) feeds ``imu/phone``, and how it is mounted.
+    """Which phone app (or the MPU6050) feeds ``imu/phone``.
+
+    How the phone is mounted is the robot description's ``[robot.phone]``.
 
     The output is in ``base_link`` (fusion never sees a phone frame);
     ``frame_id`` names the phone's own frame for the transform tree.
@@ -110,7 +99,6 @@ class ImuBridgeConfig(_Section):
     sensorserver: SensorServerConfig = SensorServerConfig()
     hyperimu: HyperImuConfig = HyperImuConfig()
     phyphox: PhyphoxConfig = PhyphoxConfig()
-    mounting: MountingConfig = MountingConfig()
     covariance: CovarianceConfig = CovarianceConfig()
     clock: ClockConfig = ClockConfig()
     frame_id: str = "imu"

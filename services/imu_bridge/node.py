@@ -16,7 +16,7 @@ from mecanav.config import MecanavConfig
 from mecanav.runtime import Node, Sample, Tick
 from schemas import Diagnostics, Imu, Quaternion, Vector3
 
-from .build import bridge, source
+from .build import bridge, mounting, source
 from .config import ImuBridgeConfig
 from .core import ImuSample, Mounting, PhoneBridge, StaleWatch
 from .sources import SourceStats, SourceThread
@@ -29,7 +29,7 @@ def run(config: MecanavConfig, node: Node) -> None:
     if cfg.source == "mpu":
         relay_mpu(config, node)
         return
-    phone = bridge(cfg)
+    phone = bridge(cfg, config.robot.phone)
     with SourceThread(source(cfg, node.clock.now_ns)) as batches:
         next_status_ns = node.clock.now_ns()
         while not node.stopping:
@@ -45,14 +45,13 @@ def run(config: MecanavConfig, node: Node) -> None:
 def relay_mpu(config: MecanavConfig, node: Node) -> None:
     """The MPU6050's ``imu/mpu`` (in its mount's frame) re-published in base_link."""
     cfg: ImuBridgeConfig = config.imu_bridge
-    m = config.robot.imu
-    mounting = Mounting.from_rpy(m.roll, m.pitch, m.yaw)
+    mpu_mounting = mounting(config.robot.imu)
     watch = StaleWatch(cfg.stale_after_s)
     for event in node.inputs(node.keys.imu_mpu, tick_s=cfg.status_period_s):
         match event:
             case Sample(message=Imu() as imu):
                 watch.touch(node.clock.now_ns())
-                node.publish(node.keys.imu_phone, rotated(imu, mounting, cfg))
+                node.publish(node.keys.imu_phone, rotated(imu, mpu_mounting, cfg))
             case Tick(now_ns=now_ns):
                 stale = watch.is_stale(now_ns)
                 node.publish(

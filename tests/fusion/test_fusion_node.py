@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mecanav.config import MecanavConfig
-from mecanav.robot import Mount, RobotDescription
+from mecanav.robot import PhoneMount, RobotDescription
 from mecanav.runtime import Node, SettableClock
 from schemas import (
     Imu,
@@ -42,7 +42,7 @@ def _odom(stamp_ns: int, vx: float) -> Odometry:
 def _imu(stamp_ns: int, yaw: float) -> Imu:
     return Imu(
         stamp_ns=stamp_ns,
-        frame_id="phone",
+        frame_id="base_link",  # as imu_bridge publishes it
         orientation=Quaternion.from_yaw(yaw),
         orientation_covariance=(1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4),
         angular_velocity_covariance=(1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4),
@@ -202,7 +202,7 @@ def test_inputs_and_modes_the_node_cannot_serve_yet_fail_at_start(
 def test_a_phone_mounted_turned_is_rotated_into_base_link():
     """Phone turned +90° about z: its x axis is the base's y; a base heading
     of 0.2 rad reads 0.2 + π/2 on the phone."""
-    robot = RobotDescription(phone=Mount(z=0.2, yaw=math.pi / 2))
+    robot = RobotDescription(phone=PhoneMount(preset="rpy", z=0.2, yaw=math.pi / 2))
     mounts = fusion_node.mount_rotations(robot)
     assert set(mounts) == {"phone"}
     reading = Imu(

@@ -10,9 +10,10 @@ import msgspec
 import numpy as np
 import pytest
 
+from mecanav.robot import PhoneMount
 from services.imu_bridge.build import bridge, mounting, sensors, source
 from services.imu_bridge.config import ImuBridgeConfig
-from services.imu_bridge.core import SensorKind
+from services.imu_bridge.core import Mounting, SensorKind
 from services.imu_bridge.sources import HyperImuTcpSource, SensorServerSource
 
 
@@ -29,13 +30,26 @@ def test_defaults_are_the_seeds_covariances_and_half_second_staleness() -> None:
     assert cfg.hyperimu.port == 2055 and cfg.sensorserver.port == 8080
 
 
-def test_rpy_mounting_from_toml() -> None:
-    cfg = msgspec.toml.decode(
-        b'[mounting]\npreset = "rpy"\nyaw = 1.5707963267948966\n', type=ImuBridgeConfig
+def test_rpy_phone_mount_from_toml() -> None:
+    phone = msgspec.toml.decode(
+        b'preset = "rpy"\nyaw = 1.5707963267948966\n', type=PhoneMount
     )
     np.testing.assert_allclose(
-        mounting(cfg).vector([1.0, 0.0, 0.0]), [0, 1, 0], atol=1e-12
+        mounting(phone.resolved()).vector([1.0, 0.0, 0.0]), [0, 1, 0], atol=1e-12
     )
+
+
+@pytest.mark.parametrize("preset", ["flat", "upright"])
+def test_robot_phone_presets_are_the_bridges_preset_rotations(preset) -> None:
+    from_robot = mounting(PhoneMount(preset=preset).resolved())
+    np.testing.assert_allclose(
+        from_robot.rotation, Mounting.preset(preset).rotation, atol=1e-12
+    )
+
+
+def test_angles_beside_a_preset_are_refused() -> None:
+    with pytest.raises(msgspec.ValidationError, match='set preset = "rpy"'):
+        msgspec.convert({"preset": "flat", "yaw": 1.0}, PhoneMount)
 
 
 def test_hyperimu_order_decides_the_watched_sensors() -> None:
@@ -47,8 +61,8 @@ def test_hyperimu_order_decides_the_watched_sensors() -> None:
 
 
 def test_typos_fail_loudly_naming_the_path() -> None:
-    with pytest.raises(msgspec.ValidationError, match=r"\$\.mounting"):
-        msgspec.convert({"mounting": {"preset": "flat", "yaww": 1}}, ImuBridgeConfig)
+    with pytest.raises(msgspec.ValidationError, match=r"\$\.hyperimu"):
+        msgspec.convert({"hyperimu": {"prot": 1}}, ImuBridgeConfig)
     with pytest.raises(msgspec.ValidationError, match=r"\$\.stale_after_s"):
         msgspec.convert({"stale_after_s": 0}, ImuBridgeConfig)
 
@@ -59,7 +73,7 @@ def test_source_and_bridge_follow_the_config() -> None:
         {"source": "hyperimu", "hyperimu": {"transport": "tcp"}}, ImuBridgeConfig
     )
     assert isinstance(source(tcp, lambda: 0), HyperImuTcpSource)
-    assert bridge(ImuBridgeConfig()).status(0).published == 0
+    assert bridge(ImuBridgeConfig(), PhoneMount()).status(0).published == 0
     with pytest.raises(ValueError, match="mpu"):
         source(msgspec.convert({"source": "mpu"}, ImuBridgeConfig), lambda: 0)
     assert math.isclose(ImuBridgeConfig().clock.window_s, 30.0)

@@ -44,7 +44,7 @@ def assert_upright_phone_in_base_link(imu: Imu) -> None:
 def run_service(spawn, tmp_path, port: int, section: str):
     config = tmp_path / "robot.toml"
     config.write_text(
-        "[imu_bridge]\n" + section + '\n[imu_bridge.mounting]\npreset = "upright"\n'
+        "[imu_bridge]\n" + section + '\n[robot.phone]\npreset = "upright"\n'
     )
     return spawn(
         "-m", "mecanav", "run", "imu_bridge", "--config", str(config),

@@ -67,7 +67,7 @@ def test_the_sim_config_points_each_driver_at_the_sims_wires():
     assert config.imu_bridge.source == "hyperimu" == config.sim.phone.source
     assert config.imu_bridge.hyperimu.port == wire.phone_port
     assert config.imu_bridge.hyperimu.order == config.sim.phone.hyperimu_sensors
-    # The phone mount the sim uses is imu_bridge's "flat" preset (yaw −90°).
-    assert config.imu_bridge.mounting.preset == "flat"
-    assert config.robot.phone.yaw == pytest.approx(-1.5707963267948966)
+    # Both read the one phone mount: the "flat" preset (yaw −90°).
+    assert config.robot.phone.preset == "flat"
+    assert config.robot.phone.resolved().yaw == pytest.approx(-1.5707963267948966)
     assert config.lidar.clockwise == config.sim.lidar.clockwise

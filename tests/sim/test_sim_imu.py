@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from conftest import open_world
 
-from mecanav.robot import Mount, RobotDescription
+from mecanav.robot import PhoneMount, RobotDescription
 from services.sim.config import MpuConfig, PhoneConfig, SimConfig
 from services.sim.core import (
     Box,
@@ -29,6 +29,10 @@ GRAVITY = 9.80665
 def _yaw_of(q) -> float:
     w, x, y, z = q
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+# The phone's axes on base_link's: these tests check the sensor model itself.
+ALIGNED = RobotDescription(phone=PhoneMount(preset="rpy", z=0.2))
 
 
 def _collect(sim: Simulation, pwm, seconds: float):
@@ -51,14 +55,15 @@ def test_level_robot_at_rest_reads_gravity_and_bias_only():
     np.testing.assert_allclose(accel, [0.0, 0.0, GRAVITY], atol=0.02)
     gyro = np.mean([s.gyro_rad_s for s in mpu], axis=0)
     np.testing.assert_allclose(gyro, sim.mpu.gyro_bias_rad_s, atol=5e-4)
-    # The DMP's yaw starts at 0 whatever the robot's heading; the phone's is absolute.
+    # The DMP's yaw starts at 0 whatever the robot's heading; the phone's is
+    # absolute, turned by its mount (the default "flat" preset: yaw −90°).
     assert _yaw_of(mpu[0].orientation) == pytest.approx(0.0, abs=0.01)
-    assert _yaw_of(phone[-1].orientation) == pytest.approx(1.0, abs=0.02)
+    assert _yaw_of(phone[-1].orientation) == pytest.approx(1.0 - math.pi / 2, abs=0.02)
 
 
 def test_dmp_yaw_tracks_the_turn_plus_its_drift():
     cfg = SimConfig(mpu=MpuConfig(yaw_drift_std_rad_s=1e-3, yaw_noise_rad=0.0))
-    sim = Simulation(open_world(), Pose2(), cfg)
+    sim = Simulation(open_world(), Pose2(), cfg, robot=ALIGNED)
     out, mpu, phone = _collect(sim, [-120.0, 120.0, -120.0, 120.0], 3.0)
     true_turn = out.pose.yaw
     drift = sim.mpu.drift_rate_rad_s * out.stamp_ns * 1e-9
@@ -74,7 +79,7 @@ def test_dmp_yaw_tracks_the_turn_plus_its_drift():
 def test_phone_gravity_is_in_phone_axes_for_its_mounting():
     # Phone pitched by -90° about y: R = Ry(-90°) puts its x axis straight up,
     # so at rest the accelerometer reads +g on x (f_phone = Rᵀ · (0, 0, g)).
-    robot = RobotDescription(phone=Mount(z=0.2, pitch=-math.pi / 2))
+    robot = RobotDescription(phone=PhoneMount(preset="rpy", z=0.2, pitch=-math.pi / 2))
     cfg = SimConfig(phone=PhoneConfig(accel_noise_m_s2=0.0, gyro_bias_std_rad_s=0.0))
     sim = Simulation(open_world(), Pose2(), cfg, robot=robot)
     _, _, phone = _collect(sim, np.zeros(4), 0.1)
@@ -94,7 +99,7 @@ def test_dmp_packet_carries_the_quaternion_and_one_g_as_8192():
 
 
 def test_hyperimu_line_has_timestamp_then_three_values_per_sensor():
-    sim = Simulation(open_world(), Pose2(yaw=0.5), SimConfig())
+    sim = Simulation(open_world(), Pose2(yaw=0.5), SimConfig(), robot=ALIGNED)
     _, _, phone = _collect(sim, np.zeros(4), 0.05)
     line = hyperimu_line(
         phone[-1],
@@ -111,7 +116,7 @@ def test_hyperimu_line_has_timestamp_then_three_values_per_sensor():
 
 
 def test_sensorserver_messages_are_android_json():
-    sim = Simulation(open_world(), Pose2(), SimConfig())
+    sim = Simulation(open_world(), Pose2(), SimConfig(), robot=ALIGNED)
     _, _, phone = _collect(sim, np.zeros(4), 0.05)
     msgs = [json.loads(m) for m in sensorserver_messages(phone[-1], timestamp_ns=42)]
     assert [m["type"] for m in msgs] == [

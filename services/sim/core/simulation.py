@@ -92,7 +92,7 @@ class Simulation:
         base_rng, mpu_rng, phone_rng, lidar_rng = rng.spawn(4)
         self.base = MecanumBase(self.robot, cfg.motor, cfg.slip, base_rng)
         self.mpu = Mpu6050(cfg.mpu, self.robot.imu, start.yaw, mpu_rng)
-        self.phone = Phone(cfg.phone, self.robot.phone, phone_rng)
+        self.phone = Phone(cfg.phone, self.robot.phone.resolved(), phone_rng)
         self.lidar = Delta2A(cfg.lidar, lidar_rng)
         self.dt_ns = round(cfg.dt_s * 1e9)
         self.dt_s = self.dt_ns * 1e-9
