@@ -20,9 +20,14 @@ class Diagnostics(Stamped, frozen=True, kw_only=True):
 
 
 class Clock(Stamped, frozen=True, kw_only=True):
-    """The simulator's clock: ``stamp_ns`` is simulated time now."""
+    """The simulator's clock: ``stamp_ns`` is simulated time now.
+
+    ``run_id`` changes when a simulator (re)starts, so followers know that
+    time went back to zero instead of waiting for it to catch up.
+    """
 
     speed: float = 1.0
+    run_id: str = ""
 
 
 class Collision(Stamped, frozen=True, kw_only=True):

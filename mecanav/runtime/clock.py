@@ -45,6 +45,7 @@ class SettableClock:
     def __init__(self, start_ns: int = 0) -> None:
         self._now_ns = start_ns
         self._changed = threading.Condition()
+        self._epoch = 0
 
     def now_ns(self) -> int:
         return self._now_ns
@@ -59,9 +60,20 @@ class SettableClock:
     def advance(self, dt_ns: int) -> None:
         self.set(self._now_ns + dt_ns)
 
-    def sleep_until(self, stamp_ns: int, stop: threading.Event) -> bool:
+    def reset(self, stamp_ns: int) -> None:
+        """Jump to ``stamp_ns``, backwards too (a restarted simulator); sleepers
+        wake up and see the new time.
+        """
         with self._changed:
-            while self._now_ns < stamp_ns:
+            self._now_ns = stamp_ns
+            self._epoch += 1
+            self._changed.notify_all()
+
+    def sleep_until(self, stamp_ns: int, stop: threading.Event) -> bool:
+        """Wait until ``stamp_ns`` or a ``reset``; False if ``stop`` came first."""
+        with self._changed:
+            epoch = self._epoch
+            while self._now_ns < stamp_ns and self._epoch == epoch:
                 if stop.is_set():
                     return False
                 # Wake now and then to notice ``stop`` (set from another thread).

@@ -32,6 +32,7 @@ from mecanav.runtime.session import ZenohSettings, open_session
 from mecanav.runtime.tf import TransformBuffer
 from schemas import Keys, Message, Quaternion, Response, Service, Topic, Vector3
 from schemas.geometry import TransformStamped
+from schemas.status import Clock as ClockMessage
 
 log = logging.getLogger(__name__)
 M = TypeVar("M", bound=Message)
@@ -127,6 +128,7 @@ class Node:
         self._publishers: dict[str, Publisher] = {}
         self._inputs_declared: set[str] = set()
         self._tick_pending = threading.Event()
+        self._sim_run_id: str | None = None
         self.malformed: dict[str, int] = {}
         self._malformed_logged: dict[str, float] = {}
 
@@ -138,11 +140,22 @@ class Node:
             self._session.liveliness().declare_token(self.keys.alive(self.service))
         )
         if self._sim_time:
-            assert isinstance(self.clock, SettableClock)
-            clock = self.clock
-            self.subscribe(self.keys.clock, lambda msg: clock.set(msg.stamp_ns))
+            self.subscribe(self.keys.clock, self._follow_sim_clock)
         log.info("%s joined as %s", self.service, self.keys.alive(self.service))
         return self
+
+    def _follow_sim_clock(self, message: ClockMessage) -> None:
+        assert isinstance(self.clock, SettableClock)
+        if message.run_id != self._sim_run_id:
+            if self._sim_run_id is not None:
+                log.warning(
+                    "the simulator restarted (run %s): clock reset to %.3f s",
+                    message.run_id,
+                    message.stamp_ns / 1e9,
+                )
+                self.clock.reset(message.stamp_ns)
+            self._sim_run_id = message.run_id
+        self.clock.set(message.stamp_ns)
 
     def __exit__(self, *exc_info) -> None:
         self.stop()
@@ -382,7 +395,8 @@ class Node:
                 self._tick_pending.set()
                 self._inbox.put(Tick(now_ns=now_ns))
             next_ns += period_ns
-            if next_ns <= now_ns:
+            if not now_ns < next_ns <= now_ns + period_ns:
+                # Behind (a pause), or time went back (a restarted simulator).
                 next_ns = now_ns + period_ns
 
     # -- calling other services ---------------------------------------------

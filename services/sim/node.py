@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import time
+import uuid
 
 import numpy as np
 
@@ -101,6 +102,8 @@ def run(config: MecanavConfig, node: Node) -> None:
     clock_every = max(1, round(1.0 / (wire.clock_rate_hz * sim.dt_s)))
     pwm = np.zeros(4)
     unix_start_ms = time.time_ns() // 1_000_000
+    # Followers reset their clocks when this changes (a restarted simulator).
+    run_id = uuid.uuid4().hex
     try:
         firmware = FirmwareLoop(wire.firmware_link)
     except LibraryNotBuilt as err:
@@ -139,7 +142,10 @@ def run(config: MecanavConfig, node: Node) -> None:
             if step % truth_every == 0:
                 node.publish(keys.sim_truth, truth_message(out))
             if step % clock_every == 0:
-                node.publish(keys.clock, Clock(stamp_ns=out.stamp_ns, speed=cfg.speed))
+                node.publish(
+                    keys.clock,
+                    Clock(stamp_ns=out.stamp_ns, speed=cfg.speed, run_id=run_id),
+                )
             delay_s = pacer.delay_s(sim.t_s)
             if delay_s > 0 and node.wait(delay_s):
                 break

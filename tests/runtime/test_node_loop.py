@@ -8,6 +8,7 @@ import pytest
 
 from mecanav.runtime import Call, Node, Sample, SettableClock, Tick, WallClock
 from schemas import Imu, LaserScan, SetPoseRequest, SetPoseResponse
+from schemas.status import Clock as ClockMessage
 from tests.conftest import loopback
 
 
@@ -107,3 +108,29 @@ def test_ticks_can_follow_the_wall_clock_while_the_node_follows_sim_time(pair):
     ticks = [next(events) for _ in range(3)]
     assert all(isinstance(t, Tick) for t in ticks)
     assert server.clock.now_ns() == 0
+
+
+def test_a_restarted_simulator_resets_the_followers_clock(port):
+    with (
+        Node("sim", loopback(listen_port=port)) as sim,
+        Node("follower", loopback(connect_port=port), sim_time=True) as follower,
+    ):
+        sim.wait(0.3)
+        ticks = follower.inputs(tick_s=0.1)
+        for stamp in (5_000_000_000, 5_100_000_000):
+            sim.publish(sim.keys.clock, ClockMessage(stamp_ns=stamp, run_id="first"))
+        assert isinstance(next(ticks), Tick)
+
+        def second_run():
+            # A new run starts at zero: followers must not wait for it to pass 5 s.
+            for stamp in range(0, 2_000_000_000, 50_000_000):
+                sim.publish(
+                    sim.keys.clock, ClockMessage(stamp_ns=stamp, run_id="second")
+                )
+                if sim.wait(0.02):
+                    return
+
+        threading.Thread(target=second_run, daemon=True).start()
+        # Ticks of the first run may still be queued; the new run's follow.
+        stamps = [next(ticks).now_ns for _ in range(4)]
+        assert min(stamps) < 2_000_000_000, stamps
