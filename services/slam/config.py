@@ -1,0 +1,125 @@
+"""SlamConfig: the ``[slam]`` section, defaulted from the seed's hector_mapping setup.
+
+Values named like hector's parameters keep the seed's Table 5.1 values
+(thesis §5.1): ``map_resolution`` 0.05 m, ``map_size`` 2048 cells,
+``map_start_x/y`` 0.5, ``laser_min_dist`` 0.4 m, ``laser_max_dist`` 7.5 m,
+``update_factor_free`` 0.4, ``update_factor_occupied`` 0.7,
+``map_update_distance_thresh`` 0.1 m, ``map_update_angle_thresh`` 0.025 rad and
+``map_pub_period`` 2 s. The front-end, submap, loop-closure and optimiser
+groups have no counterpart in the seed (hector has no back end); their defaults
+are ours, chosen on the Intel and MIT CSAIL logs (``bench.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import msgspec
+from msgspec import Meta
+
+Positive = Annotated[float, Meta(gt=0.0)]
+NonNegative = Annotated[float, Meta(ge=0.0)]
+Probability = Annotated[float, Meta(gt=0.0, lt=1.0)]
+PositiveInt = Annotated[int, Meta(gt=0)]
+
+
+class _Config(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    pass
+
+
+class LaserMount(_Config):
+    """Where the laser sits in ``base_link``: metres and radians."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+
+
+class FrontEndConfig(_Config):
+    """Scan-to-submap matching: a small correlative search, then Gauss-Newton.
+
+    The correlative search scores every pose on a grid of ``±window_m`` by
+    ``±window_rad`` around the prediction; Gauss-Newton on the bilinearly
+    interpolated probabilities then refines below a cell (hector's matcher,
+    Kohlbrecher et al. 2011, §IV). ``translation_weight`` and
+    ``rotation_weight`` pull the refinement towards the search result
+    (Cartographer's Ceres matcher does the same) so a featureless corridor
+    cannot slide.
+    """
+
+    correlative_search: bool = True
+    window_m: NonNegative = 0.1
+    window_rad: NonNegative = math.radians(4.0)
+    angle_step_rad: Positive = math.radians(0.5)
+    gauss_newton_iterations: PositiveInt = 8
+    translation_weight: NonNegative = 2.0
+    rotation_weight: NonNegative = 2.0
+    max_points: PositiveInt = 400
+
+
+class SubmapConfig(_Config):
+    """Local maps: every keyframe goes into two overlapping submaps."""
+
+    keyframes_per_submap: Annotated[int, Meta(ge=2)] = 40
+    margin_m: Positive = 6.0
+    probability_min: Probability = 0.12
+    probability_max: Probability = 0.97
+
+
+class LoopClosureConfig(_Config):
+    """Branch-and-bound search of a keyframe against older, finished submaps.
+
+    A keyframe is tried against submaps whose keyframes lie within
+    ``search_radius_m`` of its current estimate, over a window of
+    ``±window_m`` and ``±window_rad``; a match is kept when the mean
+    probability under its points is at least ``min_score``.
+    """
+
+    enabled: bool = True
+    every_n_keyframes: PositiveInt = 3
+    max_candidates: PositiveInt = 1
+    search_radius_m: Positive = 5.0
+    window_m: Positive = 1.5
+    window_rad: Positive = math.radians(20.0)
+    angle_step_rad: Positive = math.radians(0.75)
+    max_range_m: Positive = 12.0
+    min_score: Probability = 0.62
+    max_points: PositiveInt = 180
+    cached_submaps: PositiveInt = 24
+
+
+class OptimizerConfig(_Config):
+    """Pose graph: sigmas of each constraint kind and the robust kernel."""
+
+    optimize_every_n_closures: PositiveInt = 10
+    odometry_sigma_m: Positive = 0.02
+    odometry_sigma_rad: Positive = 0.005
+    submap_sigma_m: Positive = 0.02
+    submap_sigma_rad: Positive = 0.005
+    loop_sigma_m: Positive = 0.05
+    loop_sigma_rad: Positive = 0.01
+    robust_kernel: Literal["cauchy", "huber", "none"] = "cauchy"
+    robust_kernel_scale: Positive = 1.0
+    max_iterations: PositiveInt = 30
+
+
+class SlamConfig(_Config):
+    """Everything the SLAM core and node read; see the module docstring."""
+
+    map_resolution: Positive = 0.05
+    map_size: PositiveInt = 2048
+    map_start_x: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.5
+    map_start_y: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.5
+    map_pub_period: Positive = 2.0
+    laser_min_dist: NonNegative = 0.4
+    laser_max_dist: Positive = 7.5
+    update_factor_free: Probability = 0.4
+    update_factor_occupied: Probability = 0.7
+    map_update_distance_thresh: NonNegative = 0.1
+    map_update_angle_thresh: NonNegative = 0.025
+    laser: LaserMount = LaserMount()
+    front_end: FrontEndConfig = FrontEndConfig()
+    submaps: SubmapConfig = SubmapConfig()
+    loop_closure: LoopClosureConfig = LoopClosureConfig()
+    optimizer: OptimizerConfig = OptimizerConfig()

@@ -1,0 +1,24 @@
+"""Pure SLAM core: scan matching on submaps, loop closure, gtsam pose graph.
+
+Exceptions::
+
+    SlamError
+     ├── ScanError   (ValueError) a scan whose arrays do not fit or is out of order
+     └── GridError   (ValueError) a grid with impossible geometry
+"""
+
+from services.slam.core.errors import GridError, ScanError, SlamError
+from services.slam.core.grid import OccupancyGrid
+from services.slam.core.pose import Pose2D
+from services.slam.core.slam import Slam, SlamStats, Trajectory
+
+__all__ = [
+    "GridError",
+    "OccupancyGrid",
+    "Pose2D",
+    "ScanError",
+    "Slam",
+    "SlamError",
+    "SlamStats",
+    "Trajectory",
+]

@@ -1,0 +1,148 @@
+"""Branch-and-bound correlative search of a scan over a wide window of a submap.
+
+Olson's multi-resolution correlative matching as Cartographer runs it (Hess et
+al., "Real-time loop closure in 2D LIDAR SLAM", ICRA 2016, §V): level ``h`` of a
+precomputed stack holds, at each cell, the maximum probability over the
+``2^h × 2^h`` cells above and to the right of it, so the score of a candidate
+offset at level ``h`` bounds every finer offset it covers. Candidates are
+expanded best first and a branch is cut as soon as its bound falls below the
+best complete score found (initially the acceptance threshold).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.slam.core.grid import ProbabilityGrid
+from services.slam.core.matcher import Match
+
+
+@dataclass(frozen=True, slots=True)
+class Precomputed:
+    """Max-pooled probability stack of one grid, as uint8 (255 = certain hit)."""
+
+    levels: list[np.ndarray]
+    pad: int
+    origin: np.ndarray
+    resolution_m: float
+
+
+def precompute(grid: ProbabilityGrid, depth: int, unknown_prob: float) -> Precomputed:
+    """Build levels ``0..depth``; never-observed cells score ``unknown_prob``."""
+    pad = 2**depth
+    prob = np.where(grid.logodds == 0.0, unknown_prob, grid.prob)
+    base = np.full(
+        (prob.shape[0] + 2 * pad, prob.shape[1] + 2 * pad),
+        unknown_prob,
+        dtype=np.float32,
+    )
+    base[pad:-pad, pad:-pad] = prob
+    level = np.rint(base * 255.0).astype(np.uint8)
+    levels = [level]
+    for h in range(1, depth + 1):
+        s = 2 ** (h - 1)
+        nxt = level.copy()
+        np.maximum(nxt[:-s, :], level[s:, :], out=nxt[:-s, :])
+        tmp = nxt.copy()
+        np.maximum(tmp[:, :-s], nxt[:, s:], out=tmp[:, :-s])
+        level = tmp
+        levels.append(level)
+    return Precomputed(
+        levels=levels,
+        pad=pad,
+        origin=grid.origin.copy(),
+        resolution_m=grid.resolution_m,
+    )
+
+
+def depth_for_window(window_cells: int) -> int:
+    """Stack depth whose coarsest step is about half the window's width."""
+    return max(0, math.ceil(math.log2(2 * window_cells + 1)) - 2)
+
+
+class _Search:
+    """One search: rotated point cells per angle and a best-so-far."""
+
+    def __init__(
+        self,
+        pre: Precomputed,
+        points: np.ndarray,
+        center: np.ndarray,
+        window_cells: int,
+        angles: np.ndarray,
+        min_score: float,
+    ) -> None:
+        self.pre = pre
+        self.window = window_cells
+        self.angles = angles
+        c = np.cos(angles)[:, None]
+        s = np.sin(angles)[:, None]
+        wx = c * points[:, 0] - s * points[:, 1] + center[0]
+        wy = s * points[:, 0] + c * points[:, 1] + center[1]
+        res = pre.resolution_m
+        self.col = np.floor((wx - pre.origin[0]) / res).astype(np.int64) + pre.pad
+        self.row = np.floor((wy - pre.origin[1]) / res).astype(np.int64) + pre.pad
+        self.n = points.shape[0]
+        self.best_score = min_score * 255.0 * self.n
+        self.best: tuple[int, int, int] | None = None
+
+    def evaluate(self, level: int, k: np.ndarray, dx: np.ndarray, dy: np.ndarray):
+        grid = self.pre.levels[level]
+        rows, cols = grid.shape
+        r = self.row[k] + dy[:, None]
+        q = self.col[k] + dx[:, None]
+        inside = (r >= 0) & (r < rows) & (q >= 0) & (q < cols)
+        vals = grid[np.clip(r, 0, rows - 1), np.clip(q, 0, cols - 1)]
+        return np.where(inside, vals, 0).sum(axis=1, dtype=np.int64)
+
+    def descend(self, level: int, k, dx, dy, bounds) -> None:
+        for i in np.argsort(-bounds, kind="stable"):
+            if bounds[i] <= self.best_score:
+                return
+            if level == 0:
+                self.best_score = float(bounds[i])
+                self.best = (int(k[i]), int(dx[i]), int(dy[i]))
+                return
+            half = 2 ** (level - 1)
+            cdx = dx[i] + np.array([0, half, 0, half])
+            cdy = dy[i] + np.array([0, 0, half, half])
+            keep = (cdx <= self.window) & (cdy <= self.window)
+            ck = np.full(int(keep.sum()), k[i])
+            cdx, cdy = cdx[keep], cdy[keep]
+            self.descend(level - 1, ck, cdx, cdy, self.evaluate(level - 1, ck, cdx, cdy))
+
+
+def branch_and_bound(
+    pre: Precomputed,
+    points: np.ndarray,
+    center: np.ndarray,
+    window_m: float,
+    window_rad: float,
+    angle_step_rad: float,
+    min_score: float,
+) -> Match | None:
+    """Best pose within the window whose mean probability beats ``min_score``.
+
+    ``points`` are (N, 2) in the scan's frame, ``center`` the (x, y, yaw) guess
+    in the grid's frame. Returns None when nothing in the window scores enough.
+    """
+    if len(points) == 0:
+        return None
+    depth = len(pre.levels) - 1
+    w = int(round(window_m / pre.resolution_m))
+    n_ang = int(round(window_rad / angle_step_rad))
+    angles = center[2] + np.arange(-n_ang, n_ang + 1) * angle_step_rad
+    search = _Search(pre, points, center, w, angles, min_score)
+    top = np.arange(-w, w + 1, 2**depth)
+    kk, yy, xx = np.meshgrid(np.arange(len(angles)), top, top, indexing="ij")
+    k, dx, dy = kk.reshape(-1), xx.reshape(-1), yy.reshape(-1)
+    search.descend(depth, k, dx, dy, search.evaluate(depth, k, dx, dy))
+    if search.best is None:
+        return None
+    bk, bdx, bdy = search.best
+    res = pre.resolution_m
+    pose = np.array([center[0] + bdx * res, center[1] + bdy * res, angles[bk]])
+    return Match(pose=pose, score=search.best_score / (255.0 * len(points)))

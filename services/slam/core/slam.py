@@ -1,0 +1,292 @@
+"""The SLAM pipeline: track each scan, keep keyframes and submaps, close loops."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.slam.config import SlamConfig
+from services.slam.core.errors import ScanError
+from services.slam.core.graph import PoseGraph
+from services.slam.core.grid import GridUpdate, OccupancyGrid
+from services.slam.core.matcher import correlative, refine
+from services.slam.core.pose import Pose2D, between, compose, wrap_angle
+from services.slam.core.render import render
+from services.slam.core.scan import endpoints, subsample, within
+from services.slam.core.search import branch_and_bound, depth_for_window
+from services.slam.core.submap import Submap
+
+
+@dataclass(frozen=True, slots=True)
+class Trajectory:
+    """One pose per scan added: ``stamps_ns`` (N,) int64, ``xyyaw`` (N, 3) map frame."""
+
+    stamps_ns: np.ndarray
+    xyyaw: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class SlamStats:
+    """Counters a node or benchmark can report."""
+
+    scans: int
+    keyframes: int
+    submaps: int
+    loop_closures: int
+    loop_searches: int
+    optimizations: int
+
+
+class Slam:
+    """Online 2D SLAM: hector-style front end on submaps, gtsam pose graph behind.
+
+    Feed scans in time order with :meth:`add_scan`; read :meth:`poses` and
+    :meth:`grid` at any time; call :meth:`optimize` once at the end of a log.
+    """
+
+    def __init__(self, cfg: SlamConfig) -> None:
+        self.cfg = cfg
+        sm = cfg.submaps
+        self._update = GridUpdate.from_probabilities(
+            cfg.update_factor_free,
+            cfg.update_factor_occupied,
+            sm.probability_min,
+            sm.probability_max,
+        )
+        self._half_extent_m = cfg.laser_max_dist + sm.margin_m
+        self._sensor_xy = np.array([cfg.laser.x_m, cfg.laser.y_m])
+        self._graph = PoseGraph(cfg.optimizer)
+        self._est = np.zeros((0, 3))
+        self._kf_points: list[np.ndarray] = []
+        self._submaps: list[Submap] = []
+        self._active: list[Submap] = []
+        self._cached: deque[Submap] = deque()
+        lc = cfg.loop_closure
+        self._lc_depth = depth_for_window(int(round(lc.window_m / cfg.map_resolution)))
+        self._stamps: list[int] = []
+        self._anchor: list[int] = []
+        self._rel: list[np.ndarray] = []
+        self._pose = np.zeros(3)
+        self._last_odom: np.ndarray | None = None
+        self._last_delta = np.zeros(3)
+        self._closures_pending = 0
+        self._loop_searches = 0
+        self._optimizations = 0
+
+    # ---- public API -------------------------------------------------------
+
+    def add_scan(
+        self,
+        stamp_ns: int,
+        ranges_m: np.ndarray,
+        angles_rad: np.ndarray,
+        odom_pose: Pose2D | None = None,
+    ) -> Pose2D:
+        """Track one scan and return its map-frame pose estimate.
+
+        Parameters
+        ----------
+        stamp_ns : scan stamp, ns; must increase from scan to scan.
+        ranges_m, angles_rad : (N,) beam ranges (m, non-finite = no return) and
+            angles (rad) in the laser frame.
+        odom_pose : the odometry pose at the scan stamp (odom frame), if any.
+        """
+        if self._stamps and stamp_ns <= self._stamps[-1]:
+            raise ScanError(
+                f"expected scan stamps to increase, got {stamp_ns} ns after "
+                f"{self._stamps[-1]} ns in Slam.add_scan"
+            )
+        cfg = self.cfg
+        points = endpoints(
+            ranges_m, angles_rad, cfg.laser_min_dist, cfg.laser_max_dist, cfg.laser
+        )
+        odom = None if odom_pose is None else odom_pose.as_array()
+        if not self._stamps:
+            pose = np.zeros(3)
+        else:
+            pose = self._track(self._predict(odom), points)
+        if odom is not None:
+            self._last_odom = odom
+        if self._stamps:
+            self._last_delta = between(self._pose, pose)
+        self._pose = pose
+        if self._needs_keyframe(pose) and len(points) > 0:
+            self._add_keyframe(pose, points)
+        kf = self._est.shape[0] - 1
+        self._stamps.append(int(stamp_ns))
+        self._anchor.append(kf)
+        self._rel.append(between(self._est[kf], self._pose) if kf >= 0 else pose)
+        return Pose2D.from_array(self._pose)
+
+    def optimize(self) -> None:
+        """Optimise the pose graph now (a replay calls this once at the end)."""
+        if self._graph.size > 1:
+            self._apply(self._graph.optimize())
+            self._optimizations += 1
+        self._closures_pending = 0
+
+    def poses(self) -> Trajectory:
+        """Every scan's pose: its keyframe's optimised pose composed with the
+        scan's offset from that keyframe."""
+        if not self._stamps:
+            return Trajectory(np.zeros(0, np.int64), np.zeros((0, 3)))
+        anchor = np.array(self._anchor)
+        rel = np.array(self._rel)
+        xyyaw = rel.copy()
+        has = anchor >= 0
+        xyyaw[has] = compose(self._est[anchor[has]], rel[has])
+        return Trajectory(np.array(self._stamps, dtype=np.int64), xyyaw)
+
+    def grid(self) -> OccupancyGrid:
+        """The map re-rendered from every keyframe at its optimised pose."""
+        cfg = self.cfg
+        size = cfg.map_size
+        origin = -np.array([cfg.map_start_x, cfg.map_start_y]) * size * cfg.map_resolution
+        return render(
+            self._kf_points,
+            self._est,
+            self._sensor_xy,
+            (size, size),
+            cfg.map_resolution,
+            origin,
+            self._update,
+        )
+
+    def stats(self) -> SlamStats:
+        return SlamStats(
+            scans=len(self._stamps),
+            keyframes=self._est.shape[0],
+            submaps=len(self._submaps),
+            loop_closures=self._graph.loop_count,
+            loop_searches=self._loop_searches,
+            optimizations=self._optimizations,
+        )
+
+    # ---- front end --------------------------------------------------------
+
+    def _predict(self, odom: np.ndarray | None) -> np.ndarray:
+        if odom is not None and self._last_odom is not None:
+            return compose(self._pose, between(self._last_odom, odom))
+        if odom is None:
+            return compose(self._pose, self._last_delta)
+        return self._pose.copy()
+
+    def _track(self, predicted: np.ndarray, points: np.ndarray) -> np.ndarray:
+        if not self._active or len(points) == 0:
+            return predicted
+        fe = self.cfg.front_end
+        submap = self._active[0]
+        anchor = self._est[submap.anchor]
+        local = between(anchor, predicted)
+        pts = subsample(points, fe.max_points)
+        if fe.correlative_search:
+            local = correlative(
+                submap.grid, pts, local, fe.window_m, fe.window_rad, fe.angle_step_rad
+            ).pose
+        match = refine(
+            submap.grid,
+            pts,
+            local,
+            fe.gauss_newton_iterations,
+            fe.translation_weight,
+            fe.rotation_weight,
+        )
+        return compose(anchor, match.pose)
+
+    def _needs_keyframe(self, pose: np.ndarray) -> bool:
+        if self._est.shape[0] == 0:
+            return True
+        d = between(self._est[-1], pose)
+        return bool(
+            math.hypot(d[0], d[1]) >= self.cfg.map_update_distance_thresh
+            or abs(d[2]) >= self.cfg.map_update_angle_thresh
+        )
+
+    # ---- keyframes, submaps, loops ---------------------------------------
+
+    def _add_keyframe(self, pose: np.ndarray, points: np.ndarray) -> None:
+        j = self._graph.add_node(pose)
+        self._est = np.vstack([self._est, pose[None]])
+        self._kf_points.append(points.astype(np.float32))
+        if j > 0:
+            self._graph.add_odometry(j - 1, j, between(self._est[j - 1], pose))
+        self._insert(j, pose, points)
+        lc = self.cfg.loop_closure
+        if lc.enabled and j % lc.every_n_keyframes == 0:
+            self._search_loops(j, pose, points)
+        if self._closures_pending >= self.cfg.optimizer.optimize_every_n_closures:
+            self.optimize()
+
+    def _insert(self, j: int, pose: np.ndarray, points: np.ndarray) -> None:
+        sm = self.cfg.submaps
+        half = sm.keyframes_per_submap // 2
+        if not self._active or len(self._active[-1].keyframes) >= half:
+            if len(self._active) == 2:
+                self._active.pop(0).finish()
+            new = Submap(
+                len(self._submaps),
+                j,
+                self._half_extent_m,
+                self.cfg.map_resolution,
+                self._update,
+            )
+            self._submaps.append(new)
+            self._active.append(new)
+        for submap in self._active:
+            local = between(self._est[submap.anchor], pose)
+            submap.insert(j, local, points, self._sensor_xy)
+            if submap.anchor != j:
+                self._graph.add_submap(submap.anchor, j, local)
+
+    def _search_loops(self, j: int, pose: np.ndarray, points: np.ndarray) -> None:
+        lc = self.cfg.loop_closure
+        near = []
+        for s in self._submaps:
+            if not s.finished:
+                continue
+            centre = compose(self._est[s.anchor], np.r_[s.centroid_local(), 0.0])
+            if math.hypot(*(centre[:2] - pose[:2])) <= lc.search_radius_m:
+                near.append(s)
+        near.sort(key=lambda s: s.tries)
+        pts = subsample(within(points, self._sensor_xy, lc.max_range_m), lc.max_points)
+        if len(pts) < 10:
+            return
+        for s in near[: lc.max_candidates]:
+            s.tries += 1
+            self._loop_searches += 1
+            self._match_submap(j, pose, pts, s)
+
+    def _match_submap(self, j: int, pose: np.ndarray, pts: np.ndarray, s: Submap) -> None:
+        lc = self.cfg.loop_closure
+        fe = self.cfg.front_end
+        pre = s.precomputed(self._lc_depth, self.cfg.submaps.probability_min)
+        self._remember(s)
+        local = between(self._est[s.anchor], pose)
+        found = branch_and_bound(
+            pre, pts, local, lc.window_m, lc.window_rad, lc.angle_step_rad, lc.min_score
+        )
+        if found is None:
+            return
+        match = refine(s.grid, pts, found.pose, fe.gauss_newton_iterations, 0.0, 0.0)
+        if match.score < lc.min_score:
+            return
+        rel = match.pose.copy()
+        rel[2] = float(wrap_angle(rel[2]))
+        self._graph.add_loop(s.anchor, j, rel)
+        self._closures_pending += 1
+
+    def _remember(self, s: Submap) -> None:
+        if s in self._cached:
+            self._cached.remove(s)
+        self._cached.append(s)
+        while len(self._cached) > self.cfg.loop_closure.cached_submaps:
+            self._cached.popleft().drop_precomputed()
+
+    def _apply(self, est: np.ndarray) -> None:
+        """Adopt optimised keyframe poses; the current pose moves with the last one."""
+        rel = between(self._est[-1], self._pose)
+        self._est = est
+        self._pose = compose(est[-1], rel)
