@@ -71,17 +71,27 @@ class LoopClosureConfig(_Config):
     """Branch-and-bound search of a keyframe against older, finished submaps.
 
     A keyframe is tried against submaps whose keyframes lie within
-    ``search_radius_m`` of its current estimate, over a window of
-    ``±window_m`` and ``±window_rad``; a match is kept when the mean
-    probability under its points is at least ``min_score``.
+    ``search_radius_m`` of its current estimate. The window grows with the
+    distance travelled since the submap was last extended (the drift the
+    estimate can have gathered): ``window_min_m + window_m_per_m * d`` up to
+    ``window_m``, and likewise in angle. A narrow window for recent submaps
+    keeps a corridor from matching one door further along. Submaps last
+    extended more than ``local_gap_keyframes`` keyframes ago (real loops) are
+    tried before recent ones. A match is kept when the mean probability under
+    its points is at least ``min_score``.
     """
 
     enabled: bool = True
     every_n_keyframes: PositiveInt = 3
     max_candidates: PositiveInt = 1
     search_radius_m: Positive = 5.0
+    local_gap_keyframes: PositiveInt = 120
     window_m: Positive = 1.5
+    window_min_m: Positive = 0.15
+    window_m_per_m: NonNegative = 0.05
     window_rad: Positive = math.radians(20.0)
+    window_min_rad: Positive = math.radians(3.0)
+    window_rad_per_m: NonNegative = math.radians(0.5)
     angle_step_rad: Positive = math.radians(0.75)
     max_range_m: Positive = 12.0
     min_score: Probability = 0.62

@@ -46,7 +46,11 @@ class PoseGraph:
                 )
             case _:
                 self._loop = loop
-        self.loop_count = 0
+        self.loops: list[tuple[int, int, np.ndarray]] = []
+
+    @property
+    def loop_count(self) -> int:
+        return len(self.loops)
 
     @property
     def size(self) -> int:
@@ -77,7 +81,7 @@ class PoseGraph:
     def add_loop(self, anchor: int, j: int, rel: np.ndarray) -> None:
         """Robust loop-closure constraint: keyframe ``j`` in submap ``anchor``'s frame."""
         self._between(anchor, j, rel, self._loop)
-        self.loop_count += 1
+        self.loops.append((anchor, j, np.array(rel, dtype=np.float64)))
 
     def estimate(self) -> np.ndarray:
         """(N, 3) current map-frame poses of every node (a copy)."""

@@ -1,4 +1,4 @@
-"""Re-render a global occupancy grid from keyframe scans at their optimised poses."""
+"""Re-render a global occupancy grid from submaps placed at their optimised anchors."""
 
 from __future__ import annotations
 
@@ -8,59 +8,47 @@ from services.slam.core.grid import GridUpdate, OccupancyGrid, to_occupancy
 
 
 def render(
-    keyframe_points: list[np.ndarray],
-    poses: np.ndarray,
-    sensor_xy: np.ndarray,
+    grids: list[tuple[np.ndarray, np.ndarray, float, np.ndarray]],
     shape: tuple[int, int],
     resolution_m: float,
     origin_xy: np.ndarray,
     update: GridUpdate,
-    batch: int = 64,
+    supersample: int = 2,
 ) -> OccupancyGrid:
-    """Sum every keyframe's hits and misses into one log-odds grid.
+    """Sum submap log-odds into one map-frame grid and export it.
 
-    Counts are accumulated with ``bincount`` over batches of keyframes and
-    turned into log-odds once, clamped to the update's bounds; cells outside
-    the grid are dropped. ``keyframe_points[i]`` are base-frame endpoints of
-    keyframe ``i`` and ``poses[i]`` its map-frame pose.
+    ``grids`` holds ``(logodds, grid_origin_xy, grid_resolution_m, anchor_pose)``
+    per submap: a local log-odds array, where its cell (0, 0) corner lies in the
+    anchor's frame, and the anchor's map-frame pose. Each local cell is split
+    into ``supersample²`` sub-cells carrying an equal share of its log-odds and
+    dropped into the map cell under it, so rotated submaps leave no holes.
+    Submaps should not overlap in keyframes (each keyframe's evidence counted
+    once); the sum is clamped to the update's bounds.
     """
     rows, cols = shape
-    n_cells = rows * cols
-    hits = np.zeros(n_cells, dtype=np.float64)
-    misses = np.zeros(n_cells, dtype=np.float64)
-    step = resolution_m
-    for b0 in range(0, len(keyframe_points), batch):
-        pts = keyframe_points[b0 : b0 + batch]
-        if not pts:
+    acc = np.zeros(rows * cols, dtype=np.float64)
+    seen = np.zeros(rows * cols, dtype=bool)
+    k = supersample
+    sub = (np.arange(k) + 0.5) / k
+    for logodds, g_origin, g_res, anchor in grids:
+        r, c = np.nonzero(logodds)
+        if len(r) == 0:
             continue
-        counts = np.array([len(p) for p in pts])
-        owner = np.repeat(np.arange(len(pts)), counts)
-        local = np.concatenate(pts).astype(np.float64)
-        pose = poses[b0 : b0 + len(pts)][owner]
-        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-        ex = pose[:, 0] + c * local[:, 0] - s * local[:, 1]
-        ey = pose[:, 1] + s * local[:, 0] + c * local[:, 1]
-        ox = pose[:, 0] + c * sensor_xy[0] - s * sensor_xy[1]
-        oy = pose[:, 1] + s * sensor_xy[0] + c * sensor_xy[1]
-        _accumulate(hits, ex, ey, origin_xy, resolution_m, rows, cols)
-        length = np.hypot(ex - ox, ey - oy)
-        # One sample per cell along the ray, stopping a cell short of the hit.
-        n = np.maximum(np.ceil((length - resolution_m) / step), 0).astype(np.int64)
-        ray = np.repeat(np.arange(len(n)), n)
-        start = np.cumsum(n) - n
-        t = (np.arange(int(n.sum())) - start[ray]) * step / np.maximum(length[ray], 1e-9)
-        sx = ox[ray] + t * (ex - ox)[ray]
-        sy = oy[ray] + t * (ey - oy)[ray]
-        _accumulate(misses, sx, sy, origin_xy, resolution_m, rows, cols)
-    logodds = np.clip(hits * update.hit + misses * update.miss, update.min, update.max)
-    seen = (hits + misses) > 0
+        val = logodds[r, c].astype(np.float64) / (k * k)
+        lx = g_origin[0] + (c[:, None, None] + sub[None, None, :]) * g_res
+        ly = g_origin[1] + (r[:, None, None] + sub[None, :, None]) * g_res
+        lx, ly = np.broadcast_arrays(lx, ly)
+        cth, sth = np.cos(anchor[2]), np.sin(anchor[2])
+        wx = anchor[0] + cth * lx - sth * ly
+        wy = anchor[1] + sth * lx + cth * ly
+        cx = np.floor((wx.reshape(-1) - origin_xy[0]) / resolution_m).astype(np.int64)
+        cy = np.floor((wy.reshape(-1) - origin_xy[1]) / resolution_m).astype(np.int64)
+        v = np.repeat(val, k * k)
+        ok = (cx >= 0) & (cx < cols) & (cy >= 0) & (cy < rows)
+        flat = cy[ok] * cols + cx[ok]
+        acc += np.bincount(flat, weights=v[ok], minlength=rows * cols)
+        seen[flat] = True
+    logodds = np.clip(acc, update.min, update.max)
     logodds[seen & (logodds == 0.0)] = 1e-6
     logodds[~seen] = 0.0
     return to_occupancy(logodds.reshape(rows, cols), resolution_m, origin_xy)
-
-
-def _accumulate(acc, x, y, origin_xy, res, rows, cols) -> None:
-    cx = np.floor((x - origin_xy[0]) / res).astype(np.int64)
-    cy = np.floor((y - origin_xy[1]) / res).astype(np.int64)
-    ok = (cx >= 0) & (cx < cols) & (cy >= 0) & (cy < rows)
-    acc += np.bincount(cy[ok] * cols + cx[ok], minlength=rows * cols)

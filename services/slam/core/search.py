@@ -123,16 +123,21 @@ def branch_and_bound(
     window_rad: float,
     angle_step_rad: float,
     min_score: float,
+    depth: int | None = None,
 ) -> Match | None:
     """Best pose within the window whose mean probability beats ``min_score``.
 
     ``points`` are (N, 2) in the scan's frame, ``center`` the (x, y, yaw) guess
-    in the grid's frame. Returns None when nothing in the window scores enough.
+    in the grid's frame; ``depth`` (at most the stack's) defaults to
+    :func:`depth_for_window`. Returns None when nothing in the window scores
+    enough.
     """
     if len(points) == 0:
         return None
-    depth = len(pre.levels) - 1
     w = int(round(window_m / pre.resolution_m))
+    if depth is None:
+        depth = depth_for_window(w)
+    depth = min(depth, len(pre.levels) - 1)
     n_ang = int(round(window_rad / angle_step_rad))
     angles = center[2] + np.arange(-n_ang, n_ang + 1) * angle_step_rad
     search = _Search(pre, points, center, w, angles, min_score)

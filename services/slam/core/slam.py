@@ -61,6 +61,7 @@ class Slam:
         self._graph = PoseGraph(cfg.optimizer)
         self._est = np.zeros((0, 3))
         self._kf_points: list[np.ndarray] = []
+        self._travel_m: list[float] = []
         self._submaps: list[Submap] = []
         self._active: list[Submap] = []
         self._cached: deque[Submap] = deque()
@@ -141,19 +142,20 @@ class Slam:
         return Trajectory(np.array(self._stamps, dtype=np.int64), xyyaw)
 
     def grid(self) -> OccupancyGrid:
-        """The map re-rendered from every keyframe at its optimised pose."""
+        """The map re-rendered from the submaps at their anchors' optimised poses.
+
+        Every keyframe sits in two consecutive submaps, so the even-numbered
+        ones hold each keyframe exactly once.
+        """
         cfg = self.cfg
         size = cfg.map_size
         origin = -np.array([cfg.map_start_x, cfg.map_start_y]) * size * cfg.map_resolution
-        return render(
-            self._kf_points,
-            self._est,
-            self._sensor_xy,
-            (size, size),
-            cfg.map_resolution,
-            origin,
-            self._update,
-        )
+        grids = [
+            (s.grid.logodds, s.grid.origin, s.grid.resolution_m, self._est[s.anchor])
+            for s in self._submaps
+            if s.index % 2 == 0
+        ]
+        return render(grids, (size, size), cfg.map_resolution, origin, self._update)
 
     def stats(self) -> SlamStats:
         return SlamStats(
@@ -212,7 +214,11 @@ class Slam:
         self._est = np.vstack([self._est, pose[None]])
         self._kf_points.append(points.astype(np.float32))
         if j > 0:
-            self._graph.add_odometry(j - 1, j, between(self._est[j - 1], pose))
+            step = between(self._est[j - 1], pose)
+            self._graph.add_odometry(j - 1, j, step)
+            self._travel_m.append(self._travel_m[-1] + math.hypot(step[0], step[1]))
+        else:
+            self._travel_m.append(0.0)
         self._insert(j, pose, points)
         lc = self.cfg.loop_closure
         if lc.enabled and j % lc.every_n_keyframes == 0:
@@ -250,7 +256,8 @@ class Slam:
             centre = compose(self._est[s.anchor], np.r_[s.centroid_local(), 0.0])
             if math.hypot(*(centre[:2] - pose[:2])) <= lc.search_radius_m:
                 near.append(s)
-        near.sort(key=lambda s: s.tries)
+        far = [s for s in near if j - s.keyframes[-1] > lc.local_gap_keyframes]
+        near = sorted(far or near, key=lambda s: s.tries)
         pts = subsample(within(points, self._sensor_xy, lc.max_range_m), lc.max_points)
         if len(pts) < 10:
             return
@@ -265,8 +272,13 @@ class Slam:
         pre = s.precomputed(self._lc_depth, self.cfg.submaps.probability_min)
         self._remember(s)
         local = between(self._est[s.anchor], pose)
+        travel = self._travel_m[j] - self._travel_m[s.keyframes[-1]]
+        window_m = min(lc.window_m, lc.window_min_m + lc.window_m_per_m * travel)
+        window_rad = min(
+            lc.window_rad, lc.window_min_rad + lc.window_rad_per_m * travel
+        )
         found = branch_and_bound(
-            pre, pts, local, lc.window_m, lc.window_rad, lc.angle_step_rad, lc.min_score
+            pre, pts, local, window_m, window_rad, lc.angle_step_rad, lc.min_score
         )
         if found is None:
             return
