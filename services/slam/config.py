@@ -109,8 +109,10 @@ class OptimizerConfig(_Config):
     submap_sigma_rad: Positive = 0.005
     loop_sigma_m: Positive = 0.05
     loop_sigma_rad: Positive = 0.01
-    robust_kernel: Literal["cauchy", "huber", "none"] = "cauchy"
-    robust_kernel_scale: Positive = 1.0
+    robust_kernel: Literal["cauchy", "huber", "none"] = "huber"
+    robust_kernel_scale: Positive = 3.0
+    outlier_m: Positive = 0.3
+    outlier_rad: Positive = 0.05
     max_iterations: PositiveInt = 30
 
 

@@ -5,7 +5,11 @@ carry Gaussian noise; loop-closure constraints are wrapped in an M-estimator
 (``noiseModel.Robust``) so a wrong one is down-weighted instead of bending the
 whole map (Sünderhauf & Protzel 2012 discuss why plain least squares cannot
 survive one false positive). Solved with Levenberg-Marquardt from the current
-estimate.
+estimate. After each solve, closures the solution still disagrees with by more
+than ``outlier_m`` / ``outlier_rad`` are switched off and the graph solved again;
+a switched-off closure comes back once the estimate agrees with it (a convex
+kernel such as Huber can then pull in a long loop that Cauchy would reject at
+first sight, and the check removes what Huber merely damps).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import gtsam
 import numpy as np
 
 from services.slam.config import OptimizerConfig
+from services.slam.core.pose import between
 
 
 class PoseGraph:
@@ -21,7 +26,7 @@ class PoseGraph:
 
     def __init__(self, cfg: OptimizerConfig) -> None:
         self.cfg = cfg
-        self._graph = gtsam.NonlinearFactorGraph()
+        self._base = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
         self._estimate = np.zeros((0, 3))
         self._prior = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e-3, 1e-3, 1e-4]))
@@ -47,6 +52,8 @@ class PoseGraph:
             case _:
                 self._loop = loop
         self.loops: list[tuple[int, int, np.ndarray]] = []
+        self._active: list[bool] = []
+        self._solved_count = 0
 
     @property
     def loop_count(self) -> int:
@@ -61,12 +68,12 @@ class PoseGraph:
         i = self.size
         self._values.insert(i, gtsam.Pose2(*map(float, pose)))
         if i == 0:
-            self._graph.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(*pose), self._prior))
+            self._base.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(*pose), self._prior))
         self._estimate = np.vstack([self._estimate, np.asarray(pose, float)[None]])
         return i
 
     def _between(self, i: int, j: int, rel: np.ndarray, noise) -> None:
-        self._graph.add(
+        self._base.add(
             gtsam.BetweenFactorPose2(i, j, gtsam.Pose2(*map(float, rel)), noise)
         )
 
@@ -80,22 +87,57 @@ class PoseGraph:
 
     def add_loop(self, anchor: int, j: int, rel: np.ndarray) -> None:
         """Robust loop-closure constraint: keyframe ``j`` in submap ``anchor``'s frame."""
-        self._between(anchor, j, rel, self._loop)
         self.loops.append((anchor, j, np.array(rel, dtype=np.float64)))
+        self._active.append(True)
+
+    @property
+    def active_loops(self) -> int:
+        return int(sum(self._active))
 
     def estimate(self) -> np.ndarray:
         """(N, 3) current map-frame poses of every node (a copy)."""
         return self._estimate.copy()
 
     def optimize(self) -> np.ndarray:
-        """Run Levenberg-Marquardt from the current estimate; returns the new one."""
+        """Solve, switch off closures the solution contradicts, solve again."""
+        self._screen()
+        self._solve()
+        if self._screen():
+            self._solve()
+        return self.estimate()
+
+    def _screen(self) -> bool:
+        """Set each closure active iff the estimate agrees with it; True if any
+        closure was switched off."""
+        if not self.loops:
+            return False
+        a = np.array([lp[0] for lp in self.loops])
+        j = np.array([lp[1] for lp in self.loops])
+        rel = np.array([lp[2] for lp in self.loops])
+        err = between(between(self._estimate[a], self._estimate[j]), rel)
+        ok = (np.hypot(err[:, 0], err[:, 1]) <= self.cfg.outlier_m) & (
+            np.abs(err[:, 2]) <= self.cfg.outlier_rad
+        )
+        was = np.array(self._active)
+        # Before the first solve every closure is given its chance.
+        ok[self._solved_count :] = True
+        self._active = ok.tolist()
+        return bool((was & ~ok).any())
+
+    def _solve(self) -> None:
+        graph = gtsam.NonlinearFactorGraph(self._base)
+        for (a, j, rel), on in zip(self.loops, self._active, strict=True):
+            if on:
+                graph.add(
+                    gtsam.BetweenFactorPose2(
+                        a, j, gtsam.Pose2(*map(float, rel)), self._loop
+                    )
+                )
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(self.cfg.max_iterations)
         params.setRelativeErrorTol(1e-6)
-        result = gtsam.LevenbergMarquardtOptimizer(
-            self._graph, self._values, params
-        ).optimize()
+        result = gtsam.LevenbergMarquardtOptimizer(graph, self._values, params).optimize()
         self._values = result
         est = gtsam.utilities.extractPose2(result)
         self._estimate = np.asarray(est, dtype=np.float64).reshape(-1, 3)
-        return self.estimate()
+        self._solved_count = len(self.loops)
