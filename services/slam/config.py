@@ -42,8 +42,10 @@ class FrontEndConfig(_Config):
     The correlative search scores every pose on a grid of ``±window_m`` by
     ``±window_rad`` around the prediction; Gauss-Newton on the bilinearly
     interpolated probabilities then refines below a cell (hector's matcher,
-    Kohlbrecher et al. 2011, §IV). ``translation_weight`` and
-    ``rotation_weight`` pull the refinement towards the search result
+    Kohlbrecher et al. 2011, §IV). ``translation_cost`` / ``rotation_cost``
+    make the search prefer poses near the prediction (odometry, or constant
+    velocity without it) when scores tie, and ``translation_weight`` /
+    ``rotation_weight`` pull the refinement towards the prediction
     (Cartographer's Ceres matcher does the same) so a featureless corridor
     cannot slide.
     """
@@ -53,6 +55,8 @@ class FrontEndConfig(_Config):
     window_rad: NonNegative = math.radians(4.0)
     angle_step_rad: Positive = math.radians(0.5)
     gauss_newton_iterations: PositiveInt = 8
+    translation_cost: NonNegative = 2.0
+    rotation_cost: NonNegative = 2.0
     translation_weight: NonNegative = 2.0
     rotation_weight: NonNegative = 2.0
     max_points: PositiveInt = 400

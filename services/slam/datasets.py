@@ -72,6 +72,17 @@ class RelationsError:
     skipped: int
 
 
+def find_datasets(start: str | Path | None = None) -> Path:
+    """``shared/datasets`` beside the repository: the nearest ancestor of
+    ``start`` (default this file) that has one. The returned path may not exist."""
+    here = Path(start or __file__).resolve()
+    for parent in here.parents:
+        candidate = parent / "shared" / "datasets"
+        if candidate.is_dir():
+            return candidate
+    return Path(__file__).resolve().parents[3] / "shared" / "datasets"
+
+
 def stamp_ns(text: str) -> int:
     """Parse a decimal seconds stamp exactly into integer nanoseconds."""
     whole, _, frac = text.partition(".")

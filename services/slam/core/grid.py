@@ -16,18 +16,26 @@ def logodds(p: float) -> float:
 
 @dataclass(frozen=True, slots=True)
 class GridUpdate:
-    """Log-odds increments and clamps of one insertion (seed: free 0.4, hit 0.7)."""
+    """Log-odds increments and clamps of one insertion (seed: free 0.4, hit 0.7).
+
+    ``unknown_prob`` is what matching reads in never-observed cells: the lowest
+    probability, as Cartographer does, so a scan is not drawn into unexplored
+    space (with 0.5 it would score above observed free space, 0.4).
+    """
 
     hit: float
     miss: float
     min: float
     max: float
+    unknown_prob: float
 
     @staticmethod
     def from_probabilities(
         free: float, occupied: float, p_min: float, p_max: float
     ) -> GridUpdate:
-        return GridUpdate(logodds(occupied), logodds(free), logodds(p_min), logodds(p_max))
+        return GridUpdate(
+            logodds(occupied), logodds(free), logodds(p_min), logodds(p_max), p_min
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,7 +56,8 @@ class ProbabilityGrid:
     """A square-celled grid of log-odds with a cached probability view.
 
     Cell ``(row, col)`` covers ``[origin + col * res, origin + (col + 1) * res)``
-    in x and likewise in y. Unknown cells have probability 0.5.
+    in x and likewise in y. ``prob`` holds ``update.unknown_prob`` in cells never
+    observed (their log-odds stay exactly 0).
     """
 
     def __init__(
@@ -68,7 +77,7 @@ class ProbabilityGrid:
         self.origin = np.array([origin_x_m, origin_y_m], dtype=np.float64)
         self.update = update
         self.logodds = np.zeros(shape, dtype=np.float32)
-        self.prob = np.full(shape, 0.5, dtype=np.float32)
+        self.prob = np.full(shape, update.unknown_prob, dtype=np.float32)
         self._slot = np.zeros(shape[0] * shape[1], dtype=np.int64)
         self.known_min = np.array([shape[0], shape[1]])
         self.known_max = np.array([-1, -1])

@@ -28,12 +28,12 @@ class Match:
 
 
 def bilinear(
-    prob: np.ndarray, uv: np.ndarray
+    prob: np.ndarray, uv: np.ndarray, outside: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Interpolated probability and its gradient (per cell) at cell coordinates.
 
     ``uv[:, 0]`` is the column, ``uv[:, 1]`` the row, integers at cell centres.
-    Points outside the grid read 0.5 with zero gradient.
+    Points outside the grid read ``outside`` with zero gradient.
     """
     rows, cols = prob.shape
     j0 = np.floor(uv[:, 0])
@@ -54,7 +54,7 @@ def bilinear(
     )
     du = (1.0 - fv) * (m01 - m00) + fv * (m11 - m10)
     dv = (1.0 - fu) * (m10 - m00) + fu * (m11 - m01)
-    value = np.where(inside, value, 0.5)
+    value = np.where(inside, value, outside)
     du = np.where(inside, du, 0.0)
     dv = np.where(inside, dv, 0.0)
     return value, du, dv
@@ -64,7 +64,7 @@ def score(grid: ProbabilityGrid, points: np.ndarray, pose: np.ndarray) -> float:
     """Mean interpolated probability under the scan's points at ``pose``."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
     world = points @ np.array([[c, s], [-s, c]]) + pose[:2]
-    value, _, _ = bilinear(grid.prob, grid.to_cells(world))
+    value, _, _ = bilinear(grid.prob, grid.to_cells(world), grid.update.unknown_prob)
     return float(value.mean())
 
 
@@ -75,10 +75,13 @@ def refine(
     iterations: int,
     translation_weight: float,
     rotation_weight: float,
+    prior: np.ndarray | None = None,
 ) -> Match:
     """Gauss-Newton on the interpolated grid from ``start`` (x, y, yaw in the
-    grid's frame); ``points`` are (N, 2) scan endpoints in the scan's frame, m."""
+    grid's frame); ``points`` are (N, 2) scan endpoints in the scan's frame, m.
+    The weights pull towards ``prior`` (default ``start``)."""
     pose = np.array(start, dtype=np.float64)
+    anchor = pose.copy() if prior is None else np.asarray(prior, dtype=np.float64)
     n = max(len(points), 1)
     inv_res = 1.0 / grid.resolution_m
     prior_w = np.array(
@@ -91,7 +94,7 @@ def refine(
         wx = c * px - s * py + pose[0]
         wy = s * px + c * py + pose[1]
         uv = grid.to_cells(np.column_stack([wx, wy]))
-        value, du, dv = bilinear(grid.prob, uv)
+        value, du, dv = bilinear(grid.prob, uv, grid.update.unknown_prob)
         r = 1.0 - value
         gx = du * inv_res
         gy = dv * inv_res
@@ -99,7 +102,7 @@ def refine(
         gth = gx * (-s * px - c * py) + gy * (c * px - s * py)
         jac = np.column_stack([gx, gy, gth])
         h = jac.T @ jac / n + np.diag(prior_w)
-        diff = pose - start
+        diff = pose - anchor
         diff[2] = (diff[2] + math.pi) % (2.0 * math.pi) - math.pi
         g = jac.T @ r / n - prior_w * diff
         try:
@@ -119,9 +122,17 @@ def correlative(
     window_m: float,
     window_rad: float,
     angle_step_rad: float,
+    translation_cost: float = 0.0,
+    rotation_cost: float = 0.0,
 ) -> Match:
     """Exhaustive search over whole-cell offsets and ``angle_step_rad`` rotations
-    within the window around ``center``; scores by nearest-cell probability."""
+    within the window around ``center``; scores by nearest-cell probability.
+
+    Each score is weighted by ``exp(-(translation_cost |Δt|² + rotation_cost
+    Δθ²))`` (Cartographer's real-time matcher): where the scan cannot tell
+    poses apart, as along a corridor, the one nearest the prediction wins
+    instead of the first in the search order.
+    """
     res = grid.resolution_m
     w = int(round(window_m / res))
     k = int(round(window_rad / angle_step_rad))
@@ -141,7 +152,10 @@ def correlative(
     q = col[:, None, :] + dx[None, :, None]
     inside = (r >= 0) & (r < rows) & (q >= 0) & (q < cols)
     vals = grid.prob[np.clip(r, 0, rows - 1), np.clip(q, 0, cols - 1)]
-    scores = np.where(inside, vals, 0.5).mean(axis=2)
+    scores = np.where(inside, vals, grid.update.unknown_prob).mean(axis=2)
+    d_ang = (angles - center[2])[:, None]
+    d_xy2 = ((dx**2 + dy**2) * res**2)[None, :]
+    scores = scores * np.exp(-(translation_cost * d_xy2 + rotation_cost * d_ang**2))
     best = np.unravel_index(int(np.argmax(scores)), scores.shape)
     pose = np.array(
         [

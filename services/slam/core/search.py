@@ -30,13 +30,13 @@ class Precomputed:
     resolution_m: float
 
 
-def precompute(grid: ProbabilityGrid, depth: int, unknown_prob: float) -> Precomputed:
-    """Build levels ``0..depth``; never-observed cells score ``unknown_prob``."""
+def precompute(grid: ProbabilityGrid, depth: int) -> Precomputed:
+    """Build levels ``0..depth``; beyond the grid reads as never observed."""
     pad = 2**depth
-    prob = np.where(grid.logodds == 0.0, unknown_prob, grid.prob)
+    prob = grid.prob
     base = np.full(
         (prob.shape[0] + 2 * pad, prob.shape[1] + 2 * pad),
-        unknown_prob,
+        grid.update.unknown_prob,
         dtype=np.float32,
     )
     base[pad:-pad, pad:-pad] = prob

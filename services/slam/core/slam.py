@@ -182,11 +182,19 @@ class Slam:
         fe = self.cfg.front_end
         submap = self._active[0]
         anchor = self._est[submap.anchor]
-        local = between(anchor, predicted)
+        predicted_local = between(anchor, predicted)
+        local = predicted_local
         pts = subsample(points, fe.max_points)
         if fe.correlative_search:
             local = correlative(
-                submap.grid, pts, local, fe.window_m, fe.window_rad, fe.angle_step_rad
+                submap.grid,
+                pts,
+                local,
+                fe.window_m,
+                fe.window_rad,
+                fe.angle_step_rad,
+                fe.translation_cost,
+                fe.rotation_cost,
             ).pose
         match = refine(
             submap.grid,
@@ -195,6 +203,7 @@ class Slam:
             fe.gauss_newton_iterations,
             fe.translation_weight,
             fe.rotation_weight,
+            predicted_local,
         )
         return compose(anchor, match.pose)
 
@@ -269,7 +278,7 @@ class Slam:
     def _match_submap(self, j: int, pose: np.ndarray, pts: np.ndarray, s: Submap) -> None:
         lc = self.cfg.loop_closure
         fe = self.cfg.front_end
-        pre = s.precomputed(self._lc_depth, self.cfg.submaps.probability_min)
+        pre = s.precomputed(self._lc_depth)
         self._remember(s)
         local = between(self._est[s.anchor], pose)
         travel = self._travel_m[j] - self._travel_m[s.keyframes[-1]]

@@ -51,10 +51,10 @@ class Submap:
         """Mean keyframe position in the submap's frame, m."""
         return np.mean(self._local_xy, axis=0)
 
-    def precomputed(self, depth: int, unknown_prob: float) -> Precomputed:
+    def precomputed(self, depth: int) -> Precomputed:
         """The branch-and-bound stack, built on first use."""
         if self._precomputed is None or len(self._precomputed.levels) != depth + 1:
-            self._precomputed = precompute(self.grid, depth, unknown_prob)
+            self._precomputed = precompute(self.grid, depth)
         return self._precomputed
 
     def drop_precomputed(self) -> None:

@@ -1,0 +1,105 @@
+"""The whole Slam: a 360° lidar without odometry, and the first Intel scans."""
+
+from __future__ import annotations
+
+import ast
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from slam_synthetic import cast, room
+
+from services.slam.config import SlamConfig
+from services.slam.core import Pose2D, ScanError, Slam
+from services.slam.datasets import (
+    find_datasets,
+    read_carmen,
+    read_relations,
+    relations_error,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+DATASETS = find_datasets(REPO)
+CORE = REPO / "services" / "slam" / "core"
+
+
+def test_tracks_a_360_degree_lidar_without_odometry():
+    """A Delta-2A-like scanner (360 beams, 0.13-8 m, about 7 Hz) moving 5 cm
+    and 2° per scan through the room: tracked by scan matching alone."""
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    cfg = SlamConfig(laser_min_dist=0.13, laser_max_dist=8.0)
+    slam = Slam(cfg)
+    truth = []
+    for k in range(60):
+        pose = np.array([-2.013 + 0.05 * k, -0.987 + 0.02 * k, math.radians(2.0 * k)])
+        truth.append(pose)
+        ranges = cast(room(), pose, angles, 8.0)
+        slam.add_scan(10**9 + k * 140_000_000, ranges, angles, None)
+    slam.optimize()
+    est = slam.poses().xyyaw
+    truth = np.array(truth)
+    # The map frame is the first pose: compare motion relative to it.
+    from services.slam.core.pose import between
+
+    rel_est = between(est[0], est)
+    rel_true = between(truth[0], truth)
+    assert np.abs(rel_est[:, :2] - rel_true[:, :2]).max() < 0.03
+    assert np.degrees(np.abs(rel_est[:, 2] - rel_true[:, 2])).max() < 0.5
+    grid = slam.grid()
+    assert grid.cells.dtype == np.int8
+    known = grid.cells[grid.cells >= 0]
+    assert (grid.cells == -1).any() and (known >= 65).any() and (known <= 25).any()
+
+
+def test_stamps_must_increase():
+    slam = Slam(SlamConfig())
+    angles = np.linspace(-1, 1, 10)
+    slam.add_scan(5, np.ones(10), angles, Pose2D())
+    with pytest.raises(ScanError, match="increase"):
+        slam.add_scan(5, np.ones(10), angles, Pose2D())
+    with pytest.raises(ScanError, match="shapes"):
+        slam.add_scan(6, np.ones(10), angles[:5], Pose2D())
+
+
+@pytest.mark.skipif(
+    not (DATASETS / "intel" / "intel.recon.clf.gz").exists(),
+    reason=f"the Intel log is not at {DATASETS}/intel (shared datasets beside the repo)",
+)
+def test_first_intel_scans_beat_raw_odometry_on_the_relations_inside_them():
+    """First 300 scans of the Intel lab (Kümmerle et al. 2009 relations that
+    fall inside them): raw odometry's rotation error is several degrees, ours
+    must be a fraction of it, and the translation error a few centimetres."""
+    log = read_carmen(DATASETS / "intel" / "intel.recon.clf.gz")
+    rel = read_relations(DATASETS / "intel" / "intel.relations")
+    n = 300
+    slam = Slam(SlamConfig(laser_min_dist=0.1, laser_max_dist=20.0))
+    for i in range(n):
+        slam.add_scan(
+            int(log.stamps_ns[i]), log.ranges_m[i], log.angles_rad,
+            Pose2D(*map(float, log.odom_xyyaw[i])),
+        )
+    slam.optimize()
+    traj = slam.poses()
+    ours = relations_error(traj.stamps_ns, traj.xyyaw, rel)
+    odom = relations_error(log.stamps_ns[:n], log.odom_xyyaw[:n], rel)
+    assert ours.count == odom.count >= 20
+    assert ours.rot_mean_deg < 0.3 * odom.rot_mean_deg
+    assert ours.trans_mean_m < 0.05
+
+
+def test_core_modules_do_not_import_zenoh_files_or_clocks():
+    banned = {"zenoh", "time", "logging", "pathlib", "os", "gzip"}
+    for path in CORE.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        names = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names.add(node.module.split(".")[0])
+        assert not names & banned, f"{path.name} imports {names & banned}"
+    import services.slam.core  # noqa: F401
+
+    assert "zenoh" not in sys.modules
