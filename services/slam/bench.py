@@ -148,7 +148,9 @@ def write_map(stem: Path, grid: OccupancyGrid) -> None:
     img[cells >= 65] = 0
     img = img[::-1]
     h, w = img.shape
-    _atomic_write(stem.with_suffix(".pgm"), f"P5\n{w} {h}\n255\n".encode() + img.tobytes())
+    _atomic_write(
+        stem.with_suffix(".pgm"), f"P5\n{w} {h}\n255\n".encode() + img.tobytes()
+    )
     yaml = (
         f"image: {stem.name}.pgm\n"
         f"resolution: {grid.resolution_m:.6f}\n"

@@ -47,7 +47,8 @@ class FrontEndConfig(_Config):
     velocity without it) when scores tie, and ``translation_weight`` /
     ``rotation_weight`` pull the refinement towards the prediction
     (Cartographer's Ceres matcher does the same) so a featureless corridor
-    cannot slide.
+    cannot slide. Without odometry the prediction is only a constant-velocity
+    guess, so the ``*_without_odometry`` weights apply instead.
     """
 
     correlative_search: bool = True
@@ -59,6 +60,8 @@ class FrontEndConfig(_Config):
     rotation_cost: NonNegative = 2.0
     translation_weight: NonNegative = 2.0
     rotation_weight: NonNegative = 2.0
+    translation_weight_without_odometry: NonNegative = 0.2
+    rotation_weight_without_odometry: NonNegative = 0.2
     max_points: PositiveInt = 400
 
 

@@ -28,8 +28,14 @@ def square_loop_world(side_m: float = 10.0, width_m: float = 2.0) -> np.ndarray:
     o = h + width_m / 2.0
     i = h - width_m / 2.0
     segs = [
-        (-o, -o, o, -o), (o, -o, o, o), (o, o, -o, o), (-o, o, -o, -o),
-        (-i, -i, i, -i), (i, -i, i, i), (i, i, -i, i), (-i, i, -i, -i),
+        (-o, -o, o, -o),
+        (o, -o, o, o),
+        (o, o, -o, o),
+        (-o, o, -o, -o),
+        (-i, -i, i, -i),
+        (i, -i, i, i),
+        (i, i, -i, i),
+        (-i, i, -i, -i),
     ]
     rng = np.random.default_rng(7)
     for k in range(24):
@@ -55,7 +61,10 @@ def cast(
     a = pose[2] + angles
     dx, dy = np.cos(a)[:, None], np.sin(a)[:, None]
     px, py = segments[:, 0][None], segments[:, 1][None]
-    ex, ey = (segments[:, 2] - segments[:, 0])[None], (segments[:, 3] - segments[:, 1])[None]
+    ex, ey = (
+        (segments[:, 2] - segments[:, 0])[None],
+        (segments[:, 3] - segments[:, 1])[None],
+    )
     ox, oy = pose[0] - px, pose[1] - py
     den = dx * ey - dy * ex
     with np.errstate(divide="ignore", invalid="ignore"):

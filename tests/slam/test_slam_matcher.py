@@ -33,7 +33,9 @@ def _room_map(rng: np.random.Generator, views: int = 30) -> ProbabilityGrid:
     # mid-cell. (On a cell boundary the map itself is off by up to half a cell.)
     grid = ProbabilityGrid((200, 200), 0.05, -5.025, -5.025, UPDATE)
     for _ in range(views):
-        pose = np.array([rng.uniform(-2, 2), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3)])
+        pose = np.array(
+            [rng.uniform(-2, 2), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3)]
+        )
         grid.insert(pose[:2], transform_points(pose, _scan(pose)))
     return grid
 
@@ -51,10 +53,14 @@ def test_correlative_then_gauss_newton_recover_a_known_offset_below_1cm_and_02de
     rng = np.random.default_rng(0)
     grid = _room_map(rng)
     for _ in range(5):
-        true = np.array([rng.uniform(-2, 2), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3)])
+        true = np.array(
+            [rng.uniform(-2, 2), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3)]
+        )
         start = true + np.array([0.08, -0.07, math.radians(3.0)])
         points = _scan(true)
-        coarse = correlative(grid, points, start, 0.15, math.radians(5), math.radians(0.5))
+        coarse = correlative(
+            grid, points, start, 0.15, math.radians(5), math.radians(0.5)
+        )
         fine = refine(grid, points, coarse.pose, 20, 0.0, 0.0)
         assert math.hypot(*(fine.pose[:2] - true[:2])) < 0.01
         assert abs(math.degrees(fine.pose[2] - true[2])) < 0.2

@@ -27,7 +27,8 @@ CORE = REPO / "services" / "slam" / "core"
 
 def test_tracks_a_360_degree_lidar_without_odometry():
     """A Delta-2A-like scanner (360 beams, 0.13-8 m, about 7 Hz) moving 5 cm
-    and 2° per scan through the room: tracked by scan matching alone."""
+    and 2° per scan through the room: tracked by scan matching alone, within
+    a cell (5 cm grid built from these few scans only) and a degree."""
     angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
     cfg = SlamConfig(laser_min_dist=0.13, laser_max_dist=8.0)
     slam = Slam(cfg)
@@ -45,8 +46,8 @@ def test_tracks_a_360_degree_lidar_without_odometry():
 
     rel_est = between(est[0], est)
     rel_true = between(truth[0], truth)
-    assert np.abs(rel_est[:, :2] - rel_true[:, :2]).max() < 0.03
-    assert np.degrees(np.abs(rel_est[:, 2] - rel_true[:, 2])).max() < 0.5
+    assert np.hypot(*(rel_est[:, :2] - rel_true[:, :2]).T).max() < 0.05
+    assert np.degrees(np.abs(rel_est[:, 2] - rel_true[:, 2])).max() < 1.0
     grid = slam.grid()
     assert grid.cells.dtype == np.int8
     known = grid.cells[grid.cells >= 0]
@@ -68,23 +69,25 @@ def test_stamps_must_increase():
     reason=f"the Intel log is not at {DATASETS}/intel (shared datasets beside the repo)",
 )
 def test_first_intel_scans_beat_raw_odometry_on_the_relations_inside_them():
-    """First 300 scans of the Intel lab (Kümmerle et al. 2009 relations that
-    fall inside them): raw odometry's rotation error is several degrees, ours
-    must be a fraction of it, and the translation error a few centimetres."""
+    """First 600 scans of the Intel lab and the 47 relations (Kümmerle et al.
+    2009) inside them: raw odometry is off by about 1.5° there, ours must be
+    under a third of that, and the translation error under 5 cm."""
     log = read_carmen(DATASETS / "intel" / "intel.recon.clf.gz")
     rel = read_relations(DATASETS / "intel" / "intel.relations")
-    n = 300
+    n = 600
     slam = Slam(SlamConfig(laser_min_dist=0.1, laser_max_dist=20.0))
     for i in range(n):
         slam.add_scan(
-            int(log.stamps_ns[i]), log.ranges_m[i], log.angles_rad,
+            int(log.stamps_ns[i]),
+            log.ranges_m[i],
+            log.angles_rad,
             Pose2D(*map(float, log.odom_xyyaw[i])),
         )
     slam.optimize()
     traj = slam.poses()
     ours = relations_error(traj.stamps_ns, traj.xyyaw, rel)
     odom = relations_error(log.stamps_ns[:n], log.odom_xyyaw[:n], rel)
-    assert ours.count == odom.count >= 20
+    assert ours.count == odom.count >= 40
     assert ours.rot_mean_deg < 0.3 * odom.rot_mean_deg
     assert ours.trans_mean_m < 0.05
 

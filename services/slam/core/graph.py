@@ -31,7 +31,9 @@ class PoseGraph:
         self._estimate = np.zeros((0, 3))
         self._prior = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e-3, 1e-3, 1e-4]))
         self._odometry = gtsam.noiseModel.Diagonal.Sigmas(
-            np.array([cfg.odometry_sigma_m, cfg.odometry_sigma_m, cfg.odometry_sigma_rad])
+            np.array(
+                [cfg.odometry_sigma_m, cfg.odometry_sigma_m, cfg.odometry_sigma_rad]
+            )
         )
         self._submap = gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.submap_sigma_m, cfg.submap_sigma_m, cfg.submap_sigma_rad])
@@ -136,7 +138,9 @@ class PoseGraph:
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(self.cfg.max_iterations)
         params.setRelativeErrorTol(1e-6)
-        result = gtsam.LevenbergMarquardtOptimizer(graph, self._values, params).optimize()
+        result = gtsam.LevenbergMarquardtOptimizer(
+            graph, self._values, params
+        ).optimize()
         self._values = result
         est = gtsam.utilities.extractPose2(result)
         self._estimate = np.asarray(est, dtype=np.float64).reshape(-1, 3)

@@ -33,9 +33,7 @@ def endpoints(
     ok = np.isfinite(ranges) & (ranges >= min_range_m) & (ranges <= max_range_m)
     r = ranges[ok]
     a = angles[ok] + mount.yaw_rad
-    return np.column_stack(
-        [mount.x_m + r * np.cos(a), mount.y_m + r * np.sin(a)]
-    )
+    return np.column_stack([mount.x_m + r * np.cos(a), mount.y_m + r * np.sin(a)])
 
 
 def subsample(points: np.ndarray, max_points: int) -> np.ndarray:

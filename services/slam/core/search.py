@@ -112,7 +112,9 @@ class _Search:
             keep = (cdx <= self.window) & (cdy <= self.window)
             ck = np.full(int(keep.sum()), k[i])
             cdx, cdy = cdx[keep], cdy[keep]
-            self.descend(level - 1, ck, cdx, cdy, self.evaluate(level - 1, ck, cdx, cdy))
+            self.descend(
+                level - 1, ck, cdx, cdy, self.evaluate(level - 1, ck, cdx, cdy)
+            )
 
 
 def branch_and_bound(

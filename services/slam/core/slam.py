@@ -108,7 +108,7 @@ class Slam:
         if not self._stamps:
             pose = np.zeros(3)
         else:
-            pose = self._track(self._predict(odom), points)
+            pose = self._track(self._predict(odom), points, odom is not None)
         if odom is not None:
             self._last_odom = odom
         if self._stamps:
@@ -149,7 +149,9 @@ class Slam:
         """
         cfg = self.cfg
         size = cfg.map_size
-        origin = -np.array([cfg.map_start_x, cfg.map_start_y]) * size * cfg.map_resolution
+        origin = (
+            -np.array([cfg.map_start_x, cfg.map_start_y]) * size * cfg.map_resolution
+        )
         grids = [
             (s.grid.logodds, s.grid.origin, s.grid.resolution_m, self._est[s.anchor])
             for s in self._submaps
@@ -176,7 +178,9 @@ class Slam:
             return compose(self._pose, self._last_delta)
         return self._pose.copy()
 
-    def _track(self, predicted: np.ndarray, points: np.ndarray) -> np.ndarray:
+    def _track(
+        self, predicted: np.ndarray, points: np.ndarray, has_odom: bool
+    ) -> np.ndarray:
         if not self._active or len(points) == 0:
             return predicted
         fe = self.cfg.front_end
@@ -201,8 +205,10 @@ class Slam:
             pts,
             local,
             fe.gauss_newton_iterations,
-            fe.translation_weight,
-            fe.rotation_weight,
+            fe.translation_weight
+            if has_odom
+            else fe.translation_weight_without_odometry,
+            fe.rotation_weight if has_odom else fe.rotation_weight_without_odometry,
             predicted_local,
         )
         return compose(anchor, match.pose)
@@ -275,7 +281,9 @@ class Slam:
             self._loop_searches += 1
             self._match_submap(j, pose, pts, s)
 
-    def _match_submap(self, j: int, pose: np.ndarray, pts: np.ndarray, s: Submap) -> None:
+    def _match_submap(
+        self, j: int, pose: np.ndarray, pts: np.ndarray, s: Submap
+    ) -> None:
         lc = self.cfg.loop_closure
         fe = self.cfg.front_end
         pre = s.precomputed(self._lc_depth)

@@ -25,7 +25,11 @@ class Submap:
         self.index = index
         self.anchor = anchor
         self.grid = ProbabilityGrid(
-            (n, n), resolution_m, -0.5 * n * resolution_m, -0.5 * n * resolution_m, update
+            (n, n),
+            resolution_m,
+            -0.5 * n * resolution_m,
+            -0.5 * n * resolution_m,
+            update,
         )
         self.keyframes: list[int] = []
         self._local_xy: list[np.ndarray] = []
@@ -33,8 +37,13 @@ class Submap:
         self.tries = 0
         self._precomputed: Precomputed | None = None
 
-    def insert(self, keyframe: int, local_pose: np.ndarray, points: np.ndarray,
-               sensor_xy: np.ndarray) -> None:
+    def insert(
+        self,
+        keyframe: int,
+        local_pose: np.ndarray,
+        points: np.ndarray,
+        sensor_xy: np.ndarray,
+    ) -> None:
         """Insert a keyframe's points (base frame) at ``local_pose`` in this submap."""
         world = transform_points(local_pose, points)
         origin = transform_points(local_pose, sensor_xy[None, :])[0]
