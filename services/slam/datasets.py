@@ -48,7 +48,7 @@ class LaserLog:
 
 @dataclass(frozen=True, slots=True)
 class Relations:
-    """Reference relative poses: ``rel_xyyaw[k]`` is pose ``t2_ns[k]`` in ``t1_ns[k]``."""
+    """Reference relative poses: ``rel_xyyaw[k]`` is ``t2_ns[k]`` in ``t1_ns[k]``."""
 
     t1_ns: np.ndarray
     t2_ns: np.ndarray

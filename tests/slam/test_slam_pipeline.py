@@ -66,7 +66,7 @@ def test_stamps_must_increase():
 
 @pytest.mark.skipif(
     not (DATASETS / "intel" / "intel.recon.clf.gz").exists(),
-    reason=f"the Intel log is not at {DATASETS}/intel (shared datasets beside the repo)",
+    reason=f"no Intel log at {DATASETS}/intel (shared/datasets beside the repo)",
 )
 def test_first_intel_scans_beat_raw_odometry_on_the_relations_inside_them():
     """First 600 scans of the Intel lab and the 47 relations (Kümmerle et al.

@@ -66,7 +66,7 @@ class PoseGraph:
         return self._estimate.shape[0]
 
     def add_node(self, pose: np.ndarray) -> int:
-        """Add a keyframe with initial map-frame pose ``(x, y, yaw)``; returns its id."""
+        """Add a keyframe at map-frame pose ``(x, y, yaw)``; returns its id."""
         i = self.size
         self._values.insert(i, gtsam.Pose2(*map(float, pose)))
         if i == 0:
@@ -88,7 +88,7 @@ class PoseGraph:
         self._between(anchor, j, rel, self._submap)
 
     def add_loop(self, anchor: int, j: int, rel: np.ndarray) -> None:
-        """Robust loop-closure constraint: keyframe ``j`` in submap ``anchor``'s frame."""
+        """Robust loop closure: keyframe ``j`` in the frame of submap ``anchor``."""
         self.loops.append((anchor, j, np.array(rel, dtype=np.float64)))
         self._active.append(True)
 
