@@ -48,12 +48,16 @@ class FrontEndConfig(_Config):
     ``rotation_weight`` pull the refinement towards the prediction
     (Cartographer's Ceres matcher does the same) so a featureless corridor
     cannot slide. Without odometry the prediction is only a constant-velocity
-    guess, so the ``*_without_odometry`` weights apply instead.
+    guess, so the ``*_without_odometry`` weights apply instead. The window
+    widens with the predicted motion (``window_m_per_m``, ``window_rad_per_rad``):
+    odometry is least trusted exactly when the robot moves or turns fast.
     """
 
     correlative_search: bool = True
     window_m: NonNegative = 0.1
     window_rad: NonNegative = math.radians(4.0)
+    window_m_per_m: NonNegative = 0.5
+    window_rad_per_rad: NonNegative = 0.5
     angle_step_rad: Positive = math.radians(0.5)
     gauss_newton_iterations: PositiveInt = 8
     translation_cost: NonNegative = 2.0

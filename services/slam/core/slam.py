@@ -190,12 +190,13 @@ class Slam:
         local = predicted_local
         pts = subsample(points, fe.max_points)
         if fe.correlative_search:
+            motion = between(self._pose, predicted)
             local = correlative(
                 submap.grid,
                 pts,
                 local,
-                fe.window_m,
-                fe.window_rad,
+                fe.window_m + fe.window_m_per_m * math.hypot(motion[0], motion[1]),
+                fe.window_rad + fe.window_rad_per_rad * abs(motion[2]),
                 fe.angle_step_rad,
                 fe.translation_cost,
                 fe.rotation_cost,
