@@ -114,15 +114,18 @@ class ProbabilityGrid:
         delta = endpoints - origin_xy
         length = np.hypot(delta[:, 0], delta[:, 1])
         step = 0.5 * res
-        n_max = int(np.ceil(length.max() / step)) if len(length) else 0
-        if n_max > 0:
-            t = np.arange(n_max, dtype=np.float64) * step
-            frac = t[None, :] / np.maximum(length[:, None], 1e-9)
-            valid = frac < 1.0
-            sx = origin_xy[0] + frac * delta[:, 0:1]
-            sy = origin_xy[1] + frac * delta[:, 1:2]
-            cx = np.floor((sx[valid] - self.origin[0]) / res).astype(np.int64)
-            cy = np.floor((sy[valid] - self.origin[1]) / res).astype(np.int64)
+        n = np.ceil(length / step).astype(np.int64)
+        total = int(n.sum())
+        if total > 0:
+            ray = np.repeat(np.arange(len(n)), n)
+            first = np.cumsum(n) - n
+            frac = (
+                (np.arange(total) - first[ray]) * step / np.maximum(length[ray], 1e-9)
+            )
+            ox = (origin_xy[0] - self.origin[0]) / res
+            oy = (origin_xy[1] - self.origin[1]) / res
+            cx = np.floor(ox + frac * (delta[ray, 0] / res)).astype(np.int64)
+            cy = np.floor(oy + frac * (delta[ray, 1] / res)).astype(np.int64)
             ok = (cx >= 0) & (cx < cols) & (cy >= 0) & (cy < rows)
             miss_flat = cy[ok] * cols + cx[ok]
         else:

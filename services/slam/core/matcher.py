@@ -148,11 +148,16 @@ def correlative(
     dy, dx = np.meshgrid(offsets, offsets, indexing="ij")
     dy = dy.reshape(-1)
     dx = dx.reshape(-1)
-    r = row[:, None, :] + dy[None, :, None]
-    q = col[:, None, :] + dx[None, :, None]
-    inside = (r >= 0) & (r < rows) & (q >= 0) & (q < cols)
-    vals = grid.prob[np.clip(r, 0, rows - 1), np.clip(q, 0, cols - 1)]
-    scores = np.where(inside, vals, grid.update.unknown_prob).mean(axis=2)
+    # Points whose whole window lies inside the grid are looked up by flat
+    # index; the rest (rare: the grid spans the sensor range) read unknown.
+    inside = (row >= w) & (row < rows - w) & (col >= w) & (col < cols - w)
+    base = np.where(inside, row * cols + col, w * cols + w)
+    flat = base[:, None, :] + (dy * cols + dx)[None, :, None]
+    vals = grid.prob.reshape(-1)[flat]
+    n_pts = max(points.shape[0], 1)
+    outside = (~inside).sum(axis=1)[:, None] * grid.update.unknown_prob
+    in_vals = np.where(inside[:, None, :], vals, 0.0).sum(axis=2)
+    scores = (in_vals + outside) / n_pts
     d_ang = (angles - center[2])[:, None]
     d_xy2 = ((dx**2 + dy**2) * res**2)[None, :]
     scores = scores * np.exp(-(translation_cost * d_xy2 + rotation_cost * d_ang**2))
