@@ -88,7 +88,8 @@ class LoopClosureConfig(_Config):
     ``window_m``, and likewise in angle. A narrow window for recent submaps
     keeps a corridor from matching one door further along. Submaps last
     extended more than ``local_gap_keyframes`` keyframes ago (real loops) are
-    tried before recent ones. A match is kept when the mean probability under
+    tried before recent ones, nearest first, each at most once every
+    ``retry_after_keyframes`` keyframes. A match is kept when the mean probability under
     its points is at least ``min_score``.
     """
 
@@ -97,6 +98,7 @@ class LoopClosureConfig(_Config):
     max_candidates: PositiveInt = 1
     search_radius_m: Positive = 5.0
     local_gap_keyframes: PositiveInt = 120
+    retry_after_keyframes: PositiveInt = 9
     window_m: Positive = 1.5
     window_min_m: Positive = 0.15
     window_m_per_m: NonNegative = 0.05

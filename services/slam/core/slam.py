@@ -264,21 +264,24 @@ class Slam:
                 self._graph.add_submap(submap.anchor, j, local)
 
     def _search_loops(self, j: int, pose: np.ndarray, points: np.ndarray) -> None:
+        """Try the nearest finished submaps not tried in the last few keyframes;
+        old ones (real loops) before recent ones."""
         lc = self.cfg.loop_closure
         near = []
         for s in self._submaps:
-            if not s.finished:
+            if not s.finished or j - s.last_tried < lc.retry_after_keyframes:
                 continue
             centre = compose(self._est[s.anchor], np.r_[s.centroid_local(), 0.0])
-            if math.hypot(*(centre[:2] - pose[:2])) <= lc.search_radius_m:
-                near.append(s)
-        far = [s for s in near if j - s.keyframes[-1] > lc.local_gap_keyframes]
-        near = sorted(far or near, key=lambda s: s.tries)
+            dist = math.hypot(*(centre[:2] - pose[:2]))
+            if dist <= lc.search_radius_m:
+                old = j - s.keyframes[-1] > lc.local_gap_keyframes
+                near.append((not old, dist, s.index, s))
+        near.sort(key=lambda c: c[:3])
         pts = subsample(within(points, self._sensor_xy, lc.max_range_m), lc.max_points)
         if len(pts) < 10:
             return
-        for s in near[: lc.max_candidates]:
-            s.tries += 1
+        for *_, s in near[: lc.max_candidates]:
+            s.last_tried = j
             self._loop_searches += 1
             self._match_submap(j, pose, pts, s)
 

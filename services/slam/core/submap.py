@@ -34,7 +34,7 @@ class Submap:
         self.keyframes: list[int] = []
         self._local_xy: list[np.ndarray] = []
         self.finished = False
-        self.tries = 0
+        self.last_tried = -(10**9)
         self._precomputed: Precomputed | None = None
 
     def insert(
