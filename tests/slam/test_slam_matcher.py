@@ -81,7 +81,7 @@ def test_branch_and_bound_finds_a_pose_a_metre_and_15_degrees_away():
     grid = _room_map(rng)
     true = np.array([-1.0, 0.5, -0.4])
     guess = true + np.array([0.8, -0.6, math.radians(15.0)])
-    pre = precompute(grid, 5)
+    pre = precompute(grid, 5, 30)
     found = branch_and_bound(
         pre, _scan(true), guess, 1.2, math.radians(20), math.radians(0.5), 0.6
     )
@@ -95,7 +95,7 @@ def test_branch_and_bound_returns_none_when_nothing_beats_the_threshold():
     grid = _room_map(rng, views=5)
     # A scan of a different place (a lone wall) cannot score 0.9 in the room.
     wall = np.column_stack([np.full(50, 2.0), np.linspace(-6, 6, 50)])
-    pre = precompute(grid, 4)
+    pre = precompute(grid, 4, 10)
     found = branch_and_bound(
         pre, wall, np.zeros(3), 0.5, math.radians(10), math.radians(1.0), 0.9
     )

@@ -30,9 +30,11 @@ class Precomputed:
     resolution_m: float
 
 
-def precompute(grid: ProbabilityGrid, depth: int) -> Precomputed:
-    """Build levels ``0..depth``; beyond the grid reads as never observed."""
-    pad = 2**depth
+def precompute(grid: ProbabilityGrid, depth: int, margin_cells: int) -> Precomputed:
+    """Build levels ``0..depth``, padded so that a point inside the grid stays
+    inside the stack for any offset up to ``margin_cells``; the padding reads
+    as never observed."""
+    pad = 2**depth + margin_cells
     prob = grid.prob
     base = np.full(
         (prob.shape[0] + 2 * pad, prob.shape[1] + 2 * pad),
@@ -83,20 +85,26 @@ class _Search:
         wx = c * points[:, 0] - s * points[:, 1] + center[0]
         wy = s * points[:, 0] + c * points[:, 1] + center[1]
         res = pre.resolution_m
-        self.col = np.floor((wx - pre.origin[0]) / res).astype(np.int64) + pre.pad
-        self.row = np.floor((wy - pre.origin[1]) / res).astype(np.int64) + pre.pad
+        col = np.floor((wx - pre.origin[0]) / res).astype(np.int64) + pre.pad
+        row = np.floor((wy - pre.origin[1]) / res).astype(np.int64) + pre.pad
+        rows, cols = pre.levels[0].shape
+        # Offsets run over [-w, w + 2^depth): points that stay inside the stack
+        # for all of them are looked up, the few others read as never observed.
+        lo = window_cells
+        hi_r = rows - window_cells - 2 ** (len(pre.levels) - 1)
+        hi_c = cols - window_cells - 2 ** (len(pre.levels) - 1)
+        self.valid = (row >= lo) & (row < hi_r) & (col >= lo) & (col < hi_c)
+        self.base = np.where(self.valid, row * cols + col, 0)
+        self.cols = cols
+        self.unknown = int(pre.levels[0][0, 0])
         self.n = points.shape[0]
         self.best_score = min_score * 255.0 * self.n
         self.best: tuple[int, int, int] | None = None
 
     def evaluate(self, level: int, k: np.ndarray, dx: np.ndarray, dy: np.ndarray):
-        grid = self.pre.levels[level]
-        rows, cols = grid.shape
-        r = self.row[k] + dy[:, None]
-        q = self.col[k] + dx[:, None]
-        inside = (r >= 0) & (r < rows) & (q >= 0) & (q < cols)
-        vals = grid[np.clip(r, 0, rows - 1), np.clip(q, 0, cols - 1)]
-        return np.where(inside, vals, 0).sum(axis=1, dtype=np.int64)
+        flat = self.pre.levels[level].reshape(-1)
+        vals = flat[self.base[k] + (dy * self.cols + dx)[:, None]]
+        return np.where(self.valid[k], vals, self.unknown).sum(axis=1, dtype=np.int64)
 
     def descend(self, level: int, k, dx, dy, bounds) -> None:
         for i in np.argsort(-bounds, kind="stable"):

@@ -66,7 +66,8 @@ class Slam:
         self._active: list[Submap] = []
         self._cached: deque[Submap] = deque()
         lc = cfg.loop_closure
-        self._lc_depth = depth_for_window(int(round(lc.window_m / cfg.map_resolution)))
+        self._lc_margin = int(math.ceil(lc.window_m / cfg.map_resolution))
+        self._lc_depth = depth_for_window(self._lc_margin)
         self._stamps: list[int] = []
         self._anchor: list[int] = []
         self._rel: list[np.ndarray] = []
@@ -267,15 +268,18 @@ class Slam:
         """Try the nearest finished submaps not tried in the last few keyframes;
         old ones (real loops) before recent ones."""
         lc = self.cfg.loop_closure
+        done = [s for s in self._submaps if s.finished]
+        if not done:
+            return
+        local = np.array([np.r_[s.centroid_local(), 0.0] for s in done])
+        anchors = self._est[[s.anchor for s in done]]
+        centres = compose(anchors, local)
+        dist = np.hypot(centres[:, 0] - pose[0], centres[:, 1] - pose[1])
         near = []
-        for s in self._submaps:
-            if not s.finished or j - s.last_tried < lc.retry_after_keyframes:
-                continue
-            centre = compose(self._est[s.anchor], np.r_[s.centroid_local(), 0.0])
-            dist = math.hypot(*(centre[:2] - pose[:2]))
-            if dist <= lc.search_radius_m:
+        for s, d in zip(done, dist.tolist(), strict=True):
+            if d <= lc.search_radius_m and j - s.last_tried >= lc.retry_after_keyframes:
                 old = j - s.keyframes[-1] > lc.local_gap_keyframes
-                near.append((not old, dist, s.index, s))
+                near.append((not old, d, s.index, s))
         near.sort(key=lambda c: c[:3])
         pts = subsample(within(points, self._sensor_xy, lc.max_range_m), lc.max_points)
         if len(pts) < 10:
@@ -290,7 +294,7 @@ class Slam:
     ) -> None:
         lc = self.cfg.loop_closure
         fe = self.cfg.front_end
-        pre = s.precomputed(self._lc_depth)
+        pre = s.precomputed(self._lc_depth, self._lc_margin)
         self._remember(s)
         local = between(self._est[s.anchor], pose)
         travel = self._travel_m[j] - self._travel_m[s.keyframes[-1]]

@@ -55,15 +55,18 @@ class Submap:
         """Freeze: trim the grid to its observed cells."""
         self.grid = self.grid.cropped()
         self.finished = True
+        self._centroid = np.mean(self._local_xy, axis=0)
 
     def centroid_local(self) -> np.ndarray:
         """Mean keyframe position in the submap's frame, m."""
+        if self.finished:
+            return self._centroid
         return np.mean(self._local_xy, axis=0)
 
-    def precomputed(self, depth: int) -> Precomputed:
+    def precomputed(self, depth: int, margin_cells: int) -> Precomputed:
         """The branch-and-bound stack, built on first use."""
         if self._precomputed is None or len(self._precomputed.levels) != depth + 1:
-            self._precomputed = precompute(self.grid, depth)
+            self._precomputed = precompute(self.grid, depth, margin_cells)
         return self._precomputed
 
     def drop_precomputed(self) -> None:
