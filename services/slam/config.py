@@ -113,7 +113,12 @@ class LoopClosureConfig(_Config):
 
 
 class OptimizerConfig(_Config):
-    """Pose graph: sigmas of each constraint kind and the robust kernel."""
+    """Pose graph: sigmas of each constraint kind and the robust kernel.
+
+    The graph is solved every ``optimize_every_n_closures`` closures; closures
+    still off by more than ``outlier_m`` / ``outlier_rad`` after a solve are
+    switched off.
+    """
 
     optimize_every_n_closures: PositiveInt = 10
     odometry_sigma_m: Positive = 0.02
