@@ -69,6 +69,7 @@ def run_log(
     slam = Slam(cfg)
     n = len(log.stamps_ns) if max_scans is None else min(max_scans, len(log.stamps_ns))
     t0 = time.perf_counter()
+    cpu0 = time.process_time()
     for i in range(n):
         odom = log.odom_xyyaw[i]
         slam.add_scan(
@@ -80,6 +81,8 @@ def run_log(
         if progress is not None and (i + 1) % 2000 == 0:
             progress(f"{name}: {i + 1}/{n} scans, {time.perf_counter() - t0:.1f} s")
     slam.optimize()
+    if progress is not None:
+        progress(f"{name}: {time.process_time() - cpu0:.1f} s of CPU")
     return slam, time.perf_counter() - t0
 
 
@@ -172,7 +175,9 @@ def write_map(stem: Path, grid: OccupancyGrid) -> None:
 def _score(log_path: Path, rel_path: Path, progress: Progress, name: str):
     log = read_carmen(log_path)
     progress(f"{name}: {len(log.stamps_ns)} scans, {log.duration_s:.0f} s of log")
+    cpu0 = time.process_time()
     slam, wall_s = run_log(log, dataset_config(), progress, name)
+    cpu_s = time.process_time() - cpu0
     traj = slam.poses()
     err = relations_error(traj.stamps_ns, traj.xyyaw, read_relations(rel_path))
     progress(
@@ -180,7 +185,7 @@ def _score(log_path: Path, rel_path: Path, progress: Progress, name: str):
         f"{err.rot_mean_deg:.3f} ± {err.rot_std_deg:.3f} deg over {err.count} "
         f"relations; {wall_s:.1f} s wall; {slam.stats()}"
     )
-    return err, wall_s, log.duration_s, len(log.stamps_ns)
+    return err, wall_s, cpu_s, log.duration_s, len(log.stamps_ns)
 
 
 def run(progress: Progress) -> dict[str, Metric]:
@@ -188,10 +193,10 @@ def run(progress: Progress) -> dict[str, Metric]:
     for path in (INTEL_LOG, INTEL_RELATIONS, CSAIL_LOG, CSAIL_RELATIONS):
         if not path.exists():
             raise FileNotFoundError(f"expected the shared dataset file {path}")
-    intel, intel_wall, intel_dur, intel_n = _score(
+    intel, intel_wall, intel_cpu, intel_dur, intel_n = _score(
         INTEL_LOG, INTEL_RELATIONS, progress, "intel"
     )
-    csail, csail_wall, csail_dur, csail_n = _score(
+    csail, csail_wall, _, csail_dur, csail_n = _score(
         CSAIL_LOG, CSAIL_RELATIONS, progress, "csail"
     )
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -213,6 +218,9 @@ def run(progress: Progress) -> dict[str, Metric]:
         "intel_realtime_factor": Metric(
             value=intel_dur / intel_wall, unit="x", target=20.0, better="higher"
         ),
+        # Log duration over this process's CPU time: what the wall-clock
+        # figure would be on an otherwise idle machine.
+        "intel_realtime_factor_cpu": Metric(value=intel_dur / intel_cpu, unit="x"),
         "csail_realtime_factor": Metric(value=csail_dur / csail_wall, unit="x"),
         "intel_scans_per_s": Metric(value=intel_n / intel_wall, unit="1/s"),
         "csail_scans_per_s": Metric(value=csail_n / csail_wall, unit="1/s"),
