@@ -1,0 +1,185 @@
+"""SLAM: map from each scan and the odometry, publish the map and map→odom.
+
+Inputs: ``scan`` and the odometry as the transform odom→base_link at each
+scan's stamp (fusion publishes it). Outputs: ``slam/pose``, tf map→odom, the
+latched ``map`` (cropped to what has been seen, every ``map_pub_period``
+seconds) and the ``slam/save_map`` queryable (ROS map_server files).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+
+import msgspec
+
+from mecanav.config import ConfigError, MecanavConfig
+from mecanav.geometry import Transform
+from mecanav.mapfile import GridMap, MapFileError, MapOrigin, save_map, to_message
+from mecanav.runtime import Call, Node, Sample, Tick, TransformError
+from schemas import (
+    LaserScan,
+    Pose,
+    PoseWithCovariance,
+    PoseWithCovarianceStamped,
+    SaveMapRequest,
+    SaveMapResponse,
+)
+from schemas.frames import BASE_LINK, MAP, ODOM
+from services.slam.config import LaserMount, SlamConfig
+from services.slam.core.crop import known_window
+from services.slam.core.errors import SlamError
+from services.slam.core.pose import Pose2D
+from services.slam.core.slam import Slam
+
+log = logging.getLogger(__name__)
+
+# Scans older than this behind the newest are skipped, not queued up.
+MAX_SCAN_LAG_S = 0.5
+
+
+def slam_config(config: MecanavConfig) -> SlamConfig:
+    """``[slam]`` with the laser mount of the robot description.
+
+    ``[slam.laser]`` exists for logs without a robot description (the
+    datasets); on a robot the mount is ``[robot.laser]``'s alone.
+    """
+    cfg: SlamConfig = config.slam
+    if cfg.laser != LaserMount():
+        raise ConfigError(
+            "slam.laser: the laser's mount is [robot.laser] on a robot; "
+            "remove [slam.laser] (it is for replaying logs)"
+        )
+    laser = config.robot.laser
+    return msgspec.structs.replace(
+        cfg, laser=LaserMount(x_m=laser.x, y_m=laser.y, yaw_rad=laser.yaw)
+    )
+
+
+def run(config: MecanavConfig, node: Node) -> None:
+    """Map until stopped."""
+    cfg = slam_config(config)
+    slam = Slam(cfg)
+    keys = node.keys
+    transforms = node.transforms()
+    mapping = Mapping(slam, cfg)
+    for event in node.inputs(keys.scan, keys.save_map, tick_s=cfg.map_pub_period):
+        match event:
+            case Sample(message=LaserScan() as scan):
+                mapping.add(node, transforms, scan)
+            case Tick(now_ns=now_ns):
+                grid = mapping.grid(now_ns)
+                if grid is not None:
+                    node.publish(keys.map, grid)
+            case Call(request=SaveMapRequest() as request):
+                event.reply(mapping.save(Path(request.path)))
+    log.info("stopped after %s", slam.stats())
+
+
+class Mapping:
+    """The SLAM core and what the node keeps beside it."""
+
+    def __init__(self, slam: Slam, cfg: SlamConfig) -> None:
+        self.slam = slam
+        self.cfg = cfg
+        self.newest_scan_ns = 0
+        self.skipped = 0
+        self.without_odometry = 0
+        self.scans = 0
+
+    def add(self, node: Node, transforms, scan: LaserScan) -> None:
+        behind_s = (node.clock.now_ns() - scan.stamp_ns) / 1e9
+        if scan.stamp_ns <= self.newest_scan_ns or behind_s > MAX_SCAN_LAG_S:
+            # Out of order, or the loop fell behind: skip to fresher scans.
+            self.skipped += 1
+            if self.skipped in (1, 10) or self.skipped % 100 == 0:
+                log.warning(
+                    "%d scans skipped (this one %.2f s old)", self.skipped, behind_s
+                )
+            return
+        self.newest_scan_ns = scan.stamp_ns
+        try:
+            odom_t = transforms.lookup(ODOM, BASE_LINK, scan.stamp_ns)
+            odom = Pose2D(
+                float(odom_t.translation[0]), float(odom_t.translation[1]), odom_t.yaw
+            )
+        except TransformError as err:
+            odom_t, odom = None, None
+            self.without_odometry += 1
+            if self.without_odometry in (1, 100) or self.without_odometry % 1000 == 0:
+                log.warning(
+                    "scan without odometry (%d so far): %s", self.without_odometry, err
+                )
+        try:
+            pose = self.slam.add_scan(
+                scan.stamp_ns, scan.ranges_m, scan.angles_rad, odom
+            )
+        except SlamError as err:
+            log.warning("scan at %d ns dropped: %s", scan.stamp_ns, err)
+            return
+        self.scans += 1
+        map_base = Transform.planar(pose.x, pose.y, pose.yaw)
+        node.publish(
+            node.keys.slam_pose,
+            PoseWithCovarianceStamped(
+                stamp_ns=scan.stamp_ns,
+                frame_id=MAP,
+                pose=PoseWithCovariance(pose=Pose.planar(pose.x, pose.y, pose.yaw)),
+            ),
+        )
+        if odom_t is not None:
+            node.publish_transform(
+                MAP, ODOM, map_base @ odom_t.inverse(), scan.stamp_ns
+            )
+
+    def grid(self, now_ns: int):
+        """The map so far as a message, cropped to the seen area; None before any."""
+        if self.scans == 0:
+            return None
+        grid = self.slam.grid()
+        pad = math.ceil(1.0 / grid.resolution_m)
+        window = known_window(grid.cells, pad)
+        if window is None:
+            return None
+        cells = grid.cells[
+            window.row0 : window.row0 + window.rows,
+            window.col0 : window.col0 + window.cols,
+        ]
+        return to_message(
+            GridMap(
+                cells=cells,
+                resolution_m=grid.resolution_m,
+                origin=MapOrigin(
+                    x=grid.origin_x_m + window.col0 * grid.resolution_m,
+                    y=grid.origin_y_m + window.row0 * grid.resolution_m,
+                ),
+            ),
+            stamp_ns=now_ns,
+            frame_id=MAP,
+        )
+
+    def save(self, stem: Path) -> SaveMapResponse:
+        """Save the map as ``<stem>.yaml`` + ``<stem>.pgm``; errors become codes."""
+        message = self.grid(self.newest_scan_ns)
+        if message is None:
+            return SaveMapResponse(
+                ok=False, error_code="NoMap", error="no scan mapped yet"
+            )
+        o = message.origin
+        try:
+            stem.parent.mkdir(parents=True, exist_ok=True)
+            yaml_path, image_path = save_map(
+                GridMap(
+                    cells=message.cells_array,
+                    resolution_m=message.resolution_m,
+                    origin=MapOrigin(x=o.x, y=o.y, yaw=o.yaw),
+                ),
+                stem,
+            )
+        except (OSError, MapFileError) as err:
+            return SaveMapResponse(
+                ok=False, error_code="SaveFailed", error=f"{stem}: {err}"
+            )
+        log.info("map saved: %s (%d x %d)", yaml_path, message.width, message.height)
+        return SaveMapResponse(yaml_path=str(yaml_path), image_path=str(image_path))
