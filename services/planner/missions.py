@@ -394,7 +394,9 @@ def reached(outcome: Outcome, xy_m: float, yaw_rad: float) -> bool:
 # left to localization error.
 SUCCESS_XY_M = 0.10
 SUCCESS_YAW_RAD = math.radians(6.0)
-SPEED = 1.5
+# The full stack at 1.5-2x lagged on this shared 2-core machine (drivers'
+# write timeouts, amcl 10-50 cm off); at 1x it keeps up (bench: ~4 min).
+SPEED = 1.0
 
 
 def run_world(
@@ -503,11 +505,15 @@ def run(progress: Progress) -> dict[str, Metric]:
 
     outcomes: list[Outcome] = []
     t0 = time.monotonic()
-    with tempfile.TemporaryDirectory(prefix="mecanav-missions-") as tmp:
-        for world, goals in MISSIONS.items():
-            run_dir = Path(tmp) / world
-            run_dir.mkdir()
-            progress(f"{world}: starting the stack at {SPEED:g}× real time")
-            outcomes += run_world(world, goals, run_dir, progress)
-    progress(f"{len(outcomes)} missions in {time.monotonic() - t0:.0f} s wall time")
+    # Kept: each service's log is what explains a failed mission.
+    logs = Path(tempfile.mkdtemp(prefix="mecanav-missions-"))
+    for world, goals in MISSIONS.items():
+        run_dir = logs / world
+        run_dir.mkdir()
+        progress(f"{world}: starting the stack at {SPEED:g}× real time")
+        outcomes += run_world(world, goals, run_dir, progress)
+    progress(
+        f"{len(outcomes)} missions in {time.monotonic() - t0:.0f} s wall time; "
+        f"the services' logs are in {logs}"
+    )
     return metrics(outcomes, RobotDescription().limits.max_vel_x)

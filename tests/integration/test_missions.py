@@ -1,7 +1,7 @@
 """One mission on the whole stack: past an obstacle the map does not show.
 
 sim (firmware in the loop) + base_driver + lidar + imu_bridge + fusion + amcl +
-planner as processes, at 1.5× real time, on the lab world without its walking
+planner as processes, in real time, on the lab world without its walking
 person (``services.planner.missions``). The goal lies behind the chair leg at
 (1.6, 4.3), which is in the world but not in the map: the plan the map alone
 gives runs through it, so the robot must see it and go round. Judged against
@@ -74,7 +74,7 @@ def _map_plan(loaded, start: Pose2D) -> np.ndarray:
 def test_the_robot_goes_round_an_unmapped_obstacle_and_stops_facing_the_goal(
     tmp_path,
 ):
-    with MissionStack("lab", tmp_path, speed=1.5, phone_port=free_port()) as mission:
+    with MissionStack("lab", tmp_path, speed=1.0, phone_port=free_port()) as mission:
         s = mission.loaded.start
         start = Pose2D(s.x, s.y, s.yaw)
         poses = _map_plan(mission.loaded, start)
@@ -84,8 +84,8 @@ def test_the_robot_goes_round_an_unmapped_obstacle_and_stops_facing_the_goal(
         body = Footprint(length_m=0.4, width_m=0.4)
         shortest = ShortestPath(mission.loaded, body).length_m(start, GOAL.pose)
         out = mission.navigate(GOAL, shortest, limit_s=60.0)
-        logs = mission.stack.logs()
-    assert out.state == "succeeded", (out, logs)
+        planner_log = mission.stack.log("planner", lines=15)
+    assert out.state == "succeeded", f"{out}\n{planner_log}"
     assert out.collisions == 0, out
     assert out.error_m <= 0.05 + LOCALIZATION_MARGIN_M, out
     assert math.degrees(out.yaw_error_rad) <= 3.0, out
