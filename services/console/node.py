@@ -10,7 +10,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 import msgspec
 
 from mecanav.config import MecanavConfig
-from mecanav.runtime import Node, Sample, ServiceError, Tick
+from mecanav.runtime import Node, Sample, ServiceError, Tick, WallClock
 from schemas import (
     CancelRequest,
     Message,
@@ -50,7 +50,12 @@ log = logging.getLogger(__name__)
 
 def run(config: MecanavConfig, node: Node) -> None:
     """Serve the page; send it grids as they change and a live frame per tick;
-    carry out what the pages ask between ticks.
+    carry out what the pages ask as it arrives.
+
+    Ticks run on the wall clock, so the page stays live (and the dead-man
+    keeps time) while a simulator is paused or not yet started; everything
+    sent to the robot is stamped with the node's clock (sim time under
+    ``--sim-time``).
     """
     cfg, keys = config.console, node.keys
     scene = Scene(
@@ -64,7 +69,7 @@ def run(config: MecanavConfig, node: Node) -> None:
     deadman = Deadman(int(cfg.teleop.deadman_s * 1e9))
     next_alive_s = 0.0
     with (
-        WebServer(cfg.host, cfg.port) as web,
+        WebServer(cfg.host, cfg.port, on_event=node.post) as web,
         ThreadPoolExecutor(max_workers=2, thread_name_prefix="call") as calls,
     ):
         operator = Operator(config, node, web, calls, scene, deadman)
@@ -76,6 +81,7 @@ def run(config: MecanavConfig, node: Node) -> None:
             keys.local_costmap,
             *scene.topics(),
             tick_s=1.0 / cfg.display_hz,
+            tick_clock=WallClock(),
         )
         for event in inputs:
             match event:
@@ -96,23 +102,21 @@ def run(config: MecanavConfig, node: Node) -> None:
                     web.send(frame)
                 case Sample(key=key, message=message):
                     scene.take(key, message)
-                case Tick(now_ns=now_ns):
-                    for client_event in web.events():
-                        match client_event:
-                            case Joined(client=client):
-                                operator.welcome(client, layers.values(), local_costmap)
-                            case Left(client=client):
-                                deadman.release(client)
-                            case Said(client=client, text=text):
-                                operator.handle(client, text, now_ns)
+                case Joined(client=client):
+                    operator.welcome(client, layers.values(), local_costmap)
+                case Left(client=client):
+                    operator.release(client)
+                case Said(client=client, text=text):
+                    operator.handle(client, text)
+                case Tick():
+                    now_ns = node.clock.now_ns()
                     operator.drive(now_ns)
                     if time.monotonic() >= next_alive_s:
                         next_alive_s = time.monotonic() + cfg.alive_period_s
                         calls.submit(operator.poll_alive)
                     if web.clients:
                         web.send(scene.frame(now_ns))
-        deadman.release()
-        operator.drive(node.clock.now_ns())
+        operator.release()
 
 
 def send_change(
@@ -180,8 +184,11 @@ class Operator:
             )
             self._web.send(frame, client)
 
-    def handle(self, client: int, text: str, now_ns: int) -> None:
+    def handle(self, client: int, text: str) -> None:
+        """Carry out one command from page ``client``, stamped with the
+        node's clock now."""
         keys, cfg = self._node.keys, self._cfg
+        now_ns = self._node.clock.now_ns()
         try:
             command = parse_command(text)
         except BadCommand as err:
@@ -215,7 +222,7 @@ class Operator:
                 # simulated, whatever the simulator's clock does.
                 self._deadman.hold(twist, time.monotonic_ns(), owner=client)
             case Stop():
-                self._deadman.release(client)
+                self.release(client)
             case SaveMap(path=path):
                 request = SaveMapRequest(path=path or cfg.save_map_path)
                 self._call(client, "save_map", keys.save_map, request)
@@ -241,6 +248,13 @@ class Operator:
             )
 
         future.add_done_callback(done)
+
+    def release(self, client: int | None = None) -> None:
+        """End ``client``'s teleop (None: anyone's) and send the stop now,
+        not at the next tick."""
+        self._deadman.release(client)
+        if not self._deadman.active:
+            self.drive(self._node.clock.now_ns())
 
     def drive(self, now_ns: int) -> None:
         """Publish the teleop command due now (nothing when nobody drives),

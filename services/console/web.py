@@ -2,7 +2,9 @@
 
 The node's thread and the web thread meet in two places only: frames go out
 through ``send`` (``loop.call_soon_threadsafe`` into each client's queue) and
-what the browsers say comes back through ``events`` (a thread-safe queue).
+what the browsers say comes back through ``on_event`` (the node's ``post``, so
+a command reaches the node's loop as soon as it arrives) or, without one,
+through ``events`` (a thread-safe queue).
 A client too slow for its frames is flushed and announced again as joined,
 so the node sends it a fresh snapshot instead of an ever longer backlog.
 """
@@ -16,6 +18,7 @@ import logging
 import mimetypes
 import queue
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -62,6 +65,9 @@ class WebServer:
         Where to listen (port 0: any free port, see ``port`` once started).
     client_queue:
         Frames queued per client before it counts as too slow.
+    on_event:
+        Called (on the web thread) with each ``ClientEvent``; by default they
+        wait in a queue for ``events``.
     """
 
     def __init__(
@@ -70,12 +76,14 @@ class WebServer:
         port: int,
         static_dir: Path = STATIC,
         client_queue: int = 64,
+        on_event: Callable[[ClientEvent], None] | None = None,
     ) -> None:
         self.host = host
         self.port = port
         self._static_dir = static_dir
         self._client_queue = client_queue
         self._events: queue.Queue[ClientEvent] = queue.Queue()
+        self._emit = on_event or self._events.put
         self._clients: dict[int, asyncio.Queue] = {}
         self._ids = itertools.count(1)
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -131,7 +139,8 @@ class WebServer:
             self._loop.call_soon_threadsafe(self._fanout, frame, client)
 
     def events(self) -> list[ClientEvent]:
-        """What the pages said since the last call, in order; thread-safe."""
+        """What the pages said since the last call, in order; thread-safe
+        (empty when the server was given ``on_event``)."""
         events = []
         while True:
             try:
@@ -155,7 +164,7 @@ class WebServer:
                 while not outbox.empty():
                     outbox.get_nowait()
                 log.warning("client %d is too slow: sending it a fresh snapshot", cid)
-                self._events.put(Joined(cid))
+                self._emit(Joined(cid))
                 continue
             outbox.put_nowait(frame)
 
@@ -166,19 +175,19 @@ class WebServer:
         cid = next(self._ids)
         outbox: asyncio.Queue = asyncio.Queue(self._client_queue)
         self._clients[cid] = outbox
-        self._events.put(Joined(cid))
+        self._emit(Joined(cid))
         log.info("page %d connected from %s", cid, ws.remote_address)
         sender = asyncio.create_task(self._pump(ws, outbox))
         try:
             async for message in ws:
                 if isinstance(message, str):
-                    self._events.put(Said(cid, message))
+                    self._emit(Said(cid, message))
         except ConnectionClosed:
             pass
         finally:
             sender.cancel()
             del self._clients[cid]
-            self._events.put(Left(cid))
+            self._emit(Left(cid))
             log.info("page %d disconnected", cid)
 
     async def _pump(self, ws: ServerConnection, outbox: asyncio.Queue) -> None:

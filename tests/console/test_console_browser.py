@@ -1,9 +1,11 @@
 """The console page in headless Chromium, fed by a robot-side node in the test.
 
-The simulator is not in this build yet, so the test publishes what the page
-draws itself (map, tf, pose, scan, particles, plan, nav status) and plays the
-services the page talks to (it receives ``initialpose`` and ``cmd_vel`` and
-answers navigate-to-pose). Screenshots go to build/test-artifacts/console/.
+The test publishes what the page draws itself (map, tf, pose, scan,
+particles, plan, nav status) and plays the services the page talks to (it
+receives ``initialpose`` and ``cmd_vel`` and answers navigate-to-pose), so
+each tool's message can be checked exactly; test_console_sim.py runs the page
+against the simulator and the real services. Screenshots go to
+build/test-artifacts/console/.
 """
 
 from __future__ import annotations
@@ -12,28 +14,23 @@ import math
 import queue
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mecanav.runtime import Call
 from schemas import NavigateToPoseResponse, OccupancyGrid
-from tests.conftest import REPO
+from tests.console.browser import (
+    ARTIFACTS,
+    chromium,
+    drag,
+    needs_chromium,
+    screen_of,
+    wait_until,
+)
 from tests.console.helpers import publish_scene, robot_node, room_map, running_console
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMEDRIVER = Path("/usr/bin/chromedriver")
-ARTIFACTS = REPO / "build" / "test-artifacts" / "console"
-
-pytestmark = [
-    pytest.mark.slow,
-    pytest.mark.skipif(
-        not (CHROMIUM.exists() and CHROMEDRIVER.exists()),
-        reason="needs Debian's chromium and chromium-driver "
-        "(apt-get install chromium chromium-driver)",
-    ),
-]
+pytestmark = [pytest.mark.slow, needs_chromium]
 
 webdriver = pytest.importorskip("selenium.webdriver")
 
@@ -70,33 +67,11 @@ class Robot:
 @pytest.fixture(scope="module")
 def page(tmp_path_factory):
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    from selenium.webdriver.chrome.service import Service
-
     with running_console() as console, robot_node(console) as node:
         node.publish(node.keys.map, room_map())
         node.publish(node.keys.costmap, inflated(room_map()))
         robot = Robot(node)
-        options = webdriver.ChromeOptions()
-        options.binary_location = str(CHROMIUM)
-        profile = tmp_path_factory.mktemp("chromium-profile")
-        for flag in (
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--disable-dev-shm-usage",
-            "--window-size=1200,800",
-            f"--user-data-dir={profile}",
-        ):
-            options.add_argument(flag)
-        options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-        driver = webdriver.Chrome(
-            service=Service(executable_path=str(CHROMEDRIVER)), options=options
-        )
+        driver = chromium(tmp_path_factory.mktemp("chromium-profile"))
         try:
             driver.get(console.url)
             wait_until(
@@ -116,42 +91,6 @@ def inflated(grid: OccupancyGrid) -> OccupancyGrid:
     cells[-6:-1, 1:-1] = np.maximum(cells[-6:-1, 1:-1], 60)
     return OccupancyGrid.from_array(
         cells, frame_id="map", resolution_m=grid.resolution_m, origin=grid.origin
-    )
-
-
-def wait_until(driver, script: str, timeout_s: float = 15.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = driver.execute_script(script)
-        if value:
-            return value
-        time.sleep(0.1)
-    raise AssertionError(f"the page never satisfied: {script}")
-
-
-def screen_of(driver, x: float, y: float) -> tuple[float, float]:
-    sx, sy = driver.execute_script(
-        "return consoleView.toScreen(arguments[0], arguments[1])", x, y
-    )
-    return sx, sy
-
-
-def drag(driver, start: tuple[float, float], by: tuple[float, float]) -> None:
-    """Press at canvas pixel ``start``, move by ``by`` pixels, release."""
-    from selenium.webdriver.common.action_chains import ActionChains
-    from selenium.webdriver.common.by import By
-
-    canvas = driver.find_element(By.ID, "view")
-    width, height = canvas.size["width"], canvas.size["height"]
-    dx, dy = start[0] - width / 2, start[1] - height / 2
-    (
-        ActionChains(driver)
-        .move_to_element_with_offset(canvas, int(dx), int(dy))
-        .click_and_hold()
-        .move_by_offset(int(by[0] / 2), int(by[1] / 2))
-        .move_by_offset(int(by[0] / 2), int(by[1] / 2))
-        .release()
-        .perform()
     )
 
 
