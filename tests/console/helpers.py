@@ -46,15 +46,16 @@ class Running:
 
 
 @contextmanager
-def running_console(**console_fields) -> Iterator[Running]:
-    """``services.console.node.run`` in a thread, listening on free ports."""
+def running_console(sim_time: bool = False, **console_fields) -> Iterator[Running]:
+    """``services.console.node.run`` in a thread, listening on free ports
+    (following a simulator's clock with ``sim_time``)."""
     http_port, zenoh_port = free_port(), free_port()
     config = msgspec.structs.replace(
         MecanavConfig(),
         zenoh=loopback(listen_port=zenoh_port),
         console=ConsoleConfig(port=http_port, **console_fields),
     )
-    with Node("console", config.zenoh) as node:
+    with Node("console", config.zenoh, sim_time=sim_time) as node:
         thread = threading.Thread(target=run, args=(config, node), daemon=True)
         thread.start()
         try:

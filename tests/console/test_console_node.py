@@ -134,6 +134,7 @@ def test_a_page_that_joins_late_gets_the_map_as_it_stands(console):
 def test_the_live_frame_places_robot_scan_and_particles_in_the_map(console):
     running, node = console
     page = Page(running.ws_url)
+    page.hello.get(timeout=10)
     publish_scene(node, x=1.0, y=0.5, yaw=0.3)
     live = next_matching(page.live, lambda f: f["robot"] and f["scan"] and f["plan"])
     robot = live["robot"]
@@ -252,6 +253,26 @@ def test_teleop_stops_when_the_page_falls_silent(console):
     stop = next_matching(got, lambda m: m.twist.linear.x == 0, timeout_s=3)
     assert stop.twist.angular.z == 0
     page.close()
+
+
+def test_with_sim_time_before_the_first_clock_the_page_is_live_and_can_drive():
+    """Ticks run on the wall clock: a console following a simulator that has
+    not started (or is paused) still greets pages, sends live frames and
+    carries out teleop, stamped with the sim clock (still at 0); a stop goes
+    out as a zero twist."""
+    with running_console(sim_time=True) as running, robot_node(running) as node:
+        got: queue.Queue = queue.Queue()
+        node.subscribe(node.keys.cmd_vel, got.put)
+        page = Page(running.ws_url)
+        page.hello.get(timeout=10)
+        assert page.live.get(timeout=10)["robot"] is None
+        page.send(op="teleop", vx=1.0, vy=0.0, wz=0.0)
+        moving = next_matching(got, lambda m: m.twist.linear.x != 0)
+        assert moving.stamp_ns == 0
+        page.send(op="stop")
+        stop = next_matching(got, lambda m: m.twist.linear.x == 0)
+        assert stop.stamp_ns == 0 and stop.twist.angular.z == 0
+        page.close()
 
 
 def test_a_goal_is_sent_to_navigate_and_its_answer_shown(console):
