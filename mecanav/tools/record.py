@@ -9,6 +9,15 @@ Each message is stored twice, on two channels of the same key:
 
 Log times are the receive times (ns since the epoch); publish times are the
 messages' own stamps where they have one.
+
+Offline tools (``mecanav slam replay``, tests) read a recording with
+``read_messages`` (decoded messages, optionally of some keys only) or
+``read_recording`` (the raw payloads).
+
+Errors::
+
+    RecordingError   not an MCAP file, not one of ``record``'s, or a payload
+                     that is not a mecanav message
 """
 
 from __future__ import annotations
@@ -17,13 +26,14 @@ import logging
 import queue
 import time
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
 import zenoh
 import zenoh.ext
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
@@ -37,6 +47,10 @@ RAW_ENCODING = "mecanav-msgpack"
 JSON_ENCODING = "json"
 
 
+class RecordingError(ValueError):
+    """A recording that cannot be read: says which file, where and why."""
+
+
 @dataclass(frozen=True)
 class Recorded:
     """One raw message of a recording: its key, receive time and payload."""
@@ -46,29 +60,80 @@ class Recorded:
     data: bytes
 
 
-def read_recording(path: Path) -> Iterator[Recorded]:
-    """The raw messages of an MCAP file made by ``record``, in log-time order."""
-    with open(path, "rb") as stream:
-        reader = make_reader(stream)
-        for _schema, channel, message in reader.iter_messages(log_time_order=True):
-            if channel.message_encoding == RAW_ENCODING:
+def _matches(key: str, names: set[str]) -> bool:
+    """``key`` (``robot/scan``) is one of ``names``, given whole or without
+    the robot's name (``scan``, ``tf/odom/base_link``)."""
+    return key in names or key.split("/", 1)[-1] in names
+
+
+def read_recording(path: Path, keys: Iterable[str] | None = None) -> Iterator[Recorded]:
+    """The raw messages of an MCAP file made by ``record``, in log-time order;
+    with ``keys``, only those on these keys (whole, ``robot/scan``, or
+    without the robot's name, ``scan``).
+    """
+    names = None if keys is None else set(keys)
+    try:
+        with open(path, "rb") as stream:
+            reader = make_reader(stream)
+            topics = None
+            summary = reader.get_summary() if names is not None else None
+            if summary is not None:
+                topics = sorted(
+                    {
+                        c.topic
+                        for c in summary.channels.values()
+                        if _matches(c.topic, names)
+                    }
+                )
+            for _schema, channel, message in reader.iter_messages(
+                topics=topics, log_time_order=True
+            ):
+                if channel.message_encoding != RAW_ENCODING:
+                    continue
+                if names is not None and not _matches(channel.topic, names):
+                    continue
                 yield Recorded(channel.topic, message.log_time, message.data)
+    except McapError as err:
+        detail = str(err) or type(err).__name__
+        raise RecordingError(f"{path}: expected an MCAP file ({detail})") from err
 
 
 @dataclass(frozen=True)
 class RecordedMessage:
+    """One decoded message of a recording.
+
+    ``log_time_ns`` is when the recorder received it (ns since the epoch);
+    the message's own time, if it has one, is ``message.stamp_ns``.
+    """
+
     key: str
     log_time_ns: int
     message: Message
 
 
-def read_messages(path: Path) -> Iterator[RecordedMessage]:
-    """Each message of a recording decoded, in order (for offline replays
-    such as ``mecanav slam replay``).
+def read_messages(
+    path: Path, keys: Iterable[str] | None = None
+) -> Iterator[RecordedMessage]:
+    """Each message of a recording decoded, in log-time order, for offline
+    replays such as ``mecanav slam replay``::
+
+        for item in read_messages(path, keys=["scan", "odom"]):
+            match item.message:
+                case LaserScan() as scan: ...
+
+    ``keys`` as in ``read_recording``. A payload that is not a mecanav
+    message raises ``RecordingError`` (``record`` keeps such payloads raw).
     """
     decode = any_decoder().decode
-    for item in read_recording(path):
-        yield RecordedMessage(item.key, item.log_time_ns, decode(item.data))
+    for item in read_recording(path, keys):
+        try:
+            message = decode(item.data)
+        except (msgspec.DecodeError, msgspec.ValidationError) as err:
+            raise RecordingError(
+                f"{path}: the message on {item.key} logged at {item.log_time_ns} ns "
+                f"is not a mecanav message: {err}"
+            ) from err
+        yield RecordedMessage(item.key, item.log_time_ns, message)
 
 
 class _Channels:
@@ -189,7 +254,7 @@ def play(node: Node, path: Path, speed: float = 1.0, loop: bool = False) -> int:
     """
     try:
         items = list(read_recording(path))
-    except (OSError, ValueError) as err:
+    except (OSError, RecordingError) as err:
         log.error("%s: cannot read the recording: %s", path, err)
         return 2
     if not items:

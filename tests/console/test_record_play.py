@@ -20,8 +20,14 @@ import pytest
 from mcap.reader import make_reader
 
 from mecanav.runtime import Node
-from mecanav.runtime.codec import encode
-from mecanav.tools.record import JSON_ENCODING, read_recording
+from mecanav.runtime.codec import any_decoder, encode
+from mecanav.tools.record import (
+    JSON_ENCODING,
+    RAW_ENCODING,
+    RecordingError,
+    read_messages,
+    read_recording,
+)
 from schemas import (
     MESSAGE_TYPES,
     LaserScan,
@@ -33,8 +39,6 @@ from schemas import (
     Vector3,
 )
 from tests.conftest import free_port, loopback
-
-pytestmark = pytest.mark.slow
 
 
 def wait_line(stream, needle: str, timeout_s: float = 15.0) -> None:
@@ -127,12 +131,65 @@ def recording(tmp_path_factory):
     return path, [("robot/map", encode(grid)), *sent]
 
 
+@pytest.mark.slow
 def test_record_keeps_every_message_byte_for_byte_in_order(recording):
     path, expected = recording
     got = [(r.key, r.data) for r in read_recording(path)]
     assert got == expected
 
 
+@pytest.mark.slow
+def test_read_messages_decodes_every_message_in_order(recording):
+    path, expected = recording
+    got = list(read_messages(path))
+    decode = any_decoder().decode
+    assert [(m.key, m.message) for m in got] == [
+        (key, decode(data)) for key, data in expected
+    ]
+    times = [m.log_time_ns for m in got]
+    assert times == sorted(times)
+
+
+@pytest.mark.slow
+def test_read_messages_keeps_the_keys_asked_for_by_topic_or_whole_key(recording):
+    path, expected = recording
+    scans = [m.message for m in read_messages(path, keys=["scan"])]
+    assert len(scans) == 40 and all(isinstance(m, LaserScan) for m in scans)
+    assert [s.stamp_ns for s in scans] == [
+        1_000_000_000 + i * 20_000_000 for i in range(40)
+    ]
+    picked = [
+        m.key for m in read_messages(path, keys=["robot/odom", "tf/odom/base_link"])
+    ]
+    assert picked == [
+        key for key, _ in expected if key in ("robot/odom", "robot/tf/odom/base_link")
+    ]
+    assert list(read_messages(path, keys=["cmd_vel"])) == []
+
+
+def test_a_file_that_is_not_mcap_is_refused_by_name(tmp_path):
+    path = tmp_path / "notes.mcap"
+    path.write_bytes(b"a text file, not a recording")
+    with pytest.raises(RecordingError, match="notes.mcap: expected an MCAP file"):
+        list(read_messages(path))
+
+
+def test_a_payload_that_is_not_a_mecanav_message_is_refused_with_its_key(tmp_path):
+    from mcap.writer import Writer
+
+    path = tmp_path / "foreign.mcap"
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        channel = writer.register_channel("robot/scan", RAW_ENCODING, schema_id=0)
+        writer.add_message(channel, log_time=5, data=b"\xc1", publish_time=5)
+        writer.finish()
+    assert [r.data for r in read_recording(path)] == [b"\xc1"]
+    with pytest.raises(RecordingError, match="robot/scan logged at 5 ns"):
+        list(read_messages(path))
+
+
+@pytest.mark.slow
 def test_the_json_channels_validate_against_the_exported_schemas(recording):
     path, expected = recording
     # As `mecanav schemas --json-schema` writes them (JSON, so tuples are lists).
@@ -152,6 +209,7 @@ def test_the_json_channels_validate_against_the_exported_schemas(recording):
     assert checked == len(expected)
 
 
+@pytest.mark.slow
 def test_play_puts_the_same_bytes_back_in_order(recording, spawn):
     path, expected = recording
     port = free_port()
@@ -182,6 +240,7 @@ def test_play_puts_the_same_bytes_back_in_order(recording, spawn):
     assert elapsed_s >= span_s / 2, "play ran faster than --speed 2"
 
 
+@pytest.mark.slow
 def test_play_with_loop_starts_again(recording, spawn):
     path, expected = recording
     port = free_port()
