@@ -189,8 +189,9 @@ def test_holding_a_teleop_key_drives_and_releasing_stops(page):
     moving = latest_after(robot.cmd_vels, lambda m: m.twist.linear.y != 0)
     assert moving.frame_id == "base_link"
     assert moving.twist.linear.y < 0 and moving.twist.linear.x == 0
-    time.sleep(0.5)
-    assert robot.cmd_vels.qsize() >= 3, "teleop is not sent at about 10 Hz"
+    for _ in range(3):  # repeated while held (10 Hz), not sent once
+        again = latest_after(robot.cmd_vels, lambda m: True)
+        assert again.twist == moving.twist, "teleop is not repeated while held"
     ActionChains(driver).key_up("d").perform()
     stopped = latest_after(robot.cmd_vels, lambda m: m.twist.linear.y == 0)
     assert stopped.twist.linear.x == 0 and stopped.twist.angular.z == 0

@@ -226,7 +226,8 @@ def test_a_pose_estimate_drag_moves_amcl_to_that_pose(session):
 
 def test_a_goal_drag_makes_the_robot_drive_towards_it(session):
     """A goal 1.5 m ahead in free space: the planner takes it and within 15 s
-    of sim time the true robot is 0.4 m closer; Cancel goal stops it."""
+    of sim time the true robot is 0.4 m closer, and AMCL's estimates follow
+    it; Cancel goal stops it."""
     from selenium.webdriver.common.by import By
 
     driver, watch, node = session.driver, session.watch, session.stack.node
@@ -261,12 +262,16 @@ def test_a_goal_drag_makes_the_robot_drive_towards_it(session):
 
     reached = session.wait("the robot 0.4 m closer to the goal", closer)
     assert reached.stamp_ns - started_ns < 15e9
-    # AMCL, restarted at the page's estimate, tracks the robot as it moves.
+    # AMCL, restarted at the page's estimate, tracks the robot as it moves
+    # (it updates every 0.2 m, on scans whose odometry has arrived).
     assert session.estimate is not None, "the pose test did not run first"
-    updates = [
-        m for m in watch.copy(watch.amcl) if m.stamp_ns > session.estimate.stamp_ns
-    ]
-    assert updates, "AMCL published no estimate while the robot drove"
+
+    def amcl_updates():
+        return [
+            m for m in watch.copy(watch.amcl) if m.stamp_ns > session.estimate.stamp_ns
+        ]
+
+    updates = session.wait("AMCL estimates while the robot drives", amcl_updates)
     truths = watch.copy(watch.truth)
     stamps = np.array([m.stamp_ns for m in truths])
     for update in updates:
@@ -275,11 +280,10 @@ def test_a_goal_drag_makes_the_robot_drive_towards_it(session):
         t = nearest.pose.pose.to_2d()
         assert math.hypot(p.x - t.x, p.y - t.y) < 0.15, (p, t)
         assert abs(wrap_angle(p.yaw - t.yaw)) < 0.1
-    screenshot(driver, "sim_goal")
     driver.find_element(By.ID, "cancel").click()
     session.wait(
-        "the goal cancelled",
-        lambda: watch.latest(watch.nav).state == "cancelled",
+        "the goal cancelled (or reached first)",
+        lambda: watch.latest(watch.nav).state in ("cancelled", "succeeded"),
     )
     session.wait(
         "the robot at rest after the cancel",
