@@ -1,0 +1,329 @@
+"""The SLAM pipeline: track each scan, keep keyframes and submaps, close loops."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.slam.config import SlamConfig
+from services.slam.core.errors import ScanError
+from services.slam.core.graph import PoseGraph
+from services.slam.core.grid import GridUpdate, OccupancyGrid
+from services.slam.core.matcher import correlative, refine
+from services.slam.core.pose import Pose2D, between, compose, wrap_angle
+from services.slam.core.render import render
+from services.slam.core.scan import endpoints, subsample, within
+from services.slam.core.search import branch_and_bound, depth_for_window
+from services.slam.core.submap import Submap
+
+
+@dataclass(frozen=True, slots=True)
+class Trajectory:
+    """One pose per scan added: ``stamps_ns`` (N,) int64, ``xyyaw`` (N, 3) map frame."""
+
+    stamps_ns: np.ndarray
+    xyyaw: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class SlamStats:
+    """Counters a node or benchmark can report."""
+
+    scans: int
+    keyframes: int
+    submaps: int
+    loop_closures: int
+    loop_searches: int
+    optimizations: int
+
+
+class Slam:
+    """Online 2D SLAM: hector-style front end on submaps, gtsam pose graph behind.
+
+    Feed scans in time order with :meth:`add_scan`; read :meth:`poses` and
+    :meth:`grid` at any time; call :meth:`optimize` once at the end of a log.
+    """
+
+    def __init__(self, cfg: SlamConfig) -> None:
+        self.cfg = cfg
+        sm = cfg.submaps
+        self._update = GridUpdate.from_probabilities(
+            cfg.update_factor_free,
+            cfg.update_factor_occupied,
+            sm.probability_min,
+            sm.probability_max,
+        )
+        self._half_extent_m = cfg.laser_max_dist + sm.margin_m
+        self._sensor_xy = np.array([cfg.laser.x_m, cfg.laser.y_m])
+        self._graph = PoseGraph(cfg.optimizer)
+        self._est = np.zeros((0, 3))
+        self._kf_points: list[np.ndarray] = []
+        self._travel_m: list[float] = []
+        self._submaps: list[Submap] = []
+        self._active: list[Submap] = []
+        self._cached: deque[Submap] = deque()
+        lc = cfg.loop_closure
+        self._lc_margin = int(math.ceil(lc.window_m / cfg.map_resolution))
+        self._lc_depth = depth_for_window(self._lc_margin)
+        self._stamps: list[int] = []
+        self._anchor: list[int] = []
+        self._rel: list[np.ndarray] = []
+        self._pose = np.zeros(3)
+        self._last_odom: np.ndarray | None = None
+        self._last_delta = np.zeros(3)
+        self._closures_pending = 0
+        self._loop_searches = 0
+        self._optimizations = 0
+
+    # ---- public API -------------------------------------------------------
+
+    def add_scan(
+        self,
+        stamp_ns: int,
+        ranges_m: np.ndarray,
+        angles_rad: np.ndarray,
+        odom_pose: Pose2D | None = None,
+    ) -> Pose2D:
+        """Track one scan and return its map-frame pose estimate.
+
+        Parameters
+        ----------
+        stamp_ns : scan stamp, ns; must increase from scan to scan.
+        ranges_m, angles_rad : (N,) beam ranges (m, non-finite = no return) and
+            angles (rad) in the laser frame.
+        odom_pose : the odometry pose at the scan stamp (odom frame), if any.
+        """
+        if self._stamps and stamp_ns <= self._stamps[-1]:
+            raise ScanError(
+                f"expected scan stamps to increase, got {stamp_ns} ns after "
+                f"{self._stamps[-1]} ns in Slam.add_scan"
+            )
+        cfg = self.cfg
+        points = endpoints(
+            ranges_m, angles_rad, cfg.laser_min_dist, cfg.laser_max_dist, cfg.laser
+        )
+        odom = None if odom_pose is None else odom_pose.as_array()
+        if not self._stamps:
+            pose = np.zeros(3)
+        else:
+            pose = self._track(self._predict(odom), points, odom is not None)
+        if odom is not None:
+            self._last_odom = odom
+        if self._stamps:
+            self._last_delta = between(self._pose, pose)
+        self._pose = pose
+        if self._needs_keyframe(pose) and len(points) > 0:
+            self._add_keyframe(pose, points)
+        kf = self._est.shape[0] - 1
+        self._stamps.append(int(stamp_ns))
+        self._anchor.append(kf)
+        self._rel.append(between(self._est[kf], self._pose) if kf >= 0 else pose)
+        return Pose2D.from_array(self._pose)
+
+    def optimize(self) -> None:
+        """Optimise the pose graph now (a replay calls this once at the end)."""
+        if self._graph.size > 1:
+            self._apply(self._graph.optimize())
+            self._optimizations += 1
+        self._closures_pending = 0
+
+    def poses(self) -> Trajectory:
+        """Every scan's pose: its keyframe's optimised pose composed with the
+        scan's offset from that keyframe."""
+        if not self._stamps:
+            return Trajectory(np.zeros(0, np.int64), np.zeros((0, 3)))
+        anchor = np.array(self._anchor)
+        rel = np.array(self._rel)
+        xyyaw = rel.copy()
+        has = anchor >= 0
+        xyyaw[has] = compose(self._est[anchor[has]], rel[has])
+        return Trajectory(np.array(self._stamps, dtype=np.int64), xyyaw)
+
+    def grid(self) -> OccupancyGrid:
+        """The map re-rendered from the submaps at their anchors' optimised poses.
+
+        Every keyframe sits in two consecutive submaps, so the even-numbered
+        ones hold each keyframe exactly once.
+        """
+        cfg = self.cfg
+        size = cfg.map_size
+        origin = (
+            -np.array([cfg.map_start_x, cfg.map_start_y]) * size * cfg.map_resolution
+        )
+        grids = [
+            (s.grid.logodds, s.grid.origin, s.grid.resolution_m, self._est[s.anchor])
+            for s in self._submaps
+            if s.index % 2 == 0
+        ]
+        return render(grids, (size, size), cfg.map_resolution, origin, self._update)
+
+    def stats(self) -> SlamStats:
+        return SlamStats(
+            scans=len(self._stamps),
+            keyframes=self._est.shape[0],
+            submaps=len(self._submaps),
+            loop_closures=self._graph.loop_count,
+            loop_searches=self._loop_searches,
+            optimizations=self._optimizations,
+        )
+
+    # ---- front end --------------------------------------------------------
+
+    def _predict(self, odom: np.ndarray | None) -> np.ndarray:
+        if odom is not None and self._last_odom is not None:
+            return compose(self._pose, between(self._last_odom, odom))
+        if odom is None:
+            return compose(self._pose, self._last_delta)
+        return self._pose.copy()
+
+    def _track(
+        self, predicted: np.ndarray, points: np.ndarray, has_odom: bool
+    ) -> np.ndarray:
+        if not self._active or len(points) == 0:
+            return predicted
+        fe = self.cfg.front_end
+        submap = self._active[0]
+        anchor = self._est[submap.anchor]
+        predicted_local = between(anchor, predicted)
+        local = predicted_local
+        pts = subsample(points, fe.max_points)
+        if fe.correlative_search:
+            motion = between(self._pose, predicted)
+            local = correlative(
+                submap.grid,
+                pts,
+                local,
+                fe.window_m + fe.window_m_per_m * math.hypot(motion[0], motion[1]),
+                fe.window_rad + fe.window_rad_per_rad * abs(motion[2]),
+                fe.angle_step_rad,
+                fe.translation_cost,
+                fe.rotation_cost,
+            ).pose
+        match = refine(
+            submap.grid,
+            pts,
+            local,
+            fe.gauss_newton_iterations,
+            fe.translation_weight
+            if has_odom
+            else fe.translation_weight_without_odometry,
+            fe.rotation_weight if has_odom else fe.rotation_weight_without_odometry,
+            predicted_local,
+        )
+        return compose(anchor, match.pose)
+
+    def _needs_keyframe(self, pose: np.ndarray) -> bool:
+        if self._est.shape[0] == 0:
+            return True
+        d = between(self._est[-1], pose)
+        return bool(
+            math.hypot(d[0], d[1]) >= self.cfg.map_update_distance_thresh
+            or abs(d[2]) >= self.cfg.map_update_angle_thresh
+        )
+
+    # ---- keyframes, submaps, loops ---------------------------------------
+
+    def _add_keyframe(self, pose: np.ndarray, points: np.ndarray) -> None:
+        j = self._graph.add_node(pose)
+        self._est = np.vstack([self._est, pose[None]])
+        self._kf_points.append(points.astype(np.float32))
+        if j > 0:
+            step = between(self._est[j - 1], pose)
+            self._graph.add_odometry(j - 1, j, step)
+            self._travel_m.append(self._travel_m[-1] + math.hypot(step[0], step[1]))
+        else:
+            self._travel_m.append(0.0)
+        self._insert(j, pose, points)
+        lc = self.cfg.loop_closure
+        if lc.enabled and j % lc.every_n_keyframes == 0:
+            self._search_loops(j, pose, points)
+        if self._closures_pending >= self.cfg.optimizer.optimize_every_n_closures:
+            self.optimize()
+
+    def _insert(self, j: int, pose: np.ndarray, points: np.ndarray) -> None:
+        sm = self.cfg.submaps
+        half = sm.keyframes_per_submap // 2
+        if not self._active or len(self._active[-1].keyframes) >= half:
+            if len(self._active) == 2:
+                self._active.pop(0).finish()
+            new = Submap(
+                len(self._submaps),
+                j,
+                self._half_extent_m,
+                self.cfg.map_resolution,
+                self._update,
+            )
+            self._submaps.append(new)
+            self._active.append(new)
+        for submap in self._active:
+            local = between(self._est[submap.anchor], pose)
+            submap.insert(j, local, points, self._sensor_xy)
+            if submap.anchor != j:
+                self._graph.add_submap(submap.anchor, j, local)
+
+    def _search_loops(self, j: int, pose: np.ndarray, points: np.ndarray) -> None:
+        """Try the nearest finished submaps not tried in the last few keyframes;
+        old ones (real loops) before recent ones."""
+        lc = self.cfg.loop_closure
+        done = [s for s in self._submaps if s.finished]
+        if not done:
+            return
+        local = np.array([np.r_[s.centroid_local(), 0.0] for s in done])
+        anchors = self._est[[s.anchor for s in done]]
+        centres = compose(anchors, local)
+        dist = np.hypot(centres[:, 0] - pose[0], centres[:, 1] - pose[1])
+        near = []
+        for s, d in zip(done, dist.tolist(), strict=True):
+            if d <= lc.search_radius_m and j - s.last_tried >= lc.retry_after_keyframes:
+                old = j - s.keyframes[-1] > lc.local_gap_keyframes
+                near.append((not old, d, s.index, s))
+        near.sort(key=lambda c: c[:3])
+        pts = subsample(within(points, self._sensor_xy, lc.max_range_m), lc.max_points)
+        if len(pts) < 10:
+            return
+        for *_, s in near[: lc.max_candidates]:
+            s.last_tried = j
+            self._loop_searches += 1
+            self._match_submap(j, pose, pts, s)
+
+    def _match_submap(
+        self, j: int, pose: np.ndarray, pts: np.ndarray, s: Submap
+    ) -> None:
+        lc = self.cfg.loop_closure
+        fe = self.cfg.front_end
+        pre = s.precomputed(self._lc_depth, self._lc_margin)
+        self._remember(s)
+        local = between(self._est[s.anchor], pose)
+        travel = self._travel_m[j] - self._travel_m[s.keyframes[-1]]
+        window_m = min(lc.window_m, lc.window_min_m + lc.window_m_per_m * travel)
+        window_rad = min(
+            lc.window_rad, lc.window_min_rad + lc.window_rad_per_m * travel
+        )
+        found = branch_and_bound(
+            pre, pts, local, window_m, window_rad, lc.angle_step_rad, lc.min_score
+        )
+        if found is None:
+            return
+        match = refine(s.grid, pts, found.pose, fe.gauss_newton_iterations, 0.0, 0.0)
+        if match.score < lc.min_score:
+            return
+        rel = match.pose.copy()
+        rel[2] = float(wrap_angle(rel[2]))
+        self._graph.add_loop(s.anchor, j, rel)
+        self._closures_pending += 1
+
+    def _remember(self, s: Submap) -> None:
+        if s in self._cached:
+            self._cached.remove(s)
+        self._cached.append(s)
+        while len(self._cached) > self.cfg.loop_closure.cached_submaps:
+            self._cached.popleft().drop_precomputed()
+
+    def _apply(self, est: np.ndarray) -> None:
+        """Adopt optimised keyframe poses; the current pose moves with the last one."""
+        rel = between(self._est[-1], self._pose)
+        self._est = est
+        self._pose = compose(est[-1], rel)
