@@ -71,10 +71,21 @@ class Watch:
             (node.keys.nav_status, self.nav),
         ):
             node.subscribe(topic, lambda m, store=store: self._add(store, m))
+        self.amcl_at_estimate: list[int] = []
+        """How many AMCL estimates had come when each initialpose came."""
 
     def _add(self, store: list, message) -> None:
         with self.lock:
+            if store is self.initialposes:
+                self.amcl_at_estimate.append(len(self.amcl))
             store.append(message)
+
+    def amcl_since_estimate(self) -> list:
+        """AMCL's estimates that came after the last initialpose."""
+        with self.lock:
+            if not self.amcl_at_estimate:
+                return []
+            return self.amcl[self.amcl_at_estimate[-1] :]
 
     def copy(self, store: list) -> list:
         with self.lock:
@@ -92,6 +103,8 @@ class Session:
     watch: Watch
     estimate: object = None
     """The page's pose estimate, once the pose test has sent it."""
+    estimate_updates: int = 0
+    """AMCL's estimates since it, when the pose test ended."""
 
     def wait(self, what: str, ready, timeout_s: float = WALL_WAIT_S):
         """The first truthy ``ready()``, polled; fails with the services' logs."""
@@ -183,11 +196,9 @@ def test_the_map_and_the_robot_appear(session):
 
 def test_a_pose_estimate_drag_moves_amcl_to_that_pose(session):
     """A drag from the robot's true position along its true heading sends
-    that pose on ``initialpose``. AMCL restarts there: the map→odom it
-    publishes with the next scans puts the robot (map→base_link, as the page
-    draws it) within 10 cm and 0.1 rad of the truth. (Its ``amcl/pose``
-    follows at the first filter update, once the robot moves: checked in the
-    goal test.)"""
+    that pose on ``initialpose``. AMCL restarts there: its ``amcl/pose``
+    lies near the truth, and the page draws the robot (map→base_link through
+    AMCL's map→odom) at that estimate."""
     from selenium.webdriver.common.by import By
 
     driver, watch = session.driver, session.watch
@@ -211,16 +222,33 @@ def test_a_pose_estimate_drag_moves_amcl_to_that_pose(session):
     assert abs(wrap_angle(pose.yaw - truth.yaw)) < 0.05
     session.estimate = estimate
 
-    def drawn_at_the_truth():
-        robot = driver.execute_script("return consoleState.live.robot")
-        now = session.truth_pose()
-        return (
-            robot["source"] == "tf"
-            and math.hypot(robot["x"] - now.x, robot["y"] - now.y) < 0.1
-            and abs(wrap_angle(robot["yaw"] - now.yaw)) < 0.1
+    # AMCL restarts on its next scan (a forced update, as amcl does) and
+    # publishes the estimate; one update from rviz's spread (0.5 m, 15°) puts
+    # it within 0.2 m and 0.15 rad of the truth. (An estimate from a scan
+    # weighed before the restart may come first.)
+    def amcl_near_the_truth():
+        since = watch.amcl_since_estimate()
+        if not since:
+            return None
+        p, t = since[-1].pose.pose.to_2d(), session.truth_pose()
+        return math.hypot(p.x - t.x, p.y - t.y) < 0.2 and (
+            abs(wrap_angle(p.yaw - t.yaw)) < 0.15
         )
 
-    session.wait("the robot drawn where the estimate put it", drawn_at_the_truth)
+    session.wait("AMCL's estimate where the page put it", amcl_near_the_truth)
+
+    def drawn_at_amcls_estimate():
+        robot = driver.execute_script("return consoleState.live.robot")
+        amcl = watch.amcl_since_estimate()[-1].pose.pose.to_2d()
+        return (
+            robot["source"] == "tf"
+            and math.hypot(robot["x"] - amcl.x, robot["y"] - amcl.y) < 0.05
+            and abs(wrap_angle(robot["yaw"] - amcl.yaw)) < 0.05
+        )
+
+    # The page draws the robot through AMCL's map→odom.
+    session.wait("the robot drawn at AMCL's estimate", drawn_at_amcls_estimate)
+    session.estimate_updates = len(watch.amcl_since_estimate())
     screenshot(driver, "sim_pose_estimate")
 
 
@@ -265,11 +293,10 @@ def test_a_goal_drag_makes_the_robot_drive_towards_it(session):
     # AMCL, restarted at the page's estimate, tracks the robot as it moves
     # (it updates every 0.2 m, on scans whose odometry has arrived).
     assert session.estimate is not None, "the pose test did not run first"
+    driven_from = session.estimate_updates
 
     def amcl_updates():
-        return [
-            m for m in watch.copy(watch.amcl) if m.stamp_ns > session.estimate.stamp_ns
-        ]
+        return watch.amcl_since_estimate()[driven_from:]
 
     updates = session.wait("AMCL estimates while the robot drives", amcl_updates)
     truths = watch.copy(watch.truth)
