@@ -51,6 +51,10 @@ def run_service(name: str, config: MecanavConfig) -> int:
     return 0
 
 
+def _progress(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
 def run_bench(name: str) -> int:
     module_name = (
         "mecanav.bench_transport" if name == "transport" else f"services.{name}.bench"
@@ -60,7 +64,7 @@ def run_bench(name: str) -> int:
     except ModuleNotFoundError:
         log.error("there is no benchmark %r in this build", name)
         return 2
-    metrics = module.run(lambda line: print(line, file=sys.stderr, flush=True))
+    metrics = module.run(_progress)
     sys.stdout.write(report(name, metrics).decode() + "\n")
     return 0
 
@@ -96,6 +100,13 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sim", help="the simulator's built-in worlds")
     p.add_argument("what", choices=["worlds"], help="list the built-in worlds")
+
+    p = sub.add_parser("slam", help="map a recorded log offline")
+    p.add_argument("what", choices=["replay"])
+    p.add_argument("log", type=Path, help="a CARMEN log (.clf or .clf.gz)")
+    p.add_argument(
+        "--out", type=Path, default=Path("out/slam"), help="map + trajectory here"
+    )
 
     p = sub.add_parser("explore", help="map an unknown world: drive to frontiers")
     p.add_argument(
@@ -269,6 +280,21 @@ def _dispatch(args: argparse.Namespace) -> int:
             return supervise(up_children(args))
         case "sim":
             return list_sim_worlds()
+        case "slam":
+            from services.slam.bench import replay
+
+            result = replay(args.log, args.out, progress=_progress)
+            log.info(
+                "%s: %d scans mapped in %.1f s (%.0fx real time), %d loop closures; "
+                "map and trajectory in %s",
+                args.log,
+                result.stats.scans,
+                result.wall_s,
+                result.realtime_factor,
+                result.stats.loop_closures,
+                args.out,
+            )
+            return 0
         case "explore":
             config = config_from_flags(args)
             if args.budget is not None:

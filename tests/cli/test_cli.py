@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import gzip
+import itertools
 import json
 import signal
 import subprocess
@@ -12,7 +14,8 @@ from importlib.util import find_spec
 import pytest
 
 from mecanav.config import SERVICES
-from tests.conftest import REPO, free_port
+from mecanav.mapfile import load_map
+from tests.conftest import REPO, SHARED, free_port
 
 pytestmark = pytest.mark.slow
 
@@ -123,3 +126,18 @@ def test_run_of_a_service_missing_from_the_build_says_so_plainly(tmp_path):
     )
     assert out.returncode == 2
     assert "not part of this build" in out.stderr
+
+
+def test_slam_replay_maps_a_carmen_log_into_map_server_files(tmp_path):
+    log = tmp_path / "short.clf"
+    intel = SHARED / "datasets" / "intel" / "intel.recon.clf.gz"
+    if not intel.exists():
+        pytest.skip(f"{intel} is not there (the shared datasets sit beside the repo)")
+    with gzip.open(intel, "rt") as lines:
+        log.write_text("".join(itertools.islice(lines, 1500)))
+    out = mecanav("slam", "replay", str(log), "--out", str(tmp_path / "out"))
+    assert out.returncode == 0, out.stderr
+    assert "scans mapped" in out.stderr
+    grid = load_map(tmp_path / "out" / "map.yaml")
+    assert (grid.cells == 100).sum() > 200 and (grid.cells == 0).sum() > 2000
+    assert (tmp_path / "out" / "trajectory.tum").read_text().count("\n") > 100
