@@ -36,6 +36,7 @@ class SlamStats:
     keyframes: int
     submaps: int
     loop_closures: int
+    loop_closures_active: int
     loop_searches: int
     optimizations: int
 
@@ -166,6 +167,7 @@ class Slam:
             keyframes=self._est.shape[0],
             submaps=len(self._submaps),
             loop_closures=self._graph.loop_count,
+            loop_closures_active=self._graph.active_loops,
             loop_searches=self._loop_searches,
             optimizations=self._optimizations,
         )
