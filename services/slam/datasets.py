@@ -194,6 +194,32 @@ def read_relations(path: str | Path) -> Relations:
     )
 
 
+def read_tum(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """A TUM trajectory (``stamp_s x y z qx qy qz qw`` per line, ``#`` comments)
+    as ``(stamps_ns (N,), xyyaw (N, 3))``; yaw from the quaternion, z ignored."""
+    path = Path(path)
+    stamps: list[int] = []
+    poses: list[tuple[float, float, float]] = []
+    for lineno, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        tok = line.split()
+        try:
+            qx, qy, qz, qw = map(float, tok[4:8])
+            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            poses.append((float(tok[1]), float(tok[2]), yaw))
+            stamps.append(stamp_ns(tok[0]))
+        except (IndexError, ValueError) as exc:
+            raise DatasetError(
+                f"{path}:{lineno}: expected stamp_s x y z qx qy qz qw, got {line!r}"
+            ) from exc
+    order = np.argsort(stamps, kind="stable")
+    return (
+        np.array(stamps, dtype=np.int64)[order],
+        np.array(poses, dtype=np.float64).reshape(-1, 3)[order],
+    )
+
+
 def _lookup(stamps_ns: np.ndarray, query_ns: np.ndarray, tolerance_ns: int):
     """Index of the scan stamp matching each query within the tolerance, or -1."""
     i = np.clip(np.searchsorted(stamps_ns, query_ns), 1, len(stamps_ns) - 1)

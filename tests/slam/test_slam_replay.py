@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 from slam_synthetic import cast, room
 
-from services.slam.bench import replay
+from services.slam.bench import replay, write_tum
 from services.slam.config import SlamConfig
+from services.slam.core import Trajectory
+from services.slam.datasets import read_tum
 
 
 def _write_log(path, n: int) -> list[str]:
@@ -73,3 +75,12 @@ def test_replay_writes_one_tum_line_per_scan_and_a_map_server_map(tmp_path):
     assert (img[cells == -1] == 205).all()
     assert (out / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(out.glob(".*"))  # no temporary files left behind
+
+
+def test_tum_written_and_read_back_keeps_stamps_to_the_microsecond_and_yaw(tmp_path):
+    stamps = np.array([1_134_864_629_895_182_000, 976_052_857_337_530_000])
+    xyyaw = np.array([[1.5, -2.25, 3.0], [0.0, 4.0, -1.2]])
+    write_tum(tmp_path / "t.tum", Trajectory(stamps, xyyaw))
+    back_stamps, back = read_tum(tmp_path / "t.tum")
+    assert back_stamps.tolist() == sorted(stamps.tolist())
+    np.testing.assert_allclose(back, xyyaw[::-1], atol=1e-6)
