@@ -291,7 +291,7 @@ def _dispatch(args: argparse.Namespace) -> int:
                 result.stats.scans,
                 result.wall_s,
                 result.realtime_factor,
-                result.stats.loop_closures,
+                result.stats.loop_closures_active,
                 args.out,
             )
             return 0
