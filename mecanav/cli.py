@@ -16,7 +16,13 @@ from typing import TYPE_CHECKING
 import msgspec
 
 from mecanav.benchmark import report
-from mecanav.config import SERVICES, ConfigError, MecanavConfig, dump_config
+from mecanav.config import (
+    SERVICES,
+    ConfigError,
+    MecanavConfig,
+    dump_config,
+    load_config,
+)
 from mecanav.runtime import Node, setup_logging, stop_on_signals
 from mecanav.tools.flags import add_common_flags, config_from_flags
 
@@ -103,10 +109,14 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("slam", help="map a recorded log offline")
     p.add_argument("what", choices=["replay"])
-    p.add_argument("log", type=Path, help="a CARMEN log (.clf or .clf.gz)")
+    p.add_argument(
+        "log", type=Path, help="a mecanav recording (.mcap) or a CARMEN log (.clf[.gz])"
+    )
     p.add_argument(
         "--out", type=Path, default=Path("out/slam"), help="map + trajectory here"
     )
+    p.add_argument("--config", type=Path, help="robot config (laser mount) for .mcap")
+    p.add_argument("--robot", help="robot name of the recording's keys")
 
     p = sub.add_parser("explore", help="map an unknown world: drive to frontiers")
     p.add_argument(
@@ -281,9 +291,15 @@ def _dispatch(args: argparse.Namespace) -> int:
         case "sim":
             return list_sim_worlds()
         case "slam":
-            from services.slam.bench import replay
+            if args.log.suffix == ".mcap":
+                from services.slam.recording import replay_recording
 
-            result = replay(args.log, args.out, progress=_progress)
+                config = load_config(args.config, robot=args.robot)
+                result = replay_recording(args.log, config, args.out)
+            else:
+                from services.slam.bench import replay
+
+                result = replay(args.log, args.out, progress=_progress)
             log.info(
                 "%s: %d scans mapped in %.1f s (%.0fx real time), %d loop closures; "
                 "map and trajectory in %s",

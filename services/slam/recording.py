@@ -1,0 +1,63 @@
+"""Offline SLAM on a mecanav recording (``mecanav record`` MCAP files).
+
+The recording's ``scan`` messages are mapped with the odometry its
+``tf/odom/base_link`` transforms give at each scan's stamp, as the live node
+does; the laser mount is the robot description's.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from mecanav.config import MecanavConfig
+from mecanav.runtime import TransformBuffer, TransformError
+from mecanav.tools.record import read_messages
+from schemas import LaserScan, TransformStamped
+from schemas.frames import BASE_LINK, ODOM
+from services.slam.bench import ReplayResult, write_map, write_tum
+from services.slam.core.pose import Pose2D
+from services.slam.core.slam import Slam
+from services.slam.node import slam_config
+
+
+def replay_recording(
+    path: Path, config: MecanavConfig, out_dir: Path | None = None
+) -> ReplayResult:
+    """Map ``path``'s scans; with ``out_dir`` write the map and trajectory there."""
+    slam = Slam(slam_config(config))
+    transforms = TransformBuffer(cache_s=60.0)
+    first_ns = last_ns = None
+    started = time.perf_counter()
+    for recorded in read_messages(path):
+        message = recorded.message
+        if isinstance(message, TransformStamped):
+            transforms.add(message, static="/tf_static/" in recorded.key)
+        elif isinstance(message, LaserScan):
+            try:
+                odom_t = transforms.lookup(ODOM, BASE_LINK, message.stamp_ns)
+                odom = Pose2D(
+                    float(odom_t.translation[0]),
+                    float(odom_t.translation[1]),
+                    odom_t.yaw,
+                )
+            except TransformError:
+                odom = None
+            slam.add_scan(message.stamp_ns, message.ranges_m, message.angles_rad, odom)
+            first_ns = message.stamp_ns if first_ns is None else first_ns
+            last_ns = message.stamp_ns
+    if first_ns is None:
+        raise ValueError(f"{path}: the recording holds no scan")
+    slam.optimize()
+    result = ReplayResult(
+        trajectory=slam.poses(),
+        grid=slam.grid(),
+        stats=slam.stats(),
+        wall_s=time.perf_counter() - started,
+        log_duration_s=(last_ns - first_ns) / 1e9,
+    )
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_tum(out_dir / "trajectory.tum", result.trajectory)
+        write_map(out_dir / "map", result.grid)
+    return result
