@@ -7,12 +7,18 @@ published as ``Odometry`` (with covariance) and as the transform
 ``world_frame`` → ``base_link_frame``. Diagnostics per input go to
 ``status/fusion`` once a second when ``print_diagnostics`` is on.
 
-Inputs are the config's ``odom`` (``Odometry``), ``imu`` (``Imu``) and
-``pose`` (``PoseWithCovarianceStamped``) sections, each on its key. An IMU
+Inputs are the config's ``odom`` (``Odometry``), ``imu`` (``Imu``),
+``twist`` (``TwistWithCovarianceStamped``) and ``pose``
+(``PoseWithCovarianceStamped``) sections, each on its key. An IMU
 whose ``frame_id`` is a mount of the robot description (``imu``, ``phone``)
 is rotated into ``base_link`` as robot_localization does with the
 base_link → sensor transform (lever arms ignored, as there); other data is
 taken as already in ``base_link`` (twists) and the world frame (poses).
+
+``fusion/set_pose`` (``SetPoseRequest``) restarts the filter at the given
+pose, robot_localization's ``set_pose`` service: the pose must be in the
+world frame (or name no frame); a zero stamp means now. Refusals answer
+``ok = False`` with the code :func:`error_code` gives.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ import numpy as np
 from mecanav.config import MecanavConfig
 from mecanav.geometry import Transform
 from mecanav.robot import RobotDescription
-from mecanav.runtime import Node, Sample, Tick
+from mecanav.runtime import Call, Node, Sample, Tick
 from schemas import (
     Diagnostics,
     Imu,
@@ -33,22 +39,29 @@ from schemas import (
     PoseWithCovariance,
     PoseWithCovarianceStamped,
     Quaternion,
+    SetPoseRequest,
+    SetPoseResponse,
     Topic,
     Twist,
     TwistWithCovariance,
+    TwistWithCovarianceStamped,
     Vector3,
 )
 
 from .config import FusionConfig
 from .core import (
+    BadPoseError,
     ConfigError,
     Ekf,
     FilterState,
+    FusionError,
     ImuMeasurement,
     Measurement,
     OdomMeasurement,
     PoseMeasurement,
     SensorStatus,
+    SetPose,
+    TwistMeasurement,
 )
 from .core.rotation import (
     matrix_to_rpy,
@@ -61,6 +74,51 @@ from .core.rotation import (
 log = logging.getLogger(__name__)
 
 
+class BadFrameError(FusionError):
+    """A set_pose request in a frame other than the filter's world frame."""
+
+
+def error_code(err: FusionError) -> str:
+    """The one place fusion's errors become reply codes."""
+    match err:
+        case BadPoseError():
+            return "BadPose"
+        case BadFrameError():
+            return "BadFrame"
+    return "Failed"
+
+
+def to_set_pose(request: SetPoseRequest, world_frame: str, now_ns: int) -> SetPose:
+    """The core's set_pose of a request; raises :class:`BadFrameError`.
+
+    An empty ``frame_id`` is taken as the world frame, a zero stamp as now.
+    """
+    pose = request.pose
+    if pose.frame_id not in ("", world_frame):
+        raise BadFrameError(
+            f"set_pose: expected a pose in {world_frame!r}, got one in "
+            f"{pose.frame_id!r}"
+        )
+    return SetPose(
+        stamp_ns=pose.stamp_ns or now_ns,
+        pose=_pose6(pose.pose.pose),
+        covariance=pose.pose.covariance_matrix,
+    )
+
+
+def set_pose(
+    ekf: Ekf, request: SetPoseRequest, cfg: FusionConfig, now_ns: int
+) -> SetPoseResponse:
+    """Answer one ``fusion/set_pose`` call."""
+    try:
+        ekf.set_pose(to_set_pose(request, cfg.world_frame, now_ns))
+    except FusionError as err:
+        log.warning("set_pose refused: %s", err)
+        return SetPoseResponse(ok=False, error_code=error_code(err), error=str(err))
+    log.info("pose set to %s", request.pose.pose.pose.to_2d())
+    return SetPoseResponse()
+
+
 def run(config: MecanavConfig, node: Node) -> None:
     cfg: FusionConfig = config.fusion
     ekf = Ekf(cfg)
@@ -70,7 +128,8 @@ def run(config: MecanavConfig, node: Node) -> None:
     diagnostics_period_ns = 1_000_000_000  # robot_localization's 1 Hz updater
     next_diagnostics_ns = 0
     log.info("fusing %s at %.0f Hz", ", ".join(sensor_of), cfg.frequency)
-    for event in node.inputs(*inputs.values(), tick_s=1.0 / cfg.frequency):
+    sources = (*inputs.values(), node.keys.fusion_set_pose)
+    for event in node.inputs(*sources, tick_s=1.0 / cfg.frequency):
         match event:
             case Sample(key=key, message=message):
                 try:
@@ -79,6 +138,8 @@ def run(config: MecanavConfig, node: Node) -> None:
                     log.warning("dropped a message on %s: %s", key, err)
                     continue
                 ekf.enqueue(measurement)
+            case Call(request=SetPoseRequest() as request) as call:
+                call.reply(set_pose(ekf, request, cfg, node.clock.now_ns()))
             case Tick(now_ns=now):
                 state = ekf.update(now)
                 if state.initialized:
@@ -106,16 +167,12 @@ def _input_topics(cfg: FusionConfig, node: Node) -> dict[str, Topic]:
             f"publishing {cfg.world_frame!r} → {cfg.odom_frame!r} as "
             "robot_localization does in map mode is not wired yet"
         )
-    if cfg.twist:
-        raise ConfigError(
-            "fusion.twist: twist inputs need a TwistWithCovarianceStamped "
-            f"schema, which schemas/ does not have yet; got {len(cfg.twist)}"
-        )
     robot = node.keys.robot
     topics: dict[str, Topic] = {}
     for kind, sections, message_type in (
         ("odom", cfg.odom, Odometry),
         ("imu", cfg.imu, Imu),
+        ("twist", cfg.twist, TwistWithCovarianceStamped),
         ("pose", cfg.pose, PoseWithCovarianceStamped),
     ):
         for index, section in enumerate(sections):
@@ -148,7 +205,7 @@ def _twist6(twist: Twist) -> np.ndarray:
 
 def to_measurement(
     sensor: str,
-    message: Odometry | Imu | PoseWithCovarianceStamped,
+    message: Odometry | Imu | TwistWithCovarianceStamped | PoseWithCovarianceStamped,
     mounts: dict[str, np.ndarray],
 ) -> Measurement:
     """The core's measurement of a wire message for input ``sensor``.
@@ -170,6 +227,13 @@ def to_measurement(
             )
         case Imu():
             return _imu_measurement(sensor, message, mounts.get(message.frame_id))
+        case TwistWithCovarianceStamped():
+            return TwistMeasurement(
+                sensor=sensor,
+                stamp_ns=message.stamp_ns,
+                twist=_twist6(message.twist.twist),
+                twist_covariance=message.twist.covariance_matrix,
+            )
         case PoseWithCovarianceStamped():
             return PoseMeasurement(
                 sensor=sensor,

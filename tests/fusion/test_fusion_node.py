@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import queue
 import threading
@@ -11,18 +12,24 @@ import pytest
 
 from mecanav.config import MecanavConfig
 from mecanav.robot import Mount, RobotDescription
-from mecanav.runtime import Node, SettableClock
+from mecanav.runtime import Node, ServiceError, SettableClock
 from schemas import (
     Imu,
     Odometry,
+    Pose,
+    PoseWithCovariance,
+    PoseWithCovarianceStamped,
     Quaternion,
+    SetPoseRequest,
+    Topic,
     Twist,
     TwistWithCovariance,
+    TwistWithCovarianceStamped,
     Vector3,
 )
 from services.fusion import node as fusion_node
 from services.fusion.config import FusionConfig, TwistInput
-from services.fusion.core import ConfigError
+from services.fusion.core import BadPoseError, ConfigError
 from tests.conftest import loopback
 
 PERIOD_NS = 20_000_000  # the default frequency, 50 Hz
@@ -51,10 +58,10 @@ def _imu(stamp_ns: int, yaw: float) -> Imu:
     )
 
 
-@pytest.fixture
-def running(port):
+@contextlib.contextmanager
+def _serving(port: int, config: MecanavConfig):
+    """The fusion node on a test clock, and a client node talking to it."""
     clock = SettableClock(start_ns=1_000_000_000)
-    config = MecanavConfig()
     with (
         Node("fusion", loopback(listen_port=port), clock=clock) as server,
         Node("driver", loopback(connect_port=port)) as client,
@@ -62,9 +69,28 @@ def running(port):
         thread = threading.Thread(target=fusion_node.run, args=(config, server))
         thread.start()
         client.wait(0.5)
-        yield clock, client
-        server.stop()
-        thread.join(5)
+        try:
+            yield clock, client
+        finally:
+            server.stop()
+            thread.join(5)
+
+
+@pytest.fixture
+def running(port):
+    with _serving(port, MecanavConfig()) as pair:
+        yield pair
+
+
+def _first(outputs: queue.Queue, step, ticks: int = 100):
+    """Step the clock until the node publishes; that first output."""
+    for _ in range(ticks):
+        step()
+        try:
+            return outputs.get(timeout=0.2)
+        except queue.Empty:
+            continue
+    pytest.fail(f"no output within {ticks} ticks")
 
 
 def test_node_publishes_odom_and_tf_at_frequency_from_wheels_and_phone(running):
@@ -87,15 +113,7 @@ def test_node_publishes_odom_and_tf_at_frequency_from_wheels_and_phone(running):
         return now
 
     # Until the first measurement reaches the filter nothing is published.
-    for _ in range(100):
-        step()
-        try:
-            first = odom.get(timeout=0.2)
-            break
-        except queue.Empty:
-            continue
-    else:
-        pytest.fail("no odom within 100 ticks")
+    first = _first(odom, step)
     ticks = 100
     outputs = []
     for _ in range(ticks):
@@ -180,23 +198,140 @@ def test_wire_messages_convert_to_core_measurements():
     assert odom.pose_covariance.shape == (6, 6)
 
 
-@pytest.mark.parametrize(
-    ("section", "message"),
-    [
-        (
-            FusionConfig(twist=[TwistInput(key="twist", config=[True] * 15)]),
-            "TwistWithCovarianceStamped",
-        ),
-        (FusionConfig(world_frame="map"), "not wired yet"),
-    ],
-)
-def test_inputs_and_modes_the_node_cannot_serve_yet_fail_at_start(
-    port, section, message
-):
-    config = MecanavConfig(fusion=section)
+def test_map_mode_which_the_node_cannot_serve_yet_fails_at_start(port):
+    config = MecanavConfig(fusion=FusionConfig(world_frame="map"))
     with Node("fusion", loopback(listen_port=port)) as server:
-        with pytest.raises(ConfigError, match=message):
+        with pytest.raises(ConfigError, match="not wired yet"):
             fusion_node.run(config, server)
+
+
+def _pose_request(
+    x: float, y: float, yaw: float, frame_id: str = "odom", stamp_ns: int = 0
+) -> SetPoseRequest:
+    return SetPoseRequest(
+        pose=PoseWithCovarianceStamped(
+            stamp_ns=stamp_ns,
+            frame_id=frame_id,
+            pose=PoseWithCovariance(
+                pose=Pose(
+                    position=Vector3(x=x, y=y), orientation=Quaternion.from_yaw(yaw)
+                ),
+                covariance=tuple((1e-3 if i % 7 == 0 else 0.0) for i in range(36)),
+            ),
+        )
+    )
+
+
+def test_set_pose_restarts_the_estimate_there_and_refusals_carry_codes(running):
+    """Wheels alone at 0.5 m/s forward; set_pose to (2, 3, 1 rad) at the
+    current time: from then on the pose starts there and moves along the new
+    heading, (cos 1, sin 1) · 0.5 m/s. A pose in another frame is refused
+    with BadFrame, a NaN one with BadPose; neither changes the estimate."""
+    clock, client = running
+    odom = queue.Queue()
+    client.subscribe(client.keys.odom, odom.put)
+    client.wait(0.3)
+    wheel = client.publisher(client.keys.odom_wheel)
+
+    def step() -> None:
+        now = clock.now_ns() + PERIOD_NS
+        wheel.put(_odom(now, vx=0.5))
+        clock.set(now)
+
+    _first(odom, step)
+    for _ in range(20):
+        step()
+    client.call(client.keys.fusion_set_pose, _pose_request(2.0, 3.0, 1.0))
+    with pytest.raises(ServiceError) as frame:
+        client.call(client.keys.fusion_set_pose, _pose_request(9.0, 9.0, 0.0, "map"))
+    assert frame.value.code == "BadFrame"
+    with pytest.raises(ServiceError) as nan:
+        client.call(client.keys.fusion_set_pose, _pose_request(math.nan, 0.0, 0.0))
+    assert nan.value.code == "BadPose"
+    set_at_ns = clock.now_ns()
+    while not odom.empty():
+        odom.get_nowait()
+    outputs = []
+    for _ in range(50):
+        step()
+        outputs.append(odom.get(timeout=5))
+    last = outputs[-1]
+    elapsed_s = (last.stamp_ns - set_at_ns) / 1e9
+    assert elapsed_s == pytest.approx(1.0, abs=0.05)
+    p = last.pose.pose
+    assert p.position.x == pytest.approx(
+        2.0 + 0.5 * elapsed_s * math.cos(1.0), abs=0.03
+    )
+    assert p.position.y == pytest.approx(
+        3.0 + 0.5 * elapsed_s * math.sin(1.0), abs=0.03
+    )
+    assert p.orientation.yaw == pytest.approx(1.0, abs=1e-3)
+
+
+def test_a_set_pose_request_converts_to_the_cores_and_names_its_frame():
+    request = _pose_request(1.0, -2.0, 0.5, frame_id="", stamp_ns=0)
+    pose = fusion_node.to_set_pose(request, "odom", now_ns=42)
+    assert pose.stamp_ns == 42
+    np.testing.assert_allclose(pose.pose, [1.0, -2.0, 0.0, 0.0, 0.0, 0.5], atol=1e-12)
+    assert pose.covariance[5, 5] == 1e-3
+    with pytest.raises(fusion_node.BadFrameError, match="'map'"):
+        fusion_node.to_set_pose(_pose_request(0, 0, 0, "map"), "odom", now_ns=1)
+    assert fusion_node.error_code(BadPoseError("x")) == "BadPose"
+    assert fusion_node.error_code(fusion_node.BadFrameError("x")) == "BadFrame"
+    assert fusion_node.error_code(ConfigError("x")) == "Failed"
+
+
+def test_a_twist_input_alone_drives_the_estimate(port):
+    """One ``twist0`` input (vx, vy, vyaw of a TwistWithCovarianceStamped)
+    and nothing else: 0.2 m/s sideways and 0.5 rad/s, so after t seconds
+    the heading is 0.5 t and the robot has moved along the arc
+    x = −0.4 (1 − cos 0.5 t), y = 0.4 sin 0.5 t (radius v / ω = 0.4 m)."""
+    vel = [False] * 6 + [True, True, False, False, False, True] + [False] * 3
+    config = MecanavConfig(
+        fusion=FusionConfig(
+            odom=[], imu=[], twist=[TwistInput(key="vel/measured", config=vel)]
+        )
+    )
+    with _serving(port, config) as (clock, client):
+        odom = queue.Queue()
+        client.subscribe(client.keys.odom, odom.put)
+        client.wait(0.3)
+        topic = Topic(f"{client.keys.robot}/vel/measured", TwistWithCovarianceStamped)
+        twist = client.publisher(topic)
+
+        def step() -> None:
+            now = clock.now_ns() + PERIOD_NS
+            twist.put(
+                TwistWithCovarianceStamped(
+                    stamp_ns=now,
+                    frame_id="base_link",
+                    twist=TwistWithCovariance(
+                        twist=Twist(linear=Vector3(y=0.2), angular=Vector3(z=0.5)),
+                        covariance=tuple(
+                            (1e-6 if i % 7 == 0 else 0.0) for i in range(36)
+                        ),
+                    ),
+                )
+            )
+            clock.set(now)
+
+        first = _first(odom, step)
+        for _ in range(100):
+            step()
+            last = odom.get(timeout=5)
+        t = (last.stamp_ns - first.stamp_ns) / 1e9
+        assert t == pytest.approx(2.0, abs=0.05)
+        p0, p = first.pose.pose, last.pose.pose
+        assert p.orientation.yaw - p0.orientation.yaw == pytest.approx(
+            0.5 * t, abs=0.01
+        )
+        assert p.position.x - p0.position.x == pytest.approx(
+            -0.4 * (1 - math.cos(0.5 * t)), abs=0.01
+        )
+        assert p.position.y - p0.position.y == pytest.approx(
+            0.4 * math.sin(0.5 * t), abs=0.01
+        )
+        assert last.twist.twist.linear.y == pytest.approx(0.2, abs=1e-3)
 
 
 def test_a_phone_mounted_turned_is_rotated_into_base_link():
