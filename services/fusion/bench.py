@@ -1,4 +1,14 @@
-"""``mecanav bench fusion``: filter throughput, and the lab loop on generated data.
+"""``mecanav bench fusion``: the lab loop in the simulator, and filter throughput.
+
+The contract's lab-loop metrics (BENCHMARKS.md) come from the real stack:
+:func:`services.fusion.lab.run_loop` drives the simulated robot (firmware in
+the loop, default slip) three times round the lab's central table and back
+to its start, and scores the fused ``odom`` and the wheel odometry
+(``odom/wheel``, wheels + MPU yaw) of that same run against ``sim/truth``,
+both frames put on the truth's at the start. ``return_error_ratio`` is
+fused / wheel of that run. The simulator runs at ``LOOP_SIM_SPEED`` × real
+time; ``loop_sim_speed`` says what it managed (a starved machine shows here
+first).
 
 ``updates_per_s`` (BENCHMARKS.md) counts messages through :meth:`Ekf.process`
 on one core: each is a prediction to its stamp and one correction per
@@ -7,11 +17,9 @@ so ``corrections_per_s`` is reported beside it. Time is this process's CPU
 time (``time.process_time``), so the figure is one core's even when other
 work shares the machine; medians are over repeated runs of one stream.
 
-The contract's lab-loop metrics (``return_error_fused_m`` ...) need the
-simulator driving the lab world; until it is wired here, the same scoring
-(:func:`~services.fusion.core.evaluation.lab_loop_errors`) runs on the
-generated table loop of :mod:`services.fusion.synthetic` and is reported
-under ``synthetic_*`` names, never under the simulator's.
+The generated table loop of :mod:`services.fusion.synthetic`, scored by
+:func:`~services.fusion.core.evaluation.lab_loop_errors`, is reported under
+``synthetic_*`` names beside them.
 ``updates_per_s_phone_80ms_late`` is the same stream with every phone
 sample arriving 80 ms after its stamp, so most of them are replayed.
 """
@@ -19,8 +27,10 @@ sample arriving 80 ms after its stamp, so most of them are replayed.
 from __future__ import annotations
 
 import statistics
+import tempfile
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -29,11 +39,14 @@ from mecanav.benchmark import Metric, Progress
 from .config import FusionConfig
 from .core import Ekf, Measurement
 from .core.evaluation import lab_loop_errors
+from .lab import LoopPlan, run_loop
 from .synthetic import LoopSpec, lab_loop
 
 _REPEATS = 5
 _SEEDS = (0, 1, 2, 3, 4)
 _PHONE_LATENCY_NS = 80_000_000
+LOOP_SIM_SPEED = 1.0
+LOOP_LAPS = 3
 
 
 @dataclass(frozen=True)
@@ -116,6 +129,41 @@ def _synthetic_loop(progress: Progress) -> dict[str, Metric]:
     }
 
 
+def _sim_loop(progress: Progress) -> dict[str, Metric]:
+    with tempfile.TemporaryDirectory(prefix="mecanav-bench-fusion-") as tmp:
+        result = run_loop(
+            Path(tmp), progress, LoopPlan(laps=LOOP_LAPS), sim_speed=LOOP_SIM_SPEED
+        )
+    fused, wheel = result.fused, result.wheel
+    progress(
+        f"lab loop: {result.path_m:.1f} m in {result.sim_s:.0f} s sim time "
+        f"({result.wall_s:.0f} s wall); back at the start fused "
+        f"{fused.return_error_m:.3f} m, wheel {wheel.return_error_m:.3f} m"
+    )
+    ratio = (
+        fused.return_error_m / wheel.return_error_m
+        if wheel.return_error_m > 0
+        else float("inf")
+    )
+    return {
+        "return_error_fused_m": Metric(
+            value=fused.return_error_m, unit="m", target=0.05, better="lower"
+        ),
+        "return_error_wheel_m": Metric(value=wheel.return_error_m, unit="m"),
+        "return_error_ratio": Metric(value=ratio, unit="", target=0.5, better="lower"),
+        "path_rmse_fused_m": Metric(value=fused.path_rmse_m, unit="m", better="lower"),
+        "path_rmse_wheel_m": Metric(value=wheel.path_rmse_m, unit="m"),
+        "loop_path_m": Metric(value=result.path_m, unit="m"),
+        "loop_sim_speed": Metric(
+            value=result.sim_s / result.wall_s, unit="x", better="higher"
+        ),
+    }
+
+
 def run(progress: Progress) -> dict[str, Metric]:
     """Measure this run; see the module docstring for what each figure is."""
-    return {**_throughput(progress), **_synthetic_loop(progress)}
+    return {
+        **_sim_loop(progress),
+        **_throughput(progress),
+        **_synthetic_loop(progress),
+    }

@@ -1,12 +1,14 @@
 """Return-to-start and path errors of fused and wheel-only odometry on a loop.
 
-This is the measuring half of ``mecanav bench fusion``: whoever drives the
-simulator round the lab's tables hands the ground truth and the recorded
-wheel odometry and IMU messages to :func:`lab_loop_errors`.
-
-Both estimates live in their own ``odom`` frame, so each is compared with
-the truth after the rigid SE(2) transform that fits it best (least squares,
-Umeyama 1991 "Least-squares estimation of transformation parameters between
+Two scorings. :func:`start_aligned_errors` (the simulator's lab loop) puts
+the estimate's frame on the truth's at the start — the pose each reports at
+``start_ns`` is made the same — and measures from there, as a robot that
+knows where it set off would: the return error is the distance between the
+estimated and the true pose at the end, the path RMSE is over every
+estimate between. :func:`lab_loop_errors` (the generated loop) fuses
+recorded wheel odometry and IMU messages itself and compares each estimate
+with the truth after the rigid SE(2) transform that fits it best (least
+squares, Umeyama 1991 "Least-squares estimation of transformation parameters between
 two point patterns", without scale): the path RMSE is the absolute
 trajectory error of that fit, and the return error is the difference
 between the estimated and the true start-to-end displacement, rotated by
@@ -45,6 +47,66 @@ class LoopErrors(msgspec.Struct, frozen=True, kw_only=True):
     path_rmse_fused_m: float
     path_rmse_wheel_m: float
     messages: int
+
+
+class PlanarPath(msgspec.Struct, frozen=True, kw_only=True):
+    """An estimate of ``base_link`` in its own frame: (N,) arrays, stamps rising."""
+
+    stamp_ns: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    yaw_rad: np.ndarray
+
+
+class PathErrors(msgspec.Struct, frozen=True, kw_only=True):
+    """One estimate against the truth from ``start_ns`` on."""
+
+    return_error_m: float
+    path_rmse_m: float
+    samples: int
+
+
+def start_aligned_errors(
+    estimate: PlanarPath, truth: TruthPath, start_ns: int
+) -> PathErrors:
+    """Score ``estimate`` with its frame put on the truth's at ``start_ns``.
+
+    Both are interpolated at ``start_ns`` (yaw unwrapped); the rigid motion
+    taking the estimated start pose onto the true one is applied to every
+    estimate after it. The return error is at the estimate's last stamp,
+    which must lie within the truth's span. Raises ``ValueError`` when
+    fewer than two estimates follow ``start_ns``.
+    """
+    stamps = np.asarray(estimate.stamp_ns, dtype=float)
+    after = stamps >= start_ns
+    if int(after.sum()) < 2:
+        raise ValueError(
+            f"start_aligned_errors: expected estimates after {start_ns} ns, "
+            f"got {int(after.sum())} of {stamps.size}"
+        )
+    t_true = np.asarray(truth.stamp_ns, dtype=float)
+    true_yaw = np.unwrap(truth.yaw_rad)
+    est_yaw = np.unwrap(estimate.yaw_rad)
+    t0 = float(start_ns)
+    e0 = np.array([np.interp(t0, stamps, estimate.x_m),
+                   np.interp(t0, stamps, estimate.y_m)])  # fmt: skip
+    p0 = np.array([np.interp(t0, t_true, truth.x_m),
+                   np.interp(t0, t_true, truth.y_m)])  # fmt: skip
+    turn = float(np.interp(t0, t_true, true_yaw) - np.interp(t0, stamps, est_yaw))
+    c, s = math.cos(turn), math.sin(turn)
+    rotation = np.array([[c, -s], [s, c]])
+    est_xy = np.column_stack([estimate.x_m[after], estimate.y_m[after]])
+    aligned = (est_xy - e0) @ rotation.T + p0
+    t = stamps[after]
+    true_xy = np.column_stack(
+        [np.interp(t, t_true, truth.x_m), np.interp(t, t_true, truth.y_m)]
+    )
+    residual = np.linalg.norm(aligned - true_xy, axis=1)
+    return PathErrors(
+        return_error_m=float(residual[-1]),
+        path_rmse_m=float(np.sqrt(np.mean(residual**2))),
+        samples=int(t.size),
+    )
 
 
 class _Fit(msgspec.Struct, frozen=True):

@@ -1,0 +1,304 @@
+"""The lab loop in the simulator: the real stack driven round the central table.
+
+sim (lab map, firmware in the loop) + base_driver + imu_bridge + fusion, each
+``mecanav run <service>`` on a private router (:class:`mecanav.stack.Stack`),
+all on the simulator's clock. This process drives: every 50 ms of simulated
+time it reads ``sim/truth`` and sends the ``cmd_vel`` that steers the robot
+along the plan — a waypoint chase with the heading blended along each leg, so
+the robot strafes and turns while it drives, as a mecanum base does. It
+records ``odom`` (fused), ``odom/wheel`` (wheels + MPU yaw) and ``sim/truth``
+and scores both estimates with
+:func:`~services.fusion.core.evaluation.start_aligned_errors` from the moment
+the robot sets off.
+
+The plan (:class:`LoopPlan`): from the world's start at (1, 1) to the
+table's south-west corner, ``laps`` times anticlockwise round the lab's
+central table (the map's 2.8–5.2 × 2.4–3.6 m solid) 0.5 m clear of it —
+forwards along the south side, strafing left while turning a quarter along
+the east side, forwards along the north side, strafing again while turning
+along the west side, one full turn a lap — and back to the start.
+
+The world is the lab's map and its static clutter; the walking person of
+``lab.toml`` is left out, because its beat (y = 4.6 m) crosses the loop's
+north side and a collision would score the collision, not the odometry.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mecanav.benchmark import Progress
+from mecanav.runtime import Node
+from mecanav.stack import Part, Stack, free_port
+from schemas import (
+    Diagnostics,
+    Odometry,
+    ResetOdometryRequest,
+    Twist,
+    TwistStamped,
+    Vector3,
+)
+from services.sim.run_config import run_config
+from services.sim.worlds import HERE
+
+from .core.evaluation import PathErrors, PlanarPath, TruthPath, start_aligned_errors
+
+SERVICES = ("sim", "base_driver", "imu_bridge", "fusion")
+CMD_PERIOD_NS = 50_000_000
+STARTUP_TIMEOUT_S = 60.0
+
+WORLD = f"""
+map = "{HERE / "lab.yaml"}"
+[start]
+x = 1.0
+y = 1.0
+yaw = 0.0
+[[boxes]]
+x = 6.0
+y = 4.8
+length_m = 0.5
+width_m = 0.5
+yaw = 0.3
+[[circles]]
+x = 1.6
+y = 4.3
+radius_m = 0.15
+"""
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    x_m: float
+    y_m: float
+    yaw_rad: float
+
+
+def _table_lap() -> tuple[Waypoint, ...]:
+    """One lap, anticlockwise, yaw unwrapped (a full turn per lap)."""
+    west, east, south, north = 2.3, 5.7, 1.9, 4.1
+    return (
+        Waypoint(east, south, 0.0),
+        Waypoint(east, north, math.pi / 2),
+        Waypoint(west, north, math.pi),
+        Waypoint(west, south, 2 * math.pi),
+    )
+
+
+@dataclass(frozen=True)
+class LoopPlan:
+    """What to drive: ``laps`` round the table at up to ``speed_m_s``."""
+
+    laps: int = 3
+    speed_m_s: float = 0.3
+    turn_rad_s: float = 0.6
+    start: Waypoint = Waypoint(1.0, 1.0, 0.0)
+    corner: Waypoint = Waypoint(2.3, 1.9, 0.0)
+    lap: tuple[Waypoint, ...] = field(default_factory=_table_lap)
+    reached_m: float = 0.04
+    rest_s: float = 1.0
+    gain_per_s: float = 1.5
+    yaw_gain_per_s: float = 2.0
+
+    def waypoints(self) -> list[Waypoint]:
+        """Start → corner → laps (yaw unwrapped across them) → start."""
+        points = [self.corner]
+        for k in range(self.laps):
+            points += [
+                Waypoint(w.x_m, w.y_m, w.yaw_rad + 2 * math.pi * k) for w in self.lap
+            ]
+        last = points[-1].yaw_rad
+        points.append(Waypoint(self.start.x_m, self.start.y_m, last))
+        return points
+
+
+@dataclass
+class Recording:
+    """What came over Zenoh during the loop, in arrival order."""
+
+    truth: list[Odometry] = field(default_factory=list)
+    wheel: list[Odometry] = field(default_factory=list)
+    fused: list[Odometry] = field(default_factory=list)
+    status: list[Diagnostics] = field(default_factory=list)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    start_ns: int = 0
+    end_ns: int = 0
+
+    def listen(self, node: Node) -> None:
+        for topic, store in (
+            (node.keys.sim_truth, self.truth),
+            (node.keys.odom_wheel, self.wheel),
+            (node.keys.odom, self.fused),
+            (node.keys.status("fusion"), self.status),
+        ):
+            node.subscribe(topic, lambda m, store=store: self._add(store, m))
+
+    def _add(self, store: list, message: Odometry | Diagnostics) -> None:
+        with self.lock:
+            store.append(message)
+
+    def latest(self, store: list[Odometry]) -> Odometry | None:
+        with self.lock:
+            return store[-1] if store else None
+
+
+@dataclass(frozen=True)
+class LoopResult:
+    """Both estimates scored, and how long the loop was."""
+
+    fused: PathErrors
+    wheel: PathErrors
+    path_m: float
+    sim_s: float
+    wall_s: float
+
+
+def _path(messages: list[Odometry]) -> PlanarPath:
+    messages = sorted(messages, key=lambda m: m.stamp_ns)
+    poses = [m.pose.pose.to_2d() for m in messages]
+    return PlanarPath(
+        stamp_ns=np.array([m.stamp_ns for m in messages], dtype=float),
+        x_m=np.array([p.x for p in poses]),
+        y_m=np.array([p.y for p in poses]),
+        yaw_rad=np.array([p.yaw for p in poses]),
+    )
+
+
+def score(recording: Recording) -> tuple[PathErrors, PathErrors, float]:
+    """Fused and wheel errors from the start, and the true path length [m]."""
+    with recording.lock:
+        truth_msgs = [m for m in recording.truth if m.stamp_ns <= recording.end_ns]
+        wheel = [m for m in recording.wheel if m.stamp_ns <= recording.end_ns]
+        fused = [m for m in recording.fused if m.stamp_ns <= recording.end_ns]
+    t = _path(truth_msgs)
+    truth = TruthPath(stamp_ns=t.stamp_ns, x_m=t.x_m, y_m=t.y_m, yaw_rad=t.yaw_rad)
+    moving = t.stamp_ns >= recording.start_ns
+    steps = np.hypot(np.diff(t.x_m[moving]), np.diff(t.y_m[moving]))
+    return (
+        start_aligned_errors(_path(fused), truth, recording.start_ns),
+        start_aligned_errors(_path(wheel), truth, recording.start_ns),
+        float(steps.sum()),
+    )
+
+
+def _wait(what: str, ready, stack: Stack, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not ready():
+        stack.check()
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"{what} within {timeout_s} s\n{stack.logs()}")
+        time.sleep(0.05)
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def _command(plan: LoopPlan, pose, origin: Waypoint, target: Waypoint) -> Twist:
+    """Body-frame twist toward ``target``, heading blended along the leg."""
+    dx, dy = target.x_m - pose.x, target.y_m - pose.y
+    remaining = math.hypot(dx, dy)
+    leg = math.hypot(target.x_m - origin.x_m, target.y_m - origin.y_m)
+    done = 1.0 - min(1.0, remaining / leg) if leg > 0 else 1.0
+    yaw_goal = origin.yaw_rad + done * (target.yaw_rad - origin.yaw_rad)
+    speed = min(plan.speed_m_s, plan.gain_per_s * remaining)
+    vx_w, vy_w = (
+        (dx / remaining * speed, dy / remaining * speed) if remaining else (0, 0)
+    )
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    wz = plan.yaw_gain_per_s * _wrap(yaw_goal - pose.yaw)
+    wz = max(-plan.turn_rad_s, min(plan.turn_rad_s, wz))
+    return Twist(
+        linear=Vector3(x=c * vx_w + s * vy_w, y=-s * vx_w + c * vy_w),
+        angular=Vector3(z=wz),
+    )
+
+
+def _hold(node: Node, seconds: float) -> None:
+    pub = node.publisher(node.keys.cmd_vel)
+    end = node.clock.now_ns() + round(seconds * 1e9)
+    while node.clock.now_ns() < end:
+        pub.put(TwistStamped())
+        node.clock.sleep_until(node.clock.now_ns() + CMD_PERIOD_NS, threading.Event())
+
+
+def _drive(node: Node, recording: Recording, plan: LoopPlan, progress: Progress):
+    pub = node.publisher(node.keys.cmd_vel)
+    stop = threading.Event()
+    origin = plan.start
+    points = plan.waypoints()
+    for index, target in enumerate(points):
+        while True:
+            truth = recording.latest(recording.truth)
+            pose = truth.pose.pose.to_2d()
+            if math.hypot(target.x_m - pose.x, target.y_m - pose.y) < plan.reached_m:
+                break
+            pub.put(TwistStamped(twist=_command(plan, pose, origin, target)))
+            next_ns = node.clock.now_ns() + CMD_PERIOD_NS
+            if not node.clock.sleep_until(next_ns, stop):
+                return
+        origin = target
+        if index % len(plan.lap) == 0:
+            progress(
+                f"lab loop: waypoint {index + 1}/{len(points)} at "
+                f"{(node.clock.now_ns() - recording.start_ns) / 1e9:.0f} s sim time"
+            )
+
+
+def run_loop(
+    run_dir: Path,
+    progress: Progress,
+    plan: LoopPlan | None = None,
+    *,
+    sim_speed: float = 4.0,
+    seed: int = 0,
+) -> LoopResult:
+    """Start the stack in ``run_dir``, drive ``plan`` and score it."""
+    plan = plan or LoopPlan()
+    (run_dir / "world.toml").write_text(WORLD)
+    config = run_config(
+        run_dir,
+        free_port(),
+        world=str(run_dir / "world.toml"),
+        speed=sim_speed,
+        seed=seed,
+    )
+    parts = [Part(service) for service in SERVICES]
+    with Stack(
+        parts, log_dir=run_dir, config=config, sim_time=True, own_router=True
+    ) as stack:
+        node = stack.node
+        recording = Recording()
+        recording.listen(node)
+        node.publisher(node.keys.cmd_vel)
+        _wait(
+            "truth, wheel odometry and fused odom flowing",
+            lambda: all(
+                recording.latest(s) is not None
+                for s in (recording.truth, recording.wheel, recording.fused)
+            ),
+            stack,
+            STARTUP_TIMEOUT_S,
+        )
+        node.call(node.keys.reset_odometry, ResetOdometryRequest(), timeout_s=5.0)
+        _hold(node, plan.rest_s)
+        wall0 = time.monotonic()
+        recording.start_ns = node.clock.now_ns()
+        _drive(node, recording, plan, progress)
+        _hold(node, plan.rest_s)
+        recording.end_ns = node.clock.now_ns()
+        wall_s = time.monotonic() - wall0
+        stack.check()
+    fused, wheel, path_m = score(recording)
+    return LoopResult(
+        fused=fused,
+        wheel=wheel,
+        path_m=path_m,
+        sim_s=(recording.end_ns - recording.start_ns) / 1e9,
+        wall_s=wall_s,
+    )
