@@ -10,7 +10,13 @@ import pytest
 
 from services.fusion.config import FusionConfig
 from services.fusion.core import Ekf
-from services.fusion.core.evaluation import TruthPath, _score, lab_loop_errors
+from services.fusion.core.evaluation import (
+    PlanarPath,
+    TruthPath,
+    _score,
+    lab_loop_errors,
+    start_aligned_errors,
+)
 from services.fusion.synthetic import LoopSpec, lab_loop
 
 
@@ -74,3 +80,47 @@ def test_phone_imu_arriving_late_is_replayed_to_the_in_order_result():
     np.testing.assert_allclose(
         late.state().state, in_order.state().state, rtol=0, atol=1e-9
     )
+
+
+def _square_truth() -> TruthPath:
+    """Round a 2 × 1 m rectangle from (1, 1) at yaw 0, 1 kHz-ish samples."""
+    s = np.linspace(0.0, 6.0, 601)
+    x = np.interp(s, [0, 2, 3, 5, 6], [0, 2, 2, 0, 0]) + 1.0
+    y = np.interp(s, [0, 2, 3, 5, 6], [0, 0, 1, 1, 0]) + 1.0
+    return TruthPath(stamp_ns=s * 1e9, x_m=x, y_m=y, yaw_rad=np.zeros_like(s))
+
+
+def test_start_aligned_errors_ignore_the_estimates_own_frame():
+    """The same path in a frame turned by 0.7 rad and shifted scores zero."""
+    truth = _square_truth()
+    c, s = np.cos(0.7), np.sin(0.7)
+    x, y = truth.x_m - 1.0, truth.y_m - 1.0
+    estimate = PlanarPath(
+        stamp_ns=truth.stamp_ns,
+        x_m=c * x - s * y + 5.0,
+        y_m=s * x + c * y - 3.0,
+        yaw_rad=np.full_like(x, 0.7),
+    )
+    errors = start_aligned_errors(estimate, truth, start_ns=0)
+    assert errors.return_error_m == pytest.approx(0.0, abs=1e-9)
+    assert errors.path_rmse_m == pytest.approx(0.0, abs=1e-9)
+
+
+def test_start_aligned_errors_of_a_heading_error_at_the_start():
+    """A heading 0.01 rad off from the start on turns the whole path: the
+    far corner (2, 1) m away is off by 0.01 · √5 m, the return (0 m from the
+    start) by nothing; before ``start_ns`` nothing counts."""
+    truth = _square_truth()
+    c, s = np.cos(0.01), np.sin(0.01)
+    x, y = truth.x_m - 1.0, truth.y_m - 1.0
+    estimate = PlanarPath(
+        stamp_ns=truth.stamp_ns, x_m=c * x - s * y, y_m=s * x + c * y,
+        yaw_rad=np.zeros_like(x),
+    )  # fmt: skip
+    errors = start_aligned_errors(estimate, truth, start_ns=0)
+    assert errors.return_error_m == pytest.approx(0.0, abs=1e-9)
+    far = np.hypot(2.0, 1.0) * 2 * np.sin(0.005)
+    assert 0.2 * far < errors.path_rmse_m < far
+    assert errors.samples == truth.stamp_ns.size
+    with pytest.raises(ValueError, match="expected estimates after"):
+        start_aligned_errors(estimate, truth, start_ns=int(7e9))
