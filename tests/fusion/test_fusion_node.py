@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mecanav.config import MecanavConfig
-from mecanav.robot import Mount, RobotDescription
+from mecanav.robot import PhoneMount, RobotDescription
 from mecanav.runtime import Node, ServiceError, SettableClock
 from schemas import (
     Imu,
@@ -49,7 +49,7 @@ def _odom(stamp_ns: int, vx: float) -> Odometry:
 def _imu(stamp_ns: int, yaw: float) -> Imu:
     return Imu(
         stamp_ns=stamp_ns,
-        frame_id="phone",
+        frame_id="base_link",  # as imu_bridge publishes it
         orientation=Quaternion.from_yaw(yaw),
         orientation_covariance=(1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4),
         angular_velocity_covariance=(1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4),
@@ -337,7 +337,7 @@ def test_a_twist_input_alone_drives_the_estimate(port):
 def test_a_phone_mounted_turned_is_rotated_into_base_link():
     """Phone turned +90° about z: its x axis is the base's y; a base heading
     of 0.2 rad reads 0.2 + π/2 on the phone."""
-    robot = RobotDescription(phone=Mount(z=0.2, yaw=math.pi / 2))
+    robot = RobotDescription(phone=PhoneMount(preset="rpy", z=0.2, yaw=math.pi / 2))
     mounts = fusion_node.mount_rotations(robot)
     assert set(mounts) == {"phone"}
     reading = Imu(
