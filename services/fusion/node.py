@@ -1,11 +1,15 @@
 """fusion: fuse wheel odometry and IMUs into ``odom`` and tf odom→base_link.
 
-robot_localization's cycle: every input sample is queued, and at each tick
-(``frequency``) the queues are integrated in stamp order, the filter
-predicts to now if its inputs have gone quiet, and the estimate is
-published as ``Odometry`` (with covariance) and as the transform
-``world_frame`` → ``base_link_frame``. Diagnostics per input go to
+Each input sample is applied as it arrives, at its own stamp (one older
+than the filter's time by rewinding and replaying, see the core), and at
+each tick (``frequency``) the filter predicts to now if its inputs have
+gone quiet and the estimate is published as ``Odometry`` (with covariance)
+and as the transform ``world_frame`` → ``base_link_frame``. Diagnostics per input go to
 ``status/fusion`` once a second when ``print_diagnostics`` is on.
+Samples are not held for the tick in ``queue_size`` queues as
+robot_localization's callbacks do: a node that falls behind (a busy Pi)
+would drop whole bursts of them there, and a filter fusing velocities loses
+the distance they covered; here a burst costs replays instead.
 
 Inputs are the config's ``odom`` (``Odometry``), ``imu`` (``Imu``),
 ``twist`` (``TwistWithCovarianceStamped``) and ``pose``
@@ -137,7 +141,7 @@ def run(config: MecanavConfig, node: Node) -> None:
                 except ValueError as err:
                     log.warning("dropped a message on %s: %s", key, err)
                     continue
-                ekf.enqueue(measurement)
+                ekf.process(measurement)
             case Call(request=SetPoseRequest() as request) as call:
                 call.reply(set_pose(ekf, request, cfg, node.clock.now_ns()))
             case Tick(now_ns=now):
