@@ -4,9 +4,10 @@ One lap (~14 m) round the lab's central table and back to the start in real
 time (``mecanav bench fusion`` drives three). What CI protects: the fused
 ``odom`` (Appendix D: wheel twist + phone yaw) comes back within 15 cm of the
 start and its path stays within 15 cm RMS of the truth, and it is no worse
-than three times the wheel odometry with MPU yaw of the same run (measured:
-8 cm fused, 5 cm wheel, 8 cm RMS each). Not "clearly better than the
-wheels": on this robot it is not (the README's Fusion section says why).
+than three times the wheel odometry with MPU yaw of the same run (measured
+5.2 cm fused, 5.1 cm wheel, 5.0 / 5.7 cm RMS; 8.3 / 4.6 cm on a busier
+machine). Not "clearly better than the wheels": on this robot it is not
+(the README's Fusion section says why).
 A broken time alignment, a wrong frame or a lost input costs metres.
 """
 
