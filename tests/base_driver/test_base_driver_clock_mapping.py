@@ -32,13 +32,3 @@ def test_the_offset_follows_a_drifting_clock_within_the_window():
     for k in range(20):
         stamp = mapping.stamp(k * 20 * MS, (k * 21 + 100) * MS)
     assert stamp == (19 * 20 + 100 + 17) * MS
-
-
-def test_stamps_rise_even_when_the_offset_falls_faster_than_the_readings():
-    """Readings 1 ms apart read 100 ms after the firmware's time, then two
-    read only 40 ms after: the median of three falls 60 ms in one reading."""
-    mapping = ClockMapping(window=3)
-    host = [100, 101, 42, 43]
-    stamps = [mapping.stamp(k * MS, h * MS) for k, h in enumerate(host)]
-    assert stamps[:3] == [100 * MS, 101 * MS, 102 * MS]
-    assert stamps[3] == stamps[2] + 1

@@ -46,20 +46,13 @@ class ClockMapping:
     over the last ``window`` readings: readings keep the firmware's spacing
     instead of sharing one arrival time, and neither a burst nor one
     lagging clock reading moves the offset; the window follows a crystal
-    that drifts against the host (the Due's is ±50 ppm). Stamps rise
-    strictly: when the median falls by more than a reading's spacing, the
-    stamp is 1 ns after the previous one.
+    that drifts against the host (the Due's is ±50 ppm).
     """
 
     def __init__(self, window: int = 50) -> None:
         self._seen: deque[int] = deque(maxlen=window)
-        self._last_stamp_ns: int | None = None
 
     def stamp(self, firmware_ns: int, host_ns: int) -> int:
         """Host time at which the reading at ``firmware_ns`` was taken."""
         self._seen.append(host_ns - firmware_ns)
-        stamp = firmware_ns + round(statistics.median(self._seen))
-        if self._last_stamp_ns is not None and stamp <= self._last_stamp_ns:
-            stamp = self._last_stamp_ns + 1
-        self._last_stamp_ns = stamp
-        return stamp
+        return firmware_ns + round(statistics.median(self._seen))
