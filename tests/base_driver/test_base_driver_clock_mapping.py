@@ -6,29 +6,19 @@ MS = 1_000_000
 
 
 def test_a_burst_read_late_keeps_the_firmwares_spacing():
-    """Readings every 20 ms of firmware time, normally read 5 ms after they
-    were taken (host = firmware + 1000 ms + 5 ms); the host stalls and reads
-    readings 5-7 together 60 ms late. The median offset stays 1005 ms, so
-    the burst keeps its own 20 ms spacing."""
-    mapping = ClockMapping(window=9)
-    host = [1005 + 20 * k for k in range(5)] + [1145, 1145, 1145, 1165]
+    """Readings every 20 ms of firmware time; the host reads the first two at
+    once (5 ms late), then stalls and reads the next three together 70 ms
+    late. The fastest delivery fixes the offset (1000 ms − 0 + 5 ms)."""
+    mapping = ClockMapping(drift_per_s=0.0)
+    host = [1005, 1025, 1110, 1110, 1110]
     stamps = [mapping.stamp(k * 20 * MS, h * MS) for k, h in enumerate(host)]
-    assert stamps == [(1005 + 20 * k) * MS for k in range(9)]
+    assert stamps == [1005 * MS, 1025 * MS, 1045 * MS, 1065 * MS, 1085 * MS]
 
 
-def test_one_lagging_host_reading_does_not_move_the_offset():
-    """A host clock following the simulator can read early (its clock
-    message came late): 300 ms early once, then on time again."""
-    mapping = ClockMapping(window=5)
-    host = [10, 30, 50, 70 - 300, 90, 110]
-    stamps = [mapping.stamp(k * 20 * MS, h * MS) for k, h in enumerate(host)]
-    assert stamps == [(10 + 20 * k) * MS for k in range(6)]
-
-
-def test_the_offset_follows_a_drifting_clock_within_the_window():
-    """The host gains 1 ms per reading on the firmware: after a window of
-    readings the offset is the window's median, half a window behind."""
-    mapping = ClockMapping(window=5)
-    for k in range(20):
-        stamp = mapping.stamp(k * 20 * MS, (k * 21 + 100) * MS)
-    assert stamp == (19 * 20 + 100 + 17) * MS
+def test_a_faster_delivery_lowers_the_offset_and_drift_lets_it_rise():
+    mapping = ClockMapping(drift_per_s=1e-3)
+    assert mapping.stamp(0, 10 * MS) == 10 * MS
+    # Came faster: 4 ms of delay fewer than the first.
+    assert mapping.stamp(100 * MS, 106 * MS) == 106 * MS
+    # Slower ever after: the bound creeps up by 1 ms per second of firmware time.
+    assert mapping.stamp(1100 * MS, 1200 * MS) == 1100 * MS + 7 * MS

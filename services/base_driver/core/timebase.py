@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import statistics
-from collections import deque
-
 
 class MicrosUnwrapper:
     """Turns successive ``micros()`` readings (wrap every 71.6 min) into ns.
@@ -39,20 +36,29 @@ class ClockMapping:
     """Firmware time → host time: the stamp a reading was taken at, not read at.
 
     A telemetry packet taken at firmware time ``f`` is read at host time
-    ``h = f + c + e``: ``c`` the offset between the clocks, ``e`` the error of
-    this reading — a delay (serial transfer, a busy host: packets come in
-    bursts) or, for a host clock that follows the simulator's, a lag of that
-    clock (it reads early). The stamp is ``f`` plus the median of ``h − f``
-    over the last ``window`` readings: readings keep the firmware's spacing
-    instead of sharing one arrival time, and neither a burst nor one
-    lagging clock reading moves the offset; the window follows a crystal
-    that drifts against the host (the Due's is ±50 ppm).
+    ``h = f + c + d``: ``c`` the offset between the two clocks, ``d ≥ 0`` the
+    delay (serial transfer, a busy host). The smallest ``h − f`` seen is the
+    best bound on ``c`` (the packet that came fastest); it is allowed to grow
+    by ``drift_per_s`` seconds per second so a crystal running slow relative
+    to the host cannot pin it (the Due's is ±50 ppm). The stamp is ``f`` plus
+    that bound: readings delayed in a burst keep their own spacing instead of
+    sharing one arrival time.
     """
 
-    def __init__(self, window: int = 50) -> None:
-        self._seen: deque[int] = deque(maxlen=window)
+    def __init__(self, drift_per_s: float = 1e-4) -> None:
+        self._drift_per_s = drift_per_s
+        self._offset_ns: int | None = None
+        self._last_firmware_ns = 0
 
     def stamp(self, firmware_ns: int, host_ns: int) -> int:
         """Host time at which the reading at ``firmware_ns`` was taken."""
-        self._seen.append(host_ns - firmware_ns)
-        return firmware_ns + round(statistics.median(self._seen))
+        seen = host_ns - firmware_ns
+        if self._offset_ns is None or firmware_ns < self._last_firmware_ns:
+            self._offset_ns = seen
+        else:
+            elapsed_ns = firmware_ns - self._last_firmware_ns
+            self._offset_ns = min(
+                seen, self._offset_ns + round(elapsed_ns * self._drift_per_s)
+            )
+        self._last_firmware_ns = firmware_ns
+        return firmware_ns + self._offset_ns
