@@ -50,7 +50,7 @@ from services.base_driver.core.protocol import (
     encode_frame,
 )
 from services.base_driver.core.stream import StreamDecoder
-from services.base_driver.core.timebase import ClockMapping, MicrosUnwrapper
+from services.base_driver.core.timebase import MicrosUnwrapper
 
 log = logging.getLogger(__name__)
 
@@ -96,7 +96,6 @@ class BaseDriver:
         self._timeout = CommandTimeout(cfg.cmd_vel_timeout_s)
         self._decoder = StreamDecoder()
         self._clock = MicrosUnwrapper()
-        self._mapping = ClockMapping()
         self._lock = threading.Lock()
         self._port: Port | None = None
         self._state: LinkState = "disconnected"
@@ -213,20 +212,16 @@ class BaseDriver:
             self._set_state("handshaking")
             with self._lock:
                 self._odometry.rebase()
-            self._mapping = ClockMapping()
         self._last_seq = t.seq
         self._last_telemetry = time.monotonic()
         if self._state == "silent":
             self._set_state("connected")
-        firmware_ns = self._clock.update(t.micros)
-        # Stamped when the firmware took it: packets read late in a burst
-        # would otherwise share one arrival time (and leave gaps between).
-        stamp_ns = self._mapping.stamp(firmware_ns, self._now_ns())
+        stamp_ns = self._now_ns()
         imu_ok = not t.flags & (Flag.DMP_FAILED | Flag.IMU_STALE)
         q = t.orientation
         yaw = yaw_from_quaternion(q.w, q.x, q.y, q.z) if imu_ok else None
         with self._lock:
-            est = self._odometry.update(t.counts, firmware_ns, yaw)
+            est = self._odometry.update(t.counts, self._clock.update(t.micros), yaw)
         self._telemetry = t
         self._out.odom(self._odometry_message(est, stamp_ns))
         if imu_ok:

@@ -30,35 +30,3 @@ class MicrosUnwrapper:
             step = 0
         self._total_us += step
         return self._total_us * 1000
-
-
-class ClockMapping:
-    """Firmware time → host time: the stamp a reading was taken at, not read at.
-
-    A telemetry packet taken at firmware time ``f`` is read at host time
-    ``h = f + c + d``: ``c`` the offset between the two clocks, ``d ≥ 0`` the
-    delay (serial transfer, a busy host). The smallest ``h − f`` seen is the
-    best bound on ``c`` (the packet that came fastest); it is allowed to grow
-    by ``drift_per_s`` seconds per second so a crystal running slow relative
-    to the host cannot pin it (the Due's is ±50 ppm). The stamp is ``f`` plus
-    that bound: readings delayed in a burst keep their own spacing instead of
-    sharing one arrival time.
-    """
-
-    def __init__(self, drift_per_s: float = 1e-4) -> None:
-        self._drift_per_s = drift_per_s
-        self._offset_ns: int | None = None
-        self._last_firmware_ns = 0
-
-    def stamp(self, firmware_ns: int, host_ns: int) -> int:
-        """Host time at which the reading at ``firmware_ns`` was taken."""
-        seen = host_ns - firmware_ns
-        if self._offset_ns is None or firmware_ns < self._last_firmware_ns:
-            self._offset_ns = seen
-        else:
-            elapsed_ns = firmware_ns - self._last_firmware_ns
-            self._offset_ns = min(
-                seen, self._offset_ns + round(elapsed_ns * self._drift_per_s)
-            )
-        self._last_firmware_ns = firmware_ns
-        return firmware_ns + self._offset_ns
