@@ -15,7 +15,8 @@ Semantics follow ROS 1 ``map_server`` (``image_loader.cpp``) and ``map_saver``:
   (y up, as in a ROS ``OccupancyGrid``), so loading flips the rows.
 - Saving writes what ``map_saver`` writes: a trinary P5 PGM (0 occupied for
   cells ≥ 65, 254 free for cells ≤ 25, 205 unknown) and the YAML with
-  ``negate: 0``, ``occupied_thresh: 0.65``, ``free_thresh: 0.196``.
+  ``negate: 0``, ``occupied_thresh: 0.65``, ``free_thresh: 0.196``; atomically
+  (see :func:`save_map`), so a crash mid-save keeps the previous map.
 
 ``to_message`` / ``from_message`` convert a :class:`GridMap` to and from the
 ``OccupancyGrid`` message (same cell order and origin convention).
@@ -32,8 +33,11 @@ Errors::
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import re
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -388,6 +392,42 @@ def encode_pgm(grey: np.ndarray, comment: str = "") -> bytes:
     return head.encode("ascii") + np.ascontiguousarray(grey, dtype=np.uint8).tobytes()
 
 
+def _write_atomic(path: Path, data: bytes) -> None:
+    """Put ``data`` at ``path`` whole or not at all: a temporary file in the
+    same folder, fsynced, renamed over ``path``, and the folder fsynced so the
+    rename itself survives a power cut.
+    """
+    fd, tmp_name = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
+    )
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp_name, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp_name)
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def _referenced_image(yaml_path: Path) -> str | None:
+    """The image name the map at ``yaml_path`` uses now (None: no readable map)."""
+    try:
+        image = parse_yaml(yaml_path.read_text(encoding="utf-8"), yaml_path).get(
+            "image"
+        )
+    except (OSError, UnicodeDecodeError, MapFileError):
+        return None
+    return image if isinstance(image, str) else None
+
+
 def save_map(
     grid: GridMap,
     stem_path: Path | str,
@@ -395,28 +435,39 @@ def save_map(
     free_max: int = 25,
     occupied_min: int = 65,
 ) -> tuple[Path, Path]:
-    """Write ``<stem>.yaml`` and ``<stem>.pgm`` as ``map_saver -f <stem>`` does.
+    """Write ``<stem>.yaml`` and its image as ``map_saver -f <stem>`` does, atomically.
+
+    A crash at any moment leaves either the previous map or the new one,
+    never a mix: the image goes to the name the current YAML does *not* use
+    (``<stem>.pgm``, or ``<stem>.1.pgm`` when the YAML names ``<stem>.pgm``),
+    each file is written whole (temporary file, fsync, rename), and the YAML,
+    the commit point, is renamed in last. The previous image is deleted after.
 
     Returns the paths written: ``(yaml_path, image_path)``.
     """
     stem = Path(stem_path)
     yaml_path = stem.with_name(stem.name + ".yaml")
-    image_path = stem.with_name(stem.name + ".pgm")
+    names = (stem.name + ".pgm", stem.name + ".1.pgm")
+    current = _referenced_image(yaml_path)
+    image_path = stem.with_name(names[1] if current == names[0] else names[0])
     grey = cells_to_trinary_pgm_values(
         grid.cells, free_max=free_max, occupied_min=occupied_min
     )
     comment = f"CREATOR: map_saver.cpp {grid.resolution_m:.3f} m/pix"
-    image_path.write_bytes(encode_pgm(grey[::-1], comment))
+    _write_atomic(image_path, encode_pgm(grey[::-1], comment))
     o = grid.origin
-    yaml_path.write_text(
+    text = (
         f"image: {image_path.name}\n"
         f"resolution: {grid.resolution_m:f}\n"
         f"origin: [{o.x:f}, {o.y:f}, {o.yaw:f}]\n"
         "negate: 0\n"
         "occupied_thresh: 0.65\n"
-        "free_thresh: 0.196\n\n",
-        encoding="utf-8",
+        "free_thresh: 0.196\n\n"
     )
+    _write_atomic(yaml_path, text.encode("utf-8"))
+    if current in names and current != image_path.name:
+        with contextlib.suppress(FileNotFoundError):
+            stem.with_name(current).unlink()
     return yaml_path, image_path
 
 
