@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import struct
 import time
 from collections import Counter
 from collections.abc import Iterator
@@ -24,7 +25,10 @@ from pathlib import Path
 import msgspec
 import zenoh
 import zenoh.ext
+from mcap import records as mcap_records
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 
 from mecanav.runtime import Node
@@ -47,12 +51,49 @@ class Recorded:
 
 
 def read_recording(path: Path) -> Iterator[Recorded]:
-    """The raw messages of an MCAP file made by ``record``, in log-time order."""
+    """The raw messages of an MCAP file made by ``record``, in log-time order.
+
+    A recording whose writer was killed has no summary or footer: it is read
+    front to back up to its last complete chunk instead.
+    """
     with open(path, "rb") as stream:
+        try:
+            make_reader(stream).get_summary()
+        except (McapError, struct.error, ValueError):
+            yield from _read_truncated(stream, path)
+            return
+        stream.seek(0)
         reader = make_reader(stream)
         for _schema, channel, message in reader.iter_messages(log_time_order=True):
             if channel.message_encoding == RAW_ENCODING:
                 yield Recorded(channel.topic, message.log_time, message.data)
+
+
+def _read_truncated(stream, path: Path) -> Iterator[Recorded]:
+    """Every message of the complete chunks of a recording cut short."""
+    stream.seek(0)
+    channels: dict[int, mcap_records.Channel] = {}
+    items: list[Recorded] = []
+    try:
+        for record in StreamReader(stream).records:
+            if isinstance(record, mcap_records.Channel):
+                channels[record.id] = record
+            elif (
+                isinstance(record, mcap_records.Message)
+                and record.channel_id in channels
+            ):
+                channel = channels[record.channel_id]
+                if channel.message_encoding == RAW_ENCODING:
+                    items.append(Recorded(channel.topic, record.log_time, record.data))
+    except (McapError, struct.error, ValueError) as err:
+        log.warning(
+            "%s ends early (%s): read %d messages up to its last complete chunk",
+            path,
+            err,
+            len(items),
+        )
+    items.sort(key=lambda item: item.log_time_ns)
+    yield from items
 
 
 @dataclass(frozen=True)
@@ -103,11 +144,36 @@ class _Channels:
         return self._json[key, message_type]
 
 
+class _Flushing:
+    """A file whose every write reaches the OS at once: the MCAP writer
+    writes whole records (a chunk at a time), so a killed recorder leaves
+    every finished chunk on disk.
+    """
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+
+    def write(self, data) -> int:
+        written = self._stream.write(data)
+        self._stream.flush()
+        return written
+
+    def tell(self) -> int:
+        return self._stream.tell()
+
+
 def record(
-    node: Node, path: Path, names: list[str], duration_s: float | None = None
+    node: Node,
+    path: Path,
+    names: list[str],
+    duration_s: float | None = None,
+    chunk_bytes: int = 256 * 1024,
 ) -> int:
     """Record every message on ``names`` (default ``<robot>/**``) until
     SIGINT/SIGTERM or ``duration_s``.
+
+    Each chunk of ``chunk_bytes`` goes to the file as it fills (flushed),
+    so a recorder killed outright loses at most its unfinished chunk.
     """
     exprs = [_expr(node, name) for name in names] or [f"{node.keys.robot}/**"]
     arrivals: queue.Queue[Recorded] = queue.Queue()
@@ -132,7 +198,7 @@ def record(
     undecodable: set[str] = set()
     decode = any_decoder().decode
     with open(path, "wb") as stream:
-        writer = Writer(stream)
+        writer = Writer(_Flushing(stream), chunk_size=chunk_bytes)
         writer.start(profile="", library="mecanav")
         channels = _Channels(writer)
         while True:
