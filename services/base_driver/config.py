@@ -103,4 +103,7 @@ class BaseDriverConfig(_Config, frozen=True):
     odom_output: OdomOutput = OdomOutput()
     frames: FrameIds = FrameIds()
     imu: ImuNoise = ImuNoise()
-    cmd_vel_timeout_s: Positive = 0.5
+    # Zero is commanded this long after the last cmd_vel (5 planner periods,
+    # 2.5 of teleop's), so that with the ramp down at the acceleration limits
+    # the robot is at rest within 0.5 s of losing its commander (issue 12).
+    cmd_vel_timeout_s: Positive = 0.25

@@ -12,7 +12,7 @@ def test_defaults_are_the_documented_ones() -> None:
     c = BaseDriverConfig()
     assert c.serial.baud == 115_200
     assert c.serial.usb_vid == 0x2341
-    assert c.cmd_vel_timeout_s == 0.5
+    assert c.cmd_vel_timeout_s == 0.25
     assert c.link.telemetry_rate_hz == 50.0
     assert c.link.watchdog_timeout_s == 0.3
     assert c.odometry.heading_source == "mpu"

@@ -241,9 +241,9 @@ def test_wheel_odometry_tracks_the_truth_within_the_slip_models_error(run):
 def test_the_drivers_timeouts_run_on_simulated_time(run):
     """At 2× real time: base_driver re-sends commands every 50 ms of sim time,
     so the firmware's 300 ms watchdog never trips once connected; when
-    cmd_vel stops, the driver's 0.5 s timeout (on its sim clock) commands
-    zero, and the robot stops 0.5 s + a tick + the ramp down later in sim
-    time, not 0.5 s of wall time (1 s of sim time) later.
+    cmd_vel stops, the driver's timeout (on its sim clock) commands
+    zero, and the robot stops that timeout (0.25 s) + a tick + the ramp down
+    later in sim time, not 0.25 s of wall time (0.5 s of sim time) later.
     """
     connected = [s for s in run["states"] if s.link == "connected"]
     # Tripped from boot until the first command (firmware README), never after.
@@ -252,7 +252,8 @@ def test_the_drivers_timeouts_run_on_simulated_time(run):
     truth: Truth = run["truth"]
     after = (truth.t > run["last_cmd_ns"]) & (truth.v < 0.005)
     stopped_s = (truth.t[after][0] - run["last_cmd_ns"]) * 1e-9
-    assert 0.45 < stopped_s < 0.8, stopped_s
+    timeout_s = run["config"].base_driver.cmd_vel_timeout_s
+    assert timeout_s - 0.05 < stopped_s < timeout_s + 0.3, stopped_s
     final = [s for s in connected if s.stamp_ns > run["last_cmd_ns"] + 1e9]
     assert final and all(s.targets_mps == (0.0, 0.0, 0.0, 0.0) for s in final)
 
