@@ -1,0 +1,189 @@
+"""Shared pieces of the reliability tests: a simulated stack, recorders of
+its topics, services started (and killed) outside the ``Stack``, RSS.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from mecanav.geometry import Transform
+from mecanav.mapfile import load_map, to_message
+from mecanav.runtime import Node
+from mecanav.stack import Stack
+from services.sim.worlds import HERE
+from tests.conftest import REPO
+
+# The lab's map with the start pose of lab.toml and nothing that is not in the map.
+LAB_WORLD = f"""
+map = "{HERE / "lab.yaml"}"
+[start]
+x = 1.0
+y = 1.0
+yaw = 0.0
+"""
+
+
+class Topics:
+    """Every message of some topics, each with the receiver's clock reading."""
+
+    def __init__(self, node: Node, **topics) -> None:
+        self.lock = threading.Lock()
+        self.clock = node.clock
+        self.stores: dict[str, list] = {}
+        for name, topic in topics.items():
+            store: list = []
+            self.stores[name] = store
+            node.subscribe(topic, lambda m, store=store: self._add(store, m))
+
+    def _add(self, store: list, message) -> None:
+        with self.lock:
+            store.append((self.clock.now_ns(), message))
+
+    def all(self, name: str) -> list:
+        with self.lock:
+            return list(self.stores[name])
+
+    def latest(self, name: str):
+        with self.lock:
+            store = self.stores[name]
+            return store[-1][1] if store else None
+
+    def count(self, name: str) -> int:
+        with self.lock:
+            return len(self.stores[name])
+
+
+def wait_for(
+    what: str, ready: Callable[[], object], stack: Stack, timeout_s: float = 40.0
+):
+    """Poll ``ready`` until it is truthy (wall-clock bound); its value."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        stack.check()
+        value = ready()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            pytest.fail(f"{what} within {timeout_s} s wall time\n{stack.logs()}")
+        time.sleep(0.05)
+
+
+def sleep_sim(node: Node, seconds: float) -> None:
+    """Let ``seconds`` of the node's (simulated) time pass."""
+    assert node.clock.sleep_until(
+        node.clock.now_ns() + round(seconds * 1e9), threading.Event()
+    )
+
+
+def service(
+    stack: Stack, name: str, log_dir: Path, *extra: str, suffix: str = ""
+) -> subprocess.Popen:
+    """Start ``mecanav run <name>`` on the stack's network, as the Stack
+    would, but owned by the test (so it can be killed and started again)."""
+    argv = [
+        sys.executable, "-m", "mecanav", "run", name,
+        "--mode", "client", "--connect", stack.endpoint,
+        "--robot", stack.robot, "--no-multicast",
+    ]  # fmt: skip
+    if stack.config is not None:
+        argv += ["--config", str(stack.config)]
+    if stack.sim_time:
+        argv.append("--sim-time")
+    log = open(log_dir / f"{name}{suffix}.log", "w")  # noqa: SIM115 - child owns it
+    try:
+        return subprocess.Popen(
+            [*argv, *extra],
+            cwd=REPO,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"},
+            start_new_session=True,
+        )
+    finally:
+        log.close()
+
+
+def end(child: subprocess.Popen) -> None:
+    if child.poll() is None:
+        child.kill()
+    child.wait(timeout=10)
+
+
+def publish_lab_map(node: Node) -> None:
+    """The lab's map on the latched ``map`` key (late joiners get it too)."""
+    grid = load_map(HERE / "lab.yaml")
+    node.publish(node.keys.map, to_message(grid, stamp_ns=node.clock.now_ns()))
+
+
+class MapToOdom(threading.Thread):
+    """Plays the localizer: publishes ``map -> odom`` at 10 Hz (sim time) as
+    measured once from ``sim/truth`` and fusion's ``odom`` at rest."""
+
+    def __init__(self, node: Node, transform: Transform) -> None:
+        super().__init__(daemon=True)
+        self.node = node
+        self.transform = transform
+        self.stop_event = threading.Event()
+
+    @classmethod
+    def from_rest(cls, node: Node, truth, odom) -> MapToOdom:
+        t, o = truth.pose.pose.to_2d(), odom.pose.pose.to_2d()
+        map_base = Transform.planar(t.x, t.y, t.yaw)
+        odom_base = Transform.planar(o.x, o.y, o.yaw)
+        return cls(node, map_base @ odom_base.inverse())
+
+    def run(self) -> None:
+        clock = self.node.clock
+        while not self.stop_event.is_set():
+            self.node.publish_transform("map", "odom", self.transform, clock.now_ns())
+            if not clock.sleep_until(clock.now_ns() + 100_000_000, self.stop_event):
+                return
+
+    def close(self) -> None:
+        self.stop_event.set()
+        self.join(timeout=2)
+
+
+def speed(truth) -> float:
+    """|v| + |wz| of one ``sim/truth`` message (m/s and rad/s, summed)."""
+    t = truth.twist.twist
+    return math.hypot(t.linear.x, t.linear.y) + abs(t.angular.z)
+
+
+def at_rest(truth) -> bool:
+    """The robot of one ``sim/truth`` message is still: under 2 cm/s and
+    0.05 rad/s (3 % and 5 % of its top speeds)."""
+    t = truth.twist.twist
+    return math.hypot(t.linear.x, t.linear.y) < 0.02 and abs(t.angular.z) < 0.05
+
+
+def rss_kib(pid: int) -> int:
+    """Resident memory of ``pid`` from /proc (KiB)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    raise ValueError(f"/proc/{pid}/status has no VmRSS")
+
+
+def pid_of(stack: Stack, name: str) -> int:
+    """The pid of the stack's ``mecanav run <name>`` child (from /proc)."""
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        words = [a.decode(errors="replace") for a in argv]
+        if "run" in words and name in words and stack.endpoint in words:
+            return int(entry.name)
+    raise LookupError(f"no process runs {name} on {stack.endpoint}")
