@@ -13,12 +13,14 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import msgspec
 import pytest
 
 from mecanav.geometry import Transform
 from mecanav.mapfile import load_map, to_message
 from mecanav.runtime import Node
 from mecanav.stack import Stack
+from schemas import Twist, TwistStamped, Vector3
 from services.sim.worlds import HERE
 from tests.conftest import REPO
 
@@ -175,7 +177,8 @@ def rss_kib(pid: int) -> int:
 
 
 def pid_of(stack: Stack, name: str) -> int:
-    """The pid of the stack's ``mecanav run <name>`` child (from /proc)."""
+    """The pid of the stack's ``mecanav run <name>`` (or ``mecanav router``)
+    child, from /proc."""
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
@@ -184,6 +187,46 @@ def pid_of(stack: Stack, name: str) -> int:
         except OSError:
             continue
         words = [a.decode(errors="replace") for a in argv]
-        if "run" in words and name in words and stack.endpoint in words:
+        command = words[3:5] if len(words) > 4 else []
+        if stack.endpoint in words and command in (["run", name], [name, "--listen"]):
             return int(entry.name)
     raise LookupError(f"no process runs {name} on {stack.endpoint}")
+
+
+def wall_clock_config(path: Path) -> Path:
+    """The run's config with the services on the wall clock (``sim_time``
+    off), as on the robot: their timeouts then do not hang on ``clock``
+    messages that travel through the same link."""
+    data = msgspec.toml.decode(path.read_bytes())
+    data["sim_time"] = False
+    path.write_bytes(msgspec.toml.encode(data))
+    return path
+
+
+class Commander(threading.Thread):
+    """The laptop side: ``cmd_vel`` at 20 Hz (wall clock) while ``on`` is set."""
+
+    def __init__(self, node: Node, vx_mps: float) -> None:
+        super().__init__(daemon=True)
+        self.node = node
+        self.command = TwistStamped(twist=Twist(linear=Vector3(x=vx_mps)))
+        self.on = threading.Event()
+        self.stop_event = threading.Event()
+
+    def run(self) -> None:
+        publisher = self.node.publisher(self.node.keys.cmd_vel)
+        while not self.stop_event.wait(0.05):
+            if self.on.is_set():
+                publisher.put(self.command)
+
+    def close(self) -> None:
+        self.stop_event.set()
+        self.join(timeout=2)
+
+
+def child_alive(stack: Stack, name: str) -> bool:
+    try:
+        pid_of(stack, name)
+    except LookupError:
+        return False
+    return True
