@@ -30,7 +30,16 @@ from mecanav.runtime.events import Call, Sample, Tick
 from mecanav.runtime.inbox import Inbox
 from mecanav.runtime.session import ZenohSettings, open_session
 from mecanav.runtime.tf import TransformBuffer
-from schemas import Keys, Message, Quaternion, Response, Service, Topic, Vector3
+from schemas import (
+    Diagnostics,
+    Keys,
+    Message,
+    Quaternion,
+    Response,
+    Service,
+    Topic,
+    Vector3,
+)
 from schemas.geometry import TransformStamped
 
 log = logging.getLogger(__name__)
@@ -128,6 +137,7 @@ class Node:
         self._inputs_declared: set[str] = set()
         self._tick_pending = threading.Event()
         self.malformed: dict[str, int] = {}
+        self._status_expr = self.keys.status(service).expr
         self._malformed_logged: dict[str, float] = {}
 
     # -- lifetime -----------------------------------------------------------
@@ -203,7 +213,25 @@ class Node:
         return publisher
 
     def publish(self, topic: Topic[M], message: M) -> None:
+        """Publish ``message``; this service's own ``status/<service>``
+        diagnostics also carry the node's drop counters (``counters()``)."""
+        if isinstance(message, Diagnostics) and topic.expr == self._status_expr:
+            message = msgspec.structs.replace(
+                message, values={**self.counters(), **message.values}
+            )
         self.publisher(topic).put(message)
+
+    def counters(self) -> dict[str, float]:
+        """What this node dropped since it started: ``dropped_inbox`` (input
+        queue full) with ``dropped_inbox <key>`` for each key that lost some,
+        and ``dropped_malformed`` (payloads that did not decode)."""
+        by_key = dict(self._inbox.dropped_by_key)
+        values = {"dropped_inbox": float(sum(by_key.values()))}
+        prefix = f"{self.keys.robot}/"
+        for key, count in sorted(by_key.items()):
+            values[f"dropped_inbox {key.removeprefix(prefix)}"] = float(count)
+        values["dropped_malformed"] = float(sum(self.malformed.values()))
+        return values
 
     def publish_transform(
         self,
