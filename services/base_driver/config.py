@@ -107,3 +107,5 @@ class BaseDriverConfig(_Config, frozen=True):
     # 2.5 of teleop's), so that with the ramp down at the acceleration limits
     # the robot is at rest within 0.5 s of losing its commander (issue 12).
     cmd_vel_timeout_s: Positive = 0.25
+    # How often status/base_driver (link level, the runtime's drop counters) goes out.
+    status_period_s: Positive = 1.0

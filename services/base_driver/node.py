@@ -4,9 +4,30 @@ from __future__ import annotations
 
 from mecanav.config import MecanavConfig
 from mecanav.runtime import Call, Node, Sample, Tick
-from schemas import ResetOdometryRequest, ResetOdometryResponse, TwistStamped
+from schemas import (
+    Diagnostics,
+    ResetOdometryRequest,
+    ResetOdometryResponse,
+    TwistStamped,
+)
 from services.base_driver.driver import BaseDriver, Outputs
 from services.base_driver.link import SerialLink
+
+LEVELS = {"connected": "ok", "handshaking": "warn", "silent": "error"}
+
+
+def publish_status(node: Node, link: str) -> None:
+    """status/base_driver: the link's level (base/state has the details) and,
+    like every service's status, the runtime's drop counters."""
+    node.publish(
+        node.keys.status("base_driver"),
+        Diagnostics(
+            stamp_ns=node.clock.now_ns(),
+            service="base_driver",
+            level=LEVELS.get(link, "error"),
+            message=f"link {link}",
+        ),
+    )
 
 
 def run(config: MecanavConfig, node: Node) -> None:
@@ -20,6 +41,7 @@ def run(config: MecanavConfig, node: Node) -> None:
     driver = BaseDriver(cfg, config.robot, outputs, node.clock.now_ns)
     with SerialLink(cfg.serial, driver.on_bytes) as link:
         driver.attach(link)
+        next_status_ns = 0
         events = node.inputs(
             keys.cmd_vel, keys.reset_odometry, tick_s=1.0 / cfg.link.command_rate_hz
         )
@@ -33,3 +55,6 @@ def run(config: MecanavConfig, node: Node) -> None:
                     event.reply(ResetOdometryResponse())
                 case Tick(now_ns=now_ns):
                     driver.tick(now_ns)
+                    if now_ns >= next_status_ns:
+                        next_status_ns = now_ns + int(cfg.status_period_s * 1e9)
+                        publish_status(node, driver.state)
