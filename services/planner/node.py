@@ -21,6 +21,7 @@ from mecanav.runtime.tf import to_transform
 from schemas import (
     CancelRequest,
     CancelResponse,
+    Diagnostics,
     LaserScan,
     NavigateToPoseRequest,
     NavigateToPoseResponse,
@@ -317,6 +318,18 @@ class Planner:
             self.keys.nav_status,
             wire.nav_status(
                 status, self.navigator.goal, self.goal_id, now_ns, self.cfg.global_frame
+            ),
+        )
+        # The service's health (and the runtime's drop counters) for operators.
+        self.node.publish(
+            self.keys.status("planner"),
+            Diagnostics(
+                stamp_ns=now_ns,
+                service="planner",
+                level="ok" if self.global_costmap is not None else "warn",
+                message=status.state.value
+                if self.global_costmap is not None
+                else "no map yet",
             ),
         )
 
