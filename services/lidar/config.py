@@ -38,6 +38,9 @@ class LidarConfig(
     detect_budget_bytes: Annotated[int, Meta(gt=0)] = 2048
     detect_timeout_s: Annotated[float, Meta(gt=0)] = 1.0
     silence_timeout_s: Annotated[float, Meta(gt=0)] = 2.0
+    # A head reporting less than this is not spinning (the Delta-2A turns at
+    # 4-10 rev/s, table 2.2): its frames make no scan and the status is an error.
+    min_speed_rev_s: Annotated[float, Meta(ge=0)] = 1.0
     status_period_s: Annotated[float, Meta(gt=0)] = 1.0
     read_timeout_s: Annotated[float, Meta(gt=0)] = 0.02
     read_bytes: Annotated[int, Meta(gt=0)] = 4096

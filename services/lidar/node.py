@@ -9,6 +9,7 @@ errors and lost revolutions go out on ``status/lidar`` once a second.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Iterator
 
@@ -122,6 +123,7 @@ def stream(
     decoder = lock.decoder
     scans.reset()
     last_frame_ns = next_status_ns = node.clock.now_ns()
+    head_speed = math.nan
     while not node.stopping:
         data = port.read(cfg.read_bytes)
         now_ns = node.clock.now_ns()
@@ -133,14 +135,19 @@ def stream(
                 f"no valid frame for {cfg.silence_timeout_s} s"
             )
         for block in model.to_blocks(frames):
+            head_speed = block.speed_rev_s
+            if head_speed < cfg.min_speed_rev_s:  # false for nan: not reported
+                continue  # a stalled head's beams all point one way
             for scan in scans.push(block):
                 node.publish(node.keys.scan, laser_scan(scan, cfg.frame_id))
         if now_ns >= next_status_ns:
             next_status_ns = now_ns + int(cfg.status_period_s * 1e9)
+            stalled = head_speed < cfg.min_speed_rev_s
             publish_status(
                 node,
-                "ok",
-                f"{cfg.model} at {lock.baud} baud",
+                "error" if stalled else "ok",
+                f"{cfg.model} at {lock.baud} baud"
+                + (f": not spinning ({head_speed:.1f} rev/s)" if stalled else ""),
                 figures(lock, scans, connects),
             )
 
