@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import math
+import subprocess
 import sys
 from pathlib import Path
 
@@ -103,6 +104,6 @@ def test_core_modules_do_not_import_zenoh_files_or_clocks():
             elif isinstance(node, ast.ImportFrom) and node.module:
                 names.add(node.module.split(".")[0])
         assert not names & banned, f"{path.name} imports {names & banned}"
-    import services.slam.core  # noqa: F401
-
-    assert "zenoh" not in sys.modules
+    # In a fresh interpreter: in the suite's, earlier tests have imported zenoh.
+    check = "import sys, services.slam.core; sys.exit('zenoh' in sys.modules)"
+    subprocess.run([sys.executable, "-c", check], check=True, cwd=REPO)
