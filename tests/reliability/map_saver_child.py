@@ -1,12 +1,17 @@
-"""A process that saves two maps in turn, forever, until it is killed.
+"""A process that forks savers on request: each saves two maps in turn,
+forever, until it is killed.
 
-``python -m tests.reliability.map_saver_child STEM`` writes ``ready`` on
-stdout once its imports are done, then alternates ``reliability_maps()``
-A and B at ``STEM`` with ``mecanav.mapfile.save_map``.
+``python -m tests.reliability.map_saver_child STEM`` imports once, then for
+each line on stdin forks a saver that alternates ``reliability_maps()`` A and
+B at ``STEM`` with ``mecanav.mapfile.save_map``, and prints the saver's pid.
+Forking from one warm process makes 50 kills cost milliseconds each, not an
+interpreter start.
 """
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
 
 import numpy as np
@@ -30,13 +35,21 @@ def reliability_maps() -> tuple[GridMap, GridMap]:
     return a, b
 
 
-def main(stem: str) -> None:
-    maps = reliability_maps()
-    print("ready", flush=True)
+def _save_forever(maps: tuple[GridMap, GridMap], stem: str) -> None:
     i = 0
     while True:
         save_map(maps[i % 2], stem)
         i += 1
+
+
+def main(stem: str) -> None:
+    maps = reliability_maps()
+    signal.signal(signal.SIGCHLD, signal.SIG_IGN)  # killed savers reap themselves
+    for _ in sys.stdin:
+        pid = os.fork()
+        if pid == 0:
+            _save_forever(maps, stem)
+        print(pid, flush=True)
 
 
 if __name__ == "__main__":

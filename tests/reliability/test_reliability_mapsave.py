@@ -1,9 +1,10 @@
 """A map save killed at any moment leaves the previous map or the new one.
 
-A child process saves two different maps in turn (``map_saver_child``); the
-test SIGKILLs it at random moments, 50 times, and after each kill loads what
-is on disk: it must be map A or map B exactly (cells, resolution, origin),
-never a torn file or a YAML paired with the other map's image.
+Child processes save two different maps in turn (``map_saver_child`` forks
+them); the test SIGKILLs one at a random moment, 50 times, and after each
+kill loads what is on disk: it must be map A or map B exactly (cells,
+resolution, origin), never a torn file or a YAML paired with the other
+map's image.
 """
 
 from __future__ import annotations
@@ -48,29 +49,42 @@ def test_a_save_killed_at_random_moments_never_leaves_a_broken_map(tmp_path):
     save_s = _seconds_per_save(stem)
     rng = np.random.default_rng(0)
     found = {0: 0, 1: 0}
-    for iteration in range(50):
-        child = subprocess.Popen(
-            [sys.executable, "-m", "tests.reliability.map_saver_child", str(stem)],
-            cwd=REPO,
-            env={**os.environ, "PYTHONPATH": str(REPO)},
-            stdout=subprocess.PIPE,
-        )
-        try:
-            assert child.stdout.readline() == b"ready\n"
+    forker = subprocess.Popen(
+        [sys.executable, "-m", "tests.reliability.map_saver_child", str(stem)],
+        cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        for iteration in range(50):
+            forker.stdin.write("go\n")
+            forker.stdin.flush()
+            saver = int(forker.stdout.readline())
             # Kill within the first few saves: anywhere inside one of them.
             time.sleep(float(rng.uniform(0.0, 4 * save_s)))
-        finally:
-            child.send_signal(signal.SIGKILL)
-            child.wait(timeout=10)
-            child.stdout.close()
-        on_disk = load_map(stem.with_name("lab.yaml"))
-        which = [i for i, m in enumerate(maps) if _same(on_disk, m)]
-        assert which, f"iteration {iteration}: the map on disk is neither A nor B"
-        found[which[0]] += 1
-        images = sorted(p.name for p in tmp_path.glob("*.pgm"))
-        assert len(images) <= 2, images
+            os.kill(saver, signal.SIGKILL)
+            _wait_gone(saver)
+            on_disk = load_map(stem.with_name("lab.yaml"))
+            which = [i for i, m in enumerate(maps) if _same(on_disk, m)]
+            assert which, f"iteration {iteration}: the map on disk is neither A nor B"
+            found[which[0]] += 1
+            images = sorted(p.name for p in tmp_path.glob("*.pgm"))
+            assert len(images) <= 2, images
+    finally:
+        forker.kill()
+        forker.wait(timeout=10)
     # The kills landed at different moments: both maps were seen on disk.
     assert found[0] > 0 and found[1] > 0, found
+
+
+def _wait_gone(pid: int, timeout_s: float = 10.0) -> None:
+    """Until the killed saver has left (its writes can no longer land)."""
+    deadline = time.monotonic() + timeout_s
+    while os.path.exists(f"/proc/{pid}"):
+        assert time.monotonic() < deadline, f"saver {pid} did not go"
+        time.sleep(0.001)
 
 
 def test_a_second_save_uses_the_other_image_name_and_removes_the_first(tmp_path):
