@@ -18,9 +18,16 @@ import pytest
 
 from mecanav.geometry import Transform
 from mecanav.mapfile import load_map, to_message
-from mecanav.runtime import Node
+from mecanav.runtime import Node, ServiceError
 from mecanav.stack import Stack
-from schemas import Twist, TwistStamped, Vector3
+from schemas import (
+    NavigateToPoseRequest,
+    Pose,
+    PoseStamped,
+    Twist,
+    TwistStamped,
+    Vector3,
+)
 from services.sim.worlds import HERE
 from tests.conftest import REPO
 
@@ -230,3 +237,17 @@ def child_alive(stack: Stack, name: str) -> bool:
     except LookupError:
         return False
     return True
+
+
+def navigate(node: Node, stack: Stack, goal: tuple[float, float, float]) -> str:
+    """Send ``goal`` (x, y, yaw) until the planner accepts it; its goal id."""
+    x, y, yaw = goal
+    request = NavigateToPoseRequest(goal=PoseStamped(pose=Pose.planar(x, y, yaw)))
+
+    def accepted():
+        try:
+            return node.call(node.keys.navigate, request, timeout_s=2.0)
+        except ServiceError:  # NoMap, or not serving yet: try again
+            return None
+
+    return wait_for("the planner accepts the goal", accepted, stack).goal_id

@@ -28,6 +28,7 @@ from tests.reliability.helpers import (
     MapToOdom,
     Topics,
     end,
+    navigate,
     pid_of,
     publish_lab_map,
     rss_kib,
@@ -35,7 +36,6 @@ from tests.reliability.helpers import (
     sleep_sim,
     wait_for,
 )
-from tests.reliability.test_reliability_planner_loss import _navigate
 
 pytestmark = [
     pytest.mark.slow,
@@ -133,7 +133,7 @@ def test_floods_on_scan_and_cmd_vel_do_not_starve_the_control_loops(tmp_path):
         try:
             wait_for("the planner up", lambda: "planner" in str(node.alive()), stack)
             pids = {name: pid_of(stack, name) for name in ("base_driver", "planner")}
-            goal_id = _navigate(node, stack, (6.0, 1.0, 0.0))
+            goal_id = navigate(node, stack, (6.0, 1.0, 0.0))
             wait_for("the planner drives", lambda: rec.count("cmd") > 10, stack)
             sleep_sim(node, 1.0)
             rss_before = {name: rss_kib(pid) for name, pid in pids.items()}

@@ -20,7 +20,6 @@ import pytest
 from mecanav import firmware_host
 from mecanav.config import load_config
 from mecanav.stack import Part, Stack
-from schemas import NavigateToPoseRequest, Pose, PoseStamped
 from services.sim.run_config import DRIVERS, run_config
 from tests.conftest import free_port
 from tests.reliability.helpers import (
@@ -29,6 +28,7 @@ from tests.reliability.helpers import (
     Topics,
     at_rest,
     end,
+    navigate,
     publish_lab_map,
     service,
     sleep_sim,
@@ -46,19 +46,6 @@ pytestmark = [
 ]
 
 GOAL = (3.5, 1.0, 0.0)
-
-
-def _navigate(node, stack, goal):
-    x, y, yaw = goal
-    request = NavigateToPoseRequest(goal=PoseStamped(pose=Pose.planar(x, y, yaw)))
-
-    def accepted():
-        try:
-            return node.call(node.keys.navigate, request, timeout_s=2.0)
-        except Exception:  # noqa: BLE001 - NoMap or not serving yet: try again
-            return None
-
-    return wait_for("the planner accepts the goal", accepted, stack).goal_id
 
 
 def test_killing_the_planner_stops_the_robot_and_a_new_one_resumes(tmp_path):
@@ -97,7 +84,7 @@ def test_killing_the_planner_stops_the_robot_and_a_new_one_resumes(tmp_path):
         planner = service(stack, "planner", tmp_path)
         replanner = None
         try:
-            _navigate(node, stack, GOAL)
+            navigate(node, stack, GOAL)
             wait_for(
                 "the robot drives",
                 lambda: (t := rec.latest("truth")) and speed(t) > 0.1,
@@ -140,7 +127,7 @@ def test_killing_the_planner_stops_the_robot_and_a_new_one_resumes(tmp_path):
             assert all(s.link == "connected" for _, s in rec.all("state")[-20:])
 
             replanner = service(stack, "planner", tmp_path, suffix="-2")
-            goal_id = _navigate(node, stack, GOAL)
+            goal_id = navigate(node, stack, GOAL)
             result = wait_for(
                 "the new planner reaches the goal",
                 lambda: next(
