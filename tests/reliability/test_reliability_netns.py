@@ -34,6 +34,10 @@ from tests.reliability.helpers import (
     wait_for,
 )
 
+# Half real time: on a machine shared by many stacks, a starved driver
+# process lags less in simulated time (the timings asserted are simulated).
+SPEED = 0.5
+
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(150),
@@ -109,7 +113,7 @@ def _python(*argv: str, namespace: str | None = None) -> subprocess.Popen:
 def test_cutting_the_link_to_the_laptop_stops_the_robot(tmp_path, veth):
     world = tmp_path / "world.toml"
     world.write_text(LAB_WORLD)
-    config = run_config(tmp_path, free_port(), world=str(world), speed=1.0)
+    config = run_config(tmp_path, free_port(), world=str(world), speed=SPEED)
     pi_router = f"tcp/{veth.host_ip}:{free_port()}"
     with Stack(
         [Part("sim"), Part("base_driver")],

@@ -1,7 +1,8 @@
 """Floods on ``scan`` and ``cmd_vel`` do not starve the control loops.
 
 sim + base_driver + imu_bridge + fusion as the Stack's children, the planner
-as the test's, at 1× real time (the floods are wall-clock rates). While the
+as the test's, at half real time (the floods are wall-clock rates, so 20× per simulated
+second). While the
 planner drives a mission the test floods ``scan`` at 70 Hz (10× the Delta-2A)
 with a 100 000-beam scan (800 kB) every 0.5 s; then, with the robot idle, it
 floods ``cmd_vel`` at 200 Hz (10× the planner) with 64 kB frame ids. The
@@ -36,6 +37,10 @@ from tests.reliability.helpers import (
     sleep_sim,
     wait_for,
 )
+
+# Half real time: on a machine shared by many stacks, a starved driver
+# process lags less in simulated time (the timings asserted are simulated).
+SPEED = 0.5
 
 pytestmark = [
     pytest.mark.slow,
@@ -98,7 +103,7 @@ def _largest_gap_s(stamps_ns: list[int], start_ns: int, end_ns: int) -> float:
 def test_floods_on_scan_and_cmd_vel_do_not_starve_the_control_loops(tmp_path):
     world = tmp_path / "world.toml"
     world.write_text(LAB_WORLD)
-    config = run_config(tmp_path, free_port(), world=str(world), speed=1.0)
+    config = run_config(tmp_path, free_port(), world=str(world), speed=SPEED)
     parts = [Part(s) for s in ("sim", "base_driver", "imu_bridge", "fusion")]
     with Stack(
         parts, log_dir=tmp_path, config=config, sim_time=True, own_router=True

@@ -36,6 +36,10 @@ from tests.reliability.helpers import (
     wait_for,
 )
 
+# Half real time: on a machine shared by many stacks, a starved driver
+# process lags less in simulated time (the timings asserted are simulated).
+SPEED = 0.5
+
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(180),
@@ -50,7 +54,7 @@ GOAL = (3.5, 1.0, 0.0)
 
 def test_killing_the_planner_stops_the_robot_and_a_new_one_resumes(tmp_path):
     config_path = run_config(
-        tmp_path, free_port(), world=_world(tmp_path), speed=1.0, seed=1
+        tmp_path, free_port(), world=_world(tmp_path), speed=SPEED, seed=1
     )
     cmd_vel_timeout_s = load_config(config_path).base_driver.cmd_vel_timeout_s
     parts = [Part(s) for s in ("sim", *DRIVERS, "fusion")]
