@@ -1,14 +1,13 @@
 """Floods on ``scan`` and ``cmd_vel`` do not starve the control loops.
 
 sim + base_driver + imu_bridge + fusion as the Stack's children, the planner
-as the test's, at half real time (the floods are wall-clock rates, so 20× per simulated
-second). While the
-planner drives a mission the test floods ``scan`` at 70 Hz (10× the Delta-2A)
-with a 100 000-beam scan (800 kB) every 0.5 s; then, with the robot idle, it
-floods ``cmd_vel`` at 200 Hz (10× the planner) with 64 kB frame ids. The
-planner must keep its 20 Hz cycle and base_driver its odometry rate, the
-resident memory of both must stay bounded, and the runtime's inbox drops must
-be counted where the operator can see them.
+as the test's, at half real time. While the planner drives a mission the
+test floods ``scan`` at 70 Hz of wall time (10× the Delta-2A; 20× per
+simulated second) with a 100 000-beam scan (800 kB) every 0.5 s; then, with
+the robot idle, it floods ``cmd_vel`` at 200 Hz (10× the planner) with
+64 kB frame ids. The planner must keep its 20 Hz cycle and base_driver its
+odometry rate, the resident memory of both must stay bounded, and the
+runtime's inbox drops must be counted where the operator can see them.
 """
 
 from __future__ import annotations
