@@ -125,6 +125,7 @@ class Keys:
         self.clock = Topic(f"{r}/clock", Clock)
         self.sim_truth = Topic(f"{r}/sim/truth", Odometry)
         self.sim_collisions = Topic(f"{r}/sim/collisions", Collision)
+        self.sim_teleport = Topic(f"{r}/sim/teleport", PoseStamped)
         # Queryables.
         self.reset_odometry = Service(
             f"{r}/base/reset_odometry", ResetOdometryRequest, ResetOdometryResponse

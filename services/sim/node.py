@@ -6,12 +6,14 @@ pseudo-terminal (``[sim.wire] firmware_link``) for ``base_driver``.
 Delta-2A bytes go to another (``lidar_link``), phone samples to UDP as
 HyperIMU lines (or to Sensor Server WebSocket clients), and the node
 publishes ``sim/truth``, ``sim/collisions`` and the simulated ``clock``
-that nodes started with ``--sim-time`` follow.
+that nodes started with ``--sim-time`` follow. A pose on ``sim/teleport``
+(map frame) puts the robot there between two steps: a kidnap for AMCL.
 """
 
 from __future__ import annotations
 
 import logging
+import queue
 import time
 
 import numpy as np
@@ -19,7 +21,7 @@ import numpy as np
 from mecanav.config import MecanavConfig
 from mecanav.firmware_host import LibraryNotBuilt
 from mecanav.runtime import Node
-from schemas import Clock, Collision, Odometry, Pose2D
+from schemas import Clock, Collision, Odometry, Pose2D, PoseStamped
 from schemas.geometry import (
     Pose,
     PoseWithCovariance,
@@ -29,7 +31,15 @@ from schemas.geometry import (
 )
 
 from .config import SimConfig
-from .core import CollisionEvent, ImuSample, Simulation, StepOutput, hyperimu_line
+from .core import (
+    CollisionEvent,
+    CommandError,
+    ImuSample,
+    Pose2,
+    Simulation,
+    StepOutput,
+    hyperimu_line,
+)
 from .firmware import FirmwareLoop
 from .wire import Pacer, SensorServerPhone, SerialPty, UdpSender
 from .worlds import load_world
@@ -91,6 +101,21 @@ def _send_phone(
     )
 
 
+def _teleport(sim: Simulation, requests: queue.SimpleQueue[PoseStamped]) -> None:
+    """Apply the teleport requests that came since the last step."""
+    while not requests.empty():
+        msg = requests.get_nowait()
+        if msg.frame_id not in ("", "map"):
+            log.warning("teleport refused: expected frame 'map', got %r", msg.frame_id)
+            continue
+        p = msg.pose.to_2d()
+        try:
+            sim.teleport(Pose2(x=p.x, y=p.y, yaw=p.yaw))
+            log.info("teleported to (%.2f, %.2f, %.2f)", p.x, p.y, p.yaw)
+        except CommandError as err:
+            log.warning("teleport refused: %s", err)
+
+
 def run(config: MecanavConfig, node: Node) -> None:
     cfg = config.sim
     wire = cfg.wire
@@ -100,6 +125,8 @@ def run(config: MecanavConfig, node: Node) -> None:
     truth_every = max(1, round(1.0 / (wire.truth_rate_hz * sim.dt_s)))
     clock_every = max(1, round(1.0 / (wire.clock_rate_hz * sim.dt_s)))
     pwm = np.zeros(4)
+    teleports: queue.SimpleQueue[PoseStamped] = queue.SimpleQueue()
+    node.subscribe(keys.sim_teleport, teleports.put)
     unix_start_ms = time.time_ns() // 1_000_000
     try:
         firmware = FirmwareLoop(wire.firmware_link)
@@ -125,6 +152,7 @@ def run(config: MecanavConfig, node: Node) -> None:
         pacer = Pacer(cfg.speed, wire.lag_warning_s)
         step = 0
         while not node.stopping:
+            _teleport(sim, teleports)
             out = sim.step(pwm)
             step += 1
             dmp = None if out.mpu is None else sim.mpu.dmp_packet(out.mpu)

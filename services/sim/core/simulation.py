@@ -19,7 +19,7 @@ import numpy as np
 from mecanav.robot import RobotDescription
 
 from ..config import SimConfig
-from .errors import WorldError
+from .errors import CommandError, WorldError
 from .geometry import Pose2, Twist2, integrate
 from .imu import ImuSample, Motion, Mpu6050, Phone
 from .lidar import Delta2A, LidarFrame
@@ -129,6 +129,34 @@ class Simulation:
     @property
     def t_s(self) -> float:
         return self.t_ns * 1e-9
+
+    def teleport(self, pose: Pose2) -> None:
+        """Put the robot down at ``pose`` at once (a kidnap), keeping its wheels.
+
+        Encoders, odometry and the gyros see nothing; the DMP's and phone's
+        absolute yaw follow the new heading, as when the robot is carried.
+        The lidar's pose history restarts at ``pose``, so no beam is cast
+        from a point between the two places.
+
+        Raises
+        ------
+        CommandError : ``pose`` is not finite or the footprint there touches
+            something (the robot is not moved).
+        """
+        if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
+            raise CommandError(f"teleport: expected a finite pose, got {pose}")
+        fp = self.robot.footprint
+        contact = self.world.footprint_contact(
+            pose, fp.length_m, fp.width_m, self.t_s, self._samples
+        )
+        if contact is not None:
+            raise CommandError(
+                f"teleport to ({pose.x:.2f}, {pose.y:.2f}): expected free space, "
+                f"the footprint touches {contact.kind} {contact.index}"
+            )
+        self.pose = pose
+        self._history.clear()
+        self._history.append((self.t_ns, pose.x, pose.y, pose.yaw))
 
     def step(self, pwm: np.ndarray) -> StepOutput:
         """Advance one ``dt_s`` with the four wheel PWMs (−255..255) held."""
