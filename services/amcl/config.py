@@ -160,6 +160,12 @@ class InitialPose(_Config):
 class AmclConfig(_Config):
     """The ``[amcl]`` section of the robot's TOML file.
 
+    The map comes from ``map_path`` when set (a ROS map_server YAML naming a
+    PGM or PNG, as our SLAM or ``map_saver`` writes it; the YAML's negate,
+    thresholds and mode apply) and is then republished on the latched ``map``
+    key unless ``publish_map`` is off; without ``map_path`` it comes from the
+    ``map`` key. A map file that cannot be read stops the node at start.
+
     The filter starts by global localization unless ``use_initial_pose``:
     the seed had to give amcl its pose by hand; here that is optional.
     ``published_particles`` caps the particles sent on ``amcl/particles``
@@ -168,6 +174,8 @@ class AmclConfig(_Config):
     map→odom transform, as amcl does.
     """
 
+    map_path: str = ""
+    publish_map: bool = True
     base_frame_id: str = "base_link"
     odom_frame_id: str = "odom"
     global_frame_id: str = "map"

@@ -7,6 +7,11 @@ when odometry and scans arrive at different rates; the map→odom transform is
 post-dated by ``transform_tolerance_s`` and republished with every scan, as
 amcl does. ``initialpose`` and ``amcl/set_pose`` restart around a pose,
 ``amcl/global_localization`` restarts the search over the whole map.
+
+The map is the latched ``map`` key's, or, with ``[amcl] map_path``, a
+map_server file read once at start (and republished on ``map`` for the
+planner and the console unless ``publish_map`` is off); a file that cannot
+be read or used stops the node with exit code 2 and the file and field.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import numpy as np
 
 from mecanav.config import MecanavConfig
 from mecanav.geometry import Transform
+from mecanav.mapfile import MapFileError, load_map, to_message
 from mecanav.robot import Mount
 from mecanav.runtime import Call, Node, Sample, TransformBuffer, TransformError
 from schemas import (
@@ -126,6 +132,41 @@ class Localizer:
         return len(self.amcl.particles().poses)
 
 
+def map_from_file(cfg: AmclConfig, stamp_ns: int) -> OccupancyGrid:
+    """The map at ``cfg.map_path`` as an ``OccupancyGrid`` in the map frame.
+
+    Raises
+    ------
+    MapFileError : the YAML or its image cannot be read (names file and field).
+    """
+    return to_message(
+        load_map(cfg.map_path), stamp_ns=stamp_ns, frame_id=cfg.global_frame_id
+    )
+
+
+def start_on_file(loc: Localizer, node: Node) -> None:
+    """Load ``map_path``, start the filter on it, republish it; exit 2 if unusable."""
+    cfg = loc.cfg
+    try:
+        grid = map_from_file(cfg, node.clock.now_ns())
+        loc.set_map(grid)
+    except MapFileError as err:
+        log.error("amcl map file unusable: %s", err)
+        raise SystemExit(2) from err
+    except MapError as err:
+        log.error("amcl map file unusable: %s: %s", cfg.map_path, err)
+        raise SystemExit(2) from err
+    log.info(
+        "map %s: %d × %d at %.3f m",
+        cfg.map_path,
+        grid.width,
+        grid.height,
+        grid.resolution_m,
+    )
+    if cfg.publish_map:
+        node.publish(node.keys.map, grid)
+
+
 def run(config: MecanavConfig, node: Node) -> None:
     """Localize until the node stops."""
     cfg: AmclConfig = config.amcl
@@ -133,10 +174,13 @@ def run(config: MecanavConfig, node: Node) -> None:
     tf = node.transforms(tolerance_s=0.1)
     loc = Localizer(cfg, config.robot.laser)
     last_tf_error = ""
-    events = node.inputs(
-        keys.map, keys.scan, keys.initialpose, keys.set_pose, keys.global_localization
-    )
-    log.info("amcl waiting for the map")
+    requests = (keys.initialpose, keys.set_pose, keys.global_localization)
+    if cfg.map_path:
+        start_on_file(loc, node)
+        events = node.inputs(keys.scan, *requests)
+    else:
+        events = node.inputs(keys.map, keys.scan, *requests)
+        log.info("amcl waiting for the map")
     for event in events:
         match event:
             case Sample(message=OccupancyGrid() as grid):
