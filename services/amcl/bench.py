@@ -1,8 +1,12 @@
-"""``mecanav bench amcl``: update time; tracking, global, kidnap on a synthetic lab.
+"""``mecanav bench amcl``: update time; tracking, global, kidnap in the simulator.
 
-The localization figures come from :mod:`services.amcl.scenario` (a synthetic
-8 × 6 m lab, ray-cast scans, noisy odometry) until the bench is switched to
-the simulator and fusion; the metric names are already the contract's.
+The contract's localization metrics (BENCHMARKS.md) come from the real
+stack in the simulator (:mod:`services.amcl.simbench`: sim with the firmware,
+base_driver, lidar, imu_bridge, fusion and amcl as processes, the lab
+world's map file). The same figures on the synthetic lab of
+:mod:`services.amcl.scenario` (ray-cast scans, noisy odometry, no
+processes; 20 global seeds and the corridor) follow as ``synthetic_*``.
+``update_ms_median`` times the filter alone, 2000 particles × 60 beams.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import numpy as np
 from mecanav.benchmark import Metric, Progress
 from mecanav.robot import RobotDescription
 from services.amcl import scenario as sc
+from services.amcl import simbench
 from services.amcl.config import AmclConfig, InitialPose
 from services.amcl.core import Amcl, GridMap, Pose2, build_grid
 
@@ -166,46 +171,97 @@ def kidnap_runs(
     return np.array(travel)
 
 
-def run(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
+def synthetic(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
+    """The synthetic-lab figures (no processes), named ``synthetic_*``."""
     cfg = AmclConfig()
     grid, mount = _setup(cfg)
-    progress("amcl: timing updates (2000 particles x 60 beams)")
-    ms = update_ms(cfg, grid, mount, plan)
-    progress("amcl: tracking tour")
+    progress("amcl synthetic: tracking tour")
     err = tracking(cfg, grid, mount, plan)
-    progress("amcl: global localization")
+    progress("amcl synthetic: global localization")
     glob = global_runs(cfg, grid, mount, plan, progress)
-    progress("amcl: kidnap")
+    progress("amcl synthetic: kidnap")
     kid = kidnap_runs(cfg, grid, mount, plan, progress)
-    progress("amcl: global localization in the corridor")
+    progress("amcl synthetic: global localization in the corridor")
     corridor = _grid(cfg, sc.corridor_map())
     glob_c = global_runs(cfg, corridor, mount, plan, progress, sc.CORRIDOR_LOOP)
     success = np.isfinite(glob) & (glob <= plan.global_budget_m)
     success_c = np.isfinite(glob_c) & (glob_c <= plan.global_budget_m)
     return {
-        "update_ms_median": Metric(value=ms, unit="ms", target=5.0, better="lower"),
-        "tracking_error_mean_m": Metric(
+        "synthetic_tracking_error_mean_m": Metric(
             value=float(err.xy_m.mean()), unit="m", target=0.05, better="lower"
         ),
-        "tracking_error_mean_deg": Metric(
+        "synthetic_tracking_error_mean_deg": Metric(
             value=float(np.degrees(err.yaw_rad.mean())),
             unit="deg",
             target=2.0,
             better="lower",
         ),
-        "tracking_error_max_m": Metric(
+        "synthetic_tracking_error_max_m": Metric(
             value=float(err.xy_m.max()), unit="m", target=0.20, better="lower"
+        ),
+        "synthetic_global_success_rate": Metric(
+            value=float(success.mean()), unit="", target=0.9, better="higher"
+        ),
+        "synthetic_global_converge_m_median": Metric(
+            value=float(np.median(glob)), unit="m", better="lower"
+        ),
+        "synthetic_corridor_global_success_rate": Metric(
+            value=float(success_c.mean()), unit="", target=0.9, better="higher"
+        ),
+        "synthetic_kidnap_recovery_m": Metric(
+            value=float(np.median(kid)), unit="m", target=15.0, better="lower"
+        ),
+    }
+
+
+def in_simulator(
+    progress: Progress, plan: simbench.SimPlan | None = None
+) -> dict[str, Metric]:
+    """The contract's localization figures, from the real stack in the simulator."""
+    plan = plan or simbench.SimPlan()
+    fig = simbench.measure(progress, plan)
+    success = np.isfinite(fig.global_m) & (fig.global_m <= plan.global_budget_m)
+    finite = fig.global_m[np.isfinite(fig.global_m)]
+    return {
+        "tracking_error_mean_m": Metric(
+            value=float(fig.xy_m.mean()), unit="m", target=0.05, better="lower"
+        ),
+        "tracking_error_mean_deg": Metric(
+            value=float(np.degrees(fig.yaw_rad.mean())),
+            unit="deg",
+            target=2.0,
+            better="lower",
+        ),
+        "tracking_error_max_m": Metric(
+            value=float(fig.xy_m.max()), unit="m", target=0.20, better="lower"
         ),
         "global_success_rate": Metric(
             value=float(success.mean()), unit="", target=0.9, better="higher"
         ),
-        "global_converge_m_median": Metric(
-            value=float(np.median(glob)), unit="m", better="lower"
+        "global_trials": Metric(value=float(fig.global_m.size), unit=""),
+        "global_confidently_wrong": Metric(
+            value=float(fig.global_wrong.sum()), unit="", target=0, better="lower"
         ),
-        "corridor_global_success_rate": Metric(
-            value=float(success_c.mean()), unit="", target=0.9, better="higher"
+        "global_converge_m_median": Metric(
+            value=float(np.median(finite)) if finite.size else math.inf,
+            unit="m",
+            better="lower",
         ),
         "kidnap_recovery_m": Metric(
-            value=float(np.median(kid)), unit="m", target=15.0, better="lower"
+            value=float(np.median(fig.kidnap_m)), unit="m", target=15.0, better="lower"
         ),
+        "sim_bench_wall_s": Metric(value=fig.wall_s, unit="s"),
     }
+
+
+def run(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
+    cfg = AmclConfig()
+    grid, mount = _setup(cfg)
+    progress("amcl: timing updates (2000 particles x 60 beams)")
+    ms = update_ms(cfg, grid, mount, plan)
+    metrics = {
+        "update_ms_median": Metric(value=ms, unit="ms", target=5.0, better="lower")
+    }
+    metrics.update(in_simulator(progress))
+    metrics.update(synthetic(progress, plan))
+    return metrics

@@ -1,0 +1,163 @@
+"""The simulator half of ``mecanav bench amcl``: tracking, global, kidnap on the lab.
+
+One stack (:class:`services.amcl.simrun.SimRun`, lab world, its true map
+file) serves every trial in turn, so the figures cost one start-up:
+
+- tracking: ``initialpose`` 0.15 m / 0.1 m / 0.08 rad off the truth, then
+  a ``tour_s`` tour round the table; errors of every ``amcl/pose`` after
+  the first converged one;
+- global localization: ``global_trials`` times, wherever the tour has got
+  to, ``amcl/global_localization`` and drive on until the first converged
+  pose (success if within ``global_budget_m`` of travel and no converged
+  pose of the trial is more than ``wrong_m`` off; the trial watches
+  ``watch_m`` more after converging);
+- kidnap: ``kidnap_trials`` times, ``sim/teleport`` to the far side of the
+  loop (facing on), then travel until a converged pose within ``wrong_m``.
+
+Poses are judged against ``sim/truth`` at their stamps; a scan's stamp
+lags its measurement by up to ~70 ms (the sim integration test), worth
+~2 cm at the tour's speed, which the figures include.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from mecanav.benchmark import Progress
+from services.amcl.simrun import LAB_LOOP, Drive, SimRun
+
+
+@dataclass(frozen=True)
+class SimPlan:
+    """What the simulator bench drives and how it judges (the issue's thresholds)."""
+
+    speed: float = 2.0
+    tour_s: float = 180.0
+    global_trials: int = 20
+    global_budget_m: float = 10.0
+    watch_m: float = 1.0
+    wrong_m: float = 0.5
+    kidnap_trials: int = 3
+    kidnap_budget_m: float = 30.0
+    settle_s: float = 0.5
+    drive: Drive = Drive()
+
+
+@dataclass(frozen=True, eq=False)
+class SimFigures:
+    """Tracking errors after convergence, per-trial travel (inf: failed)."""
+
+    xy_m: np.ndarray
+    yaw_rad: np.ndarray
+    global_m: np.ndarray
+    global_wrong: np.ndarray
+    kidnap_m: np.ndarray
+    wall_s: float
+
+
+def tracking(
+    run: SimRun, plan: SimPlan, target: int
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """The tour from a rough initial pose; errors from the first convergence on."""
+    t = run.track.latest_truth()
+    assert t is not None
+    run.initial_pose(t[1] + 0.15, t[2] - 0.1, t[3] + 0.08, 0.25, 0.15)
+    run.settle(plan.settle_s)
+    since = run.now_ns()
+    target = run.drive(
+        LAB_LOOP, target, plan.drive.speed_m_s * plan.tour_s, drive=plan.drive
+    )
+    run.catch_up(run.now_ns())
+    j = run.track.judged(since)
+    ok = np.flatnonzero(j.converged)
+    first = int(ok[0]) if ok.size else len(j.xy_m)
+    return j.xy_m[first:], j.yaw_rad[first:], target
+
+
+def global_trial(run: SimRun, plan: SimPlan, target: int) -> tuple[float, bool, int]:
+    """Travel until a correct convergence (inf if none), whether ever wrong."""
+    run.catch_up(run.now_ns())
+    start_m = run.track.travel_now()
+    since = run.now_ns()
+    run.global_localization()
+    since += 300_000_000  # scans that began before the restart
+
+    def converged() -> bool:
+        return bool(run.track.judged(since).converged.any())
+
+    target = run.drive(
+        LAB_LOOP, target, plan.global_budget_m, until=converged, drive=plan.drive
+    )
+    if converged():
+        target = run.drive(LAB_LOOP, target, plan.watch_m, drive=plan.drive)
+    run.catch_up(run.now_ns())
+    j = run.track.judged(since)
+    flagged = j.converged
+    wrong = bool((flagged & (j.xy_m > plan.wrong_m)).any())
+    ok = np.flatnonzero(flagged & (j.xy_m <= plan.wrong_m))
+    travel = float(j.travel_m[ok[0]] - start_m) if ok.size else math.inf
+    if wrong or travel > plan.global_budget_m:
+        travel = math.inf
+    return travel, wrong, target
+
+
+def kidnap_trial(run: SimRun, plan: SimPlan, target: int) -> tuple[float, int]:
+    """Teleport to the loop's far side; travel until converged near the truth."""
+    run.catch_up(run.now_ns())
+    n = len(LAB_LOOP)
+    far = (target + n // 2) % n
+    after = (far + 1) % n
+    (x, y), (nx, ny) = LAB_LOOP[far], LAB_LOOP[after]
+    run.teleport(x, y, math.atan2(ny - y, nx - x))
+    start_m = run.track.travel_now()
+    since = run.now_ns() + 300_000_000
+
+    def recovered() -> bool:
+        j = run.track.judged(since)
+        return bool((j.converged & (j.xy_m <= plan.wrong_m)).any())
+
+    target = run.drive(
+        LAB_LOOP, after, plan.kidnap_budget_m, until=recovered, drive=plan.drive
+    )
+    run.catch_up(run.now_ns())
+    j = run.track.judged(since)
+    ok = np.flatnonzero(j.converged & (j.xy_m <= plan.wrong_m))
+    return (float(j.travel_m[ok[0]] - start_m) if ok.size else math.inf), target
+
+
+def measure(progress: Progress, plan: SimPlan = SimPlan()) -> SimFigures:
+    """Run every trial on one stack."""
+    t0 = time.monotonic()
+    with SimRun(world="lab", speed=plan.speed) as run:
+        progress(f"amcl sim: stack up on the lab at {plan.speed:g}x; tracking tour")
+        xy, yaw, target = tracking(run, plan, 0)
+        progress(
+            f"amcl sim: tracking mean {xy.mean():.3f} m, max {xy.max():.3f} m "
+            f"over {xy.size} poses"
+        )
+        glob, wrong = [], []
+        for i in range(plan.global_trials):
+            travel, w, target = global_trial(run, plan, target)
+            glob.append(travel)
+            wrong.append(w)
+            progress(
+                f"amcl sim global {i}: converged after {travel:.1f} m"
+                + (" (confidently wrong)" if w else "")
+            )
+        kid = []
+        for i in range(plan.kidnap_trials):
+            travel, target = kidnap_trial(run, plan, target)
+            kid.append(travel)
+            progress(f"amcl sim kidnap {i}: recovered after {travel:.1f} m")
+    return SimFigures(
+        xy_m=xy,
+        yaw_rad=yaw,
+        global_m=np.array(glob),
+        global_wrong=np.array(wrong),
+        kidnap_m=np.array(kid),
+        wall_s=time.monotonic() - t0,
+    )
