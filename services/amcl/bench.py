@@ -251,6 +251,10 @@ def in_simulator(
             value=float(np.median(fig.kidnap_m)), unit="m", target=15.0, better="lower"
         ),
         "sim_bench_wall_s": Metric(value=fig.wall_s, unit="s"),
+        "sim_lag_warnings": Metric(value=float(fig.hiccups["sim"]), unit=""),
+        "base_driver_reconnects": Metric(
+            value=float(fig.hiccups["base_driver"]), unit=""
+        ),
     }
 
 

@@ -57,6 +57,7 @@ class SimFigures:
     global_wrong: np.ndarray
     kidnap_m: np.ndarray
     wall_s: float
+    hiccups: dict[str, int]
 
 
 def tracking(
@@ -153,6 +154,12 @@ def measure(progress: Progress, plan: SimPlan = SimPlan()) -> SimFigures:
             travel, target = kidnap_trial(run, plan, target)
             kid.append(travel)
             progress(f"amcl sim kidnap {i}: recovered after {travel:.1f} m")
+        hiccups = run.hiccups()
+        progress(
+            "amcl sim: stack hiccups (sim behind its speed, base_driver "
+            "reconnects, scans without odometry): "
+            + ", ".join(f"{k} {v}" for k, v in hiccups.items())
+        )
     return SimFigures(
         xy_m=xy,
         yaw_rad=yaw,
@@ -160,4 +167,5 @@ def measure(progress: Progress, plan: SimPlan = SimPlan()) -> SimFigures:
         global_wrong=np.array(wrong),
         kidnap_m=np.array(kid),
         wall_s=time.monotonic() - t0,
+        hiccups=hiccups,
     )

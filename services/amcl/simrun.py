@@ -228,6 +228,20 @@ class SimRun:
                 )
             time.sleep(0.05)
 
+    def hiccups(self) -> dict[str, int]:
+        """How often the stack itself stumbled (an overloaded machine): the sim
+        behind its speed, base_driver reconnecting, AMCL without odometry."""
+        found = {}
+        for service, needle in (
+            ("sim", "cannot keep up"),
+            ("base_driver", "will reconnect"),
+            ("amcl", "no odometry at its stamp"),
+        ):
+            path = self.run_dir / f"{service}.log"
+            text = path.read_text(errors="replace") if path.exists() else ""
+            found[service] = text.count(needle)
+        return found
+
     # -- commands -----------------------------------------------------------
 
     def initial_pose(self, x: float, y: float, yaw: float, std_m: float, std_rad):

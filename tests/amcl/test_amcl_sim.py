@@ -1,0 +1,84 @@
+"""AMCL on the real stack in the simulator: finds the robot alone, then tracks it.
+
+sim (firmware in the loop) + base_driver + lidar + imu_bridge + fusion + amcl
+as processes at 2× real time on the lab world, AMCL on the world's own map
+file (``[amcl] map_path``; the chair, the box and the walking person are not
+in it). One run: AMCL starts with no pose (global localization) while the
+robot drives round the table, then gets a rough ``initialpose`` and drives
+on. Poses are judged against ``sim/truth`` at their stamps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mecanav import firmware_host
+from services.amcl.simrun import LAB_LOOP, SimRun
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.timeout(180),
+    pytest.mark.skipif(
+        not firmware_host.library_path().exists(),
+        reason="firmware host library not built (make -C firmware lib)",
+    ),
+]
+
+GLOBAL_BUDGET_M = 8.0
+WATCH_M = 1.0
+TRACK_M = 4.0
+# Where rviz's "2D Pose Estimate" might put it: 0.3 m and 8.6° off.
+OFFSET = (0.25, -0.17, 0.15)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    with SimRun(world="lab", speed=2.0, run_dir=tmp_path_factory.mktemp("amcl")) as sim:
+        start_m = sim.track.travel_now()
+        since = sim.now_ns()
+
+        def converged() -> bool:
+            return bool(sim.track.judged(since).converged.any())
+
+        target = sim.drive(LAB_LOOP, 0, GLOBAL_BUDGET_M, until=converged)
+        target = sim.drive(LAB_LOOP, target, WATCH_M)
+        sim.catch_up(sim.now_ns())
+        found = sim.track.judged(since)
+
+        t = sim.track.latest_truth()
+        dx, dy, dyaw = OFFSET
+        sim.initial_pose(t[1] + dx, t[2] + dy, t[3] + dyaw, 0.3, 0.2)
+        sim.settle(0.5)
+        since = sim.now_ns()
+        sim.drive(LAB_LOOP, target, TRACK_M)
+        sim.catch_up(sim.now_ns())
+        tracked = sim.track.judged(since)
+        logs = sim.stack.logs()
+    return {"found": found, "start_m": start_m, "tracked": tracked, "logs": logs}
+
+
+def test_amcl_finds_the_robot_without_an_initial_pose_and_is_never_wrong(run):
+    found = run["found"]
+    flagged = np.flatnonzero(found.converged)
+    assert flagged.size, f"no convergence within {GLOBAL_BUDGET_M} m\n{run['logs']}"
+    travel = found.travel_m[flagged[0]] - run["start_m"]
+    assert travel <= GLOBAL_BUDGET_M
+    # Never confidently wrong: every converged pose is within 0.5 m.
+    assert found.xy_m[flagged].max() < 0.5, found.xy_m[flagged]
+    # And once converged it tracks: the last metre within 0.10 m.
+    assert found.xy_m[flagged[-1]] < 0.10
+
+
+def test_amcl_tracks_the_truth_within_10cm_after_a_rough_initial_pose(run):
+    tracked = run["tracked"]
+    assert tracked.travel_m[-1] - tracked.travel_m[0] > TRACK_M - 0.5
+    flagged = np.flatnonzero(tracked.converged)
+    assert flagged.size, run["logs"]
+    # Converged within the first metre of the drive ...
+    assert tracked.travel_m[flagged[0]] - tracked.travel_m[0] < 1.0
+    # ... and from then on every pose within 0.10 m and 5° of the truth.
+    after = slice(flagged[0], None)
+    assert tracked.xy_m[after].max() < 0.10, tracked.xy_m[after]
+    assert np.degrees(tracked.yaw_rad[after].max()) < 5.0
+    assert tracked.converged[-1]
