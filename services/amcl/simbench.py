@@ -22,8 +22,10 @@ lags its measurement by up to ~70 ms (the sim integration test), worth
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -133,8 +135,12 @@ def kidnap_trial(run: SimRun, plan: SimPlan, target: int) -> tuple[float, int]:
 def measure(progress: Progress, plan: SimPlan = SimPlan()) -> SimFigures:
     """Run every trial on one stack."""
     t0 = time.monotonic()
-    with SimRun(world="lab", speed=plan.speed) as run:
-        progress(f"amcl sim: stack up on the lab at {plan.speed:g}x; tracking tour")
+    run_dir = Path(tempfile.mkdtemp(prefix="mecanav-amcl-bench-"))
+    with SimRun(world="lab", speed=plan.speed, run_dir=run_dir) as run:
+        progress(
+            f"amcl sim: stack up on the lab at {plan.speed:g}x (logs in {run_dir}); "
+            "tracking tour"
+        )
         xy, yaw, target = tracking(run, plan, 0)
         progress(
             f"amcl sim: tracking mean {xy.mean():.3f} m, max {xy.max():.3f} m "
