@@ -166,6 +166,10 @@ class AmclConfig(_Config):
     key unless ``publish_map`` is off; without ``map_path`` it comes from the
     ``map`` key. A map file that cannot be read stops the node at start.
 
+    ``scan_wait_s`` (ours; amcl's tf message filter): how long a scan newer
+    than the odometry waits for it before it is dropped, retried every
+    ``scan_retry_s``.
+
     The filter starts by global localization unless ``use_initial_pose``:
     the seed had to give amcl its pose by hand; here that is optional.
     ``published_particles`` caps the particles sent on ``amcl/particles``
@@ -176,6 +180,8 @@ class AmclConfig(_Config):
 
     map_path: str = ""
     publish_map: bool = True
+    scan_wait_s: NonNegative = 1.0
+    scan_retry_s: Positive = 0.05
     base_frame_id: str = "base_link"
     odom_frame_id: str = "odom"
     global_frame_id: str = "map"

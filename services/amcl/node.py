@@ -3,7 +3,8 @@
 Publishes ``amcl/pose``, ``amcl/particles`` (downsampled), tf map→odom and
 ``status/amcl`` (convergence flag, particle counts). Odometry is read from tf
 ``odom``→``base_link`` at each scan's stamp, so the correction does not jump
-when odometry and scans arrive at different rates; the map→odom transform is
+when odometry and scans arrive at different rates (a scan newer than the
+odometry waits for it, up to ``scan_wait_s``); the map→odom transform is
 post-dated by ``transform_tolerance_s`` and republished with every scan, as
 amcl does. ``initialpose`` and ``amcl/set_pose`` restart around a pose,
 ``amcl/global_localization`` restarts the search over the whole map.
@@ -17,6 +18,8 @@ be read or used stops the node with exit code 2 and the file and field.
 from __future__ import annotations
 
 import logging
+from collections import deque
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -24,7 +27,14 @@ from mecanav.config import MecanavConfig
 from mecanav.geometry import Transform
 from mecanav.mapfile import MapFileError, load_map, to_message
 from mecanav.robot import Mount
-from mecanav.runtime import Call, Node, Sample, TransformBuffer, TransformError
+from mecanav.runtime import (
+    Call,
+    Node,
+    Sample,
+    Tick,
+    TransformBuffer,
+    TransformError,
+)
 from schemas import (
     Diagnostics,
     GlobalLocalizationRequest,
@@ -171,15 +181,17 @@ def run(config: MecanavConfig, node: Node) -> None:
     """Localize until the node stops."""
     cfg: AmclConfig = config.amcl
     keys = node.keys
-    tf = node.transforms(tolerance_s=0.1)
+    # No extrapolation: a scan newer than the odometry waits for it instead.
+    tf = node.transforms(tolerance_s=0.0)
     loc = Localizer(cfg, config.robot.laser)
-    last_tf_error = ""
+    waiting = Waiting(cfg.scan_wait_s)
     requests = (keys.initialpose, keys.set_pose, keys.global_localization)
+    tick_s = cfg.scan_retry_s
     if cfg.map_path:
         start_on_file(loc, node)
-        events = node.inputs(keys.scan, *requests)
+        events = node.inputs(keys.scan, *requests, tick_s=tick_s)
     else:
-        events = node.inputs(keys.map, keys.scan, *requests)
+        events = node.inputs(keys.map, keys.scan, *requests, tick_s=tick_s)
         log.info("amcl waiting for the map")
     for event in events:
         match event:
@@ -195,19 +207,10 @@ def run(config: MecanavConfig, node: Node) -> None:
                 except MapError as err:
                     log.error("map refused: %s", err)
             case Sample(message=LaserScan() as scan) if loc.amcl is not None:
-                try:
-                    odom = odom_at(tf, cfg, scan.stamp_ns)
-                    estimate = loc.amcl.update(odom, to_scan(scan))
-                except TransformError as err:
-                    if str(err) != last_tf_error:
-                        log.warning("scan skipped, no odometry at its stamp: %s", err)
-                    last_tf_error = str(err)
-                    continue
-                except ScanError as err:
-                    log.warning("scan refused: %s", err)
-                    continue
-                last_tf_error = ""
-                publish(node, cfg, loc.amcl, estimate, scan.stamp_ns)
+                waiting.scans.append(scan)
+                localize(node, loc, waiting, tf)
+            case Tick() if waiting.scans:
+                localize(node, loc, waiting, tf)
             case Sample(message=PoseWithCovarianceStamped() as initial):
                 try:
                     loc.set_pose(initial)
@@ -235,6 +238,56 @@ def run(config: MecanavConfig, node: Node) -> None:
                             ok=False, error_code=error_code(err), error=str(err)
                         )
                     )
+
+
+class Waiting:
+    """Scans waiting for the odometry at their stamps, oldest first.
+
+    What tf2's message filter does in front of amcl's laser callback: on a
+    busy machine the odometry can arrive after the scan it belongs to, and
+    a scan matched with stale odometry puts the estimate behind the robot.
+    A scan waits up to ``wait_s`` (node clock) and is then dropped.
+    """
+
+    def __init__(self, wait_s: float) -> None:
+        self.wait_ns = round(wait_s * 1e9)
+        self.scans: deque[LaserScan] = deque(maxlen=100)
+        self.dropped = 0
+
+    def ready(
+        self, tf: TransformBuffer, cfg: AmclConfig, now_ns: int
+    ) -> Iterator[tuple[LaserScan, Pose2]]:
+        """Each scan whose odometry has come, with it; drops the expired ones."""
+        while self.scans:
+            scan = self.scans[0]
+            try:
+                odom = odom_at(tf, cfg, scan.stamp_ns)
+            except TransformError as err:
+                if now_ns - scan.stamp_ns <= self.wait_ns:
+                    return
+                self.scans.popleft()
+                if self.dropped == 0:
+                    log.warning("scan dropped, no odometry at its stamp: %s", err)
+                self.dropped += 1
+                continue
+            self.scans.popleft()
+            if self.dropped:
+                log.info("odometry back after %d dropped scans", self.dropped)
+                self.dropped = 0
+            yield scan, odom
+
+
+def localize(node: Node, loc: Localizer, waiting: Waiting, tf: TransformBuffer) -> None:
+    """Update the filter with every scan whose odometry is there; publish."""
+    cfg = loc.cfg
+    assert loc.amcl is not None
+    for scan, odom in waiting.ready(tf, cfg, node.clock.now_ns()):
+        try:
+            estimate = loc.amcl.update(odom, to_scan(scan))
+        except ScanError as err:
+            log.warning("scan refused: %s", err)
+            continue
+        publish(node, cfg, loc.amcl, estimate, scan.stamp_ns)
 
 
 def odom_at(tf: TransformBuffer, cfg: AmclConfig, stamp_ns: int) -> Pose2:

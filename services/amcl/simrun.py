@@ -184,7 +184,6 @@ class SimRun:
             own_router=True,
         )
         self.track = Track()
-        self._stop = threading.Event()
 
     def __enter__(self) -> SimRun:
         self.stack.__enter__()
@@ -201,7 +200,6 @@ class SimRun:
         return self
 
     def __exit__(self, *exc_info) -> None:
-        self._stop.set()
         self.stack.__exit__(*exc_info)
         if self._tmp is not None:
             self._tmp.cleanup()
@@ -230,12 +228,13 @@ class SimRun:
 
     def hiccups(self) -> dict[str, int]:
         """How often the stack itself stumbled (an overloaded machine): the sim
-        behind its speed, base_driver reconnecting, AMCL without odometry."""
+        behind its speed, base_driver reconnecting, AMCL dropping scans that
+        waited in vain for their odometry (one line per run of drops)."""
         found = {}
         for service, needle in (
             ("sim", "cannot keep up"),
             ("base_driver", "will reconnect"),
-            ("amcl", "no odometry at its stamp"),
+            ("amcl", "dropped scans"),
         ):
             path = self.run_dir / f"{service}.log"
             text = path.read_text(errors="replace") if path.exists() else ""
@@ -300,11 +299,19 @@ class SimRun:
             self._cmd.put(TwistStamped())
             self._sleep()
 
-    def _sleep(self) -> None:
+    def _sleep(self, stall_s: float = 20.0) -> None:
+        """One command period of simulated time; StackError if the sim stalls."""
         clock = self.node.clock
-        if not clock.sleep_until(clock.now_ns() + CMD_PERIOD_NS, self._stop):
-            raise StackError("stopped")
-        self.stack.check()
+        until = clock.now_ns() + CMD_PERIOD_NS
+        deadline = time.monotonic() + stall_s
+        while clock.now_ns() < until:
+            self.stack.check()
+            if time.monotonic() > deadline:
+                raise StackError(
+                    f"simulated time stood still for {stall_s:.0f} s\n"
+                    f"{self.stack.logs()}"
+                )
+            time.sleep(0.005)
 
     def drive(
         self,
