@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import queue
 import time
+import uuid
 
 import numpy as np
 
@@ -128,6 +129,8 @@ def run(config: MecanavConfig, node: Node) -> None:
     teleports: queue.SimpleQueue[PoseStamped] = queue.SimpleQueue()
     node.subscribe(keys.sim_teleport, teleports.put)
     unix_start_ms = time.time_ns() // 1_000_000
+    # Followers reset their clocks when this changes (a restarted simulator).
+    run_id = uuid.uuid4().hex
     try:
         firmware = FirmwareLoop(wire.firmware_link)
     except LibraryNotBuilt as err:
@@ -167,7 +170,10 @@ def run(config: MecanavConfig, node: Node) -> None:
             if step % truth_every == 0:
                 node.publish(keys.sim_truth, truth_message(out))
             if step % clock_every == 0:
-                node.publish(keys.clock, Clock(stamp_ns=out.stamp_ns, speed=cfg.speed))
+                node.publish(
+                    keys.clock,
+                    Clock(stamp_ns=out.stamp_ns, speed=cfg.speed, run_id=run_id),
+                )
             delay_s = pacer.delay_s(sim.t_s)
             if delay_s > 0 and node.wait(delay_s):
                 break
