@@ -7,16 +7,26 @@ import threading
 
 import numpy as np
 import pytest
-from conftest import open_world
 
 from mecanav import firmware_host
 from mecanav.config import MecanavConfig
+from mecanav.mapfile import GridMap, MapOrigin
 from mecanav.runtime import Node
 from schemas import Pose, PoseStamped
 from services.sim.config import SimConfig, WireConfig
-from services.sim.core import CommandError, Pose2, Simulation
+from services.sim.core import CommandError, Pose2, Simulation, World
 from services.sim.node import run
 from tests.conftest import loopback
+
+
+def open_world(size_m: float = 20.0, wall_x_m: float | None = None) -> World:
+    """An empty square world centred on the origin, optionally a wall at x."""
+    n = round(size_m / 0.05)
+    cells = np.zeros((n, n), dtype=np.int8)
+    origin = MapOrigin(x=-size_m / 2, y=-size_m / 2)
+    if wall_x_m is not None:
+        cells[:, round((wall_x_m - origin.x) / 0.05) :] = 100
+    return World(GridMap(cells=cells, resolution_m=0.05, origin=origin))
 
 
 def _steps(sim: Simulation, seconds: float):
