@@ -243,7 +243,10 @@ class SimRun:
 
     # -- commands -----------------------------------------------------------
 
-    def initial_pose(self, x: float, y: float, yaw: float, std_m: float, std_rad):
+    def initial_pose(
+        self, x: float, y: float, yaw: float, std_m: float, std_rad: float
+    ) -> None:
+        """Publish ``initialpose`` (map frame) with these standard deviations."""
         cov = np.zeros((6, 6))
         cov[0, 0] = cov[1, 1] = std_m**2
         cov[5, 5] = std_rad**2
@@ -259,6 +262,7 @@ class SimRun:
         )
 
     def global_localization(self) -> int:
+        """Restart AMCL's global search; the number of particles it spread."""
         reply = self.node.call(
             self.node.keys.global_localization,
             GlobalLocalizationRequest(),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import queue
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -167,3 +168,35 @@ def test_node_refuses_a_pose_in_another_frame_and_accepts_one_in_map(amcl_runnin
         SetPoseRequest(pose=PoseWithCovarianceStamped(frame_id="map", pose=pose)),
     )
     assert ok.ok
+
+
+def test_a_scan_that_comes_before_its_odometry_waits_for_it(amcl_running):
+    """On a busy machine the odometry at a scan's stamp can come after the
+    scan (tf2's message filter case): the scan waits instead of being
+    skipped, and the filter's first update answers for it."""
+    robot = amcl_running
+    keys = robot.keys
+    poses: queue.Queue = queue.Queue()
+    robot.subscribe(keys.amcl_pose, poses.put)
+    robot.publish(keys.map, lab_grid())
+    robot.wait(0.5)
+    stamp = time.time_ns()
+    robot.publish(
+        keys.scan,
+        LaserScan.from_arrays(
+            np.full(360, 2.0, np.float32),
+            stamp_ns=stamp,
+            frame_id="laser",
+            angle_min=0.0,
+            angle_increment=2 * np.pi / 360,
+            range_min=0.1,
+            range_max=8.0,
+        ),
+    )
+    robot.wait(0.3)
+    assert poses.empty()  # no odometry yet: nothing to say
+    for dt_ns in (-20_000_000, 20_000_000):
+        robot.publish_transform(
+            "odom", "base_link", Transform.planar(1.0, 1.0, 0.0), stamp_ns=stamp + dt_ns
+        )
+    assert poses.get(timeout=5.0).stamp_ns == stamp
