@@ -252,6 +252,7 @@ def in_simulator(
         ),
         "sim_bench_wall_s": Metric(value=fig.wall_s, unit="s"),
         "sim_lag_warnings": Metric(value=float(fig.hiccups["sim"]), unit=""),
+        "collisions": Metric(value=float(fig.hiccups["collisions"]), unit=""),
         "base_driver_reconnects": Metric(
             value=float(fig.hiccups["base_driver"]), unit=""
         ),

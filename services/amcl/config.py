@@ -166,9 +166,9 @@ class AmclConfig(_Config):
     key unless ``publish_map`` is off; without ``map_path`` it comes from the
     ``map`` key. A map file that cannot be read stops the node at start.
 
-    ``scan_wait_s`` (ours; amcl's tf message filter): how long a scan newer
-    than the odometry waits for it before it is dropped, retried every
-    ``scan_retry_s``.
+    ``scan_wait_s`` (ours; amcl's tf message filter): a scan newer than the
+    odometry waits for it until a scan this much newer has come, then it is
+    dropped; waiting scans are retried every ``scan_retry_s``.
 
     The filter starts by global localization unless ``use_initial_pose``:
     the seed had to give amcl its pose by hand; here that is optional.

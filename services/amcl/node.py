@@ -4,7 +4,7 @@ Publishes ``amcl/pose``, ``amcl/particles`` (downsampled), tf map→odom and
 ``status/amcl`` (convergence flag, particle counts). Odometry is read from tf
 ``odom``→``base_link`` at each scan's stamp, so the correction does not jump
 when odometry and scans arrive at different rates (a scan newer than the
-odometry waits for it, up to ``scan_wait_s``); the map→odom transform is
+odometry waits for it, up to ``scan_wait_s`` of later scans); the map→odom transform is
 post-dated by ``transform_tolerance_s`` and republished with every scan, as
 amcl does. ``initialpose`` and ``amcl/set_pose`` restart around a pose,
 ``amcl/global_localization`` restarts the search over the whole map.
@@ -246,7 +246,9 @@ class Waiting:
     What tf2's message filter does in front of amcl's laser callback: on a
     busy machine the odometry can arrive after the scan it belongs to, and
     a scan matched with stale odometry puts the estimate behind the robot.
-    A scan waits up to ``wait_s`` (node clock) and is then dropped.
+    A scan waits until a scan ``wait_s`` newer than it has come, and is then
+    dropped (measured between scans, so a node that is itself behind the
+    clock does not drop scans whose odometry is merely in flight).
     """
 
     def __init__(self, wait_s: float) -> None:
@@ -255,7 +257,7 @@ class Waiting:
         self.dropped = 0
 
     def ready(
-        self, tf: TransformBuffer, cfg: AmclConfig, now_ns: int
+        self, tf: TransformBuffer, cfg: AmclConfig
     ) -> Iterator[tuple[LaserScan, Pose2]]:
         """Each scan whose odometry has come, with it; drops the expired ones."""
         while self.scans:
@@ -263,7 +265,7 @@ class Waiting:
             try:
                 odom = odom_at(tf, cfg, scan.stamp_ns)
             except TransformError as err:
-                if now_ns - scan.stamp_ns <= self.wait_ns:
+                if self.scans[-1].stamp_ns - scan.stamp_ns <= self.wait_ns:
                     return
                 self.scans.popleft()
                 if self.dropped == 0:
@@ -281,7 +283,7 @@ def localize(node: Node, loc: Localizer, waiting: Waiting, tf: TransformBuffer) 
     """Update the filter with every scan whose odometry is there; publish."""
     cfg = loc.cfg
     assert loc.amcl is not None
-    for scan, odom in waiting.ready(tf, cfg, node.clock.now_ns()):
+    for scan, odom in waiting.ready(tf, cfg):
         try:
             estimate = loc.amcl.update(odom, to_scan(scan))
         except ScanError as err:

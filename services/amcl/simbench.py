@@ -160,10 +160,16 @@ def measure(progress: Progress, plan: SimPlan = SimPlan()) -> SimFigures:
             travel, target = kidnap_trial(run, plan, target)
             kid.append(travel)
             progress(f"amcl sim kidnap {i}: recovered after {travel:.1f} m")
-        hiccups = run.hiccups()
+        hits = list(run.track.collisions)
+        hiccups = {**run.hiccups(), "collisions": len(hits)}
+        if hits:
+            progress(
+                "amcl sim: the driver hit something at "
+                + ", ".join(f"({x:.2f}, {y:.2f})" for x, y in hits[:5])
+            )
         progress(
             "amcl sim: stack hiccups (sim behind its speed, base_driver "
-            "reconnects, scans without odometry): "
+            "reconnects, runs of scans without odometry, the driver's collisions): "
             + ", ".join(f"{k} {v}" for k, v in hiccups.items())
         )
     return SimFigures(

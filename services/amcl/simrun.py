@@ -28,6 +28,7 @@ import numpy as np
 from mecanav.runtime import Node
 from mecanav.stack import Part, Stack, StackError, free_port
 from schemas import (
+    Collision,
     Diagnostics,
     GlobalLocalizationRequest,
     Odometry,
@@ -78,6 +79,7 @@ class Track:
         self.poses: list[tuple[int, float, float, float]] = []
         self.converged: dict[int, bool] = {}
         self.processed_ns = 0
+        self.collisions: list[tuple[float, float]] = []
 
     def add_truth(self, msg: Odometry, jump_m: float = 0.5) -> None:
         p = msg.pose.pose.to_2d()
@@ -90,6 +92,10 @@ class Track:
                     step = 0.0
             self.travel_m.append((self.travel_m[-1] if self.travel_m else 0.0) + step)
             self.truth.append((msg.stamp_ns, p.x, p.y, p.yaw))
+
+    def add_collision(self, msg: Collision) -> None:
+        with self.lock:
+            self.collisions.append((msg.pose.x, msg.pose.y))
 
     def add_pose(self, msg: PoseWithCovarianceStamped) -> None:
         p = msg.pose.pose.to_2d()
@@ -191,6 +197,7 @@ class SimRun:
         keys = node.keys
         node.subscribe(keys.sim_truth, self.track.add_truth)
         node.subscribe(keys.amcl_pose, self.track.add_pose)
+        node.subscribe(keys.sim_collisions, self.track.add_collision)
         node.subscribe(keys.status("amcl"), self.track.add_status)
         node.subscribe(
             keys.tf("map", "odom"), lambda m: self.track.add_tf(m, self.tolerance_ns)
@@ -326,15 +333,23 @@ class SimRun:
         drive: Drive = Drive(),
     ) -> int:
         """Follow ``loop`` from waypoint ``target`` for ``budget_m`` of travel
-        or until ``until()``; returns the next waypoint, then stops.
+        or until ``until()`` (or twice the budget's driving time, when held
+        by an obstacle); returns the next waypoint, then stops.
 
         Steers on ``sim/truth``: towards the target waypoint at
         ``speed_m_s`` in the map frame (the wheels are mecanum) while
         turning to face the direction of travel.
         """
         start_m = self.track.travel_now()
+        # A robot held by an obstacle travels no more: give up after twice
+        # the budget's driving time.
+        end_ns = self.now_ns() + round((2 * budget_m / drive.speed_m_s + 5) * 1e9)
         points = np.asarray(loop, dtype=float)
-        while self.track.travel_now() - start_m < budget_m and not until():
+        while (
+            self.track.travel_now() - start_m < budget_m
+            and self.now_ns() < end_ns
+            and not until()
+        ):
             truth = self.track.latest_truth()
             assert truth is not None
             _, x, y, yaw = truth
