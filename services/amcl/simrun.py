@@ -61,11 +61,20 @@ def world_map_path(world: str) -> Path:
 
 @dataclass(frozen=True)
 class Drive:
-    """How the driver follows the loop: speed, turn gain and limits."""
+    """How the driver follows the loop: speed, turn gain and limits.
+
+    It turns on the spot while facing more than ``turn_in_place_rad`` away
+    from the next waypoint, and corrects its heading by at most
+    ``max_steer_rad_s`` while it translates: on a loaded machine the truth
+    it steers on can be a few hundred ms old, and translating while turning
+    fast on a stale heading drifts the robot off the loop (it hit walls).
+    """
 
     speed_m_s: float = 0.25
     turn_gain: float = 1.5
     max_turn_rad_s: float = 0.6
+    max_steer_rad_s: float = 0.15
+    turn_in_place_rad: float = 0.3
     reach_m: float = 0.15
 
 
@@ -337,8 +346,8 @@ class SimRun:
         by an obstacle); returns the next waypoint, then stops.
 
         Steers on ``sim/truth``: towards the target waypoint at
-        ``speed_m_s`` in the map frame (the wheels are mecanum) while
-        turning to face the direction of travel.
+        ``speed_m_s`` in the map frame (the wheels are mecanum), facing the
+        direction of travel (see :class:`Drive`).
         """
         start_m = self.track.travel_now()
         # A robot held by an obstacle travels no more: give up after twice
@@ -361,9 +370,12 @@ class SimRun:
             vx_w, vy_w = drive.speed_m_s * dx / d, drive.speed_m_s * dy / d
             c, s = math.cos(yaw), math.sin(yaw)
             turn = math.remainder(math.atan2(dy, dx) - yaw, 2 * math.pi)
-            wz = max(
-                -drive.max_turn_rad_s, min(drive.max_turn_rad_s, drive.turn_gain * turn)
-            )
+            if abs(turn) > drive.turn_in_place_rad:
+                vx_w = vy_w = 0.0
+                limit = drive.max_turn_rad_s
+            else:
+                limit = drive.max_steer_rad_s
+            wz = max(-limit, min(limit, drive.turn_gain * turn))
             self._cmd.put(
                 TwistStamped(
                     stamp_ns=self.now_ns(),
