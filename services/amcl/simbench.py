@@ -35,9 +35,16 @@ from services.amcl.simrun import LAB_LOOP, Drive, SimRun
 
 @dataclass(frozen=True)
 class SimPlan:
-    """What the simulator bench drives and how it judges (the issue's thresholds)."""
+    """What the simulator bench drives and how it judges (the issue's thresholds).
 
-    speed: float = 2.0
+    ``speed`` 1× (real time): at 2× on this shared 2-core machine (load
+    average ~20 from other stacks) the drivers, fusion and AMCL fell
+    seconds behind the simulated clock, base_driver reconnected and AMCL
+    lost the robot (tracking mean 0.14 m, max 3.8 m); at real time the
+    stack keeps up as it would on the robot.
+    """
+
+    speed: float = 1.0
     tour_s: float = 180.0
     global_trials: int = 20
     global_budget_m: float = 10.0
