@@ -1,18 +1,28 @@
 """fusion: fuse wheel odometry and IMUs into ``odom`` and tf odom→base_link.
 
-robot_localization's cycle: every input sample is queued, and at each tick
-(``frequency``) the queues are integrated in stamp order, the filter
-predicts to now if its inputs have gone quiet, and the estimate is
-published as ``Odometry`` (with covariance) and as the transform
-``world_frame`` → ``base_link_frame``. Diagnostics per input go to
+Each input sample is applied as it arrives, at its own stamp (one older
+than the filter's time by rewinding and replaying, see the core), and at
+each tick (``frequency``) the filter predicts to now if its inputs have
+gone quiet and the estimate is published as ``Odometry`` (with covariance)
+and as the transform ``world_frame`` → ``base_link_frame``. Diagnostics per input go to
 ``status/fusion`` once a second when ``print_diagnostics`` is on.
+Samples are not held for the tick in ``queue_size`` queues as
+robot_localization's callbacks do: a node that falls behind (a busy Pi)
+would drop whole bursts of them there, and a filter fusing velocities loses
+the distance they covered; here a burst costs replays instead.
 
-Inputs are the config's ``odom`` (``Odometry``), ``imu`` (``Imu``) and
-``pose`` (``PoseWithCovarianceStamped``) sections, each on its key. An IMU
+Inputs are the config's ``odom`` (``Odometry``), ``imu`` (``Imu``),
+``twist`` (``TwistWithCovarianceStamped``) and ``pose``
+(``PoseWithCovarianceStamped``) sections, each on its key. An IMU
 whose ``frame_id`` is a mount of the robot description (``imu``, ``phone``)
 is rotated into ``base_link`` as robot_localization does with the
 base_link → sensor transform (lever arms ignored, as there); other data is
 taken as already in ``base_link`` (twists) and the world frame (poses).
+
+``fusion/set_pose`` (``SetPoseRequest``) restarts the filter at the given
+pose, robot_localization's ``set_pose`` service: the pose must be in the
+world frame (or name no frame); a zero stamp means now. Refusals answer
+``ok = False`` with the code :func:`error_code` gives.
 """
 
 from __future__ import annotations
@@ -24,7 +34,7 @@ import numpy as np
 from mecanav.config import MecanavConfig
 from mecanav.geometry import Transform
 from mecanav.robot import RobotDescription
-from mecanav.runtime import Node, Sample, Tick
+from mecanav.runtime import Call, Node, Sample, Tick
 from schemas import (
     Diagnostics,
     Imu,
@@ -33,22 +43,29 @@ from schemas import (
     PoseWithCovariance,
     PoseWithCovarianceStamped,
     Quaternion,
+    SetPoseRequest,
+    SetPoseResponse,
     Topic,
     Twist,
     TwistWithCovariance,
+    TwistWithCovarianceStamped,
     Vector3,
 )
 
 from .config import FusionConfig
 from .core import (
+    BadPoseError,
     ConfigError,
     Ekf,
     FilterState,
+    FusionError,
     ImuMeasurement,
     Measurement,
     OdomMeasurement,
     PoseMeasurement,
     SensorStatus,
+    SetPose,
+    TwistMeasurement,
 )
 from .core.rotation import (
     matrix_to_rpy,
@@ -61,6 +78,51 @@ from .core.rotation import (
 log = logging.getLogger(__name__)
 
 
+class BadFrameError(FusionError):
+    """A set_pose request in a frame other than the filter's world frame."""
+
+
+def error_code(err: FusionError) -> str:
+    """The one place fusion's errors become reply codes."""
+    match err:
+        case BadPoseError():
+            return "BadPose"
+        case BadFrameError():
+            return "BadFrame"
+    return "Failed"
+
+
+def to_set_pose(request: SetPoseRequest, world_frame: str, now_ns: int) -> SetPose:
+    """The core's set_pose of a request; raises :class:`BadFrameError`.
+
+    An empty ``frame_id`` is taken as the world frame, a zero stamp as now.
+    """
+    pose = request.pose
+    if pose.frame_id not in ("", world_frame):
+        raise BadFrameError(
+            f"set_pose: expected a pose in {world_frame!r}, got one in "
+            f"{pose.frame_id!r}"
+        )
+    return SetPose(
+        stamp_ns=pose.stamp_ns or now_ns,
+        pose=_pose6(pose.pose.pose),
+        covariance=pose.pose.covariance_matrix,
+    )
+
+
+def set_pose(
+    ekf: Ekf, request: SetPoseRequest, cfg: FusionConfig, now_ns: int
+) -> SetPoseResponse:
+    """Answer one ``fusion/set_pose`` call."""
+    try:
+        ekf.set_pose(to_set_pose(request, cfg.world_frame, now_ns))
+    except FusionError as err:
+        log.warning("set_pose refused: %s", err)
+        return SetPoseResponse(ok=False, error_code=error_code(err), error=str(err))
+    log.info("pose set to %s", request.pose.pose.pose.to_2d())
+    return SetPoseResponse()
+
+
 def run(config: MecanavConfig, node: Node) -> None:
     cfg: FusionConfig = config.fusion
     ekf = Ekf(cfg)
@@ -70,7 +132,8 @@ def run(config: MecanavConfig, node: Node) -> None:
     diagnostics_period_ns = 1_000_000_000  # robot_localization's 1 Hz updater
     next_diagnostics_ns = 0
     log.info("fusing %s at %.0f Hz", ", ".join(sensor_of), cfg.frequency)
-    for event in node.inputs(*inputs.values(), tick_s=1.0 / cfg.frequency):
+    sources = (*inputs.values(), node.keys.fusion_set_pose)
+    for event in node.inputs(*sources, tick_s=1.0 / cfg.frequency):
         match event:
             case Sample(key=key, message=message):
                 try:
@@ -78,7 +141,9 @@ def run(config: MecanavConfig, node: Node) -> None:
                 except ValueError as err:
                     log.warning("dropped a message on %s: %s", key, err)
                     continue
-                ekf.enqueue(measurement)
+                ekf.process(measurement)
+            case Call(request=SetPoseRequest() as request) as call:
+                call.reply(set_pose(ekf, request, cfg, node.clock.now_ns()))
             case Tick(now_ns=now):
                 state = ekf.update(now)
                 if state.initialized:
@@ -106,16 +171,12 @@ def _input_topics(cfg: FusionConfig, node: Node) -> dict[str, Topic]:
             f"publishing {cfg.world_frame!r} → {cfg.odom_frame!r} as "
             "robot_localization does in map mode is not wired yet"
         )
-    if cfg.twist:
-        raise ConfigError(
-            "fusion.twist: twist inputs need a TwistWithCovarianceStamped "
-            f"schema, which schemas/ does not have yet; got {len(cfg.twist)}"
-        )
     robot = node.keys.robot
     topics: dict[str, Topic] = {}
     for kind, sections, message_type in (
         ("odom", cfg.odom, Odometry),
         ("imu", cfg.imu, Imu),
+        ("twist", cfg.twist, TwistWithCovarianceStamped),
         ("pose", cfg.pose, PoseWithCovarianceStamped),
     ):
         for index, section in enumerate(sections):
@@ -148,7 +209,7 @@ def _twist6(twist: Twist) -> np.ndarray:
 
 def to_measurement(
     sensor: str,
-    message: Odometry | Imu | PoseWithCovarianceStamped,
+    message: Odometry | Imu | TwistWithCovarianceStamped | PoseWithCovarianceStamped,
     mounts: dict[str, np.ndarray],
 ) -> Measurement:
     """The core's measurement of a wire message for input ``sensor``.
@@ -170,6 +231,13 @@ def to_measurement(
             )
         case Imu():
             return _imu_measurement(sensor, message, mounts.get(message.frame_id))
+        case TwistWithCovarianceStamped():
+            return TwistMeasurement(
+                sensor=sensor,
+                stamp_ns=message.stamp_ns,
+                twist=_twist6(message.twist.twist),
+                twist_covariance=message.twist.covariance_matrix,
+            )
         case PoseWithCovarianceStamped():
             return PoseMeasurement(
                 sensor=sensor,
