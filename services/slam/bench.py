@@ -14,11 +14,11 @@ import resource
 import tempfile
 import time
 from dataclasses import dataclass
+from io import BytesIO
 from pathlib import Path
 
-import numpy as np
-
 from mecanav.benchmark import Metric, Progress
+from mecanav.mapfile import GridMap, MapOrigin, save_map
 from services.slam.config import SlamConfig
 from services.slam.core import OccupancyGrid, Pose2D, Slam, SlamStats, Trajectory
 from services.slam.datasets import (
@@ -143,32 +143,22 @@ def write_tum(path: Path, traj: Trajectory) -> None:
 
 
 def write_map(stem: Path, grid: OccupancyGrid) -> None:
-    """``stem.yaml`` + ``stem.pgm`` as ROS map_saver writes them (occupied ≥ 65
-    → 0, free ≤ 25 → 254, else 205; top image row = largest y), and ``stem.png``."""
-    cells = grid.cells
-    img = np.full(cells.shape, 205, dtype=np.uint8)
-    img[(cells >= 0) & (cells <= 25)] = 254
-    img[cells >= 65] = 0
-    img = img[::-1]
-    h, w = img.shape
-    _atomic_write(
-        stem.with_suffix(".pgm"), f"P5\n{w} {h}\n255\n".encode() + img.tobytes()
+    """``stem.yaml`` + its PGM as ROS map_saver writes them (through the one map
+    writer, ``mecanav.mapfile``), and ``stem.png`` for a person to look at."""
+    yaml_path, image_path = save_map(
+        GridMap(
+            cells=grid.cells,
+            resolution_m=grid.resolution_m,
+            origin=MapOrigin(x=grid.origin_x_m, y=grid.origin_y_m),
+        ),
+        stem,
     )
-    yaml = (
-        f"image: {stem.name}.pgm\n"
-        f"resolution: {grid.resolution_m:.6f}\n"
-        f"origin: [{grid.origin_x_m:.6f}, {grid.origin_y_m:.6f}, 0.000000]\n"
-        "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
-    )
-    _atomic_write(stem.with_suffix(".yaml"), yaml.encode())
     try:
-        from io import BytesIO
-
         from PIL import Image
     except ImportError:
         return
     buf = BytesIO()
-    Image.fromarray(img).save(buf, format="PNG")
+    Image.open(image_path).save(buf, format="PNG")
     _atomic_write(stem.with_suffix(".png"), buf.getvalue())
 
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from slam_synthetic import cast, room
 
+from mecanav.mapfile import load_map
 from services.slam.bench import replay, write_tum
 from services.slam.config import SlamConfig
 from services.slam.core import Trajectory
@@ -50,29 +51,16 @@ def test_replay_writes_one_tum_line_per_scan_and_a_map_server_map(tmp_path):
     yaw = 2 * math.atan2(last[6], last[7])
     assert yaw == pytest.approx(0.48, abs=math.radians(1.0))
 
-    yaml = dict(
-        line.split(": ", 1) for line in (out / "map.yaml").read_text().splitlines()
-    )
     grid = result.grid
-    assert yaml["image"] == "map.pgm"
-    assert float(yaml["resolution"]) == grid.resolution_m == 0.05
-    origin = [float(v) for v in yaml["origin"].strip("[]").split(",")]
-    assert origin == [grid.origin_x_m, grid.origin_y_m, 0.0] == [-6.4, -6.4, 0.0]
-    assert (yaml["negate"], yaml["occupied_thresh"], yaml["free_thresh"]) == (
-        "0",
-        "0.65",
-        "0.196",
-    )
-
-    raw = (out / "map.pgm").read_bytes()
-    header = b"P5\n256 256\n255\n"
-    assert raw.startswith(header)
-    img = np.frombuffer(raw[len(header) :], dtype=np.uint8).reshape(256, 256)[::-1]
+    assert "image: map.pgm" in (out / "map.yaml").read_text()
+    saved = load_map(out / "map.yaml")  # map_server's reading of the files
+    assert saved.resolution_m == grid.resolution_m == 0.05
+    assert (saved.origin.x, saved.origin.y, saved.origin.yaw) == (-6.4, -6.4, 0.0)
     cells = grid.cells
-    # map_saver's ternary image: occupied 0, free 254, unknown 205.
-    assert (img[cells >= 65] == 0).all() and (cells >= 65).any()
-    assert (img[(cells >= 0) & (cells <= 25)] == 254).all()
-    assert (img[cells == -1] == 205).all()
+    # map_saver's trinary classes come back: occupied 100, free 0, unknown -1.
+    assert (saved.cells[cells >= 65] == 100).all() and (cells >= 65).any()
+    assert (saved.cells[(cells >= 0) & (cells <= 25)] == 0).all()
+    assert (saved.cells[cells == -1] == -1).all()
     assert (out / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(out.glob(".*"))  # no temporary files left behind
 
