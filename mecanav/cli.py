@@ -25,7 +25,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("mecanav")
 
-BENCHES = ("transport", *SERVICES)
+BENCHES = ("transport", *SERVICES, "soak")
+BENCH_MODULES = {"transport": "mecanav.bench_transport", "soak": "services.sim.soak"}
 PI_SERVICES = ("base_driver", "lidar", "imu_bridge", "fusion")
 SIM_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sim.toml"
 
@@ -51,16 +52,20 @@ def run_service(name: str, config: MecanavConfig) -> int:
     return 0
 
 
-def run_bench(name: str) -> int:
-    module_name = (
-        "mecanav.bench_transport" if name == "transport" else f"services.{name}.bench"
-    )
+def run_bench(name: str, sim_hours: float | None = None) -> int:
+    module_name = BENCH_MODULES.get(name, f"services.{name}.bench")
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError:
         log.error("there is no benchmark %r in this build", name)
         return 2
-    metrics = module.run(lambda line: print(line, file=sys.stderr, flush=True))
+    options = {} if sim_hours is None else {"sim_hours": sim_hours}
+    if options and name != "soak":
+        log.error("--sim-hours is a flag of `bench soak` only")
+        return 2
+    metrics = module.run(
+        lambda line: print(line, file=sys.stderr, flush=True), **options
+    )
     sys.stdout.write(report(name, metrics).decode() + "\n")
     return 0
 
@@ -164,6 +169,28 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="run a benchmark, print one JSON object")
     p.add_argument("name", choices=BENCHES)
+    p.add_argument(
+        "--sim-hours",
+        type=float,
+        help="soak only: simulated hours of missions (default 1)",
+    )
+
+    p = sub.add_parser("certs", help="make a CA and per-machine TLS certificates")
+    p.add_argument("dir", type=Path, help="where the PEM files go, e.g. certs")
+    p.add_argument(
+        "--machines",
+        nargs="+",
+        required=True,
+        help="one certificate per name, its common name (e.g. pi laptop)",
+    )
+    p.add_argument(
+        "--hosts",
+        nargs="*",
+        default=[],
+        help="addresses or host names the machines are reached at (for "
+        "[zenoh.tls] verify_name)",
+    )
+    p.add_argument("--days", type=int, default=3650, help="validity, days")
     return parser
 
 
@@ -236,6 +263,24 @@ def list_sim_worlds() -> int:
     return 0
 
 
+def make_certs_command(
+    out_dir: Path, machines: list[str], hosts: list[str], days: int
+) -> int:
+    from mecanav.tools.certs import CertsError, make_certs
+
+    try:
+        written = make_certs(out_dir, machines, hosts, days)
+    except CertsError as err:
+        log.error("%s", err)
+        return 2
+    except ModuleNotFoundError as err:
+        log.error("`mecanav certs` needs %r: pip install mecanav[secure]", err.name)
+        return 2
+    for path in written:
+        sys.stdout.write(f"{path}\n")
+    return 0
+
+
 def _tool_node(config: MecanavConfig) -> Node:
     return Node("cli", config.zenoh, robot=config.name, sim_time=config.sim_time)
 
@@ -293,7 +338,9 @@ def _dispatch(args: argparse.Namespace) -> int:
                 sys.stdout.write(text)
             return 0
         case "bench":
-            return run_bench(args.name)
+            return run_bench(args.name, args.sim_hours)
+        case "certs":
+            return make_certs_command(args.dir, args.machines, args.hosts, args.days)
     from mecanav.tools import inspect
 
     config = config_from_flags(args)

@@ -8,6 +8,66 @@ from typing import Annotated, Literal
 import msgspec
 import zenoh
 
+CertName = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9][A-Za-z0-9\-.]*$")]
+
+# Every message kind Zenoh 1.x access control filters.
+ALL_MESSAGES = (
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "declare_queryable",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+)
+
+
+class TlsSettings(
+    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
+):
+    """Mutual TLS on ``tls/host:port`` endpoints (the ``[zenoh.tls]`` section).
+
+    ``root_ca`` checks the other side; ``certificate`` and ``private_key``
+    (PEM files, from ``mecanav certs``) are this machine's, shown on both
+    listening and connecting links. Both sides must present a certificate
+    signed by the CA, or the link is refused. ``verify_name``: also check
+    that the certificate of the side connected to names the endpoint's host
+    (the machines' addresses must then be in ``mecanav certs --hosts``);
+    without it the CA's signature and the common name (which access control
+    checks) identify the machine.
+    """
+
+    root_ca: str
+    certificate: str
+    private_key: str
+    verify_name: bool = True
+
+
+class AccessSettings(
+    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
+):
+    """Zenoh access control on a router (the ``[zenoh.access]`` section).
+
+    Each link the router has is one of: a machine (a TLS link whose
+    certificate's common name is in ``machines``), a local service (a
+    plain TCP link on one of ``local_interfaces``), or a stranger (anything
+    else). Machines and local services may read and write every key, but
+    only ``commanders`` (common names) may put, delete or query the
+    ``command_keys``. Strangers may do nothing: their subscriptions,
+    publications, queries and liveliness are all dropped, in both
+    directions. Peers and clients ignore this section: they trust their
+    router, which is where the rules hold.
+    """
+
+    machines: list[CertName] = msgspec.field(default_factory=lambda: ["pi", "laptop"])
+    commanders: list[CertName] = msgspec.field(default_factory=lambda: ["laptop"])
+    local_interfaces: list[str] = msgspec.field(default_factory=lambda: ["lo"])
+    command_keys: list[str] = msgspec.field(
+        default_factory=lambda: ["*/cmd_vel", "*/goal", "*/initialpose"]
+    )
+
 
 class ZenohSettings(
     msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
@@ -16,7 +76,8 @@ class ZenohSettings(
 
     ``mode`` peer (default; services find each other by scouting or the
     listed endpoints), client (through a router) or router. Endpoints look
-    like ``tcp/192.168.1.10:7447``.
+    like ``tcp/192.168.1.10:7447``, or ``tls/192.168.1.10:7448`` with
+    ``tls`` set. ``access`` makes a router enforce who may do what.
     """
 
     mode: Literal["peer", "client", "router"] = "peer"
@@ -24,6 +85,18 @@ class ZenohSettings(
     connect: list[str] = []
     multicast_scouting: bool = True
     connect_timeout_s: Annotated[float, msgspec.Meta(gt=0)] = 10.0
+    tls: TlsSettings | None = None
+    access: AccessSettings | None = None
+
+    def __post_init__(self) -> None:
+        if self.uses_tls() and self.tls is None:
+            raise ValueError(
+                f"tls/ endpoints ({[*self.listen, *self.connect]}) need a "
+                "[zenoh.tls] section with the CA, certificate and key"
+            )
+
+    def uses_tls(self) -> bool:
+        return any(e.startswith("tls/") for e in (*self.listen, *self.connect))
 
 
 def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
@@ -42,7 +115,79 @@ def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
         config.insert_json5(
             "connect/timeout_ms", json.dumps(int(settings.connect_timeout_s * 1000))
         )
+    if settings.tls is not None and settings.uses_tls():
+        config.insert_json5("transport/link/tls", json.dumps(tls_json(settings.tls)))
+    if settings.access is not None and settings.mode == "router":
+        config.insert_json5(
+            "access_control", json.dumps(access_control_json(settings.access))
+        )
     return config
+
+
+def tls_json(tls: TlsSettings) -> dict:
+    """Zenoh's ``transport/link/tls`` section: mutual TLS with one key pair."""
+    return {
+        "root_ca_certificate": tls.root_ca,
+        "listen_private_key": tls.private_key,
+        "listen_certificate": tls.certificate,
+        "connect_private_key": tls.private_key,
+        "connect_certificate": tls.certificate,
+        "enable_mtls": True,
+        "verify_name_on_connect": tls.verify_name,
+    }
+
+
+def access_control_json(access: AccessSettings) -> dict:
+    """Zenoh 1.x's ``access_control`` section for ``access``.
+
+    Deny by default; allow everything to machines and local services; deny
+    commands to all but commanders (in Zenoh a matching deny rule wins over
+    a matching allow rule).
+    """
+    rules = [
+        {
+            "id": "everything",
+            "messages": list(ALL_MESSAGES),
+            "flows": ["ingress", "egress"],
+            "permission": "allow",
+            "key_exprs": ["**"],
+        },
+        {
+            "id": "no_commands",
+            "messages": ["put", "delete", "query"],
+            "flows": ["ingress"],
+            "permission": "deny",
+            "key_exprs": list(access.command_keys),
+        },
+    ]
+    subjects, policies = [], []
+    commanders = list(access.commanders)
+    others = [n for n in access.machines if n not in access.commanders]
+    if commanders:
+        subjects.append({"id": "commanders", "cert_common_names": commanders})
+        policies.append({"rules": ["everything"], "subjects": ["commanders"]})
+    members = []
+    if others:
+        subjects.append({"id": "machines", "cert_common_names": others})
+        members.append("machines")
+    if access.local_interfaces:
+        subjects.append(
+            {
+                "id": "local",
+                "interfaces": list(access.local_interfaces),
+                "link_protocols": ["tcp"],
+            }
+        )
+        members.append("local")
+    if members:
+        policies.append({"rules": ["everything", "no_commands"], "subjects": members})
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    }
 
 
 def open_session(settings: ZenohSettings) -> zenoh.Session:
@@ -50,8 +195,13 @@ def open_session(settings: ZenohSettings) -> zenoh.Session:
     try:
         return zenoh.open(zenoh_config(settings))
     except zenoh.ZError as err:
+        tls = (
+            " Are the TLS files readable, signed by the same CA?"
+            if settings.tls
+            else ""
+        )
         raise ConnectionError(
             f"cannot open a Zenoh session (mode {settings.mode}, listen "
             f"{settings.listen or 'default'}, connect {settings.connect or 'none'}): "
-            f"{err}. Is the port free, and the router reachable?"
+            f"{err}. Is the port free, and the router reachable?{tls}"
         ) from err
