@@ -56,9 +56,11 @@ def cobs_decode(frame: bytes) -> bytes:
     Raises
     ------
     FramingError
-        If a code byte is 0x00 or points past the end of the frame.
+        If the frame is empty, or a code byte is 0x00 or points past its end.
     """
     n = len(frame)
+    if n == 0:
+        raise FramingError("COBS frame: expected at least a code byte, got 0 bytes")
     out = bytearray(frame)
     i = 0
     while i < n:
