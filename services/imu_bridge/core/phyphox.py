@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -11,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import MessageError
-from .samples import SensorKind, VectorSample
+from .samples import SensorKind, VectorSample, finite_number
 
 _RESULT = re.compile(rb'^\s*\{\s*"result"\s*[:=]\s*(true|false)\s*\}\s*$')
 
@@ -66,9 +65,8 @@ class PhyphoxReader:
             last = self._last_s[kind]
             for x, y, z, t in zip(*columns, strict=False):
                 values = (x, y, z, t)
-                if not all(
-                    isinstance(v, int | float) and math.isfinite(v) for v in values
-                ):
+                # Experiment seconds beyond ±2⁶³ ns are no time a phone reports.
+                if not all(finite_number(v) for v in values) or abs(t) > 9.2e9:
                     continue
                 if last is not None and t <= last:
                     continue

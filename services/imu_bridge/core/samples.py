@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -72,7 +73,20 @@ def rotation_vector_quaternion(values: list[float] | tuple[float, ...]) -> np.nd
     if len(values) >= 4:
         w = float(values[3])
     else:
-        w = max(0.0, 1.0 - x * x - y * y - z * z) ** 0.5
-    q = np.array([x, y, z, w])
-    norm = float(np.linalg.norm(q))
-    return q / norm if norm > 0 else np.array([0.0, 0.0, 0.0, 1.0])
+        n = math.hypot(x, y, z)
+        w = math.sqrt(max(0.0, 1.0 - n * n))
+    # hypot scales, so huge (finite) components still normalise to a unit.
+    norm = math.hypot(x, y, z, w)
+    if not 0.0 < norm < math.inf:
+        return np.array([0.0, 0.0, 0.0, 1.0])
+    return np.array([x / norm, y / norm, z / norm, w / norm])
+
+
+def finite_number(value: object) -> bool:
+    """A JSON number (not a bool) that is a finite float, however large an int."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Sequence
 from urllib.parse import quote
 
@@ -15,6 +14,7 @@ from .samples import (
     RotationSample,
     SensorKind,
     VectorSample,
+    finite_number,
     rotation_vector_quaternion,
 )
 
@@ -64,7 +64,7 @@ def parse_message(
     if (
         not isinstance(values, list)
         or len(values) < 3
-        or not all(isinstance(v, int | float) and math.isfinite(v) for v in values)
+        or not all(finite_number(v) for v in values)
     ):
         raise MessageError(
             f"Sensor Server {name}: expected 'values' with at least 3 finite numbers, "
