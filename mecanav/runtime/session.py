@@ -39,10 +39,23 @@ class TlsSettings(
     checks) identify the machine.
     """
 
-    root_ca: str
-    certificate: str
-    private_key: str
+    root_ca: str = ""
+    certificate: str = ""
+    private_key: str = ""
     verify_name: bool = True
+
+    def __post_init__(self) -> None:
+        given = [bool(p) for p in (self.root_ca, self.certificate, self.private_key)]
+        if any(given) and not all(given):
+            raise ValueError(
+                "[zenoh.tls] needs all of root_ca, certificate and private_key, "
+                f"got root_ca={self.root_ca!r}, certificate={self.certificate!r}, "
+                f"private_key={self.private_key!r}"
+            )
+
+    @property
+    def configured(self) -> bool:
+        return bool(self.root_ca)
 
 
 class AccessSettings(
@@ -50,8 +63,9 @@ class AccessSettings(
 ):
     """Zenoh access control on a router (the ``[zenoh.access]`` section).
 
-    Each link the router has is one of: a machine (a TLS link whose
-    certificate's common name is in ``machines``), a local service (a
+    Off unless ``enabled``. Each link the router has is one of: a machine
+    (a TLS link whose certificate's common name is in ``machines`` or
+    ``commanders``), a local service (a
     plain TCP link on one of ``local_interfaces``), or a stranger (anything
     else). Machines and local services may read and write every key, but
     only ``commanders`` (common names) may put, delete or query the
@@ -61,6 +75,7 @@ class AccessSettings(
     router, which is where the rules hold.
     """
 
+    enabled: bool = False
     machines: list[CertName] = msgspec.field(default_factory=lambda: ["pi", "laptop"])
     commanders: list[CertName] = msgspec.field(default_factory=lambda: ["laptop"])
     local_interfaces: list[str] = msgspec.field(default_factory=lambda: ["lo"])
@@ -77,7 +92,7 @@ class ZenohSettings(
     ``mode`` peer (default; services find each other by scouting or the
     listed endpoints), client (through a router) or router. Endpoints look
     like ``tcp/192.168.1.10:7447``, or ``tls/192.168.1.10:7448`` with
-    ``tls`` set. ``access`` makes a router enforce who may do what.
+    ``tls`` set. ``access.enabled`` makes a router enforce who may do what.
     """
 
     mode: Literal["peer", "client", "router"] = "peer"
@@ -85,11 +100,11 @@ class ZenohSettings(
     connect: list[str] = []
     multicast_scouting: bool = True
     connect_timeout_s: Annotated[float, msgspec.Meta(gt=0)] = 10.0
-    tls: TlsSettings | None = None
-    access: AccessSettings | None = None
+    tls: TlsSettings = TlsSettings()
+    access: AccessSettings = AccessSettings()
 
     def __post_init__(self) -> None:
-        if self.uses_tls() and self.tls is None:
+        if self.uses_tls() and not self.tls.configured:
             raise ValueError(
                 f"tls/ endpoints ({[*self.listen, *self.connect]}) need a "
                 "[zenoh.tls] section with the CA, certificate and key"
@@ -115,9 +130,9 @@ def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
         config.insert_json5(
             "connect/timeout_ms", json.dumps(int(settings.connect_timeout_s * 1000))
         )
-    if settings.tls is not None and settings.uses_tls():
+    if settings.uses_tls():
         config.insert_json5("transport/link/tls", json.dumps(tls_json(settings.tls)))
-    if settings.access is not None and settings.mode == "router":
+    if settings.access.enabled and settings.mode == "router":
         config.insert_json5(
             "access_control", json.dumps(access_control_json(settings.access))
         )

@@ -63,7 +63,7 @@ class Router:
             ],
             multicast_scouting=False,
             tls=tls(certs, name),
-            access=AccessSettings(**access),
+            access=AccessSettings(enabled=True, **access),
         )
         self.tls_endpoint = f"tls/localhost:{self.tls_port}"
         self.tcp_endpoint = f"tcp/127.0.0.1:{self.tcp_port}"
@@ -82,7 +82,7 @@ def client(endpoint: str, tls_settings: TlsSettings | None = None) -> ZenohSetti
         connect=[endpoint],
         multicast_scouting=False,
         connect_timeout_s=2.0,
-        tls=tls_settings,
+        tls=tls_settings or TlsSettings(),
     )
 
 
@@ -302,7 +302,7 @@ def test_two_routers_over_tls_carry_the_planners_commands_only(certs):
             connect=[f"tls/127.0.0.1:{laptop.tls_port}"],
             multicast_scouting=False,
             tls=tls(certs, "pi", verify_name=False),
-            access=AccessSettings(),
+            access=AccessSettings(enabled=True),
         )
         with open_session(pi_settings):
             pi_tcp = pi_settings.listen[0]

@@ -66,8 +66,8 @@ def test_machines_meet_over_tls_and_plain_tcp_stays_on_loopback():
 
 def test_the_robot_config_turns_tls_and_access_control_on():
     zenoh = load_config(REPO / "config" / "robot.toml").zenoh
-    assert zenoh.tls is not None and zenoh.tls.certificate.startswith("/etc/mecanav/")
-    assert zenoh.access is not None
+    assert zenoh.tls.configured and zenoh.tls.certificate.startswith("/etc/mecanav/")
+    assert zenoh.access.enabled
     assert zenoh.access.commanders == ["laptop"]
     assert set(zenoh.access.command_keys) >= {"*/cmd_vel", "*/goal", "*/initialpose"}
 
@@ -75,7 +75,7 @@ def test_the_robot_config_turns_tls_and_access_control_on():
 def test_local_development_stays_plain_loopback():
     for config in (None, REPO / "config" / "sim.toml"):
         zenoh = load_config(config).zenoh
-        assert zenoh.tls is None and zenoh.access is None
+        assert not zenoh.tls.configured and not zenoh.access.enabled
 
 
 def test_tls_endpoints_without_tls_settings_fail_at_load(tmp_path):
