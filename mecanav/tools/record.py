@@ -14,7 +14,9 @@ messages' own stamps where they have one.
 from __future__ import annotations
 
 import logging
+import os
 import queue
+import struct
 import time
 from collections import Counter
 from collections.abc import Iterator
@@ -24,7 +26,9 @@ from pathlib import Path
 import msgspec
 import zenoh
 import zenoh.ext
-from mcap.reader import make_reader
+import zstandard
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
 from mcap.writer import Writer
 
 from mecanav.runtime import Node
@@ -37,6 +41,45 @@ RAW_ENCODING = "mecanav-msgpack"
 JSON_ENCODING = "json"
 
 
+class RecordingError(ValueError):
+    """An MCAP file that cannot be read back, and why."""
+
+
+# What the mcap reader raises on a damaged file: its own errors, and those of
+# struct, the index lookups and the chunk decompressors, let through as they are.
+_DAMAGED = (
+    McapError,
+    struct.error,
+    EOFError,
+    OSError,  # seeking to an offset a damaged footer names
+    ValueError,
+    KeyError,
+    IndexError,
+    zstandard.ZstdError,
+    RuntimeError,  # lz4.frame's decompression errors
+)
+
+
+class _Bounded:
+    """A file whose reads never ask for more than is left in it.
+
+    No record is longer than the file, but a damaged length field (of a
+    record or a chunk's data) would make the mcap reader allocate what it
+    names, up to exabytes, before reading a byte.
+    """
+
+    def __init__(self, file, size: int) -> None:
+        self._file = file
+        self._size = size
+
+    def read(self, n: int = -1) -> bytes:
+        left = max(0, self._size - self._file.tell())
+        return self._file.read(left if n is None or n < 0 else min(n, left))
+
+    def __getattr__(self, name: str):
+        return getattr(self._file, name)
+
+
 @dataclass(frozen=True)
 class Recorded:
     """One raw message of a recording: its key, receive time and payload."""
@@ -47,12 +90,21 @@ class Recorded:
 
 
 def read_recording(path: Path) -> Iterator[Recorded]:
-    """The raw messages of an MCAP file made by ``record``, in log-time order."""
-    with open(path, "rb") as stream:
-        reader = make_reader(stream)
-        for _schema, channel, message in reader.iter_messages(log_time_order=True):
-            if channel.message_encoding == RAW_ENCODING:
-                yield Recorded(channel.topic, message.log_time, message.data)
+    """The raw messages of an MCAP file made by ``record``, in log-time order.
+
+    Raises ``RecordingError`` (a ``ValueError``) for a file that is not a
+    readable MCAP, and ``OSError`` when it cannot be opened.
+    """
+    with open(path, "rb") as file:
+        size = os.fstat(file.fileno()).st_size
+        stream = _Bounded(file, size)
+        try:
+            reader = SeekingReader(stream, record_size_limit=size)
+            for _schema, channel, message in reader.iter_messages(log_time_order=True):
+                if channel.message_encoding == RAW_ENCODING:
+                    yield Recorded(channel.topic, message.log_time, message.data)
+        except _DAMAGED as err:
+            raise RecordingError(f"{path}: not a readable MCAP file: {err}") from err
 
 
 @dataclass(frozen=True)
@@ -68,7 +120,14 @@ def read_messages(path: Path) -> Iterator[RecordedMessage]:
     """
     decode = any_decoder().decode
     for item in read_recording(path):
-        yield RecordedMessage(item.key, item.log_time_ns, decode(item.data))
+        try:
+            message = decode(item.data)
+        except (msgspec.DecodeError, msgspec.ValidationError) as err:
+            raise RecordingError(
+                f"{path}: the message on {item.key} at {item.log_time_ns} ns is "
+                f"not a mecanav message: {err}"
+            ) from err
+        yield RecordedMessage(item.key, item.log_time_ns, message)
 
 
 class _Channels:
