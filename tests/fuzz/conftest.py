@@ -1,0 +1,70 @@
+"""Shared fuzzing settings: 10 000 inputs per parser in CI, more in ``make fuzz``.
+
+``MECANAV_FUZZ_EXAMPLES`` sets the number of generated inputs per test
+(``make fuzz`` sets 200 000). Every test is also bounded in wall time, so a
+hang fails instead of stalling the suite.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+
+EXAMPLES = int(os.environ.get("MECANAV_FUZZ_EXAMPLES", "10000"))
+TIMEOUT_S = max(120, EXAMPLES // 50)
+
+FUZZ = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+
+
+def mutate(seed: bytes, rng: random.Random) -> bytes:
+    """``seed`` with a few bytes changed, cut, inserted or repeated."""
+    data = bytearray(seed)
+    for _ in range(rng.randint(0, 4)):
+        if not data:
+            break
+        at = rng.randrange(len(data))
+        match rng.randrange(4):
+            case 0:
+                data[at] = rng.randrange(256)
+            case 1:
+                del data[at : at + rng.randint(1, 8)]
+            case 2:
+                data[at:at] = rng.randbytes(rng.randint(1, 8))
+            case 3:
+                data[at:at] = data[at : at + rng.randint(1, 16)]
+    return bytes(data[: rng.randint(0, len(data))] if rng.random() < 0.1 else data)
+
+
+def mutated(seeds: list[bytes], max_noise: int = 512) -> st.SearchStrategy[bytes]:
+    """Pure noise, or a valid input mutated: mutations of valid inputs reach
+    past the first checks. One draw per mutation (a seeded RNG does the
+    rest) keeps each example cheap."""
+    noise = st.binary(max_size=max_noise)
+    if not seeds:
+        return noise
+    return st.one_of(
+        noise,
+        st.builds(
+            mutate,
+            st.sampled_from(seeds),
+            st.integers(0, 2**32 - 1).map(random.Random),
+        ),
+    )
+
+
+def chunks(data: bytes, cuts: list[int]) -> list[bytes]:
+    """``data`` split at ``cuts`` (positions, any order), as a serial read gives it."""
+    points = sorted({c % (len(data) + 1) for c in cuts})
+    edges = [0, *points, len(data)]
+    return [data[a:b] for a, b in zip(edges, edges[1:], strict=False)]
+
+
+cut_lists = st.lists(st.integers(0, 10_000), max_size=6)

@@ -1,0 +1,188 @@
+"""Config, map, world and MCAP files: any bytes raise only the loader's own
+error (``ConfigError``, ``MapFileError``, ``WorldFileError``,
+``RecordingError``), never a crash or a hang.
+
+Each example rewrites a file in a private directory and loads it, as a user
+pointing mecanav at a broken file would.
+"""
+
+from __future__ import annotations
+
+import io
+import random
+import tempfile
+from pathlib import Path
+
+import msgspec
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from mcap.writer import Writer
+
+from mecanav.config import ConfigError, MecanavConfig, dump_config, load_config
+from mecanav.mapfile import MapFileError, encode_pgm, load_map
+from mecanav.tools.record import RAW_ENCODING, RecordingError, read_messages
+from services.sim.worlds import WorldFileError, load_world
+from tests.conftest import REPO
+from tests.fuzz.conftest import FUZZ, TIMEOUT_S, mutate, mutated
+
+pytestmark = pytest.mark.timeout(TIMEOUT_S)
+
+WORK = Path(tempfile.mkdtemp(prefix="mecanav-fuzz-"))
+
+# Literals that break types, ranges and TOML itself, put in place of a value.
+TOML_VALUES = [
+    "-1", "0", "1e999", "-1e999", "nan", "inf", "99999999999999999999999",
+    '"x"', '""', "[]", "[1, 2]", "{}", "{a = 1}", "true", "1979-05-27",
+    '"\\u0000"', "[[]]", "0x7fffffffffffffff", "-0.0", "1_0",
+]  # fmt: skip
+
+
+def replace_values(text: str, rng: random.Random) -> str:
+    """``text`` with a few ``key = value`` lines given another value."""
+    lines = text.splitlines()
+    assignments = [i for i, line in enumerate(lines) if " = " in line]
+    for _ in range(rng.randint(1, 3)):
+        if not assignments:
+            break
+        i = rng.choice(assignments)
+        key = lines[i].split(" = ", 1)[0]
+        lines[i] = f"{key} = {rng.choice(TOML_VALUES)}"
+    return "\n".join(lines) + "\n"
+
+
+def toml_texts(seeds: list[str]) -> st.SearchStrategy[bytes]:
+    rngs = st.integers(0, 2**32 - 1).map(random.Random)
+    return st.one_of(
+        mutated([s.encode() for s in seeds]),
+        st.builds(
+            lambda s, r: replace_values(s, r).encode(), st.sampled_from(seeds), rngs
+        ),
+    )
+
+
+CONFIG_SEEDS = [
+    dump_config(MecanavConfig()),
+    (REPO / "config" / "sim.toml").read_text(),
+    (REPO / "config" / "robot.toml").read_text(),
+]
+
+
+@FUZZ
+@given(data=toml_texts(CONFIG_SEEDS))
+def test_config_files_raise_only_config_errors(data):
+    path = WORK / "robot.toml"
+    path.write_bytes(data)
+    try:
+        config = load_config(path)
+    except ConfigError:
+        return
+    assert (
+        msgspec.toml.decode(dump_config(config).encode(), type=MecanavConfig) == config
+    )
+
+
+GREY = np.array([[254, 0, 205], [0, 254, 254]], dtype=np.uint8)
+MAP_YAML = (
+    "image: {image}\nresolution: 0.05\norigin: [-0.5, -0.5, 0.0]\nnegate: 0\n"
+    "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+)
+
+
+def _png(grey: np.ndarray) -> bytes:
+    from PIL import Image
+
+    out = io.BytesIO()
+    Image.fromarray(grey).save(out, format="PNG")
+    return out.getvalue()
+
+
+IMAGES = {
+    "m.pgm": [encode_pgm(GREY), b"P2\n3 2\n255\n254 0 205\n0 254 254\n"],
+    "m.png": [_png(GREY)],
+}
+
+
+@st.composite
+def map_files(draw):
+    name = draw(st.sampled_from(sorted(IMAGES)))
+    yaml = draw(mutated([MAP_YAML.format(image=name).encode()], max_noise=200))
+    image = draw(mutated(IMAGES[name], max_noise=200))
+    return name, yaml, image
+
+
+@FUZZ
+@given(files=map_files())
+def test_map_files_raise_only_map_file_errors(files):
+    name, yaml, image = files
+    (WORK / "map.yaml").write_bytes(yaml)
+    (WORK / name).write_bytes(image)
+    try:
+        grid = load_map(WORK / "map.yaml")
+    except MapFileError:
+        return
+    assert grid.cells.ndim == 2 and grid.resolution_m > 0
+
+
+WORLD_DIR = WORK / "world"
+WORLD_DIR.mkdir()
+(WORLD_DIR / "m.yaml").write_text(MAP_YAML.format(image="m.pgm"))
+(WORLD_DIR / "m.pgm").write_bytes(encode_pgm(np.full((20, 20), 254, np.uint8)))
+WORLD_SEEDS = [
+    'map = "m.yaml"\n[start]\nx = 0.2\ny = 0.2\nyaw = 0.0\n'
+    "[[boxes]]\nx = 0.5\ny = 0.5\nlength_m = 0.2\nwidth_m = 0.1\n"
+    "[[circles]]\nx = 0.3\ny = 0.4\nradius_m = 0.1\n"
+    "[[moving_boxes]]\nwaypoints = [[0.1, 0.1], [0.5, 0.5]]\nlength_m = 0.2\n"
+    "width_m = 0.1\nspeed_m_s = 0.3\n",
+]
+
+
+@FUZZ
+@given(data=toml_texts(WORLD_SEEDS))
+def test_world_files_raise_only_world_file_errors(data):
+    path = WORLD_DIR / "w.toml"
+    path.write_bytes(data)
+    try:
+        loaded = load_world(path)
+    except WorldFileError:
+        return
+    assert loaded.world is not None
+
+
+def _recording() -> bytes:
+    from mecanav.runtime.codec import encode
+    from schemas import LaserScan, TwistStamped
+
+    out = io.BytesIO()
+    writer = Writer(out)
+    writer.start()
+    channel = writer.register_channel(
+        topic="robot/cmd_vel", message_encoding=RAW_ENCODING, schema_id=0
+    )
+    for i, message in enumerate([TwistStamped(), LaserScan(), TwistStamped()]):
+        writer.add_message(channel, i, encode(message), i)
+    writer.finish()
+    return out.getvalue()
+
+
+MCAP_SEEDS = [_recording()]
+
+
+@FUZZ
+@given(
+    data=st.one_of(
+        mutated(MCAP_SEEDS),
+        st.integers(0, 2**32 - 1).map(
+            lambda seed: mutate(MCAP_SEEDS[0], random.Random(seed))
+        ),
+    )
+)
+def test_mcap_files_raise_only_recording_errors(data):
+    path = WORK / "run.mcap"
+    path.write_bytes(data)
+    try:
+        messages = list(read_messages(path))
+    except RecordingError:
+        return
+    assert len(messages) <= 3
