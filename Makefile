@@ -13,7 +13,7 @@ INSTALLED := $(VENV)/.installed
 DEBIAN_PACKAGES := g++ make gcc-arm-none-eabi libnewlib-arm-none-eabi \
     libstdc++-arm-none-eabi-newlib docker-compose chromium chromium-driver
 
-.PHONY: setup debian-packages firmware test lint pytest demo bench clean
+.PHONY: setup debian-packages firmware test lint pytest demo bench fuzz clean
 
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -56,6 +56,12 @@ demo: setup
 
 bench: setup
 	$(PY) -m mecanav bench transport
+
+# The nightly-style fuzz run: tests/fuzz with 200 000 inputs per parser
+# instead of the 10 000 that `make test` gives each.
+FUZZ_EXAMPLES ?= 200000
+fuzz: setup
+	MECANAV_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest tests/fuzz -q
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info firmware/build
