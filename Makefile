@@ -13,7 +13,7 @@ INSTALLED := $(VENV)/.installed
 DEBIAN_PACKAGES := g++ make gcc-arm-none-eabi libnewlib-arm-none-eabi \
     libstdc++-arm-none-eabi-newlib docker-compose chromium chromium-driver
 
-.PHONY: setup debian-packages firmware test lint pytest demo bench fuzz clean
+.PHONY: setup debian-packages firmware test lint pytest demo bench fuzz soak clean
 
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -62,6 +62,12 @@ bench: setup
 FUZZ_EXAMPLES ?= 200000
 fuzz: setup
 	MECANAV_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest tests/fuzz -q
+
+# The whole stack in the simulator for SOAK_HOURS of simulated missions
+# (about 30 min of wall time per simulated hour, at 2x real time).
+SOAK_HOURS ?= 1
+soak: setup firmware
+	$(PY) -m mecanav bench soak --sim-hours $(SOAK_HOURS)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info firmware/build
