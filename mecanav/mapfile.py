@@ -323,12 +323,12 @@ def load_map(yaml_path: Path | str) -> GridMap:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError as exc:
         raise MapFileError(path, "yaml", "file not found") from exc
-    except (OSError, UnicodeDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # not UTF-8, or a NUL in the path
         raise MapFileError(path, "yaml", f"cannot read: {exc}") from exc
     doc = _Yaml(path, parse_yaml(text, path))
 
     image = doc.require("image")
-    if not isinstance(image, str) or not image:
+    if not isinstance(image, str) or not image or "\0" in image:
         raise MapFileError(path, "image", f"expected a file name, got {image!r}")
     resolution = doc.number("resolution")
     if not (math.isfinite(resolution) and resolution > 0):
