@@ -43,28 +43,25 @@ def mutate(seed: bytes, rng: random.Random) -> bytes:
     return bytes(data[: rng.randint(0, len(data))] if rng.random() < 0.1 else data)
 
 
+def generate(seeds: list[bytes], rng: random.Random, max_noise: int = 512) -> bytes:
+    """Noise (a quarter of the time, or always without seeds), else a seed
+    mutated: mutations of valid inputs reach past the first checks."""
+    if not seeds or rng.random() < 0.25:
+        return rng.randbytes(rng.randint(0, max_noise))
+    return mutate(rng.choice(seeds), rng)
+
+
+RNGS = st.integers(0, 2**64 - 1).map(random.Random)
+"""One draw per example, a seeded RNG does the rest: hypothesis's overhead
+per example is then the least it can be, and a failure prints its seed."""
+
+
 def mutated(seeds: list[bytes], max_noise: int = 512) -> st.SearchStrategy[bytes]:
-    """Pure noise, or a valid input mutated: mutations of valid inputs reach
-    past the first checks. One draw per mutation (a seeded RNG does the
-    rest) keeps each example cheap."""
-    noise = st.binary(max_size=max_noise)
-    if not seeds:
-        return noise
-    return st.one_of(
-        noise,
-        st.builds(
-            mutate,
-            st.sampled_from(seeds),
-            st.integers(0, 2**32 - 1).map(random.Random),
-        ),
-    )
+    return RNGS.map(lambda rng: generate(seeds, rng, max_noise))
 
 
-def chunks(data: bytes, cuts: list[int]) -> list[bytes]:
-    """``data`` split at ``cuts`` (positions, any order), as a serial read gives it."""
-    points = sorted({c % (len(data) + 1) for c in cuts})
+def chunks(data: bytes, rng: random.Random) -> list[bytes]:
+    """``data`` split at up to six random places, as serial reads give it."""
+    points = sorted(rng.randint(0, len(data)) for _ in range(rng.randint(0, 6)))
     edges = [0, *points, len(data)]
     return [data[a:b] for a, b in zip(edges, edges[1:], strict=False)]
-
-
-cut_lists = st.lists(st.integers(0, 10_000), max_size=6)

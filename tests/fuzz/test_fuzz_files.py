@@ -17,7 +17,6 @@ import msgspec
 import numpy as np
 import pytest
 from hypothesis import given
-from hypothesis import strategies as st
 from mcap.writer import Writer
 
 from mecanav.config import ConfigError, MecanavConfig, dump_config, load_config
@@ -25,7 +24,7 @@ from mecanav.mapfile import MapFileError, encode_pgm, load_map
 from mecanav.tools.record import RAW_ENCODING, RecordingError, read_messages
 from services.sim.worlds import WorldFileError, load_world
 from tests.conftest import REPO
-from tests.fuzz.conftest import FUZZ, TIMEOUT_S, mutate, mutated
+from tests.fuzz.conftest import FUZZ, RNGS, TIMEOUT_S, generate, mutated
 
 pytestmark = pytest.mark.timeout(TIMEOUT_S)
 
@@ -52,14 +51,11 @@ def replace_values(text: str, rng: random.Random) -> str:
     return "\n".join(lines) + "\n"
 
 
-def toml_texts(seeds: list[str]) -> st.SearchStrategy[bytes]:
-    rngs = st.integers(0, 2**32 - 1).map(random.Random)
-    return st.one_of(
-        mutated([s.encode() for s in seeds]),
-        st.builds(
-            lambda s, r: replace_values(s, r).encode(), st.sampled_from(seeds), rngs
-        ),
-    )
+def toml_text(seeds: list[str], rng: random.Random) -> bytes:
+    """Half the time bytes mutated, half a value replaced (still TOML)."""
+    if rng.random() < 0.5:
+        return generate([s.encode() for s in seeds], rng)
+    return replace_values(rng.choice(seeds), rng).encode()
 
 
 CONFIG_SEEDS = [
@@ -70,17 +66,17 @@ CONFIG_SEEDS = [
 
 
 @FUZZ
-@given(data=toml_texts(CONFIG_SEEDS))
-def test_config_files_raise_only_config_errors(data):
+@given(rng=RNGS)
+def test_config_files_raise_only_config_errors(rng):
     path = WORK / "robot.toml"
-    path.write_bytes(data)
+    path.write_bytes(toml_text(CONFIG_SEEDS, rng))
     try:
         config = load_config(path)
     except ConfigError:
         return
-    assert (
-        msgspec.toml.decode(dump_config(config).encode(), type=MecanavConfig) == config
-    )
+    # What loads prints and loads again the same (compared as text: NaN != NaN).
+    text = dump_config(config)
+    assert dump_config(msgspec.toml.decode(text.encode(), type=MecanavConfig)) == text
 
 
 GREY = np.array([[254, 0, 205], [0, 254, 254]], dtype=np.uint8)
@@ -104,20 +100,15 @@ IMAGES = {
 }
 
 
-@st.composite
-def map_files(draw):
-    name = draw(st.sampled_from(sorted(IMAGES)))
-    yaml = draw(mutated([MAP_YAML.format(image=name).encode()], max_noise=200))
-    image = draw(mutated(IMAGES[name], max_noise=200))
-    return name, yaml, image
-
-
 @FUZZ
-@given(files=map_files())
-def test_map_files_raise_only_map_file_errors(files):
-    name, yaml, image = files
-    (WORK / "map.yaml").write_bytes(yaml)
-    (WORK / name).write_bytes(image)
+@given(rng=RNGS)
+def test_map_files_raise_only_map_file_errors(rng):
+    name = rng.choice(sorted(IMAGES))
+    yaml = MAP_YAML.format(image=name).encode()
+    (WORK / "map.yaml").write_bytes(
+        yaml if rng.random() < 0.3 else generate([yaml], rng, 200)
+    )
+    (WORK / name).write_bytes(generate(IMAGES[name], rng, 200))
     try:
         grid = load_map(WORK / "map.yaml")
     except MapFileError:
@@ -139,10 +130,10 @@ WORLD_SEEDS = [
 
 
 @FUZZ
-@given(data=toml_texts(WORLD_SEEDS))
-def test_world_files_raise_only_world_file_errors(data):
+@given(rng=RNGS)
+def test_world_files_raise_only_world_file_errors(rng):
     path = WORLD_DIR / "w.toml"
-    path.write_bytes(data)
+    path.write_bytes(toml_text(WORLD_SEEDS, rng))
     try:
         loaded = load_world(path)
     except WorldFileError:
@@ -170,14 +161,7 @@ MCAP_SEEDS = [_recording()]
 
 
 @FUZZ
-@given(
-    data=st.one_of(
-        mutated(MCAP_SEEDS),
-        st.integers(0, 2**32 - 1).map(
-            lambda seed: mutate(MCAP_SEEDS[0], random.Random(seed))
-        ),
-    )
-)
+@given(data=mutated(MCAP_SEEDS))
 def test_mcap_files_raise_only_recording_errors(data):
     path = WORK / "run.mcap"
     path.write_bytes(data)

@@ -12,12 +12,11 @@ import math
 import numpy as np
 import pytest
 from hypothesis import given
-from hypothesis import strategies as st
 
 from services.lidar.core import delta2a, ld06, rplidar
 from services.lidar.core.assembler import Assembler, AssemblerParams
 from services.lidar.core.models import MODELS
-from tests.fuzz.conftest import FUZZ, TIMEOUT_S, chunks, cut_lists, mutated
+from tests.fuzz.conftest import FUZZ, RNGS, TIMEOUT_S, chunks, generate
 
 pytestmark = pytest.mark.timeout(TIMEOUT_S)
 
@@ -67,13 +66,12 @@ def _check_blocks(name: str, frames: list) -> None:
 
 @pytest.mark.parametrize("name", sorted(SEEDS))
 @FUZZ
-@given(data=st.data())
-def test_every_lidar_decoder_takes_any_stream(name, data):
-    raw = data.draw(mutated(SEEDS[name]))
-    cuts = data.draw(cut_lists)
+@given(rng=RNGS)
+def test_every_lidar_decoder_takes_any_stream(name, rng):
+    raw = generate(SEEDS[name], rng)
     decoder = MODELS[name].make_decoder(0.0)
     frames = []
-    for i, chunk in enumerate(chunks(raw, cuts)):
+    for i, chunk in enumerate(chunks(raw, rng)):
         frames += decoder.feed(chunk, stamp_ns=i * 1_000_000)
     assert decoder.stats.bytes_in == len(raw)
     _check_blocks(name, frames)

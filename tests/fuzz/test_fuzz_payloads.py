@@ -15,14 +15,13 @@ import time
 import msgspec
 import pytest
 from hypothesis import given
-from hypothesis import strategies as st
 
 import schemas
 from mecanav.runtime import Node
 from mecanav.runtime.codec import any_decoder, decoder, encode
 from schemas import Keys, TwistStamped
 from tests.conftest import free_port, loopback
-from tests.fuzz.conftest import FUZZ, TIMEOUT_S, mutated
+from tests.fuzz.conftest import FUZZ, RNGS, TIMEOUT_S, generate
 
 pytestmark = pytest.mark.timeout(TIMEOUT_S)
 
@@ -31,14 +30,14 @@ TOPICS = [*KEYS.topics(), KEYS.tf("odom", "base_link"), KEYS.status("lidar")]
 SEEDS = [encode(t()) for t in schemas.MESSAGE_TYPES]
 DECODERS = {t.expr: decoder(t.type).decode for t in TOPICS}
 REQUESTS = {s.expr: decoder(s.request).decode for s in KEYS.services()}
+ALL_KEYS = sorted({**DECODERS, **REQUESTS})
 
 
 @FUZZ
-@given(
-    key=st.sampled_from(sorted({**DECODERS, **REQUESTS})),
-    payload=mutated(SEEDS, max_noise=256),
-)
-def test_garbage_on_any_key_is_a_message_or_a_msgspec_error(key, payload):
+@given(rng=RNGS)
+def test_garbage_on_any_key_is_a_message_or_a_msgspec_error(rng):
+    key = rng.choice(ALL_KEYS)
+    payload = generate(SEEDS, rng, max_noise=256)
     decode = DECODERS.get(key) or REQUESTS[key]
     for attempt in (decode, any_decoder().decode):
         try:

@@ -20,7 +20,7 @@ from services.imu_bridge.core.phyphox import (
 )
 from services.imu_bridge.core.samples import RotationSample, SensorKind
 from services.imu_bridge.core.sensorserver import parse_message
-from tests.fuzz.conftest import FUZZ, TIMEOUT_S, chunks, cut_lists, mutated
+from tests.fuzz.conftest import FUZZ, RNGS, TIMEOUT_S, chunks, generate, mutated
 
 pytestmark = pytest.mark.timeout(TIMEOUT_S)
 
@@ -82,10 +82,11 @@ def test_sensor_server_messages_raise_only_message_errors(data, values):
 
 
 @FUZZ
-@given(data=mutated(HYPERIMU), cuts=cut_lists)
-def test_hyperimu_streams_raise_only_message_errors(data, cuts):
+@given(rng=RNGS)
+def test_hyperimu_streams_raise_only_message_errors(rng):
+    data = generate(HYPERIMU, rng)
     splitter = LineSplitter(max_line_bytes=256)
-    for chunk in chunks(data, cuts):
+    for chunk in chunks(data, rng):
         for line in splitter.feed(chunk):
             try:
                 _check(parse_line(line, ORDER, receive_ns=0))

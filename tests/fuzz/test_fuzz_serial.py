@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import pytest
 from hypothesis import given
-from hypothesis import strategies as st
 
 from services.base_driver.core.errors import ProtocolError
 from services.base_driver.core.framing import cobs_decode, cobs_encode
@@ -22,7 +21,7 @@ from services.base_driver.core.protocol import (
     encode_packet,
 )
 from services.base_driver.core.stream import StreamDecoder
-from tests.fuzz.conftest import FUZZ, TIMEOUT_S, chunks, cut_lists, mutated
+from tests.fuzz.conftest import FUZZ, RNGS, TIMEOUT_S, chunks, generate
 
 pytestmark = pytest.mark.timeout(TIMEOUT_S)
 
@@ -50,10 +49,11 @@ PACKETS = [encode_packet(TELEMETRY), encode_packet(Hello(nonce=42))]
 
 
 @FUZZ
-@given(data=mutated(STREAMS), cuts=cut_lists)
-def test_the_stream_decoder_counts_whatever_comes_and_never_raises(data, cuts):
+@given(rng=RNGS)
+def test_the_stream_decoder_counts_whatever_comes_and_never_raises(rng):
+    data = generate(STREAMS, rng)
     decoder = StreamDecoder()
-    messages = [m for chunk in chunks(data, cuts) for m in decoder.feed(chunk)]
+    messages = [m for chunk in chunks(data, rng) for m in decoder.feed(chunk)]
     stats = decoder.stats()
     assert stats.bytes_in == len(data)
     assert stats.frames_ok == len(messages)
@@ -62,8 +62,10 @@ def test_the_stream_decoder_counts_whatever_comes_and_never_raises(data, cuts):
 
 
 @FUZZ
-@given(packet=mutated(PACKETS, max_noise=128), frame=st.binary(max_size=300))
-def test_packets_and_frames_raise_only_protocol_errors(packet, frame):
+@given(rng=RNGS)
+def test_packets_and_frames_raise_only_protocol_errors(rng):
+    packet = generate(PACKETS, rng, max_noise=128)
+    frame = generate([p.replace(b"\x00", b"\x01") for p in PACKETS], rng, 300)
     try:
         message = decode_packet(packet)
     except ProtocolError:
