@@ -117,7 +117,8 @@ def _decode(path: Path) -> MecanavConfig:
         return msgspec.toml.decode(data, type=MecanavConfig)
     except msgspec.ValidationError as err:
         raise ConfigError(f"{path}: {err}") from err
-    except msgspec.DecodeError as err:
+    except (msgspec.DecodeError, ValueError) as err:
+        # tomllib lets ValueError through for an integer of over 4300 digits.
         raise ConfigError(f"{path}: not valid TOML: {err}") from err
 
 
