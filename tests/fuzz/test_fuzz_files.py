@@ -170,3 +170,16 @@ def test_mcap_files_raise_only_recording_errors(data):
     except RecordingError:
         return
     assert len(messages) <= 3
+
+
+def test_an_integer_of_thousands_of_digits_is_a_config_and_world_error():
+    """Found by the fuzz run: tomllib raises a bare ValueError for integers
+    beyond Python's 4300-digit conversion limit."""
+    huge = "9" * 5000
+    path = WORK / "huge.toml"
+    path.write_text(f"name = {huge}\n")
+    with pytest.raises(ConfigError, match="4300"):
+        load_config(path)
+    path.write_text(f'map = "m.yaml"\n[start]\nx = {huge}\ny = 0.0\n')
+    with pytest.raises(WorldFileError, match="4300"):
+        load_world(path)

@@ -150,7 +150,8 @@ def read_world_file(path: Path) -> WorldFile:
         if named:
             where = f"{where}.{named.group('name')}" if where else named.group("name")
         raise WorldFileError(path, where or "world", reason) from exc
-    except msgspec.DecodeError as exc:
+    except (msgspec.DecodeError, ValueError) as exc:
+        # tomllib lets ValueError through for an integer of over 4300 digits.
         raise WorldFileError(path, "toml", str(exc)) from exc
 
 
