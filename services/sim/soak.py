@@ -220,6 +220,8 @@ def _mission(
         with watch.lock:
             result = watch.results.get(goal_id)
         if result is not None:
+            if result.error_code:
+                return f"{result.state} ({result.error_code})"
             return result.state
         time.sleep(0.05)
     try:
@@ -243,57 +245,59 @@ def run(progress: Progress, sim_hours: float = 1.0) -> dict[str, Metric]:
     loaded = load_world(WORLD)
     goals = goal_cells(loaded)
     rng = random.Random(SEED)
-    with tempfile.TemporaryDirectory(prefix="mecanav-soak-") as tmp:
-        run_dir = Path(tmp)
-        config = _config(run_dir, loaded)
-        parts = [Part(p) for p in PARTS]
-        progress(f"soak: starting {', '.join(PARTS)} at ×{SPEED:g} in {WORLD}")
-        with Stack(
-            parts,
-            log_dir=run_dir,
-            config=config,
-            sim_time=True,
-            own_router=True,
-            start_timeout_s=READY_TIMEOUT_S,
-        ) as stack:
-            node = stack.node
-            watch = Watch()
-            watch.attach(node)
-            node.publish(node.keys.map, to_message(loaded.grid))
-            _wait(stack, lambda: watch.pose is not None, READY_TIMEOUT_S, "amcl/pose")
-            rss_start = service_rss_kb()
-            wall_start, sim_start = time.monotonic(), node.clock.now_ns()
-            sim_end = sim_start + round(sim_hours * 3600e9)
-            outcomes: dict[str, int] = {}
-            rss_warm: dict[str, int] = {}
-            last_progress = wall_start
-            while node.clock.now_ns() < sim_end:
-                here = watch.pose or (loaded.start.x, loaded.start.y)
-                far = goals[np.hypot(*(goals - here).T) >= MIN_GOAL_DISTANCE_M]
-                x, y = far[rng.randrange(len(far))]
-                state = _mission(
-                    node,
-                    stack,
-                    watch,
-                    (float(x), float(y)),
-                    rng.uniform(-math.pi, math.pi),
+    # Kept: the services' logs explain the failed missions.
+    run_dir = Path(tempfile.mkdtemp(prefix="mecanav-soak-"))
+    config = _config(run_dir, loaded)
+    parts = [Part(p) for p in PARTS]
+    progress(
+        f"soak: starting {', '.join(PARTS)} at ×{SPEED:g} in {WORLD}, logs in {run_dir}"
+    )
+    with Stack(
+        parts,
+        log_dir=run_dir,
+        config=config,
+        sim_time=True,
+        own_router=True,
+        start_timeout_s=READY_TIMEOUT_S,
+    ) as stack:
+        node = stack.node
+        watch = Watch()
+        watch.attach(node)
+        node.publish(node.keys.map, to_message(loaded.grid))
+        _wait(stack, lambda: watch.pose is not None, READY_TIMEOUT_S, "amcl/pose")
+        rss_start = service_rss_kb()
+        wall_start, sim_start = time.monotonic(), node.clock.now_ns()
+        sim_end = sim_start + round(sim_hours * 3600e9)
+        outcomes: dict[str, int] = {}
+        rss_warm: dict[str, int] = {}
+        last_progress = wall_start
+        while node.clock.now_ns() < sim_end:
+            here = watch.pose or (loaded.start.x, loaded.start.y)
+            far = goals[np.hypot(*(goals - here).T) >= MIN_GOAL_DISTANCE_M]
+            x, y = far[rng.randrange(len(far))]
+            state = _mission(
+                node,
+                stack,
+                watch,
+                (float(x), float(y)),
+                rng.uniform(-math.pi, math.pi),
+            )
+            outcomes[state] = outcomes.get(state, 0) + 1
+            rss_warm = rss_warm or service_rss_kb()
+            if time.monotonic() - last_progress >= PROGRESS_EVERY_S:
+                last_progress = time.monotonic()
+                sim_s = (node.clock.now_ns() - sim_start) * 1e-9
+                progress(
+                    f"soak: {sim_s / 3600:.3f} sim h in "
+                    f"{last_progress - wall_start:.0f} s wall "
+                    f"(×{sim_s / (last_progress - wall_start):.2f}), {outcomes}, "
+                    f"collisions {watch.collision_episodes}"
                 )
-                outcomes[state] = outcomes.get(state, 0) + 1
-                rss_warm = rss_warm or service_rss_kb()
-                if time.monotonic() - last_progress >= PROGRESS_EVERY_S:
-                    last_progress = time.monotonic()
-                    sim_s = (node.clock.now_ns() - sim_start) * 1e-9
-                    progress(
-                        f"soak: {sim_s / 3600:.3f} sim h in "
-                        f"{last_progress - wall_start:.0f} s wall "
-                        f"(×{sim_s / (last_progress - wall_start):.2f}), {outcomes}, "
-                        f"collisions {watch.collision_episodes}"
-                    )
-            sim_s = (node.clock.now_ns() - sim_start) * 1e-9
-            wall_s = time.monotonic() - wall_start
-            rss_end = service_rss_kb()
-            drops = watch.drops()
-            dropped = sum(drops.values()) + sum(node.malformed.values())
+        sim_s = (node.clock.now_ns() - sim_start) * 1e-9
+        wall_s = time.monotonic() - wall_start
+        rss_end = service_rss_kb()
+        drops = watch.drops()
+        dropped = sum(drops.values()) + sum(node.malformed.values())
     growth = _growth(rss_warm, rss_end)
     from_start = _growth(rss_start, rss_end)
     for service in sorted(growth):
