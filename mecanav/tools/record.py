@@ -54,6 +54,7 @@ _DAMAGED = (
     OSError,  # seeking to an offset a damaged footer names
     ValueError,
     KeyError,
+    OverflowError,  # a chunk claiming more uncompressed bytes than ssize_t
     IndexError,
     zstandard.ZstdError,
     RuntimeError,  # lz4.frame's decompression errors
