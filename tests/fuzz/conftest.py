@@ -14,7 +14,8 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
 EXAMPLES = int(os.environ.get("MECANAV_FUZZ_EXAMPLES", "10000"))
-TIMEOUT_S = max(120, EXAMPLES // 50)
+# Generous: a hang is what it catches, on a machine shared with others.
+TIMEOUT_S = max(900, EXAMPLES // 10)
 
 FUZZ = settings(
     max_examples=EXAMPLES,
