@@ -23,6 +23,7 @@ Errors::
 from __future__ import annotations
 
 import logging
+import os
 import queue
 import struct
 import time
@@ -34,9 +35,10 @@ from pathlib import Path
 import msgspec
 import zenoh
 import zenoh.ext
+import zstandard
 from mcap import records as mcap_records
 from mcap.exceptions import McapError
-from mcap.reader import make_reader
+from mcap.reader import SeekingReader
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 
@@ -51,7 +53,43 @@ JSON_ENCODING = "json"
 
 
 class RecordingError(ValueError):
-    """A recording that cannot be read: says which file, where and why."""
+    """An MCAP file that cannot be read back, and why."""
+
+
+# What the mcap reader raises on a damaged file: its own errors, and those of
+# struct, the index lookups and the chunk decompressors, let through as they are.
+_DAMAGED = (
+    McapError,
+    struct.error,
+    EOFError,
+    OSError,  # seeking to an offset a damaged footer names
+    ValueError,
+    KeyError,
+    OverflowError,  # a chunk claiming more uncompressed bytes than ssize_t
+    IndexError,
+    zstandard.ZstdError,
+    RuntimeError,  # lz4.frame's decompression errors
+)
+
+
+class _Bounded:
+    """A file whose reads never ask for more than is left in it.
+
+    No record is longer than the file, but a damaged length field (of a
+    record or a chunk's data) would make the mcap reader allocate what it
+    names, up to exabytes, before reading a byte.
+    """
+
+    def __init__(self, file, size: int) -> None:
+        self._file = file
+        self._size = size
+
+    def read(self, n: int = -1) -> bytes:
+        left = max(0, self._size - self._file.tell())
+        return self._file.read(left if n is None or n < 0 else min(n, left))
+
+    def __getattr__(self, name: str):
+        return getattr(self._file, name)
 
 
 @dataclass(frozen=True)
@@ -75,42 +113,43 @@ def read_recording(path: Path, keys: Iterable[str] | None = None) -> Iterator[Re
     without the robot's name, ``scan``).
 
     A recording whose writer was killed has no summary or footer: it is read
-    front to back up to its last complete chunk instead.
+    front to back up to its last complete chunk instead. Raises
+    ``RecordingError`` (a ``ValueError``) for a file that is not a readable
+    MCAP, and ``OSError`` when it cannot be opened.
     """
     names = None if keys is None else set(keys)
-    with open(path, "rb") as stream:
+    with open(path, "rb") as file:
+        size = os.fstat(file.fileno()).st_size
+        stream = _Bounded(file, size)
         try:
-            make_reader(stream).get_summary()
-            complete = True
-        except (McapError, struct.error, ValueError):
+            complete = (
+                SeekingReader(stream, record_size_limit=size).get_summary() is not None
+            )
+        except _DAMAGED:
             complete = False
-        stream.seek(0)
-        items = (
-            _read_complete(stream, path) if complete else _read_truncated(stream, path)
-        )
-        for item in items:
+        file.seek(0)
+        read = _read_complete if complete else _read_truncated
+        for item in read(stream, size, path):
             if names is None or _matches(item.key, names):
                 yield item
 
 
-def _read_complete(stream, path: Path) -> Iterator[Recorded]:
+def _read_complete(stream, size: int, path: Path) -> Iterator[Recorded]:
     try:
-        reader = make_reader(stream)
+        reader = SeekingReader(stream, record_size_limit=size)
         for _schema, channel, message in reader.iter_messages(log_time_order=True):
             if channel.message_encoding == RAW_ENCODING:
                 yield Recorded(channel.topic, message.log_time, message.data)
-    except McapError as err:
-        detail = str(err) or type(err).__name__
-        raise RecordingError(f"{path}: expected an MCAP file ({detail})") from err
+    except _DAMAGED as err:
+        raise RecordingError(f"{path}: expected an MCAP file: {err}") from err
 
 
-def _read_truncated(stream, path: Path) -> Iterator[Recorded]:
+def _read_truncated(stream, size: int, path: Path) -> Iterator[Recorded]:
     """Every message of the complete chunks of a recording cut short."""
-    stream.seek(0)
     channels: dict[int, mcap_records.Channel] = {}
     items: list[Recorded] = []
     try:
-        for record in StreamReader(stream).records:
+        for record in StreamReader(stream, record_size_limit=size).records:
             if isinstance(record, mcap_records.Channel):
                 channels[record.id] = record
             elif (
@@ -120,9 +159,9 @@ def _read_truncated(stream, path: Path) -> Iterator[Recorded]:
                 channel = channels[record.channel_id]
                 if channel.message_encoding == RAW_ENCODING:
                     items.append(Recorded(channel.topic, record.log_time, record.data))
-    except (McapError, struct.error, ValueError) as err:
+    except _DAMAGED as err:
         if not channels:
-            raise RecordingError(f"{path}: expected an MCAP file ({err})") from err
+            raise RecordingError(f"{path}: expected an MCAP file: {err}") from err
         log.warning(
             "%s ends early (%s): read %d messages up to its last complete chunk",
             path,
