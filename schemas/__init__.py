@@ -52,7 +52,7 @@ from schemas.requests import (
     SetPoseResponse,
 )
 from schemas.sensors import Imu, LaserScan
-from schemas.status import Clock, Collision, Diagnostics
+from schemas.status import Clock, Collision, Diagnostics, SpawnObstacle
 
 
 def _concrete(cls: type) -> list[type]:
@@ -116,6 +116,7 @@ __all__ = [
     "Service",
     "SetPoseRequest",
     "SetPoseResponse",
+    "SpawnObstacle",
     "Stamped",
     "Topic",
     "TransformStamped",

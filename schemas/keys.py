@@ -47,7 +47,7 @@ from schemas.requests import (
     SetPoseResponse,
 )
 from schemas.sensors import Imu, LaserScan
-from schemas.status import Clock, Collision, Diagnostics
+from schemas.status import Clock, Collision, Diagnostics, SpawnObstacle
 
 M = TypeVar("M", bound=Message)
 Req = TypeVar("Req", bound=Message)
@@ -125,6 +125,7 @@ class Keys:
         self.clock = Topic(f"{r}/clock", Clock)
         self.sim_truth = Topic(f"{r}/sim/truth", Odometry)
         self.sim_collisions = Topic(f"{r}/sim/collisions", Collision)
+        self.sim_spawn = Topic(f"{r}/sim/spawn", SpawnObstacle)
         # Queryables.
         self.reset_odometry = Service(
             f"{r}/base/reset_odometry", ResetOdometryRequest, ResetOdometryResponse

@@ -35,3 +35,19 @@ class Collision(Stamped, frozen=True, kw_only=True):
 
     pose: Pose2D = Pose2D()
     obstacle: str = ""
+
+
+class SpawnObstacle(Stamped, frozen=True, kw_only=True):
+    """Put an obstacle into the simulated world (true map frame) from now on.
+
+    ``shape`` is ``"box"`` (``length_m`` along ``yaw``, ``width_m`` across) or
+    ``"circle"`` (``radius_m``); ``x``, ``y`` is its centre in metres.
+    """
+
+    shape: str = "box"
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+    length_m: float = 0.0
+    width_m: float = 0.0
+    radius_m: float = 0.0

@@ -6,12 +6,15 @@ pseudo-terminal (``[sim.wire] firmware_link``) for ``base_driver``.
 Delta-2A bytes go to another (``lidar_link``), phone samples to UDP as
 HyperIMU lines (or to Sensor Server WebSocket clients), and the node
 publishes ``sim/truth``, ``sim/collisions`` and the simulated ``clock``
-that nodes started with ``--sim-time`` follow.
+that nodes started with ``--sim-time`` follow. Obstacles arriving on
+``sim/spawn`` join the world at the next step (the demo puts boxes in the way
+after mapping).
 """
 
 from __future__ import annotations
 
 import logging
+import queue
 import time
 import uuid
 
@@ -20,7 +23,7 @@ import numpy as np
 from mecanav.config import MecanavConfig
 from mecanav.firmware_host import LibraryNotBuilt
 from mecanav.runtime import Node
-from schemas import Clock, Collision, Odometry, Pose2D
+from schemas import Clock, Collision, Odometry, Pose2D, SpawnObstacle
 from schemas.geometry import (
     Pose,
     PoseWithCovariance,
@@ -30,7 +33,16 @@ from schemas.geometry import (
 )
 
 from .config import SimConfig
-from .core import CollisionEvent, ImuSample, Simulation, StepOutput, hyperimu_line
+from .core import (
+    Box,
+    Circle,
+    CollisionEvent,
+    ImuSample,
+    Simulation,
+    StepOutput,
+    WorldError,
+    hyperimu_line,
+)
 from .firmware import FirmwareLoop
 from .wire import Pacer, SensorServerPhone, SerialPty, UdpSender
 from .worlds import load_world
@@ -60,6 +72,32 @@ def collision_message(event: CollisionEvent) -> Collision:
         pose=Pose2D(x=p.x, y=p.y, yaw=p.yaw),
         obstacle=f"{event.kind} {event.index}",
     )
+
+
+def obstacle(message: SpawnObstacle) -> Box | Circle:
+    """The world obstacle a ``sim/spawn`` message describes."""
+    m = message
+    if m.shape == "box" and m.length_m > 0 and m.width_m > 0:
+        return Box(x=m.x, y=m.y, length_m=m.length_m, width_m=m.width_m, yaw=m.yaw)
+    if m.shape == "circle" and m.radius_m > 0:
+        return Circle(x=m.x, y=m.y, radius_m=m.radius_m)
+    raise WorldError(
+        "sim/spawn: expected a box with length_m, width_m > 0 or a circle with "
+        f"radius_m > 0, got shape {m.shape!r} ({m.length_m}, {m.width_m}, "
+        f"{m.radius_m})"
+    )
+
+
+def _spawn(sim: Simulation, spawned: queue.SimpleQueue) -> None:
+    """Add the obstacles that arrived on ``sim/spawn`` since the last step."""
+    while not spawned.empty():
+        message = spawned.get()
+        try:
+            sim.world.add(obstacle(message))
+        except WorldError as err:
+            log.warning("%s", err)
+            continue
+        log.info("spawned a %s at (%.2f, %.2f)", message.shape, message.x, message.y)
 
 
 def _phone(cfg: SimConfig) -> UdpSender | SensorServerPhone:
@@ -104,6 +142,8 @@ def run(config: MecanavConfig, node: Node) -> None:
     unix_start_ms = time.time_ns() // 1_000_000
     # Followers reset their clocks when this changes (a restarted simulator).
     run_id = uuid.uuid4().hex
+    spawned: queue.SimpleQueue = queue.SimpleQueue()
+    node.subscribe(keys.sim_spawn, spawned.put)
     try:
         firmware = FirmwareLoop(wire.firmware_link)
     except LibraryNotBuilt as err:
@@ -128,6 +168,7 @@ def run(config: MecanavConfig, node: Node) -> None:
         pacer = Pacer(cfg.speed, wire.lag_warning_s)
         step = 0
         while not node.stopping:
+            _spawn(sim, spawned)
             out = sim.step(pwm)
             step += 1
             dmp = None if out.mpu is None else sim.mpu.dmp_packet(out.mpu)

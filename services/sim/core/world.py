@@ -176,15 +176,32 @@ class World:
         self._oc, self._os = math.cos(o.yaw), math.sin(o.yaw)
         self._oyaw = o.yaw
         self._box = self._box_arrays(self.boxes)
-        self._circ = (
-            np.array([c.x for c in self.circles]),
-            np.array([c.y for c in self.circles]),
-            np.array([c.radius_m for c in self.circles]),
-        )
+        self._circ = self._circle_arrays(self.circles)
         self._mov_half = (
             np.array([m.length_m / 2 for m in self.moving]),
             np.array([m.width_m / 2 for m in self.moving]),
             np.array([m.yaw for m in self.moving]),
+        )
+
+    def add(self, obstacle: Box | Circle) -> None:
+        """Put a fixed obstacle into the world from now on (``sim/spawn``)."""
+        if isinstance(obstacle, Box):
+            self.boxes = (*self.boxes, obstacle)
+            self._box = self._box_arrays(self.boxes)
+        elif isinstance(obstacle, Circle):
+            self.circles = (*self.circles, obstacle)
+            self._circ = self._circle_arrays(self.circles)
+        else:
+            raise WorldError(
+                f"World.add: expected a Box or a Circle, got {type(obstacle).__name__}"
+            )
+
+    @staticmethod
+    def _circle_arrays(circles: Sequence[Circle]) -> tuple[np.ndarray, ...]:
+        return (
+            np.array([c.x for c in circles]),
+            np.array([c.y for c in circles]),
+            np.array([c.radius_m for c in circles]),
         )
 
     @staticmethod
