@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage, sparse
+from scipy import ndimage, signal, sparse
 from scipy.sparse import csgraph
 
 UNKNOWN = -1
@@ -113,6 +113,13 @@ def travel_distances(
     return distance.reshape(cells.shape) * grid.resolution_m
 
 
+def _correlate(image: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """``ndimage.correlate(image, kernel, mode="constant")`` for an odd kernel,
+    through the FFT: the sensor-range disc is ~120 cells wide, where the direct
+    sum takes seconds per map and the FFT milliseconds."""
+    return signal.fftconvolve(image, kernel[::-1, ::-1], mode="same")
+
+
 def find_frontiers(
     grid: GridView,
     robot_x: float,
@@ -152,10 +159,10 @@ def find_frontiers(
     radius = max(1, round(sensor_range_m / grid.resolution_m))
     yy, xx = np.mgrid[-radius : radius + 1, -radius : radius + 1]
     disc = (xx * xx + yy * yy <= radius * radius).astype(float)
-    gain = ndimage.correlate(unknown, disc, mode="constant") * grid.resolution_m**2
+    gain = _correlate(unknown, disc) * grid.resolution_m**2
     # First moments of the unknown cells in range: the direction to look in.
-    toward_x = ndimage.correlate(unknown, disc * xx, mode="constant")
-    toward_y = ndimage.correlate(unknown, disc * yy, mode="constant")
+    toward_x = _correlate(unknown, disc * xx)
+    toward_y = _correlate(unknown, disc * yy)
     pad = math.ceil(approach_m / grid.resolution_m) + 1
     frontiers = []
     for label, box in enumerate(ndimage.find_objects(labels), start=1):
