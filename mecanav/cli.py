@@ -19,6 +19,7 @@ from mecanav.benchmark import report
 from mecanav.config import SERVICES, ConfigError, MecanavConfig, dump_config
 from mecanav.runtime import Node, setup_logging, stop_on_signals
 from mecanav.tools.flags import add_common_flags, config_from_flags
+from schemas import KeyNameError
 
 if TYPE_CHECKING:
     from mecanav.tools.supervisor import Child
@@ -103,11 +104,35 @@ def _parser() -> argparse.ArgumentParser:
     )
     add_common_flags(p)
 
+    p = sub.add_parser(
+        "demo", help="explore, map, localize and navigate in simulation, with a report"
+    )
+    p.add_argument("--world", default="lab", help="built-in world (default: lab)")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=2.0,
+        help="simulated seconds per second (default 2; 0: as fast as possible)",
+    )
+    p.add_argument("--headless", action="store_true", help="no interactive waits")
+    p.add_argument(
+        "--out", type=Path, default=Path("out/demo"), help="report directory"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed of the run")
+    p.add_argument(
+        "--console-port", type=int, default=0, help="the console's port (free one)"
+    )
+
     p = sub.add_parser("router", help="run a Zenoh router")
     add_common_flags(p)
 
     p = sub.add_parser("ls", help="list the services alive")
     p.add_argument("--all", action="store_true", help="of every robot on the network")
+    p.add_argument(
+        "--check",
+        metavar="SERVICE",
+        help="print nothing; exit 0 only if SERVICE is alive (health checks)",
+    )
     add_common_flags(p)
 
     p = sub.add_parser("echo", help="print the messages on a key as JSON lines")
@@ -226,6 +251,44 @@ def up_children(args: argparse.Namespace) -> list[Child]:
     return plan(names, args.endpoint, common, {"sim": _sim_argv(args)})
 
 
+def run_demo(args: argparse.Namespace) -> int:
+    from mecanav.demo import DemoError, DemoOptions
+    from mecanav.demo import run_demo as demo
+
+    if args.speed < 0:
+        log.error(
+            "--speed must be 0 (as fast as possible) or above, got %g", args.speed
+        )
+        return 2
+    options = DemoOptions(
+        world=args.world,
+        speed=args.speed,
+        out=args.out,
+        seed=args.seed,
+        console_port=args.console_port,
+        headless=args.headless,
+    )
+    try:
+        demo(options, lambda line: print(line, flush=True))
+    except DemoError as err:
+        log.error("demo failed: %s", err)
+        return 1
+    return 0
+
+
+def check_alive(node: Node, service: str) -> int:
+    """0 if ``service`` holds its liveliness token, else 1 (with a reason)."""
+    try:
+        token = node.keys.alive(service)
+    except KeyNameError as err:
+        print(err, file=sys.stderr)
+        return 2
+    if token in node.alive(token):
+        return 0
+    print(f"{service} is not alive for robot {node.keys.robot!r}", file=sys.stderr)
+    return 1
+
+
 def list_sim_worlds() -> int:
     from services.sim.worlds import describe_world, list_worlds
 
@@ -275,6 +338,8 @@ def _dispatch(args: argparse.Namespace) -> int:
                 explore = msgspec.structs.replace(config.explore, budget_s=args.budget)
                 config = msgspec.structs.replace(config, explore=explore)
             return run_service("explore", config)
+        case "demo":
+            return run_demo(args)
         case "router":
             from mecanav.tools.router import run_router
 
@@ -302,6 +367,8 @@ def _dispatch(args: argparse.Namespace) -> int:
     with _tool_node(config) as node:
         stop_on_signals(node.stop)
         match args.command:
+            case "ls" if args.check:
+                return check_alive(node, args.check)
             case "ls":
                 return inspect.ls(node, args.all)
             case "echo":

@@ -1,0 +1,88 @@
+"""Per world: the goals the demo drives to and the boxes it puts in the way."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import msgspec
+
+from services.sim.worlds import world_path
+
+from .errors import DemoError
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A pose to reach, in the world's (the simulator's truth) frame."""
+
+    name: str
+    x: float
+    y: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class Spawn:
+    """A box added after mapping, before the goal ``before_goal`` is sent."""
+
+    before_goal: int
+    x: float
+    y: float
+    length_m: float
+    width_m: float
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    goals: tuple[Goal, ...]
+    spawns: tuple[Spawn, ...]
+
+
+# The lab: 8 m × 6 m, a table in the middle (x 2.8..5.2, y 2.4..3.6), cupboards
+# along the walls; the start is (1, 1). The goals go round the table, clear of
+# the walking person's path (x = 1.5 and y = 4.6), and back home.
+LAB = Scenario(
+    goals=(
+        Goal("east door", 6.2, 1.2, 0.0),
+        Goal("north-east corner", 6.8, 5.1, math.pi / 2),
+        Goal("south of the table", 4.0, 1.4, math.pi),
+        Goal("home", 1.0, 1.0, 0.0),
+    ),
+    spawns=(
+        Spawn(before_goal=0, x=3.6, y=1.1, length_m=0.4, width_m=0.4),
+        Spawn(before_goal=1, x=6.2, y=3.0, length_m=0.4, width_m=0.3, yaw=0.4),
+    ),
+)
+
+SCENARIOS = {"lab": LAB}
+
+
+def scenario(world: str) -> Scenario:
+    """The demo's goals and boxes for a built-in world."""
+    try:
+        return SCENARIOS[world]
+    except KeyError:
+        raise DemoError(
+            f"no demo goals for world {world!r}: the demo knows "
+            f"{', '.join(sorted(SCENARIOS))}"
+        ) from None
+
+
+def still_world(world: str, run_dir: Path) -> Path:
+    """The built-in ``world`` without its moving boxes, as ``run_dir/world.toml``.
+
+    The demo measures the robot's own collisions and its map against the
+    walls; a walker crossing the room would bump into a robot standing still
+    and leave trails in the map. The fixed obstacles that are not in the map
+    (a chair, a bag) stay.
+    """
+    source = world_path(world)
+    data = msgspec.toml.decode(source.read_bytes())
+    data.pop("moving_boxes", None)
+    data["map"] = str((source.parent / data["map"]).resolve())
+    path = run_dir / "world.toml"
+    path.write_bytes(msgspec.toml.encode(data))
+    return path
