@@ -6,6 +6,16 @@
 # `.env` (MECANAV_LAPTOP_ROUTER=tcp/192.168.1.20:7448); the default joins a
 # laptop profile running on the same machine. Move a heavy service to the Pi
 # by changing its `profiles`, nothing else.
+#
+# Without hardware, on one machine:
+#   docker compose --profile sim up
+# runs the simulator with the Pi side (one container: the drivers read the
+# simulated devices' pseudo-terminals) and the laptop side against it, in sim
+# time; the console is on http://localhost:8080. MECANAV_SIM_WORLD picks the
+# world (default lab).
+#
+# Every container is healthy while its service holds its liveliness token
+# (`mecanav ls --check SERVICE`).
 
 x-service: &service
   restart: unless-stopped
@@ -16,11 +26,18 @@ x-service: &service
     MECANAV_CONFIG: /etc/mecanav/robot.toml
     MECANAV_ROBOT: ${MECANAV_ROBOT:-robot}
 
+x-health: &health
+  interval: 15s
+  timeout: 10s
+  start_period: 30s
+  retries: 3
+
 x-pi: &pi
   <<: *service
   image: mecanav:pi
   build:
     context: .
+    target: app
     args:
       EXTRAS: pi
 
@@ -29,8 +46,20 @@ x-laptop: &laptop
   image: mecanav:laptop
   build:
     context: .
+    target: app
     args:
       EXTRAS: all
+
+x-sim: &sim
+  <<: *service
+  image: mecanav:sim
+  build:
+    context: .
+    target: sim
+    args:
+      EXTRAS: all
+  volumes:
+    - ./config/sim.toml:/etc/mecanav/robot.toml:ro
 
 services:
   router-pi:
@@ -47,6 +76,10 @@ services:
       - ${MECANAV_BASE_PORT:-/dev/ttyACM0}:/dev/ttyACM0
     command: ["run", "base_driver", "--mode", "client",
               "--connect", "tcp/127.0.0.1:7447"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "base_driver", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7447"]
 
   lidar:
     <<: *pi
@@ -55,6 +88,10 @@ services:
     devices:
       - ${MECANAV_LIDAR_PORT:-/dev/ttyUSB0}:/dev/ttyUSB0
     command: ["run", "lidar", "--mode", "client", "--connect", "tcp/127.0.0.1:7447"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "lidar", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7447"]
 
   imu_bridge:
     <<: *pi
@@ -62,12 +99,20 @@ services:
     depends_on: [router-pi]
     command: ["run", "imu_bridge", "--mode", "client",
               "--connect", "tcp/127.0.0.1:7447"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "imu_bridge", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7447"]
 
   fusion:
     <<: *pi
     profiles: [pi]
     depends_on: [router-pi]
     command: ["run", "fusion", "--mode", "client", "--connect", "tcp/127.0.0.1:7447"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "fusion", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7447"]
 
   router-laptop:
     <<: *laptop
@@ -82,6 +127,10 @@ services:
       - ./config/robot.toml:/etc/mecanav/robot.toml:ro
       - ./maps:/home/mecanav/maps
     command: ["run", "slam", "--mode", "client", "--connect", "tcp/127.0.0.1:7448"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "slam", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7448"]
 
   amcl:
     <<: *laptop
@@ -91,15 +140,74 @@ services:
       - ./config/robot.toml:/etc/mecanav/robot.toml:ro
       - ./maps:/home/mecanav/maps:ro
     command: ["run", "amcl", "--mode", "client", "--connect", "tcp/127.0.0.1:7448"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "amcl", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7448"]
 
   planner:
     <<: *laptop
     profiles: [laptop]
     depends_on: [router-laptop]
     command: ["run", "planner", "--mode", "client", "--connect", "tcp/127.0.0.1:7448"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "planner", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7448"]
 
   console:
     <<: *laptop
     profiles: [laptop]
     depends_on: [router-laptop]
     command: ["run", "console", "--mode", "client", "--connect", "tcp/127.0.0.1:7448"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "console", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7448"]
+
+  # --- sim profile: one machine, no hardware --------------------------------
+  # `mecanav up --sim` runs the router (7449), the simulator and the Pi side in
+  # one container, so the drivers can open the simulator's pseudo-terminals.
+  sim:
+    <<: *sim
+    profiles: [sim]
+    command: ["up", "--sim", "--config", "/etc/mecanav/robot.toml",
+              "--endpoint", "tcp/127.0.0.1:7449",
+              "--world", "${MECANAV_SIM_WORLD:-lab}"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "sim", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7449"]
+
+  slam-sim:
+    <<: *sim
+    profiles: [sim]
+    depends_on: [sim]
+    volumes:
+      - ./config/sim.toml:/etc/mecanav/robot.toml:ro
+      - ./maps:/home/mecanav/maps
+    command: ["run", "slam", "--mode", "client", "--connect", "tcp/127.0.0.1:7449"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "slam", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7449"]
+
+  planner-sim:
+    <<: *sim
+    profiles: [sim]
+    depends_on: [sim]
+    command: ["run", "planner", "--mode", "client", "--connect", "tcp/127.0.0.1:7449"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "planner", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7449"]
+
+  console-sim:
+    <<: *sim
+    profiles: [sim]
+    depends_on: [sim]
+    command: ["run", "console", "--mode", "client", "--connect", "tcp/127.0.0.1:7449"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "console", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7449"]

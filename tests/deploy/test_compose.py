@@ -48,6 +48,7 @@ def test_the_pi_profile_runs_the_drivers_and_fusion_and_the_laptop_the_rest():
         "planner",
         "console",
     }
+    assert by_profile["sim"] == {"sim", "slam-sim", "planner-sim", "console-sim"}
 
 
 def test_every_service_restarts_mounts_the_one_config_and_names_a_real_service():
@@ -59,8 +60,47 @@ def test_every_service_restarts_mounts_the_one_config_and_names_a_real_service()
         assert service["environment"]["MECANAV_CONFIG"] == "/etc/mecanav/robot.toml"
         command = service["command"]
         if command[0] == "run":
-            assert command[1] in SERVICES and command[1] == name
+            assert command[1] in SERVICES and command[1] == name.removesuffix("-sim")
             assert "--connect" in command
+
+
+def test_every_service_container_is_healthy_only_while_its_service_is_alive():
+    for name, service in resolved().items():
+        if name.startswith("router"):
+            continue
+        test = service["healthcheck"]["test"]
+        assert test[:4] == ["CMD", "mecanav", "ls", "--check"], name
+        assert test[4] == name.removesuffix("-sim") or test[4] == "sim"
+        # It asks the same router the service joined.
+        router = (
+            service["command"][service["command"].index("--connect") + 1]
+            if ("--connect" in service["command"])
+            else service["command"][service["command"].index("--endpoint") + 1]
+        )
+        assert test[test.index("--connect") + 1] == router, name
+
+
+def test_the_sim_profile_needs_no_hardware_and_runs_in_sim_time():
+    services = resolved("--profile", "sim")
+    sim_side = {n: s for n, s in services.items() if "sim" in s["profiles"]}
+    for name, service in sim_side.items():
+        assert "devices" not in service, name
+        assert service["image"] == "mecanav:sim"
+        assert service["build"]["target"] == "sim"
+        assert any(
+            v.startswith(str(REPO / "config" / "sim.toml") + ":/etc/mecanav/robot.toml")
+            for v in service["volumes"]
+        ), name
+    assert sim_side["sim"]["command"][:2] == ["up", "--sim"]
+    assert "sim_time = true" in (REPO / "config" / "sim.toml").read_text()
+
+
+def test_the_dockerfile_builds_the_firmware_library_for_the_sim_image():
+    text = (REPO / "Dockerfile").read_text()
+    assert "make -C firmware lib" in text
+    assert "ENV MECANAV_FW_LIB=/opt/mecanav/lib/libmecanav_fw.so" in text
+    assert "FROM app AS sim" in text
+    assert "COPY --from=firmware /src/firmware/build/libmecanav_fw.so" in text
 
 
 def test_serial_devices_are_passed_through_and_overridable(monkeypatch):
