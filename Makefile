@@ -13,7 +13,8 @@ INSTALLED := $(VENV)/.installed
 DEBIAN_PACKAGES := g++ make gcc-arm-none-eabi libnewlib-arm-none-eabi \
     libstdc++-arm-none-eabi-newlib docker-compose chromium chromium-driver
 
-.PHONY: setup debian-packages firmware test lint pytest demo bench clean
+.PHONY: setup debian-packages firmware firmware-lib test lint pytest demo \
+    compose-test bench clean
 
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -48,14 +49,29 @@ pytest: setup debian-packages firmware
 
 test: lint pytest
 
-demo: setup
-	@echo "The full demo (explore, map, localize, navigate in simulation) arrives"
-	@echo "with the simulator and navigation services. Until then this runs the"
-	@echo "transport benchmark, which exercises the foundation end to end:"
-	$(PY) -m mecanav bench transport
+# The host library alone (what the simulator steps), without the tests and
+# the cross-build: only g++ and make are needed for it.
+firmware-lib:
+	$(MAKE) debian-packages DEBIAN_PACKAGES="g++ make"
+	$(MAKE) -C firmware lib
+
+# Explore, map, localize and navigate in simulation (README, "Mapping and
+# navigation"); the report goes to out/demo/report.html. DEMO_FLAGS passes
+# more flags, e.g. DEMO_FLAGS="--speed 1 --world lab".
+DEMO_FLAGS ?=
+demo: setup firmware-lib
+	$(PY) -m mecanav demo --headless --out out/demo $(DEMO_FLAGS)
+
+# Builds the images and smoke-tests them through the Docker SDK where a Docker
+# engine answers; says it skipped, and why, where none does.
+compose-test: setup
+	@if $(PY) -m tests.deploy.compose_smoke --engine-check; then \
+	    $(PY) -m pip install --quiet 'docker>=7' && \
+	    $(PY) -m tests.deploy.compose_smoke; \
+	fi
 
 bench: setup
 	$(PY) -m mecanav bench transport
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info firmware/build
+	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info firmware/build out
