@@ -57,8 +57,9 @@ def explore(
     each after a turn on the spot. The first turn waits until SLAM's map shows
     ``min_free_m2`` of free space (the first scans leave free cells below the
     free threshold: a map with no frontier); a later one looks round where the
-    last pass gave up, which often shows frontiers it could not reach. A pass
-    that reaches no frontier ends the phase. Sim seconds it took."""
+    last pass gave up, which often shows frontiers it could not reach (and the
+    new pass forgets the frontiers it abandoned). A pass that finds no
+    frontier at all ends the phase. Sim seconds it took."""
     node = stack.node
     started = sim_s(node)
     latest = node.latest(node.keys.map)
@@ -83,11 +84,19 @@ def explore(
         cfg = msgspec.structs.replace(
             config, explore=msgspec.structs.replace(config.explore, budget_s=left_s)
         )
+        before = status.value
         explore_node.run(cfg, node)
-        done = status.value
-        reached = 0 if done is None else int(done.values.get("frontiers_reached", 0))
-        progress(f"  exploration pass {n + 1}: {reached} frontiers reached")
-        if reached == 0:
+        deadline = time.monotonic() + 5.0  # its last status, on its way to us
+        while status.value is before and time.monotonic() < deadline:
+            time.sleep(0.05)
+        values = {} if status.value is None else status.value.values
+        reached = int(values.get("frontiers_reached", 0))
+        abandoned = int(values.get("abandoned", 0))
+        progress(
+            f"  exploration pass {n + 1}: {reached} frontiers reached, "
+            f"{abandoned} abandoned"
+        )
+        if reached == 0 and abandoned == 0:
             break
     return sim_s(node) - started
 
@@ -160,7 +169,7 @@ def _global_localization(node: Node, timeout_s: float) -> None:
             )
             return
         except ServiceError as err:
-            if err.code != "NoMap" or time.monotonic() > deadline:
+            if err.code not in ("NoMap", "Unavailable") or time.monotonic() > deadline:
                 raise DemoError(f"amcl global localization: {err}") from err
         time.sleep(0.5)
 

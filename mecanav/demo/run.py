@@ -12,7 +12,7 @@ import numpy as np
 
 from mecanav.benchmark import Metric
 from mecanav.config import load_config
-from mecanav.mapfile import load_map
+from mecanav.mapfile import GridMap, load_map
 from mecanav.stack import free_port
 from services.sim.worlds import load_world
 
@@ -107,7 +107,14 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
             amcl = np.array(recorder.amcl, dtype=float).reshape(-1, 4)
             collisions = list(recorder.collisions)
     built = load_map(map_yaml)
-    score = score_map(loaded.grid, built, frame)
+    # The truth: the map's walls plus the world's fixed obstacles (the chair,
+    # the cupboard) that SLAM maps too; the boxes spawned later are not in it.
+    truth_grid = GridMap(
+        cells=loaded.world.occupancy_at(0.0),
+        resolution_m=loaded.grid.resolution_m,
+        origin=loaded.grid.origin,
+    )
+    score = score_map(truth_grid, built, frame)
     reached = [
         o
         for o in outcomes
@@ -162,7 +169,7 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
         out,
         metrics,
         report.Pictures(
-            truth_grid=loaded.grid,
+            truth_grid=truth_grid,
             score=score,
             path_xy=truth[:, 1:3],
             error_t_s=error_t,

@@ -1,0 +1,98 @@
+"""``mecanav demo --headless`` end to end: the report it writes, asserted.
+
+The whole stack in child processes on the lab (8 m × 6 m) in sim time:
+explore and map with SLAM, save the map, AMCL from no initial pose, four
+goals past two boxes spawned after mapping. The figures come from the
+simulator's truth (``sim/truth``, ``sim/collisions``), not from the services'
+own estimates.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mecanav import firmware_host
+from mecanav.demo.frames import MapFrame, Planar
+from mecanav.demo.score import score_map
+from mecanav.mapfile import GridMap, MapOrigin
+from services.sim.worlds import load_world
+from tests.conftest import REPO
+
+needs_firmware = pytest.mark.skipif(
+    not firmware_host.library_path().exists(),
+    reason="firmware host library not built (make -C firmware lib)",
+)
+
+# Real time: on this shared two-core machine SLAM skips scans above 1x and
+# maps the room crooked.
+SPEED = "1"
+
+
+def as_slam_saw_it(truth: GridMap, start: Planar) -> GridMap:
+    """The true grid in SLAM's frame (origin at ``start``), cells unchanged."""
+    o = truth.origin
+    c, s = math.cos(start.yaw), math.sin(start.yaw)
+    dx, dy = o.x - start.x, o.y - start.y
+    return GridMap(
+        cells=truth.cells,
+        resolution_m=truth.resolution_m,
+        origin=MapOrigin(x=c * dx + s * dy, y=-s * dx + c * dy, yaw=o.yaw - start.yaw),
+    )
+
+
+def test_a_perfect_map_in_slams_frame_agrees_everywhere_and_an_empty_one_nowhere():
+    lab = load_world("lab")
+    start = Planar(lab.start.x, lab.start.y, 0.0)
+    frame = MapFrame(start)
+    perfect = score_map(lab.grid, as_slam_saw_it(lab.grid, start), frame)
+    assert perfect.agreement == 1.0
+    # Free cells of the 8 × 6 m lab less the table and cupboards, and the walls.
+    assert 12_000 < perfect.cells < 19_200
+    unknown = GridMap(
+        cells=np.full_like(lab.grid.cells, -1), resolution_m=0.05, origin=MapOrigin()
+    )
+    assert score_map(lab.grid, unknown, frame).agreement == 0.0
+
+
+def test_a_map_half_a_metre_off_disagrees_at_the_walls():
+    lab = load_world("lab")
+    start = Planar(lab.start.x, lab.start.y, 0.0)
+    shifted = as_slam_saw_it(lab.grid, Planar(start.x + 0.5, start.y, 0.0))
+    score = score_map(lab.grid, shifted, MapFrame(start))
+    assert score.occupied_agreement < 0.7  # the walls along x still agree
+    assert score.agreement < 0.9
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(480)
+@needs_firmware
+def test_the_demo_maps_the_lab_localizes_from_nothing_and_reaches_every_goal(tmp_path):
+    run = subprocess.run(
+        [
+            sys.executable, "-m", "mecanav", "demo", "--headless",
+            "--world", "lab", "--speed", SPEED, "--out", str(tmp_path),
+        ],
+        cwd=REPO, capture_output=True, text=True, timeout=460,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    for phase in ("phase 1/4 done", "phase 2/4 done", "phase 3/4 done"):
+        assert phase in run.stdout
+    assert "console: http://127.0.0.1:" in run.stdout
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["bench"] == "demo"
+    m = {name: metric["value"] for name, metric in report["metrics"].items()}
+    assert m["map_agreement"] >= 0.90, m
+    assert m["localization_converged"] == 1.0, m
+    assert m["localization_error_m"] < 0.15, m
+    assert m["goals_reached"] == m["goals_total"] == 4, m
+    assert m["collisions"] == 0, m
+    html = (tmp_path / "report.html").read_text()
+    assert 'src="map.png"' in html and 'src="localization.png"' in html
+    assert (tmp_path / "map.png").stat().st_size > 1000
+    assert (tmp_path / "map.yaml").exists()
