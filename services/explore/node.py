@@ -37,6 +37,10 @@ class Exploration:
         self.goal: Frontier | None = None
         self.goal_sent_ns = 0
         self.blacklist: list[tuple[float, float]] = []
+        # Goals reached: a frontier still there once the robot stands at its
+        # goal is one the lidar cannot clear from there (a gap under a
+        # cupboard); choosing it again would loop for ever.
+        self.visited: list[tuple[float, float]] = []
         self.reached = 0
         self.done_reason = ""
 
@@ -75,6 +79,8 @@ def run(config: MecanavConfig, node: Node) -> None:
                 if status.state == "succeeded":
                     state.reached += 1
                     log.info("frontier %d reached", state.reached)
+                    if state.goal is not None:
+                        state.visited.append((state.goal.goal_x, state.goal.goal_y))
                     state.goal, state.goal_id = None, ""
                 elif status.state in FINISHED:
                     state.fail_goal(
@@ -133,7 +139,9 @@ def _step(
         gain_weight=cfg.gain_weight,
         cost_weight=cfg.cost_weight,
     )
-    frontier = choose_frontier(frontiers, state.blacklist, cfg.blacklist_radius_m)
+    frontier = choose_frontier(
+        frontiers, state.blacklist + state.visited, cfg.blacklist_radius_m
+    )
     if frontier is None:
         state.done_reason = "no reachable frontier left: the map is complete"
         return True

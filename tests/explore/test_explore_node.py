@@ -86,3 +86,48 @@ def test_explorer_drives_to_the_door_then_stops_when_the_map_is_closed(port):
         )
         assert done.wait(10), "the explorer did not notice that the map is complete"
         assert requests.empty()
+
+
+def test_a_frontier_still_there_after_it_was_reached_is_not_chosen_again(port):
+    """A frontier the lidar cannot clear from its goal would loop for ever."""
+    config = MecanavConfig()
+    config = msgspec.structs.replace(
+        config,
+        explore=msgspec.structs.replace(config.explore, replan_period_s=0.1),
+    )
+    with (
+        Node("planner", loopback(listen_port=port)) as planner,
+        Node("explore", loopback(connect_port=port)) as explorer,
+    ):
+        requests: queue.Queue = queue.Queue()
+        calls = planner.inputs(planner.keys.navigate)
+
+        def serve():
+            for event in calls:
+                if isinstance(event, Call):
+                    requests.put(event.request)
+                    event.reply(NavigateToPoseResponse(goal_id="g1"))
+
+        threading.Thread(target=serve, daemon=True).start()
+        done = threading.Event()
+
+        def explore():
+            explore_node.run(config, explorer)
+            done.set()
+
+        threading.Thread(target=explore, daemon=True).start()
+        planner.wait(0.5)
+        planner.publish(planner.keys.map, room_with_door(open_door=True))
+        planner.publish(
+            planner.keys.slam_pose,
+            PoseWithCovarianceStamped(
+                frame_id="map", pose=PoseWithCovariance(pose=Pose.planar(3.0, 2.0, 0.0))
+            ),
+        )
+        requests.get(timeout=10)
+        # Reached, but the map does not change: the door stays a frontier.
+        planner.publish(
+            planner.keys.nav_status, NavStatus(goal_id="g1", state="succeeded")
+        )
+        assert done.wait(10), "the explorer kept going back to the same frontier"
+        assert requests.empty()
