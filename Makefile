@@ -60,7 +60,7 @@ firmware-lib:
 # more flags, e.g. DEMO_FLAGS="--speed 1 --world lab".
 DEMO_FLAGS ?=
 demo: setup firmware-lib
-	$(PY) -m mecanav demo --headless --out out/demo $(DEMO_FLAGS)
+	$(PY) -m mecanav demo --out out/demo $(DEMO_FLAGS)
 
 # Builds the images and smoke-tests them through the Docker SDK where a Docker
 # engine answers; says it skipped, and why, where none does.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -38,6 +39,8 @@ class DemoOptions:
     console_port: int = 0
     """0: a free port."""
     headless: bool = False
+    """No interactive waits: without it, a demo on a terminal keeps the stack
+    (and the console) up after the last goal until Enter."""
     explore_budget_s: float = 400.0
     localize_timeout_s: float = 90.0
     goal_timeout_s: float = 150.0
@@ -78,7 +81,8 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
         node = stack.node
         recorder.attach(node)
         stack.start("slam")
-        progress(f"console: http://127.0.0.1:{console_port}/  (logs in {run_dir}/logs)")
+        console = f"http://127.0.0.1:{console_port}/"
+        progress(f"console: {console}  (logs in {run_dir}/logs)")
         progress("phase 1/4: exploring and mapping with SLAM")
         exploration_s = phases.explore(
             config, stack, options.explore_budget_s, options.seed_free_m2,
@@ -106,6 +110,9 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
         with recorder.lock:
             amcl = np.array(recorder.amcl, dtype=float).reshape(-1, 4)
             collisions = list(recorder.collisions)
+        if not options.headless and sys.stdin.isatty():
+            progress(f"done; the console stays up at {console}: press Enter to stop")
+            sys.stdin.readline()
     built = load_map(map_yaml)
     # The truth: the map's walls plus the world's fixed obstacles (the chair,
     # the cupboard) that SLAM maps too; the boxes spawned later are not in it.
