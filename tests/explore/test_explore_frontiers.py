@@ -43,6 +43,15 @@ def test_travel_distance_on_an_open_grid_is_the_octile_distance():
     assert d[0, 29] == pytest.approx(29 * RES)
 
 
+def test_a_robot_stopped_beside_a_wall_can_still_leave_it():
+    # The robot stands 0.2 m from the west wall, inside the 0.35 m clearance:
+    # it reaches the open room through the cells it came by.
+    grid = GridView(room(), RES)
+    d = travel_distances(grid, (20, 2), 25, clearance_m=0.35)
+    assert np.isfinite(d[20, 30])
+    assert d[20, 30] == pytest.approx(2.8, abs=0.3)
+
+
 def test_a_closed_known_room_has_no_frontier():
     assert find_frontiers(GridView(room(), RES), 3.0, 2.0) == []
 

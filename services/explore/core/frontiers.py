@@ -84,7 +84,9 @@ def travel_distances(
     """Shortest 8-connected travel distance (m) from ``start`` through cells
     that keep ``clearance_m`` from obstacles and unknown space; inf elsewhere.
 
-    The start counts as passable (a robot beside a wall must be able to leave).
+    Free cells within ``clearance_m`` of the start count as passable too: a
+    robot that stopped beside a wall (or beside unknown space, as it does at
+    a frontier) must be able to leave the way it came.
     """
     cells = grid.cells
     rows, cols = cells.shape
@@ -95,6 +97,12 @@ def travel_distances(
     passable = free & (
         ndimage.distance_transform_edt(free) * grid.resolution_m >= clearance_m
     )
+    reach = math.ceil(clearance_m / grid.resolution_m)
+    near_r = slice(max(0, r0 - reach), min(rows, r0 + reach + 1))
+    near_c = slice(max(0, c0 - reach), min(cols, c0 + reach + 1))
+    rr, cc = np.mgrid[near_r, near_c]
+    around = (rr - r0) ** 2 + (cc - c0) ** 2 <= reach * reach
+    passable[near_r, near_c] |= free[near_r, near_c] & around
     passable[r0, c0] = True
     index = np.arange(cells.size).reshape(cells.shape)
     sources, targets, weights = [], [], []
