@@ -138,6 +138,8 @@ def _step(
         sensor_range_m=cfg.sensor_range_m,
         gain_weight=cfg.gain_weight,
         cost_weight=cfg.cost_weight,
+        avoid=state.blacklist + state.visited,
+        avoid_radius_m=cfg.blacklist_radius_m,
     )
     frontier = choose_frontier(
         frontiers, state.blacklist + state.visited, cfg.blacklist_radius_m

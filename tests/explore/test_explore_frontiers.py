@@ -52,6 +52,17 @@ def test_a_robot_stopped_beside_a_wall_can_still_leave_it():
     assert d[20, 30] == pytest.approx(2.8, abs=0.3)
 
 
+def test_a_long_frontier_offers_another_goal_away_from_one_already_reached():
+    cells = room()
+    cells[1:-1, -1] = 0
+    cells = np.pad(cells, ((0, 0), (0, 20)), constant_values=-1)
+    grid = GridView(cells, RES)
+    (first,) = find_frontiers(grid, 3.0, 2.0)
+    (second,) = find_frontiers(grid, 3.0, 2.0, avoid=[(first.goal_x, first.goal_y)])
+    assert math.hypot(second.goal_x - first.goal_x, second.goal_y - first.goal_y) > 0.5
+    assert second.cells == first.cells  # the same cluster, another part of it
+
+
 def test_a_closed_known_room_has_no_frontier():
     assert find_frontiers(GridView(room(), RES), 3.0, 2.0) == []
 

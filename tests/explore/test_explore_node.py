@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import queue
 import threading
 
@@ -89,7 +90,8 @@ def test_explorer_drives_to_the_door_then_stops_when_the_map_is_closed(port):
 
 
 def test_a_frontier_still_there_after_it_was_reached_is_not_chosen_again(port):
-    """A frontier the lidar cannot clear from its goal would loop for ever."""
+    """A frontier the lidar cannot clear from its goal would loop for ever: each
+    goal keeps away from those reached, and exploration ends."""
     config = MecanavConfig()
     config = msgspec.structs.replace(
         config,
@@ -99,14 +101,21 @@ def test_a_frontier_still_there_after_it_was_reached_is_not_chosen_again(port):
         Node("planner", loopback(listen_port=port)) as planner,
         Node("explore", loopback(connect_port=port)) as explorer,
     ):
-        requests: queue.Queue = queue.Queue()
+        goals: list = []
         calls = planner.inputs(planner.keys.navigate)
 
         def serve():
+            # Every goal is reached at once; the map never changes.
             for event in calls:
                 if isinstance(event, Call):
-                    requests.put(event.request)
-                    event.reply(NavigateToPoseResponse(goal_id="g1"))
+                    goals.append(event.request.goal.pose.to_2d())
+                    goal_id = f"g{len(goals)}"
+                    event.reply(NavigateToPoseResponse(goal_id=goal_id))
+                    planner.wait(0.3)
+                    planner.publish(
+                        planner.keys.nav_status,
+                        NavStatus(goal_id=goal_id, state="succeeded"),
+                    )
 
         threading.Thread(target=serve, daemon=True).start()
         done = threading.Event()
@@ -124,10 +133,8 @@ def test_a_frontier_still_there_after_it_was_reached_is_not_chosen_again(port):
                 frame_id="map", pose=PoseWithCovariance(pose=Pose.planar(3.0, 2.0, 0.0))
             ),
         )
-        requests.get(timeout=10)
-        # Reached, but the map does not change: the door stays a frontier.
-        planner.publish(
-            planner.keys.nav_status, NavStatus(goal_id="g1", state="succeeded")
-        )
-        assert done.wait(10), "the explorer kept going back to the same frontier"
-        assert requests.empty()
+        assert done.wait(20), f"the explorer kept going: {len(goals)} goals"
+    assert 1 <= len(goals) <= 4
+    for i, a in enumerate(goals):
+        for b in goals[i + 1 :]:
+            assert math.hypot(a.x - b.x, a.y - b.y) > 0.5

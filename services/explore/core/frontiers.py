@@ -8,6 +8,7 @@ Latombe, "Navigation strategies for exploring indoor environments", IJRR 2002.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -140,8 +141,15 @@ def find_frontiers(
     sensor_range_m: float = 3.0,
     gain_weight: float = 1.0,
     cost_weight: float = 1.0,
+    avoid: Sequence[tuple[float, float]] = (),
+    avoid_radius_m: float = 0.5,
 ) -> list[Frontier]:
     """Reachable frontier clusters, best score first.
+
+    Goals are never within ``avoid_radius_m`` of an ``avoid`` point (goals
+    reached or abandoned before): one cluster can outline most of a room,
+    and once the robot stands at its nearest approach cell the next goal must
+    come from another part of it.
 
     Frontier cells border unknown space, so the robot cannot always stand on
     them with its clearance: a cluster's goal is the reachable cell within
@@ -185,6 +193,11 @@ def find_frontiers(
         to_cluster_m = ndimage.distance_transform_edt(~in_window) * grid.resolution_m
         travel = distance[r_lo:r_hi, c_lo:c_hi]
         candidates = np.isfinite(travel) & (to_cluster_m <= approach_m)
+        for ax, ay in avoid:
+            ar, ac = grid.to_cell(ax, ay)
+            rr, cc = np.ogrid[r_lo:r_hi, c_lo:c_hi]
+            near = (rr - ar) ** 2 + (cc - ac) ** 2
+            candidates &= near * grid.resolution_m**2 > avoid_radius_m**2
         if not candidates.any():
             continue
         rank = np.where(candidates, to_cluster_m + 1e-3 * travel, np.inf)
