@@ -9,8 +9,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import msgspec
-
 from mecanav.config import MecanavConfig
 from mecanav.mapfile import load_map, to_message
 from mecanav.runtime import Node, ServiceError
@@ -26,7 +24,6 @@ from schemas import (
     Vector3,
 )
 from schemas.frames import MAP
-from services.explore import node as explore_node
 
 from .errors import DemoError
 from .frames import MapFrame, Planar, wrap
@@ -53,7 +50,7 @@ def explore(
     config: MecanavConfig, stack: DemoStack, budget_s: float, min_free_m2: float,
     passes: int, progress,
 ) -> float:  # fmt: skip
-    """Phase 1: the explorer's loop in this process, ``passes`` times at most,
+    """Phase 1: ``mecanav explore`` in a child process, ``passes`` times at most,
     each after a turn on the spot. The first turn waits until SLAM's map shows
     ``min_free_m2`` of free space (the first scans leave free cells below the
     free threshold: a map with no frontier); a later one looks round where the
@@ -81,11 +78,15 @@ def explore(
         left_s = budget_s - (sim_s(node) - started)
         if left_s <= 0:
             break
-        cfg = msgspec.structs.replace(
-            config, explore=msgspec.structs.replace(config.explore, budget_s=left_s)
-        )
         before = status.value
-        explore_node.run(cfg, node)
+        log_name = f"explore-{n + 1}"
+        code = stack.run_to_end(
+            "explore", ["explore", "--budget", f"{left_s:.0f}"], log_name
+        )
+        if code != 0:
+            raise DemoError(
+                f"mecanav explore exited with code {code}\n{stack.log(log_name)}"
+            )
         deadline = time.monotonic() + 5.0  # its last status, on its way to us
         while status.value is before and time.monotonic() < deadline:
             time.sleep(0.05)

@@ -42,18 +42,18 @@ class Scenario:
 
 
 # The lab: 8 m × 6 m, a table in the middle (x 2.8..5.2, y 2.4..3.6), cupboards
-# along the walls; the start is (1, 1). The goals go round the table, clear of
-# the walking person's path (x = 1.5 and y = 4.6), and back home.
+# along the walls; the start is (1, 1). The goals go round the table and back
+# home; each box leaves a way past it over a metre wide (the robot is 0.4 m).
 LAB = Scenario(
     goals=(
         Goal("east door", 6.2, 1.2, 0.0),
         Goal("north-east corner", 6.8, 5.1, math.pi / 2),
-        Goal("south of the table", 4.0, 1.4, math.pi),
+        Goal("south of the table", 4.6, 1.3, math.pi),
         Goal("home", 1.0, 1.0, 0.0),
     ),
     spawns=(
         Spawn(before_goal=0, x=3.6, y=1.1, length_m=0.4, width_m=0.4),
-        Spawn(before_goal=1, x=6.2, y=3.0, length_m=0.4, width_m=0.3, yaw=0.4),
+        Spawn(before_goal=1, x=6.6, y=3.0, length_m=0.3, width_m=0.3, yaw=0.4),
     ),
 )
 

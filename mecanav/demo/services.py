@@ -10,7 +10,7 @@ from pathlib import Path
 
 import msgspec
 
-from mecanav.stack import Part, Stack, tail
+from mecanav.stack import Part, Stack, StackError, tail
 from services.sim.run_config import DRIVERS, run_config
 
 from .errors import DemoError
@@ -78,13 +78,13 @@ class DemoStack:
         assert self.stack.node is not None
         return self.stack.node
 
-    def start(self, service: str) -> None:
-        """Start ``service`` on the stack's router and wait for its token."""
-        log_file = open(self.run_dir / "logs" / f"{service}.log", "w")  # noqa: SIM115
-        self._logs[service] = log_file
-        self._extra[service] = subprocess.Popen(
+    def _spawn(self, name: str, command: list[str], log_name: str) -> None:
+        """``mecanav <command>`` on the stack's router, in sim time."""
+        log_file = open(self.run_dir / "logs" / f"{log_name}.log", "w")  # noqa: SIM115
+        self._logs[name] = log_file
+        self._extra[name] = subprocess.Popen(
             [
-                sys.executable, "-m", "mecanav", "run", service,
+                sys.executable, "-m", "mecanav", *command,
                 "--mode", "client", "--connect", self.stack.endpoint,
                 "--robot", self.stack.robot, "--no-multicast",
                 "--config", str(self.config), "--sim-time",
@@ -94,6 +94,23 @@ class DemoStack:
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
             start_new_session=True,
         )  # fmt: skip
+
+    def run_to_end(self, name: str, command: list[str], log_name: str) -> int:
+        """Run ``mecanav <command>`` (``mecanav explore``) until it exits, checking
+        the other services meanwhile; its exit code."""
+        self._spawn(name, command, log_name)
+        child = self._extra[name]
+        try:
+            while child.poll() is None:
+                self.check()
+                time.sleep(0.2)
+        finally:
+            self.stop(name)
+        return child.returncode
+
+    def start(self, service: str) -> None:
+        """Start ``service`` on the stack's router and wait for its token."""
+        self._spawn(service, ["run", service], service)
         deadline = time.monotonic() + self.start_timeout_s
         wanted = self.node.keys.alive(service)
         while wanted not in self.node.alive():
@@ -121,7 +138,7 @@ class DemoStack:
         """Raise ``DemoError`` if any service has died."""
         try:
             self.stack.check()
-        except Exception as err:
+        except StackError as err:
             raise DemoError(str(err)) from err
         for name, child in self._extra.items():
             if child.poll() is not None:
