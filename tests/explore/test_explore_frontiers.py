@@ -63,6 +63,18 @@ def test_a_long_frontier_offers_another_goal_away_from_one_already_reached():
     assert second.cells == first.cells  # the same cluster, another part of it
 
 
+def test_free_space_ringed_by_cells_seen_once_still_has_its_frontier():
+    # SLAM's live map: free inside, a band of weak evidence (40) at the range
+    # edge, unknown beyond; no free cell touches an unknown one.
+    cells = room()
+    cells[1:-1, -1] = 0
+    cells = np.pad(cells, ((0, 0), (0, 20)), constant_values=-1)
+    cells[1:-1, 60:63] = 40
+    frontiers = find_frontiers(GridView(cells, RES), 3.0, 2.0)
+    assert len(frontiers) == 1
+    assert frontiers[0].goal_x < 6.0
+
+
 def test_a_closed_known_room_has_no_frontier():
     assert find_frontiers(GridView(room(), RES), 3.0, 2.0) == []
 

@@ -143,13 +143,17 @@ def find_frontiers(
     cost_weight: float = 1.0,
     avoid: Sequence[tuple[float, float]] = (),
     avoid_radius_m: float = 0.5,
+    occupied_threshold: int = 65,
 ) -> list[Frontier]:
     """Reachable frontier clusters, best score first.
 
     Goals are never within ``avoid_radius_m`` of an ``avoid`` point (goals
     reached or abandoned before): one cluster can outline most of a room,
     and once the robot stands at its nearest approach cell the next goal must
-    come from another part of it.
+    come from another part of it. Cells between ``free_threshold`` and
+    ``occupied_threshold`` (seen once or twice, at the edge of the lidar's
+    range) count as unknown: SLAM's live map rings its free space with them,
+    and a frontier must border them to be found.
 
     Frontier cells border unknown space, so the robot cannot always stand on
     them with its clearance: a cluster's goal is the reachable cell within
@@ -157,7 +161,12 @@ def find_frontiers(
     reach), facing the centroid of the unknown space in sensor range. Its
     gain is the unknown area (m²) within ``sensor_range_m`` of the goal.
     """
-    cells = grid.cells
+    cells = np.where(
+        (grid.cells >= free_threshold) & (grid.cells < occupied_threshold),
+        np.int8(UNKNOWN),
+        grid.cells,
+    )
+    grid = GridView(cells, grid.resolution_m, grid.origin_x, grid.origin_y)
     rows_n, cols_n = cells.shape
     start = grid.to_cell(robot_x, robot_y)
     if not (0 <= start[0] < rows_n and 0 <= start[1] < cols_n):
