@@ -122,8 +122,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--speed",
         type=float,
-        default=2.0,
-        help="simulated seconds per second (default 2; 0: as fast as possible)",
+        default=1.0,
+        help="simulated seconds per second (default 1; 0: as fast as possible)",
     )
     p.add_argument("--headless", action="store_true", help="no interactive waits")
     p.add_argument(
@@ -132,6 +132,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed of the run")
     p.add_argument(
         "--console-port", type=int, default=0, help="the console's port (free one)"
+    )
+    p.add_argument(
+        "--budget",
+        type=float,
+        default=300.0,
+        help="exploration's time budget, simulated seconds (default 300)",
     )
 
     p = sub.add_parser("router", help="run a Zenoh router")
@@ -278,6 +284,7 @@ def run_demo(args: argparse.Namespace) -> int:
         seed=args.seed,
         console_port=args.console_port,
         headless=args.headless,
+        explore_budget_s=args.budget,
     )
     try:
         demo(options, lambda line: print(line, flush=True))

@@ -123,10 +123,11 @@ class Localization:
 
 def localize(
     stack: DemoStack, recorder: Recorder, frame: MapFrame, map_yaml: Path,
-    timeout_s: float,
+    timeout_s: float, settle_s: float,
 ) -> Localization:  # fmt: skip
     """Phase 3: SLAM off, AMCL on the saved map from no initial pose, turn until
-    it converges; the error is AMCL's pose against the truth at its stamp."""
+    it converges and ``settle_s`` longer (the cloud keeps narrowing); the error
+    is AMCL's pose against the truth at its stamp."""
     node = stack.node
     stack.stop("slam")
     node.publish(node.keys.map, to_message(load_map(map_yaml), node.clock.now_ns()))
@@ -146,7 +147,7 @@ def localize(
             converged = recorder.amcl_converged
         if converged and converged_at is None:
             converged_at = sim_s(node)
-        if converged_at is not None and sim_s(node) - converged_at > 3.0:
+        if converged_at is not None and sim_s(node) - converged_at > settle_s:
             break
         _drive(node, 0.0, 0.0, wz)
     _drive(node, 0.0, 0.0, 0.0)

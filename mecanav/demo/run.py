@@ -32,7 +32,7 @@ Progress = Callable[[str], None]
 @dataclass(frozen=True)
 class DemoOptions:
     world: str = "lab"
-    speed: float = 2.0
+    speed: float = 1.0
     """Simulated seconds per wall second; 0 runs as fast as the machine can."""
     out: Path = Path("out/demo")
     seed: int = 0
@@ -41,8 +41,9 @@ class DemoOptions:
     headless: bool = False
     """No interactive waits: without it, a demo on a terminal keeps the stack
     (and the console) up after the last goal until Enter."""
-    explore_budget_s: float = 400.0
+    explore_budget_s: float = 300.0
     localize_timeout_s: float = 90.0
+    localize_settle_s: float = 10.0
     goal_timeout_s: float = 150.0
     goal_tolerance_m: float = 0.15
     """A goal counts as reached when the planner succeeded and the true pose is
@@ -95,8 +96,9 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
         amcl_started_ns = node.clock.now_ns()
         progress("phase 3/4: AMCL on the saved map, no initial pose; turning")
         loc = phases.localize(
-            stack, recorder, frame, map_yaml, options.localize_timeout_s
-        )
+            stack, recorder, frame, map_yaml,
+            options.localize_timeout_s, options.localize_settle_s,
+        )  # fmt: skip
         progress(
             f"phase 3/4 done: {'converged' if loc.converged else 'NOT converged'} "
             f"after {loc.time_s:.0f} s, error {loc.error_m * 100:.1f} cm, "
@@ -147,6 +149,15 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
             value=loc.yaw_error_deg, unit="deg", better="lower"
         ),
         "goals_total": Metric(value=len(outcomes), unit="count"),
+        "goals_succeeded": Metric(
+            value=sum(o.state == "succeeded" for o in outcomes),
+            unit="count",
+            target=len(outcomes),
+            better="higher",
+        ),
+        "final_error_max_m": Metric(
+            value=max(o.error_m for o in outcomes), unit="m", better="lower"
+        ),
         "goals_reached": Metric(
             value=len(reached), unit="count", target=len(outcomes), better="higher"
         ),

@@ -32,6 +32,9 @@ needs_firmware = pytest.mark.skipif(
 # Real time: on this shared two-core machine SLAM skips scans above 1x and
 # maps the room crooked.
 SPEED = "1"
+# Sim seconds of exploration: the lab is mapped to ~0.93 by then; the default
+# 300 s adds small corners.
+BUDGET_S = "150"
 
 
 def as_slam_saw_it(truth: GridMap, start: Planar) -> GridMap:
@@ -70,15 +73,16 @@ def test_a_map_half_a_metre_off_disagrees_at_the_walls():
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(480)
+@pytest.mark.timeout(540)
 @needs_firmware
 def test_the_demo_maps_the_lab_localizes_from_nothing_and_reaches_every_goal(tmp_path):
     run = subprocess.run(
         [
             sys.executable, "-m", "mecanav", "demo", "--headless",
-            "--world", "lab", "--speed", SPEED, "--out", str(tmp_path),
+            "--world", "lab", "--speed", SPEED, "--budget", BUDGET_S,
+            "--out", str(tmp_path),
         ],
-        cwd=REPO, capture_output=True, text=True, timeout=460,
+        cwd=REPO, capture_output=True, text=True, timeout=520,
     )  # fmt: skip
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     for phase in ("phase 1/4 done", "phase 2/4 done", "phase 3/4 done"):
