@@ -76,7 +76,7 @@ def explore(
             _drive(node, 0.0, 0.0, 0.6)
         _drive(node, 0.0, 0.0, 0.0)
         left_s = budget_s - (sim_s(node) - started)
-        if left_s <= 0:
+        if left_s < 1.0:
             break
         before = status.value
         log_name = f"explore-{n + 1}"

@@ -85,6 +85,7 @@ def test_the_demo_maps_the_lab_localizes_from_nothing_and_reaches_every_goal(tmp
         cwd=REPO, capture_output=True, text=True, timeout=520,
     )  # fmt: skip
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    print(run.stdout)  # the phases' lines, shown with -s or on failure
     for phase in ("phase 1/4 done", "phase 2/4 done", "phase 3/4 done"):
         assert phase in run.stdout
     assert "console: http://127.0.0.1:" in run.stdout
@@ -94,7 +95,9 @@ def test_the_demo_maps_the_lab_localizes_from_nothing_and_reaches_every_goal(tmp
     assert m["map_agreement"] >= 0.90, m
     assert m["localization_converged"] == 1.0, m
     assert m["localization_error_m"] < 0.15, m
-    assert m["goals_reached"] == m["goals_total"] == 4, m
+    assert m["goals_succeeded"] == m["goals_reached"] == m["goals_total"] == 4, m
+    assert m["final_error_max_m"] <= 0.25, m  # AMCL's error + the planner's 5 cm
+    assert m["final_error_median_m"] < 0.15, m
     assert m["collisions"] == 0, m
     html = (tmp_path / "report.html").read_text()
     assert 'src="map.png"' in html and 'src="localization.png"' in html
