@@ -30,7 +30,9 @@ needs_firmware = pytest.mark.skipif(
 )
 
 # Real time: on this shared two-core machine SLAM skips scans above 1x and
-# maps the room crooked.
+# maps the room crooked. Even at 1x it does when the machine is saturated: the
+# map agreement measured 0.955 on a quieter run and 0.74 (the map turned by
+# ~10°) during a full-suite run beside other engineers' stacks.
 SPEED = "1"
 # Sim seconds of exploration: the lab is mapped to ~0.93 by then; the default
 # 300 s adds small corners.
