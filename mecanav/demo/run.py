@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -18,6 +19,7 @@ from mecanav.stack import free_port
 from services.sim.worlds import load_world
 
 from . import phases, report
+from .errors import DemoError
 from .frames import MapFrame, Planar
 from .recorder import Recorder
 from .scenario import scenario, still_world
@@ -66,7 +68,6 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
     plan = scenario(options.world)
     world_file = still_world(options.world, run_dir)
     loaded = load_world(world_file)
-    frame = MapFrame(Planar(loaded.start.x, loaded.start.y, loaded.start.yaw))
     console_port = options.console_port or free_port()
     config_path = demo_config(
         run_dir, free_port(), console_port,
@@ -83,6 +84,7 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
         node = stack.node
         recorder.attach(node)
         stack.start("slam")
+        frame = _slam_frame(node, recorder, options.start_timeout_s)
         console = f"http://127.0.0.1:{console_port}/"
         progress(f"console: {console}  (logs in {run_dir}/logs)")
         progress("phase 1/4: exploring and mapping with SLAM")
@@ -205,6 +207,24 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
         f"{metrics['wall_s'].value:.0f} s)"
     )
     return metrics
+
+
+def _slam_frame(node, recorder: Recorder, timeout_s: float) -> MapFrame:
+    """SLAM's map frame in the world, from its first pose and the truth then
+    (its frame need not be the start pose: odometry's heading may not start
+    at 0)."""
+    first = node.latest(node.keys.slam_pose)
+    deadline = time.monotonic() + timeout_s
+    while first.value is None:
+        if time.monotonic() > deadline:
+            raise DemoError(f"no slam/pose within {timeout_s:.0f} s")
+        time.sleep(0.1)
+    pose = first.value
+    p = pose.pose.pose.to_2d()
+    truth = recorder.truth_at(pose.stamp_ns)
+    c, s = math.cos(p.yaw), math.sin(p.yaw)
+    inverse = Planar(-(c * p.x + s * p.y), -(-s * p.x + c * p.y), -p.yaw)
+    return MapFrame(MapFrame(truth).to_world(inverse))
 
 
 def _amcl_errors(
