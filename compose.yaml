@@ -13,6 +13,16 @@
 # loopback only; the machines meet over TLS, each showing its certificate
 # from ${MECANAV_CERTS:-./certs}. Only containers that hold the laptop's key
 # (its router, planner and console) may command the robot.
+#
+# Without hardware, on one machine:
+#   docker compose --profile sim up
+# runs the simulator with the Pi side (one container: the drivers read the
+# simulated devices' pseudo-terminals) and the laptop side against it, in sim
+# time; the console is on http://localhost:8080. MECANAV_SIM_WORLD picks the
+# world (default lab).
+#
+# Every container is healthy while its service holds its liveliness token
+# (`mecanav ls --check SERVICE`).
 
 x-service: &service
   restart: unless-stopped
@@ -41,6 +51,7 @@ x-pi: &pi
   image: mecanav:pi
   build:
     context: .
+    target: app
     args:
       EXTRAS: pi
 
@@ -49,8 +60,26 @@ x-laptop: &laptop
   image: mecanav:laptop
   build:
     context: .
+    target: app
     args:
       EXTRAS: all
+
+x-health: &health
+  interval: 15s
+  timeout: 10s
+  start_period: 30s
+  retries: 3
+
+x-sim: &sim
+  <<: *service
+  image: mecanav:sim
+  build:
+    context: .
+    target: sim
+    args:
+      EXTRAS: all
+  volumes:
+    - ./config/sim.toml:/etc/mecanav/robot.toml:ro
 
 services:
   router-pi:
@@ -68,6 +97,10 @@ services:
       - ${MECANAV_BASE_PORT:-/dev/ttyACM0}:/dev/ttyACM0
     command: ["run", "base_driver", "--mode", "client",
               "--connect", "tcp/127.0.0.1:7447"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "base_driver", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7447"]
 
   lidar:
     <<: *pi
@@ -76,6 +109,10 @@ services:
     devices:
       - ${MECANAV_LIDAR_PORT:-/dev/ttyUSB0}:/dev/ttyUSB0
     command: ["run", "lidar", "--mode", "client", "--connect", "tcp/127.0.0.1:7447"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "lidar", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7447"]
 
   imu_bridge:
     <<: *pi
@@ -83,12 +120,20 @@ services:
     depends_on: [router-pi]
     command: ["run", "imu_bridge", "--mode", "client",
               "--connect", "tcp/127.0.0.1:7447"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "imu_bridge", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7447"]
 
   fusion:
     <<: *pi
     profiles: [pi]
     depends_on: [router-pi]
     command: ["run", "fusion", "--mode", "client", "--connect", "tcp/127.0.0.1:7447"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "fusion", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7447"]
 
   router-laptop:
     <<: *laptop
@@ -105,6 +150,10 @@ services:
       - ./config/robot.toml:/etc/mecanav/robot.toml:ro
       - ./maps:/home/mecanav/maps
     command: ["run", "slam", "--mode", "client", "--connect", "tcp/127.0.0.1:7449"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "slam", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7449"]
 
   amcl:
     <<: *laptop
@@ -114,6 +163,10 @@ services:
       - ./config/robot.toml:/etc/mecanav/robot.toml:ro
       - ./maps:/home/mecanav/maps:ro
     command: ["run", "amcl", "--mode", "client", "--connect", "tcp/127.0.0.1:7449"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "amcl", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7449"]
 
   planner:
     <<: *laptop
@@ -121,6 +174,10 @@ services:
     depends_on: [router-laptop]
     volumes: *laptop-certs
     command: ["run", "planner", "--mode", "client", "--connect", "tls/127.0.0.1:7448"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "planner", "--mode", "client",
+             "--connect", "tls/127.0.0.1:7448"]
 
   console:
     <<: *laptop
@@ -128,3 +185,54 @@ services:
     depends_on: [router-laptop]
     volumes: *laptop-certs
     command: ["run", "console", "--mode", "client", "--connect", "tls/127.0.0.1:7448"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "console", "--mode", "client",
+             "--connect", "tls/127.0.0.1:7448"]
+
+  # --- sim profile: one machine, no hardware --------------------------------
+  # `mecanav up --sim` runs the router (7449), the simulator and the Pi side in
+  # one container, so the drivers can open the simulator's pseudo-terminals.
+  sim:
+    <<: *sim
+    profiles: [sim]
+    command: ["up", "--sim", "--config", "/etc/mecanav/robot.toml",
+              "--endpoint", "tcp/127.0.0.1:7449",
+              "--world", "${MECANAV_SIM_WORLD:-lab}"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "sim", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7449"]
+
+  slam-sim:
+    <<: *sim
+    profiles: [sim]
+    depends_on: [sim]
+    volumes:
+      - ./config/sim.toml:/etc/mecanav/robot.toml:ro
+      - ./maps:/home/mecanav/maps
+    command: ["run", "slam", "--mode", "client", "--connect", "tcp/127.0.0.1:7449"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "slam", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7449"]
+
+  planner-sim:
+    <<: *sim
+    profiles: [sim]
+    depends_on: [sim]
+    command: ["run", "planner", "--mode", "client", "--connect", "tcp/127.0.0.1:7449"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "planner", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7449"]
+
+  console-sim:
+    <<: *sim
+    profiles: [sim]
+    depends_on: [sim]
+    command: ["run", "console", "--mode", "client", "--connect", "tcp/127.0.0.1:7449"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "mecanav", "ls", "--check", "console", "--mode", "client",
+             "--connect", "tcp/127.0.0.1:7449"]

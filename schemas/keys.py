@@ -47,7 +47,7 @@ from schemas.requests import (
     SetPoseResponse,
 )
 from schemas.sensors import Imu, LaserScan
-from schemas.status import Clock, Collision, Diagnostics
+from schemas.status import Clock, Collision, Diagnostics, SpawnObstacle
 
 M = TypeVar("M", bound=Message)
 Req = TypeVar("Req", bound=Message)
@@ -126,6 +126,7 @@ class Keys:
         self.sim_truth = Topic(f"{r}/sim/truth", Odometry)
         self.sim_collisions = Topic(f"{r}/sim/collisions", Collision)
         self.sim_teleport = Topic(f"{r}/sim/teleport", PoseStamped)
+        self.sim_spawn = Topic(f"{r}/sim/spawn", SpawnObstacle)
         # Queryables.
         self.reset_odometry = Service(
             f"{r}/base/reset_odometry", ResetOdometryRequest, ResetOdometryResponse

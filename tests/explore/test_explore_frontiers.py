@@ -43,6 +43,38 @@ def test_travel_distance_on_an_open_grid_is_the_octile_distance():
     assert d[0, 29] == pytest.approx(29 * RES)
 
 
+def test_a_robot_stopped_beside_a_wall_can_still_leave_it():
+    # The robot stands 0.2 m from the west wall, inside the 0.35 m clearance:
+    # it reaches the open room through the cells it came by.
+    grid = GridView(room(), RES)
+    d = travel_distances(grid, (20, 2), 25, clearance_m=0.35)
+    assert np.isfinite(d[20, 30])
+    assert d[20, 30] == pytest.approx(2.8, abs=0.3)
+
+
+def test_a_long_frontier_offers_another_goal_away_from_one_already_reached():
+    cells = room()
+    cells[1:-1, -1] = 0
+    cells = np.pad(cells, ((0, 0), (0, 20)), constant_values=-1)
+    grid = GridView(cells, RES)
+    (first,) = find_frontiers(grid, 3.0, 2.0)
+    (second,) = find_frontiers(grid, 3.0, 2.0, avoid=[(first.goal_x, first.goal_y)])
+    assert math.hypot(second.goal_x - first.goal_x, second.goal_y - first.goal_y) > 0.5
+    assert second.cells == first.cells  # the same cluster, another part of it
+
+
+def test_free_space_ringed_by_cells_seen_once_still_has_its_frontier():
+    # SLAM's live map: free inside, a band of weak evidence (40) at the range
+    # edge, unknown beyond; no free cell touches an unknown one.
+    cells = room()
+    cells[1:-1, -1] = 0
+    cells = np.pad(cells, ((0, 0), (0, 20)), constant_values=-1)
+    cells[1:-1, 60:63] = 40
+    frontiers = find_frontiers(GridView(cells, RES), 3.0, 2.0)
+    assert len(frontiers) == 1
+    assert frontiers[0].goal_x < 6.0
+
+
 def test_a_closed_known_room_has_no_frontier():
     assert find_frontiers(GridView(room(), RES), 3.0, 2.0) == []
 

@@ -8,10 +8,11 @@ Latombe, "Navigation strategies for exploring indoor environments", IJRR 2002.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage, sparse
+from scipy import ndimage, signal, sparse
 from scipy.sparse import csgraph
 
 UNKNOWN = -1
@@ -84,7 +85,9 @@ def travel_distances(
     """Shortest 8-connected travel distance (m) from ``start`` through cells
     that keep ``clearance_m`` from obstacles and unknown space; inf elsewhere.
 
-    The start counts as passable (a robot beside a wall must be able to leave).
+    Free cells within ``clearance_m`` of the start count as passable too: a
+    robot that stopped beside a wall (or beside unknown space, as it does at
+    a frontier) must be able to leave the way it came.
     """
     cells = grid.cells
     rows, cols = cells.shape
@@ -95,6 +98,12 @@ def travel_distances(
     passable = free & (
         ndimage.distance_transform_edt(free) * grid.resolution_m >= clearance_m
     )
+    reach = math.ceil(clearance_m / grid.resolution_m)
+    near_r = slice(max(0, r0 - reach), min(rows, r0 + reach + 1))
+    near_c = slice(max(0, c0 - reach), min(cols, c0 + reach + 1))
+    rr, cc = np.mgrid[near_r, near_c]
+    around = (rr - r0) ** 2 + (cc - c0) ** 2 <= reach * reach
+    passable[near_r, near_c] |= free[near_r, near_c] & around
     passable[r0, c0] = True
     index = np.arange(cells.size).reshape(cells.shape)
     sources, targets, weights = [], [], []
@@ -113,6 +122,13 @@ def travel_distances(
     return distance.reshape(cells.shape) * grid.resolution_m
 
 
+def _correlate(image: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """``ndimage.correlate(image, kernel, mode="constant")`` for an odd kernel,
+    through the FFT: the sensor-range disc is ~120 cells wide, where the direct
+    sum takes seconds per map and the FFT milliseconds."""
+    return signal.fftconvolve(image, kernel[::-1, ::-1], mode="same")
+
+
 def find_frontiers(
     grid: GridView,
     robot_x: float,
@@ -125,8 +141,19 @@ def find_frontiers(
     sensor_range_m: float = 3.0,
     gain_weight: float = 1.0,
     cost_weight: float = 1.0,
+    avoid: Sequence[tuple[float, float]] = (),
+    avoid_radius_m: float = 0.5,
+    occupied_threshold: int = 65,
 ) -> list[Frontier]:
     """Reachable frontier clusters, best score first.
+
+    Goals are never within ``avoid_radius_m`` of an ``avoid`` point (goals
+    reached or abandoned before): one cluster can outline most of a room,
+    and once the robot stands at its nearest approach cell the next goal must
+    come from another part of it. Cells between ``free_threshold`` and
+    ``occupied_threshold`` (seen once or twice, at the edge of the lidar's
+    range) count as unknown: SLAM's live map rings its free space with them,
+    and a frontier must border them to be found.
 
     Frontier cells border unknown space, so the robot cannot always stand on
     them with its clearance: a cluster's goal is the reachable cell within
@@ -134,7 +161,12 @@ def find_frontiers(
     reach), facing the centroid of the unknown space in sensor range. Its
     gain is the unknown area (m²) within ``sensor_range_m`` of the goal.
     """
-    cells = grid.cells
+    cells = np.where(
+        (grid.cells >= free_threshold) & (grid.cells < occupied_threshold),
+        np.int8(UNKNOWN),
+        grid.cells,
+    )
+    grid = GridView(cells, grid.resolution_m, grid.origin_x, grid.origin_y)
     rows_n, cols_n = cells.shape
     start = grid.to_cell(robot_x, robot_y)
     if not (0 <= start[0] < rows_n and 0 <= start[1] < cols_n):
@@ -152,10 +184,10 @@ def find_frontiers(
     radius = max(1, round(sensor_range_m / grid.resolution_m))
     yy, xx = np.mgrid[-radius : radius + 1, -radius : radius + 1]
     disc = (xx * xx + yy * yy <= radius * radius).astype(float)
-    gain = ndimage.correlate(unknown, disc, mode="constant") * grid.resolution_m**2
+    gain = _correlate(unknown, disc) * grid.resolution_m**2
     # First moments of the unknown cells in range: the direction to look in.
-    toward_x = ndimage.correlate(unknown, disc * xx, mode="constant")
-    toward_y = ndimage.correlate(unknown, disc * yy, mode="constant")
+    toward_x = _correlate(unknown, disc * xx)
+    toward_y = _correlate(unknown, disc * yy)
     pad = math.ceil(approach_m / grid.resolution_m) + 1
     frontiers = []
     for label, box in enumerate(ndimage.find_objects(labels), start=1):
@@ -170,6 +202,11 @@ def find_frontiers(
         to_cluster_m = ndimage.distance_transform_edt(~in_window) * grid.resolution_m
         travel = distance[r_lo:r_hi, c_lo:c_hi]
         candidates = np.isfinite(travel) & (to_cluster_m <= approach_m)
+        for ax, ay in avoid:
+            ar, ac = grid.to_cell(ax, ay)
+            rr, cc = np.ogrid[r_lo:r_hi, c_lo:c_hi]
+            near = (rr - ar) ** 2 + (cc - ac) ** 2
+            candidates &= near * grid.resolution_m**2 > avoid_radius_m**2
         if not candidates.any():
             continue
         rank = np.where(candidates, to_cluster_m + 1e-3 * travel, np.inf)
