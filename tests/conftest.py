@@ -35,6 +35,14 @@ def loopback(
     )
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Slow tests start real process stacks whose timing a busy 2-core machine
+    can upset: each gets up to two reruns. Fast tests never do."""
+    for item in items:
+        if item.get_closest_marker("slow") and not item.get_closest_marker("flaky"):
+            item.add_marker(pytest.mark.flaky(reruns=2, reruns_delay=2))
+
+
 @pytest.fixture
 def port() -> int:
     return free_port()

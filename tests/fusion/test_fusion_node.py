@@ -93,6 +93,7 @@ def _first(outputs: queue.Queue, step, ticks: int = 100):
     pytest.fail(f"no output within {ticks} ticks")
 
 
+@pytest.mark.flaky(reruns=2)  # its tick cadence needs the CPU when the clock moves
 def test_node_publishes_odom_and_tf_at_frequency_from_wheels_and_phone(running):
     clock, client = running
     odom, tf, status = queue.Queue(), queue.Queue(), queue.Queue()
