@@ -218,23 +218,7 @@ class Preparer:
             return
         v = _vector(values, size, "values", self.sensor)
         c = _matrix(covariance, size, "covariance", self.sensor)
-        local = selection.local
-        z = v[local]
-        r = c[local][:, local]
-        if not math.isfinite(float(z.sum()) + float(r.sum())):
-            out.invalid += 1
-            return
-        out.parts.append(
-            Part(
-                sensor=self.sensor,
-                stamp_ns=message.stamp_ns,
-                positions=selection.positions,
-                measured=z,
-                covariance=_sanitised(r),
-                angles=selection.angles,
-                threshold_sigma=threshold,
-            )
-        )
+        _append_part(out, self.sensor, selection, v, c, message.stamp_ns, threshold)
 
     def _twist_part(
         self,
@@ -389,22 +373,8 @@ class Preparer:
                 ]
             )
             covariance = current.covariance
-        local = selection.local
-        z = values[local]
-        r = covariance[local][:, local]
-        if not math.isfinite(float(z.sum()) + float(r.sum())):
-            out.invalid += 1
-            return
-        out.parts.append(
-            Part(
-                sensor=self.sensor,
-                stamp_ns=current.stamp_ns,
-                positions=selection.positions,
-                measured=z,
-                covariance=_sanitised(r),
-                angles=selection.angles,
-                threshold_sigma=threshold,
-            )
+        _append_part(
+            out, self.sensor, selection, values, covariance, current.stamp_ns, threshold
         )
 
 
@@ -423,3 +393,27 @@ def _padded(covariance3: np.ndarray) -> np.ndarray:
     c = np.zeros((6, 6))
     c[3:6, 3:6] = covariance3
     return c
+
+
+def _append_part(
+    out, sensor, selection, values, covariance, stamp_ns: int, threshold: float
+) -> None:
+    """The selected components of ``values`` as one measurement part of
+    ``out``; a part with a non-finite value or variance is counted invalid."""
+    local = selection.local
+    z = values[local]
+    r = covariance[local][:, local]
+    if not math.isfinite(float(z.sum()) + float(r.sum())):
+        out.invalid += 1
+        return
+    out.parts.append(
+        Part(
+            sensor=sensor,
+            stamp_ns=stamp_ns,
+            positions=selection.positions,
+            measured=z,
+            covariance=_sanitised(r),
+            angles=selection.angles,
+            threshold_sigma=threshold,
+        )
+    )
