@@ -37,7 +37,9 @@ import contextlib
 import math
 import os
 import re
+import struct
 import tempfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -248,6 +250,19 @@ def _read_pgm(path: Path) -> np.ndarray:
     return grey.reshape(height, width)[:, :, None]
 
 
+# What Pillow raises on a damaged PNG: OSError for most faults, but ValueError
+# on a truncated header chunk, SyntaxError on a broken signature, EOFError,
+# struct.error and zlib.error deeper in the decoder.
+_PNG_DECODE_ERRORS = (
+    OSError,
+    ValueError,
+    SyntaxError,
+    EOFError,
+    struct.error,
+    zlib.error,
+)
+
+
 def _read_png(path: Path) -> np.ndarray:
     """Read a PNG (Pillow) into (rows, cols, channels) uint8, top row first."""
     try:
@@ -261,7 +276,7 @@ def _read_png(path: Path) -> np.ndarray:
             if img.mode not in ("L", "LA", "RGB", "RGBA"):
                 img = img.convert("RGBA" if "A" in img.getbands() else "RGB")
             pixels = np.asarray(img, dtype=np.uint8)
-    except OSError as exc:
+    except _PNG_DECODE_ERRORS + (Image.DecompressionBombError,) as exc:
         raise MapFileError(path, "image", f"cannot read PNG: {exc}") from exc
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]

@@ -69,7 +69,14 @@ _DAMAGED = (
     IndexError,
     zstandard.ZstdError,
     RuntimeError,  # lz4.frame's decompression errors
+    MemoryError,  # a chunk whose damaged size field names more than this machine has
 )
+
+
+def _not_mcap(path: Path, err: Exception) -> RecordingError:
+    return RecordingError(
+        f"{path}: expected an MCAP file: {str(err) or type(err).__name__}"
+    )
 
 
 class _Bounded:
@@ -141,7 +148,7 @@ def _read_complete(stream, size: int, path: Path) -> Iterator[Recorded]:
             if channel.message_encoding == RAW_ENCODING:
                 yield Recorded(channel.topic, message.log_time, message.data)
     except _DAMAGED as err:
-        raise RecordingError(f"{path}: expected an MCAP file: {err}") from err
+        raise _not_mcap(path, err) from err
 
 
 def _read_truncated(stream, size: int, path: Path) -> Iterator[Recorded]:
@@ -161,7 +168,7 @@ def _read_truncated(stream, size: int, path: Path) -> Iterator[Recorded]:
                     items.append(Recorded(channel.topic, record.log_time, record.data))
     except _DAMAGED as err:
         if not channels:
-            raise RecordingError(f"{path}: expected an MCAP file: {err}") from err
+            raise _not_mcap(path, err) from err
         log.warning(
             "%s ends early (%s): read %d messages up to its last complete chunk",
             path,

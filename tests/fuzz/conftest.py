@@ -3,6 +3,11 @@
 ``MECANAV_FUZZ_EXAMPLES`` sets the number of generated inputs per test
 (``make fuzz`` sets 200 000). Every test is also bounded in wall time, so a
 hang fails instead of stalling the suite.
+
+CI draws the same inputs on every run (``derandomize``), so it fails on a
+regression, not on the day its dice find an old bug; ``make fuzz`` sets
+``MECANAV_FUZZ_EXAMPLES`` and then searches new inputs each run. A bug it
+finds gets its input added to the seeds or a unit test of its own.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ import random
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
+SEARCH = "MECANAV_FUZZ_EXAMPLES" in os.environ
 EXAMPLES = int(os.environ.get("MECANAV_FUZZ_EXAMPLES", "10000"))
 # Generous: a hang is what it catches, on a machine shared with others.
 TIMEOUT_S = max(900, EXAMPLES // 10)
@@ -21,6 +27,7 @@ FUZZ = settings(
     max_examples=EXAMPLES,
     deadline=None,
     database=None,
+    derandomize=not SEARCH,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
 

@@ -183,3 +183,25 @@ def test_an_integer_of_thousands_of_digits_is_a_config_and_world_error():
     path.write_text(f'map = "m.yaml"\n[start]\nx = {huge}\ny = 0.0\n')
     with pytest.raises(WorldFileError, match="4300"):
         load_world(path)
+
+
+def test_a_png_with_a_truncated_header_chunk_is_a_map_file_error():
+    """Found by the fuzz run: Pillow raises a bare ValueError, not an
+    OSError, when the IHDR chunk is shorter than its 13 bytes."""
+    png = bytearray(_png(GREY))
+    png[8:12] = (5).to_bytes(4, "big")  # IHDR's length field
+    (WORK / "short.png").write_bytes(png)
+    (WORK / "short.yaml").write_text(MAP_YAML.format(image="short.png"))
+    with pytest.raises(MapFileError, match="cannot read PNG"):
+        load_map(WORK / "short.yaml")
+
+
+def test_a_chunk_naming_an_impossible_size_is_a_recording_error():
+    """Found by the fuzz run: a zstd frame header whose content-size field
+    names exabytes makes the decompressor raise MemoryError."""
+    data = bytearray(_recording())
+    frame = data.find(b"\x28\xb5\x2f\xfd")  # the chunk's zstd frame magic
+    data[frame + 4] = 0xD3  # frame header: an 8-byte content size follows
+    (WORK / "huge.mcap").write_bytes(data)
+    with pytest.raises(RecordingError, match="MemoryError"):
+        list(read_messages(WORK / "huge.mcap"))
