@@ -5,10 +5,17 @@ The contract's lab-loop metrics (BENCHMARKS.md) come from the real stack:
 the loop, default slip) three times round the lab's central table and back
 to its start, and scores the fused ``odom`` and the wheel odometry
 (``odom/wheel``, wheels + MPU yaw) of that same run against ``sim/truth``,
-both frames put on the truth's at the start. ``return_error_ratio`` is
-fused / wheel of that run. The simulator runs at ``LOOP_SIM_SPEED`` × real
-time; ``loop_sim_speed`` says what it managed (a starved machine shows here
-first).
+both frames put on the truth's at the start. The loop runs once per
+simulator seed of ``LOOP_SEEDS`` (another slip, noise and MPU drift each);
+figures are medians over them, ``return_error_ratio`` the median of each
+run's fused / wheel, and each run's figures are printed (run to run).
+``return_error_true_heading_m`` is the wheel odometry's velocities summed
+with the truth's heading: the return error slip leaves, which no yaw source
+removes. ``return_heading_error_*_rad`` are |yaw error| back at the start.
+The simulator runs at ``LOOP_SIM_SPEED`` × real time; ``loop_sim_speed``
+(the slowest run) says what it managed, and ``load_average_1min`` (mean of
+the readings at each run's start and end; ``_max`` the highest) how busy
+the machine was.
 
 ``updates_per_s`` (BENCHMARKS.md) counts messages through :meth:`Ekf.process`
 on one core: each is a prediction to its stamp and one correction per
@@ -26,6 +33,7 @@ sample arriving 80 ms after its stamp, so most of them are replayed.
 
 from __future__ import annotations
 
+import os
 import statistics
 import tempfile
 import time
@@ -39,7 +47,7 @@ from mecanav.benchmark import Metric, Progress
 from .config import FusionConfig
 from .core import Ekf, Measurement
 from .core.evaluation import lab_loop_errors
-from .lab import LoopPlan, run_loop
+from .lab import LoopPlan, LoopResult, run_loop
 from .synthetic import LoopSpec, lab_loop
 
 _REPEATS = 5
@@ -47,6 +55,7 @@ _SEEDS = (0, 1, 2, 3, 4)
 _PHONE_LATENCY_NS = 80_000_000
 LOOP_SIM_SPEED = 1.0
 LOOP_LAPS = 3
+LOOP_SEEDS = (0, 1)
 
 
 @dataclass(frozen=True)
@@ -129,34 +138,113 @@ def _synthetic_loop(progress: Progress) -> dict[str, Metric]:
     }
 
 
-def _sim_loop(progress: Progress) -> dict[str, Metric]:
+@dataclass(frozen=True)
+class _LoopRun:
+    seed: int
+    result: LoopResult
+    load_start: float
+    load_end: float
+
+
+def _load_1min() -> float:
+    return os.getloadavg()[0]
+
+
+def _sim_loop_run(seed: int, progress: Progress) -> _LoopRun:
+    load_start = _load_1min()
+    progress(f"lab loop seed {seed}: load average {load_start:.2f} at the start")
     with tempfile.TemporaryDirectory(prefix="mecanav-bench-fusion-") as tmp:
         result = run_loop(
-            Path(tmp), progress, LoopPlan(laps=LOOP_LAPS), sim_speed=LOOP_SIM_SPEED
+            Path(tmp),
+            progress,
+            LoopPlan(laps=LOOP_LAPS),
+            sim_speed=LOOP_SIM_SPEED,
+            seed=seed,
         )
-    fused, wheel = result.fused, result.wheel
+    run = _LoopRun(
+        seed=seed, result=result, load_start=load_start, load_end=_load_1min()
+    )
+    score = result.score
+    fused, wheel = score.fused, score.wheel
     progress(
-        f"lab loop: {result.path_m:.1f} m in {result.sim_s:.0f} s sim time "
-        f"({result.wall_s:.0f} s wall); back at the start fused "
-        f"{fused.return_error_m:.3f} m, wheel {wheel.return_error_m:.3f} m"
+        f"lab loop seed {seed}: {score.path_m:.1f} m in {result.sim_s:.0f} s sim "
+        f"time ({result.wall_s:.0f} s wall, load average {run.load_start:.2f} → "
+        f"{run.load_end:.2f}); back at the start fused {fused.return_error_m:.3f} m"
+        f" ({fused.return_heading_error_rad * 1e3:+.1f} mrad), wheel "
+        f"{wheel.return_error_m:.3f} m ({wheel.return_heading_error_rad * 1e3:+.1f}"
+        f" mrad), wheel velocities with the true heading "
+        f"{score.true_heading_return_m:.3f} m"
     )
-    ratio = (
-        fused.return_error_m / wheel.return_error_m
-        if wheel.return_error_m > 0
-        else float("inf")
-    )
+    return run
+
+
+def _ratio(run: _LoopRun) -> float:
+    fused, wheel = run.result.score.fused, run.result.score.wheel
+    if wheel.return_error_m > 0:
+        return fused.return_error_m / wheel.return_error_m
+    return float("inf")
+
+
+def _sim_loop(progress: Progress) -> dict[str, Metric]:
+    runs = [_sim_loop_run(seed, progress) for seed in LOOP_SEEDS]
+
+    def median(value) -> float:
+        return statistics.median(value(run) for run in runs)
+
+    for name, value in (
+        ("fused", lambda r: r.result.score.fused.return_error_m),
+        ("wheel", lambda r: r.result.score.wheel.return_error_m),
+        ("ratio", _ratio),
+    ):
+        figures = ", ".join(f"{value(run):.3f}" for run in runs)
+        progress(f"lab loop run to run, {name}: {figures} (seeds {LOOP_SEEDS})")
+    loads = [load for run in runs for load in (run.load_start, run.load_end)]
     return {
         "return_error_fused_m": Metric(
-            value=fused.return_error_m, unit="m", target=0.05, better="lower"
+            value=median(lambda r: r.result.score.fused.return_error_m),
+            unit="m",
+            target=0.05,
+            better="lower",
         ),
-        "return_error_wheel_m": Metric(value=wheel.return_error_m, unit="m"),
-        "return_error_ratio": Metric(value=ratio, unit="", target=0.5, better="lower"),
-        "path_rmse_fused_m": Metric(value=fused.path_rmse_m, unit="m", better="lower"),
-        "path_rmse_wheel_m": Metric(value=wheel.path_rmse_m, unit="m"),
-        "loop_path_m": Metric(value=result.path_m, unit="m"),
+        "return_error_wheel_m": Metric(
+            value=median(lambda r: r.result.score.wheel.return_error_m), unit="m"
+        ),
+        "return_error_ratio": Metric(
+            value=median(_ratio), unit="", target=0.5, better="lower"
+        ),
+        "path_rmse_fused_m": Metric(
+            value=median(lambda r: r.result.score.fused.path_rmse_m),
+            unit="m",
+            better="lower",
+        ),
+        "path_rmse_wheel_m": Metric(
+            value=median(lambda r: r.result.score.wheel.path_rmse_m), unit="m"
+        ),
+        "return_error_fused_max_m": Metric(
+            value=max(r.result.score.fused.return_error_m for r in runs),
+            unit="m",
+            better="lower",
+        ),
+        "return_error_true_heading_m": Metric(
+            value=median(lambda r: r.result.score.true_heading_return_m), unit="m"
+        ),
+        "return_heading_error_fused_rad": Metric(
+            value=median(lambda r: abs(r.result.score.fused.return_heading_error_rad)),
+            unit="rad",
+            better="lower",
+        ),
+        "return_heading_error_wheel_rad": Metric(
+            value=median(lambda r: abs(r.result.score.wheel.return_heading_error_rad)),
+            unit="rad",
+        ),
+        "loop_path_m": Metric(value=median(lambda r: r.result.score.path_m), unit="m"),
         "loop_sim_speed": Metric(
-            value=result.sim_s / result.wall_s, unit="x", better="higher"
+            value=min(r.result.sim_s / r.result.wall_s for r in runs),
+            unit="x",
+            better="higher",
         ),
+        "load_average_1min": Metric(value=statistics.mean(loads), unit=""),
+        "load_average_1min_max": Metric(value=max(loads), unit=""),
     }
 
 

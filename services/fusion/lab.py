@@ -9,7 +9,9 @@ the robot strafes and turns while it drives, as a mecanum base does. It
 records ``odom`` (fused), ``odom/wheel`` (wheels + MPU yaw) and ``sim/truth``
 and scores both estimates with
 :func:`~services.fusion.core.evaluation.start_aligned_errors` from the moment
-the robot sets off.
+the robot sets off, and the wheel odometry's velocities with the true
+heading (:func:`~services.fusion.core.evaluation.true_heading_return_error`):
+the return error left by slip alone, which a better yaw cannot remove.
 
 The plan (:class:`LoopPlan`): from the world's start at (1, 1) to the
 table's south-west corner, ``laps`` times anticlockwise round the lab's
@@ -47,7 +49,13 @@ from schemas import (
 from services.sim.run_config import run_config
 from services.sim.worlds import HERE
 
-from .core.evaluation import PathErrors, PlanarPath, TruthPath, start_aligned_errors
+from .core.evaluation import (
+    PathErrors,
+    PlanarPath,
+    TruthPath,
+    start_aligned_errors,
+    true_heading_return_error,
+)
 
 SERVICES = ("sim", "base_driver", "imu_bridge", "fusion")
 CMD_PERIOD_NS = 50_000_000
@@ -148,12 +156,20 @@ class Recording:
 
 
 @dataclass(frozen=True)
-class LoopResult:
-    """Both estimates scored, and how long the loop was."""
+class LoopScore:
+    """Both estimates scored, the slip-only return error and the path length."""
 
     fused: PathErrors
     wheel: PathErrors
+    true_heading_return_m: float
     path_m: float
+
+
+@dataclass(frozen=True)
+class LoopResult:
+    """The loop's score, and how long it took."""
+
+    score: LoopScore
     sim_s: float
     wall_s: float
 
@@ -169,8 +185,8 @@ def _path(messages: list[Odometry]) -> PlanarPath:
     )
 
 
-def score(recording: Recording) -> tuple[PathErrors, PathErrors, float]:
-    """Fused and wheel errors from the start, and the true path length [m]."""
+def score(recording: Recording) -> LoopScore:
+    """Fused and wheel errors from the start, slip's share, the true path."""
     with recording.lock:
         truth_msgs = [m for m in recording.truth if m.stamp_ns <= recording.end_ns]
         wheel = [m for m in recording.wheel if m.stamp_ns <= recording.end_ns]
@@ -179,10 +195,18 @@ def score(recording: Recording) -> tuple[PathErrors, PathErrors, float]:
     truth = TruthPath(stamp_ns=t.stamp_ns, x_m=t.x_m, y_m=t.y_m, yaw_rad=t.yaw_rad)
     moving = t.stamp_ns >= recording.start_ns
     steps = np.hypot(np.diff(t.x_m[moving]), np.diff(t.y_m[moving]))
-    return (
-        start_aligned_errors(_path(fused), truth, recording.start_ns),
-        start_aligned_errors(_path(wheel), truth, recording.start_ns),
-        float(steps.sum()),
+    wheel = sorted(wheel, key=lambda m: m.stamp_ns)
+    return LoopScore(
+        fused=start_aligned_errors(_path(fused), truth, recording.start_ns),
+        wheel=start_aligned_errors(_path(wheel), truth, recording.start_ns),
+        true_heading_return_m=true_heading_return_error(
+            np.array([m.stamp_ns for m in wheel], dtype=float),
+            np.array([m.twist.twist.linear.x for m in wheel]),
+            np.array([m.twist.twist.linear.y for m in wheel]),
+            truth,
+            recording.start_ns,
+        ),
+        path_m=float(steps.sum()),
     )
 
 
@@ -294,11 +318,8 @@ def run_loop(
         recording.end_ns = node.clock.now_ns()
         wall_s = time.monotonic() - wall0
         stack.check()
-    fused, wheel, path_m = score(recording)
     return LoopResult(
-        fused=fused,
-        wheel=wheel,
-        path_m=path_m,
+        score=score(recording),
         sim_s=(recording.end_ns - recording.start_ns) / 1e9,
         wall_s=wall_s,
     )

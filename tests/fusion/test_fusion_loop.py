@@ -16,6 +16,7 @@ from services.fusion.core.evaluation import (
     _score,
     lab_loop_errors,
     start_aligned_errors,
+    true_heading_return_error,
 )
 from services.fusion.synthetic import LoopSpec, lab_loop
 
@@ -124,3 +125,47 @@ def test_start_aligned_errors_of_a_heading_error_at_the_start():
     assert errors.samples == truth.stamp_ns.size
     with pytest.raises(ValueError, match="expected estimates after"):
         start_aligned_errors(estimate, truth, start_ns=int(7e9))
+
+
+def test_heading_error_at_the_return_is_the_estimates_yaw_drift():
+    """An estimate whose yaw drifts by 0.02 rad over the loop ends 0.02 rad off."""
+    truth = _square_truth()
+    estimate = PlanarPath(
+        stamp_ns=truth.stamp_ns,
+        x_m=truth.x_m,
+        y_m=truth.y_m,
+        yaw_rad=np.linspace(0.0, 0.02, truth.stamp_ns.size),
+    )
+    errors = start_aligned_errors(estimate, truth, start_ns=0)
+    assert errors.return_heading_error_rad == pytest.approx(0.02, abs=1e-12)
+
+
+def _straight_truth(yaw_rad: float) -> TruthPath:
+    """10 s along the heading ``yaw_rad`` at 0.5 m/s from (1, 2), 100 Hz."""
+    t = np.linspace(0.0, 10.0, 1001)
+    return TruthPath(
+        stamp_ns=t * 1e9,
+        x_m=1.0 + 0.5 * t * np.cos(yaw_rad),
+        y_m=2.0 + 0.5 * t * np.sin(yaw_rad),
+        yaw_rad=np.full_like(t, yaw_rad),
+    )
+
+
+def test_true_heading_return_error_is_zero_for_the_true_velocities():
+    truth = _straight_truth(np.pi / 2)
+    stamps = np.linspace(0.0, 10e9, 501)
+    vx = np.full_like(stamps, 0.5)
+    error = true_heading_return_error(stamps, vx, np.zeros_like(vx), truth, 0)
+    assert error == pytest.approx(0.0, abs=1e-12)
+
+
+def test_true_heading_return_error_of_a_sideways_slip():
+    """1 cm/s of sideways slip over the 8 s after ``start_ns`` leaves 8 cm."""
+    truth = _straight_truth(0.3)
+    stamps = np.linspace(0.0, 10e9, 501)
+    vx = np.full_like(stamps, 0.5)
+    vy = np.full_like(stamps, 0.01)
+    error = true_heading_return_error(stamps, vx, vy, truth, int(2e9))
+    assert error == pytest.approx(0.08, rel=1e-9)
+    with pytest.raises(ValueError, match="expected velocities after"):
+        true_heading_return_error(stamps, vx, vy, truth, int(11e9))

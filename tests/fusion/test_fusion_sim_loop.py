@@ -30,8 +30,9 @@ pytestmark = [
 
 def test_fused_odometry_returns_to_the_start_round_the_lab_table(tmp_path):
     result = run_loop(tmp_path, lambda line: None, LoopPlan(laps=1), sim_speed=1.0)
-    assert result.path_m > 12.0  # the robot really went round the table
-    fused, wheel = result.fused, result.wheel
+    score = result.score
+    assert score.path_m > 12.0  # the robot really went round the table
+    fused, wheel = score.fused, score.wheel
     assert fused.return_error_m < 0.15, (fused, wheel)
     assert fused.return_error_m < 3 * wheel.return_error_m + 0.03, (fused, wheel)
     assert fused.path_rmse_m < 0.15, (fused, wheel)

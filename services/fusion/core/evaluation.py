@@ -5,15 +5,18 @@ the estimate's frame on the truth's at the start — the pose each reports at
 ``start_ns`` is made the same — and measures from there, as a robot that
 knows where it set off would: the return error is the distance between the
 estimated and the true pose at the end, the path RMSE is over every
-estimate between. :func:`lab_loop_errors` (the generated loop) fuses
-recorded wheel odometry and IMU messages itself and compares each estimate
-with the truth after the rigid SE(2) transform that fits it best (least
-squares, Umeyama 1991 "Least-squares estimation of transformation parameters between
-two point patterns", without scale): the path RMSE is the absolute
-trajectory error of that fit, and the return error is the difference
-between the estimated and the true start-to-end displacement, rotated by
-the same fit (when the robot really returns to its start, the distance
-between the estimate's start and end).
+estimate between. :func:`true_heading_return_error` splits the wheel
+odometry's share off: its velocities turned into the world with the true
+heading, the return error no heading source (IMU yaw) can take away.
+:func:`lab_loop_errors` (the generated loop) fuses recorded wheel odometry
+and IMU messages itself and compares each estimate with the truth after the
+rigid SE(2) transform that fits it best (least squares, Umeyama 1991
+"Least-squares estimation of transformation parameters between two point
+patterns", without scale): the path RMSE is the absolute trajectory error
+of that fit, and the return error is the difference between the estimated
+and the true start-to-end displacement, rotated by the same fit (when the
+robot really returns to its start, the distance between the estimate's
+start and end).
 """
 
 from __future__ import annotations
@@ -62,6 +65,7 @@ class PathErrors(msgspec.Struct, frozen=True, kw_only=True):
     """One estimate against the truth from ``start_ns`` on."""
 
     return_error_m: float
+    return_heading_error_rad: float
     path_rmse_m: float
     samples: int
 
@@ -73,8 +77,9 @@ def start_aligned_errors(
 
     Both are interpolated at ``start_ns`` (yaw unwrapped); the rigid motion
     taking the estimated start pose onto the true one is applied to every
-    estimate after it. The return error is at the estimate's last stamp,
-    which must lie within the truth's span. Raises ``ValueError`` when
+    estimate after it. The return error (and the heading error, estimate −
+    truth, wrapped) is at the estimate's last stamp, which must lie within
+    the truth's span. Raises ``ValueError`` when
     fewer than two estimates follow ``start_ns``.
     """
     stamps = np.asarray(estimate.stamp_ns, dtype=float)
@@ -102,11 +107,52 @@ def start_aligned_errors(
         [np.interp(t, t_true, truth.x_m), np.interp(t, t_true, truth.y_m)]
     )
     residual = np.linalg.norm(aligned - true_xy, axis=1)
+    heading = est_yaw[after][-1] + turn - np.interp(t[-1], t_true, true_yaw)
     return PathErrors(
         return_error_m=float(residual[-1]),
+        return_heading_error_rad=math.remainder(float(heading), 2 * math.pi),
         path_rmse_m=float(np.sqrt(np.mean(residual**2))),
         samples=int(t.size),
     )
+
+
+def true_heading_return_error(
+    stamp_ns: np.ndarray,
+    vx_mps: np.ndarray,
+    vy_mps: np.ndarray,
+    truth: TruthPath,
+    start_ns: int,
+) -> float:
+    """Return error [m] of body velocities integrated with the true heading.
+
+    ``vx_mps``, ``vy_mps`` (N,) are base_link velocities, each the mean
+    over the interval ending at its stamp (wheel odometry: counts over
+    counts' time). From the first stamp at or after ``start_ns`` to the
+    last, each interval's travel is turned into the world with the truth's
+    heading at its middle and summed; the result is compared with the
+    truth's displacement between the same stamps. With the true heading,
+    what is left is the velocities' own error (wheel slip). Raises
+    ``ValueError`` when fewer than two stamps follow ``start_ns``.
+    """
+    stamps = np.asarray(stamp_ns, dtype=float)
+    after = stamps >= start_ns
+    if int(after.sum()) < 2:
+        raise ValueError(
+            f"true_heading_return_error: expected velocities after {start_ns} ns, "
+            f"got {int(after.sum())} of {stamps.size}"
+        )
+    t = stamps[after]
+    vx, vy = np.asarray(vx_mps)[after][1:], np.asarray(vy_mps)[after][1:]
+    dt_s = np.diff(t) * 1e-9
+    t_true = np.asarray(truth.stamp_ns, dtype=float)
+    yaw = np.interp(0.5 * (t[:-1] + t[1:]), t_true, np.unwrap(truth.yaw_rad))
+    c, s = np.cos(yaw), np.sin(yaw)
+    moved = np.array([np.sum((c * vx - s * vy) * dt_s),
+                      np.sum((s * vx + c * vy) * dt_s)])  # fmt: skip
+    ends = t[[0, -1]]
+    true_moved = np.array([np.diff(np.interp(ends, t_true, truth.x_m))[0],
+                           np.diff(np.interp(ends, t_true, truth.y_m))[0]])  # fmt: skip
+    return float(np.linalg.norm(moved - true_moved))
 
 
 class _Fit(msgspec.Struct, frozen=True):
