@@ -47,6 +47,8 @@ def bridge(cfg: ImuBridgeConfig, phone: PhoneMount) -> PhoneBridge:
             bucket_s=cfg.clock.bucket_s,
             window_s=cfg.clock.window_s,
             jump_s=cfg.clock.jump_s,
+            min_span_s=cfg.clock.min_span_s,
+            max_drift_ppm=cfg.clock.max_drift_ppm,
         ),
         stale_after_s=cfg.stale_after_s,
         sensors=sensors(cfg),

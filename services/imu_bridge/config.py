@@ -84,6 +84,8 @@ class ClockConfig(_Section):
     bucket_s: Positive = 1.0
     window_s: Positive = 30.0
     jump_s: Positive = 5.0
+    min_span_s: Positive = 10.0
+    max_drift_ppm: Positive = 500.0
 
 
 class ImuBridgeConfig(_Section):

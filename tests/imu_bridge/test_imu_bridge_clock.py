@@ -89,3 +89,32 @@ def test_offset_and_drift_are_recovered_for_any_sign(offset_ns: int, drift: floa
     probe = 30_000_000_000
     expected = probe + offset_ns + drift * probe + MIN_DELAY_NS
     assert clock.to_robot_ns(probe) == pytest.approx(expected, abs=1e6)
+
+
+def test_drift_waits_for_a_long_enough_span_of_minima() -> None:
+    """Two buckets 1 s apart whose minima differ by 1 ms are jitter, not
+    1000 ppm: until 10 s are spanned the drift is 0 and the offset the
+    smaller minimum."""
+    clock = ClockEstimator(ClockParams(bucket_s=1.0, min_span_s=10.0))
+    clock.add(0, 5_000_000)
+    clock.add(1_000_000_000, 1_004_000_000)
+    fit = clock.estimate()
+    assert (fit.drift, fit.offset_ns, fit.buckets) == (0.0, 4_000_000.0, 2)
+    assert clock.to_robot_ns(1_500_000_000) == 1_504_000_000
+
+
+def test_drift_is_held_within_its_bound() -> None:
+    """Minima climbing 2000 ppm (a link filling up, not a clock) fit 500 ppm."""
+    clock = ClockEstimator(ClockParams(min_span_s=10.0, max_drift_ppm=500.0))
+    for k in range(21):
+        clock.add(k * 1_000_000_000, k * 1_002_000_000)
+    assert clock.estimate().drift == pytest.approx(500e-6)
+
+
+def test_stamp_maps_a_late_arrival_back_and_never_past_its_receive_time() -> None:
+    clock = ClockEstimator()
+    assert clock.stamp(0, 7_000_000) == 7_000_000  # the first pair: as received
+    # 30 ms late on the link: stamped at its sample time + the 7 ms latency.
+    assert clock.stamp(20_000_000, 57_000_000) == 27_000_000
+    # Less delayed than any before: the mapping moves, and not past receive.
+    assert clock.stamp(40_000_000, 45_000_000) == 45_000_000

@@ -63,11 +63,7 @@ class PhoneBridge:
             watch = self._watches.get(sample.kind)
             if watch is not None:
                 watch.touch(sample.receive_ns)
-            self._clock.add(sample.phone_ns, sample.receive_ns)
-            mapped = self._clock.to_robot_ns(sample.phone_ns)
-            stamp = (
-                sample.receive_ns if mapped is None else min(mapped, sample.receive_ns)
-            )
+            stamp = self._clock.stamp(sample.phone_ns, sample.receive_ns)
             if self._last_stamp_ns is not None:
                 stamp = max(stamp, self._last_stamp_ns)
             imu = self._combiner.push(sample, stamp)

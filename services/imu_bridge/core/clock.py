@@ -1,4 +1,8 @@
-"""Phone clock → robot clock: an online offset and drift estimate robust to jitter."""
+"""Device clock → robot clock: an online offset and drift estimate robust to jitter.
+
+Written for the phone's sample stamps; base_driver maps the Due's
+``micros()`` with it too.
+"""
 
 from __future__ import annotations
 
@@ -19,11 +23,18 @@ class ClockParams:
         least-squares line through the bucket minima of the window.
     jump_s : a phone stamp that goes backwards or jumps further than this
         (app restarted, phone rebooted) restarts the estimate.
+    min_span_s : the drift is fitted once the bucket minima span this long;
+        before, it is 0 and the offset the smallest minimum (two buckets a
+        second apart would turn a millisecond of jitter into 1000 ppm).
+    max_drift_ppm : the fitted drift is held within ± this; quartz clocks
+        (phones, the Due's) keep well inside ±100 ppm, so more is noise.
     """
 
     bucket_s: float = 1.0
     window_s: float = 30.0
     jump_s: float = 5.0
+    min_span_s: float = 10.0
+    max_drift_ppm: float = 500.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,8 +54,8 @@ class ClockEstimator:
     r = p + offset + drift · (p − p0) + delay, with delay ≥ 0 and random.
     The smallest r − p in a bucket is the one least delayed, so a line through
     the bucket minima tracks offset and drift; what remains is the smallest
-    delay of the link, a constant latency. Until two buckets exist the drift
-    is 0 and the offset the running minimum.
+    delay of the link, a constant latency. Until the minima span
+    ``min_span_s`` the drift is 0 and the offset their smallest.
     """
 
     def __init__(self, params: ClockParams | None = None) -> None:
@@ -64,8 +75,7 @@ class ClockEstimator:
         params = self.params
         last = self._last_phone_ns
         if last is not None and not 0 <= phone_ns - last <= params.jump_s * 1e9:
-            self.resets += 1
-            self._reset()
+            self.restart()
         if self._reference_ns is None:
             self._reference_ns = phone_ns
         self._last_phone_ns = phone_ns
@@ -81,6 +91,22 @@ class ClockEstimator:
         horizon = index - params.window_s / params.bucket_s
         while self._buckets[0][0] < horizon:
             self._buckets.popleft()
+
+    def restart(self) -> None:
+        """Forget the fit (the device's clock restarted from elsewhere)."""
+        self.resets += 1
+        self._reset()
+
+    def stamp(self, device_ns: int, receive_ns: int) -> int:
+        """Add the pair and return the robot time of ``device_ns``.
+
+        The filtered mapping, not the arrival: a message delayed on the link
+        keeps the time it was sampled. Never after ``receive_ns`` (nothing
+        arrives before it is sent).
+        """
+        self.add(device_ns, receive_ns)
+        mapped = self.to_robot_ns(device_ns)
+        return receive_ns if mapped is None else min(mapped, receive_ns)
 
     def estimate(self) -> ClockEstimate | None:
         """The current fit, ``None`` before the first pair."""
@@ -101,28 +127,22 @@ class ClockEstimator:
         reference = self._reference_ns
         assert reference is not None
         points = list(self._buckets)
-        if len(points) < 2:
-            return ClockEstimate(
-                offset_ns=float(points[0][2]),
-                drift=0.0,
-                reference_ns=reference,
-                buckets=1,
-            )
-        # Least squares in seconds about the mean (well conditioned for Unix ns).
         ts = [(p - reference) * 1e-9 for _, p, _ in points]
         ys = [float(o) for _, _, o in points]
+        if ts[-1] - ts[0] < self.params.min_span_s:
+            return ClockEstimate(
+                offset_ns=min(ys), drift=0.0, reference_ns=reference, buckets=len(ys)
+            )
+        # Least squares in seconds about the mean (well conditioned for Unix ns).
         t_mean = sum(ts) / len(ts)
         y_mean = sum(ys) / len(ys)
         stt = sum((t - t_mean) ** 2 for t in ts)
-        drift_ns_per_s = (
-            sum((t - t_mean) * (y - y_mean) for t, y in zip(ts, ys, strict=True)) / stt
-            if stt > 0
-            else 0.0
-        )
-        drift = drift_ns_per_s * 1e-9
+        slope = sum((t - t_mean) * (y - y_mean) for t, y in zip(ts, ys, strict=True))
+        limit = self.params.max_drift_ppm * 1e3  # ns per s
+        drift_ns_per_s = max(-limit, min(limit, slope / stt))
         return ClockEstimate(
             offset_ns=y_mean - drift_ns_per_s * t_mean,
-            drift=drift,
+            drift=drift_ns_per_s * 1e-9,
             reference_ns=reference,
             buckets=len(points),
         )
