@@ -51,6 +51,7 @@ from services.base_driver.core.protocol import (
 )
 from services.base_driver.core.stream import StreamDecoder
 from services.base_driver.core.timebase import MicrosUnwrapper
+from services.imu_bridge.core.clock import ClockEstimator
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +97,9 @@ class BaseDriver:
         self._timeout = CommandTimeout(cfg.cmd_vel_timeout_s)
         self._decoder = StreamDecoder()
         self._clock = MicrosUnwrapper()
+        # Firmware time → ours: telemetry keeps the time it was sampled at,
+        # not the time the serial port and the scheduler let it in.
+        self._stamps = ClockEstimator()
         self._lock = threading.Lock()
         self._port: Port | None = None
         self._state: LinkState = "disconnected"
@@ -210,18 +214,20 @@ class BaseDriver:
                 "firmware restarted (telemetry seq %d after %d)", t.seq, self._last_seq
             )
             self._set_state("handshaking")
+            self._stamps.restart()
             with self._lock:
                 self._odometry.rebase()
         self._last_seq = t.seq
         self._last_telemetry = time.monotonic()
         if self._state == "silent":
             self._set_state("connected")
-        stamp_ns = self._now_ns()
+        firmware_ns = self._clock.update(t.micros)
+        stamp_ns = self._stamps.stamp(firmware_ns, self._now_ns())
         imu_ok = not t.flags & (Flag.DMP_FAILED | Flag.IMU_STALE)
         q = t.orientation
         yaw = yaw_from_quaternion(q.w, q.x, q.y, q.z) if imu_ok else None
         with self._lock:
-            est = self._odometry.update(t.counts, self._clock.update(t.micros), yaw)
+            est = self._odometry.update(t.counts, firmware_ns, yaw)
         self._telemetry = t
         self._out.odom(self._odometry_message(est, stamp_ns))
         if imu_ok:

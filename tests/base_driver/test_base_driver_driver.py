@@ -146,3 +146,25 @@ def test_no_cmd_vel_for_half_a_second_commands_zero(rig: DriverRig) -> None:
     rig.run(0.6)  # cmd_vel stopped: after 0.5 s the driver sends zero itself
     assert rig.state[-1].targets_mps == (0.0, 0.0, 0.0, 0.0)
     assert not rig.state[-1].watchdog_tripped
+
+
+def test_telemetry_read_in_bursts_keeps_the_firmwares_sample_times(
+    rig: DriverRig,
+) -> None:
+    """The port is read only every 60 ms (a busy Pi), so three 50 Hz packets
+    arrive together: each is stamped when the firmware sampled it (its
+    ``micros()`` mapped onto our clock), 20 ms apart, not all at the burst's
+    arrival."""
+    rig.run(0.5)
+    first = len(rig.odom)
+    for step in range(1, 1201):
+        rig.now_ns += 1_000_000
+        if rig.now_ns % 50_000_000 == 0:
+            rig.driver.tick(rig.now_ns)
+        rig.fw.step(rig.now_ns // 1000, [0, 0, 0, 0])
+        if step % 60 == 0:
+            rig.driver.on_bytes(rig.fw.take_tx())
+    stamps = np.array([m.stamp_ns for m in rig.odom[first:]])
+    assert len(stamps) == pytest.approx(60, abs=1)
+    steps_ms = np.diff(stamps[len(stamps) // 2 :]) / 1e6
+    np.testing.assert_allclose(steps_ms, 20.0, atol=1.0)
