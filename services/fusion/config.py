@@ -10,7 +10,11 @@ seconds, as in robot_localization. Defaults are Appendix D; where Appendix D
 is silent, robot_localization's own defaults (``filter_base.cpp``,
 ``ros_filter.cpp``). ``history_length_s`` (robot_localization's
 ``history_length`` with ``smooth_lagged_data``) defaults to 1 s so late
-phone-IMU samples are replayed rather than dropped.
+phone-IMU samples are replayed rather than dropped. The wheel odometry's
+``interval_twist`` (not in robot_localization) defaults on: base_driver's
+twist is the counts since the previous packet over their time, a mean over
+that interval, and applied at the interval's end it lags by half a packet
+period (on the simulated lab loop: 12.4 → 10.5 cm back at the start).
 
 A config vector lists 15 booleans in the order
 ``x, y, z, roll, pitch, yaw, vx, vy, vz, vroll, vpitch, vyaw, ax, ay, az``.
@@ -89,6 +93,9 @@ class _Input(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=Tr
     differential: bool = False
     relative: bool = False
     queue_size: QueueSize = 10
+    # Ours: the twist is a mean since the previous message, applied at the
+    # interval's middle (core.prepare); robot_localization applies it at the end.
+    interval_twist: bool = False
 
 
 class OdomInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -159,6 +166,7 @@ class FusionConfig(
                 config=list(_ODOM0_CONFIG),
                 differential=True,
                 queue_size=10,
+                interval_twist=True,
             )
         ]
     )

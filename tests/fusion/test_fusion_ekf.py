@@ -175,7 +175,10 @@ def test_sensor_timeout_is_reported_and_the_filter_predicts_alone():
     after = ekf.update(round(1.5e9))
     assert _status(ekf, "odom0", round(1.5e9)).timed_out
     assert after.stamp_ns == round(1.5e9)
-    assert after.position[0] == pytest.approx(before.position[0] + 0.1, abs=1e-3)
+    quiet_s = 1.5 - before.stamp_ns * 1e-9  # the last twist sits mid-packet
+    assert after.position[0] == pytest.approx(
+        before.position[0] + 0.2 * quiet_s, abs=1e-3
+    )
     assert after.pose_covariance[0, 0] > before.pose_covariance[0, 0]
 
 

@@ -18,6 +18,12 @@ two_d_mode, the planar ones). Per input:
   Σ_Δ/Δt²), kept so ported configs weigh their inputs as they did.
 - ``relative``: poses are taken relative to the input's first pose,
   ``T_first⁻¹·T_cur`` (step 7g).
+- ``interval_twist`` (ours, not robot_localization's): the twist, and the
+  rates differential mode derives, are means over the interval since the
+  input's previous message (wheel odometry: counts over the counts' time),
+  so they are applied at that interval's middle, where such a mean is the
+  velocity to second order, not at its end (half a period late: on a robot
+  that turns while it drives, a heading error of ω·Δt/2 on every step).
 - ``remove_gravitational_acceleration``: ``a − Rᵀ·(0, 0, g)`` with R the
   IMU's own orientation, or the filter's when the IMU reports none.
 
@@ -171,11 +177,20 @@ class Preparer:
         self._planar = layout.size < 15
         self._previous: _Pose | None = None
         self._first: _Pose | None = None
+        self._last_stamp_ns: int | None = None
+        self._twist_stamp_ns = 0
 
     def forget(self) -> None:
         """Drop the differential and relative memory (after set_pose)."""
         self._previous = None
         self._first = None
+        self._last_stamp_ns = None
+
+    def _rates_stamp(self, start_ns: int | None, end_ns: int) -> int:
+        """Where rates measured over ``start_ns``..``end_ns`` are applied."""
+        if self.spec.interval_twist and start_ns is not None:
+            return (start_ns + end_ns) // 2
+        return end_ns
 
     def prepare(
         self, message: Measurement, orientation_rpy: Callable[[], np.ndarray]
@@ -187,6 +202,8 @@ class Preparer:
         """
         out = Prepared()
         spec = self.spec
+        self._twist_stamp_ns = self._rates_stamp(self._last_stamp_ns, message.stamp_ns)
+        self._last_stamp_ns = message.stamp_ns
         match message:
             case OdomMeasurement() if isinstance(spec, OdomInput):
                 self._pose_part(out, message, spec.pose_rejection_threshold)
@@ -213,12 +230,14 @@ class Preparer:
         covariance: object,
         size: int,
         threshold: float,
+        stamp_ns: int | None = None,
     ) -> None:
         if not selection:
             return
         v = _vector(values, size, "values", self.sensor)
         c = _matrix(covariance, size, "covariance", self.sensor)
-        _append_part(out, self.sensor, selection, v, c, message.stamp_ns, threshold)
+        stamp = message.stamp_ns if stamp_ns is None else stamp_ns
+        _append_part(out, self.sensor, selection, v, c, stamp, threshold)
 
     def _twist_part(
         self,
@@ -234,6 +253,7 @@ class Preparer:
             covariance=message.twist_covariance,
             size=6,
             threshold=threshold,
+            stamp_ns=self._twist_stamp_ns,
         )
 
     def _pose_part(
@@ -349,10 +369,12 @@ class Preparer:
         self, out: Prepared, current: _Pose, threshold: float
     ) -> None:
         selection = self._pose
+        stamp = current.stamp_ns
         if self.spec.differential:
             previous, self._previous = self._previous, current
             if previous is None:
                 return
+            stamp = self._rates_stamp(previous.stamp_ns, current.stamp_ns)
             dt_s = (current.stamp_ns - previous.stamp_ns) * 1e-9
             rot_t = previous.rotation.T
             delta_position = rot_t @ (current.position - previous.position)
@@ -373,9 +395,7 @@ class Preparer:
                 ]
             )
             covariance = current.covariance
-        _append_part(
-            out, self.sensor, selection, values, covariance, current.stamp_ns, threshold
-        )
+        _append_part(out, self.sensor, selection, values, covariance, stamp, threshold)
 
 
 def _planar_log(delta_position: np.ndarray, delta_yaw: float) -> np.ndarray:
