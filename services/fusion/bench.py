@@ -10,8 +10,10 @@ simulator seed of ``LOOP_SEEDS`` (another slip, noise and MPU drift each);
 figures are medians over them, ``return_error_ratio`` the median of each
 run's fused / wheel, and each run's figures are printed (run to run).
 ``return_error_true_heading_m`` is the wheel odometry's velocities summed
-with the truth's heading: the return error slip leaves, which no yaw source
-removes. ``return_heading_error_*_rad`` are |yaw error| back at the start.
+with the truth's heading: its return error had its heading been perfect,
+slip's share, which a better yaw does not remove (not a strict floor for
+the fused estimate, whose velocity the gyro and the filter also shape).
+``return_heading_error_*_rad`` are |yaw error| back at the start.
 The simulator runs at ``LOOP_SIM_SPEED`` × real time; ``loop_sim_speed``
 (the slowest run) says what it managed, and ``load_average_1min`` (mean of
 the readings at each run's start and end; ``_max`` the highest) how busy
@@ -20,7 +22,9 @@ the machine was.
 ``updates_per_s`` (BENCHMARKS.md) counts messages through :meth:`Ekf.process`
 on one core: each is a prediction to its stamp and one correction per
 measured part (the default wheel odometry has one part, the phone IMU two),
-so ``corrections_per_s`` is reported beside it. Time is this process's CPU
+so ``corrections_per_s`` is reported beside it. The wheel twist lands mid
+packet (``interval_twist``), before the phone sample already applied, so
+each wheel message rewinds and replays that one. Time is this process's CPU
 time (``time.process_time``), so the figure is one core's even when other
 work shares the machine; medians are over repeated runs of one stream.
 

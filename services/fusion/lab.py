@@ -11,7 +11,7 @@ and scores both estimates with
 :func:`~services.fusion.core.evaluation.start_aligned_errors` from the moment
 the robot sets off, and the wheel odometry's velocities with the true
 heading (:func:`~services.fusion.core.evaluation.true_heading_return_error`):
-the return error left by slip alone, which a better yaw cannot remove.
+the return error slip leaves with a perfect heading.
 
 The plan (:class:`LoopPlan`): from the world's start at (1, 1) to the
 table's south-west corner, ``laps`` times anticlockwise round the lab's

@@ -7,7 +7,7 @@ knows where it set off would: the return error is the distance between the
 estimated and the true pose at the end, the path RMSE is over every
 estimate between. :func:`true_heading_return_error` splits the wheel
 odometry's share off: its velocities turned into the world with the true
-heading, the return error no heading source (IMU yaw) can take away.
+heading, the return error a perfect heading would leave (slip's share).
 :func:`lab_loop_errors` (the generated loop) fuses recorded wheel odometry
 and IMU messages itself and compares each estimate with the truth after the
 rigid SE(2) transform that fits it best (least squares, Umeyama 1991
