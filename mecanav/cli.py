@@ -132,6 +132,26 @@ def _parser() -> argparse.ArgumentParser:
     )
     add_common_flags(p)
 
+    p = sub.add_parser("goal", help="send the robot to a pose or along waypoints")
+    p.add_argument(
+        "pose",
+        nargs="*",
+        type=float,
+        metavar="X Y YAW",
+        help="in the map frame: metres, metres, degrees",
+    )
+    p.add_argument(
+        "--waypoints",
+        type=Path,
+        metavar="FILE",
+        help="a TOML file of [[waypoints]] (x, y, yaw_deg), driven in order",
+    )
+    p.add_argument(
+        "--wait", action="store_true", help="print progress and wait for the result"
+    )
+    p.add_argument("--frame", default="map", help="the goal's frame (default: map)")
+    add_common_flags(p)
+
     p = sub.add_parser(
         "demo", help="explore, map, localize and navigate in simulation, with a report"
     )
@@ -460,6 +480,8 @@ def _dispatch(args: argparse.Namespace) -> int:
     from mecanav.tools import inspect
 
     config = config_from_flags(args)
+    if args.command == "goal":
+        return _goal(args, config)
     if args.command in ("teleop", "record", "play"):
         return _operate(args, config)
     with _tool_node(config) as node:
@@ -476,6 +498,31 @@ def _dispatch(args: argparse.Namespace) -> int:
             case "call":
                 return inspect.call(node, args.service, args.json, args.timeout)
     raise AssertionError(f"unhandled command {args.command}")
+
+
+def _goal(args: argparse.Namespace, config: MecanavConfig) -> int:
+    from mecanav.tools.goal import Waypoint, WaypointsError, load_waypoints, send_goals
+
+    if args.waypoints is not None and args.pose:
+        log.error("give X Y YAW or --waypoints FILE, not both")
+        return 2
+    if args.waypoints is not None:
+        try:
+            waypoints = load_waypoints(args.waypoints)
+        except WaypointsError as err:
+            log.error("%s", err)
+            return 2
+    elif len(args.pose) == 3:
+        x, y, yaw_deg = args.pose
+        waypoints = [Waypoint(x=x, y=y, yaw_deg=yaw_deg)]
+    else:
+        log.error(
+            "expected X Y YAW (metres, metres, degrees), got %d numbers", len(args.pose)
+        )
+        return 2
+    with _tool_node(config) as node:
+        stop_on_signals(node.stop)
+        return send_goals(node, waypoints, args.wait, args.frame)
 
 
 def _operate(args: argparse.Namespace, config: MecanavConfig) -> int:

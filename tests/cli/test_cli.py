@@ -141,3 +141,13 @@ def test_slam_replay_maps_a_carmen_log_into_map_server_files(tmp_path):
     grid = load_map(tmp_path / "out" / "map.yaml")
     assert (grid.cells == 100).sum() > 200 and (grid.cells == 0).sum() > 2000
     assert (tmp_path / "out" / "trajectory.tum").read_text().count("\n") > 100
+
+
+def test_goal_needs_three_numbers_or_a_waypoints_file(tmp_path):
+    done = mecanav("goal", "1", "2")
+    assert done.returncode == 2 and "expected X Y YAW" in done.stderr
+    broken = tmp_path / "route.toml"
+    broken.write_text("[[waypoints]]\nx = 1.0\n")
+    done = mecanav("goal", "--waypoints", str(broken))
+    assert done.returncode == 2
+    assert "route.toml" in done.stderr and "`y`" in done.stderr

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 import time
 
@@ -27,7 +29,7 @@ from schemas.geometry import Twist, TwistWithCovariance, Vector3
 from services.planner.core import Pose2D as CorePose
 from services.planner.core.rollout import rollout
 from services.planner.node import run
-from tests.conftest import loopback
+from tests.conftest import REPO, loopback
 
 
 @pytest.fixture
@@ -169,6 +171,71 @@ def test_drives_a_fake_base_to_the_goal_pose(planner_and_client):
     assert result.state == "succeeded", result.message
     assert result.final_error_m <= 0.05
     assert abs(result.final_yaw_error_rad) <= np.radians(3)
+
+
+def mecanav_goal(port: int, *args: str) -> subprocess.CompletedProcess:
+    """``mecanav goal ...`` as a user runs it, connected to the test's peer."""
+    return subprocess.run(
+        [sys.executable, "-m", "mecanav", "goal", *args, "--mode", "client"]
+        + ["--connect", f"tcp/127.0.0.1:{port}", "--no-multicast"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=90,
+    )
+
+
+def start_base_on_the_room(client: Node) -> FakeBase:
+    """A base at (1, 1) in ``room_map``, with the map and map -> odom."""
+    base = FakeBase(client, 1.0, 1.0, 0.0)
+    client.publish(client.keys.map, room_map())
+    client.publish_transform("map", "odom", Transform.identity(), 0, static=True)
+    base.thread.start()
+    return base
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_goal_waypoints_drive_the_base_through_each_in_turn(
+    planner_and_client, port, tmp_path
+):
+    client = planner_and_client
+    base = start_base_on_the_room(client)
+    waypoints = tmp_path / "route.toml"
+    waypoints.write_text(
+        "[[waypoints]]\nx = 2.0\ny = 1.0\nyaw_deg = 90\n\n"
+        "[[waypoints]]\nx = 2.0\ny = 2.0\nyaw_deg = 180\nxy_tolerance_m = 0.05\n"
+    )
+    done = mecanav_goal(port, "--waypoints", str(waypoints))
+    assert done.returncode == 0, done.stdout + done.stderr
+    ends = [line.split(":")[0] for line in done.stdout.splitlines() if "ed:" in line]
+    assert ends == [
+        "goal 1/2 succeeded",
+        "goal 2/2 succeeded",
+    ], done.stdout
+    x, y, yaw = base.pose
+    assert np.hypot(x - 2.0, y - 2.0) <= 0.05
+    assert abs((yaw - np.pi + np.pi) % (2 * np.pi) - np.pi) <= np.radians(3)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(60)
+def test_goal_into_an_obstacle_says_why_and_exits_1(planner_and_client, port):
+    start_base_on_the_room(planner_and_client)
+    deadline = time.monotonic() + 10
+    while True:  # until the planner has the map
+        done = mecanav_goal(port, "4.1", "2.5", "0", "--wait")
+        if "NoMap" not in done.stderr or time.monotonic() > deadline:
+            break
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert "GoalOccupied" in done.stderr
+
+
+def test_goal_with_no_planner_running_exits_3(port):
+    with Node("router", loopback(listen_port=port)):
+        done = mecanav_goal(port, "1", "2", "90")
+    assert done.returncode == 3, done.stdout + done.stderr
+    assert "is that service running" in done.stderr
 
 
 def test_the_clearing_recovery_forgets_scan_marks_in_both_costmaps(port):
