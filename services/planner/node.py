@@ -124,6 +124,7 @@ class Planner:
             self.robot.limits,
             self.controller_footprint(),
             inflation,
+            body=self.footprint,
         )
         # The planning budget is compute time: the wall clock even in simulation.
         planner = GlobalPlanner(self.cfg.global_planner, clock=time.monotonic)

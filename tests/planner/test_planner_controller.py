@@ -253,3 +253,65 @@ def test_per_goal_tolerances_replace_the_configured_ones():
     assert controller.compute(here, Velocity(), cm).status is ControlStatus.ARRIVED
     with pytest.raises(InvalidInput, match="yaw goal tolerance must be > 0"):
         controller.set_tolerances(yaw_rad=0.0)
+
+
+def wall_costmap(x_m: float) -> Costmap:
+    """A wall along x = ``x_m`` (one cell thick) across an empty map, inflated."""
+    geo = GridGeometry(0.05, -3.0, -3.0, 120, 120)
+    base = np.zeros(geo.shape, dtype=np.uint8)
+    base[:, int((x_m - geo.origin_x_m) / geo.resolution_m)] = LETHAL
+    return Costmap(cost=inflate(base, 0.05, SEED), geometry=geo)
+
+
+def test_a_goal_just_short_of_a_wall_is_approached_and_reached():
+    """The final approach brakes into the goal, 12 cm from the wall: held for
+    the whole horizon its first command would run into the wall, so it is
+    checked along the braking path the control law will drive."""
+    cm = wall_costmap(0.5)  # the wall's cell spans x 0.50..0.55
+    goal = Pose2D(0.18, 0.0, math.radians(30))  # the body's front at 0.38
+    controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
+    controller.set_plan(straight_plan((-0.1, 0.0), goal))
+    poses, _, statuses = drive(controller, np.array([-0.1, 0.0, 0.0]), lambda p: cm)
+    assert statuses[-1] is ControlStatus.ARRIVED, statuses[-5:]
+    assert ControlStatus.NO_VALID_TRAJECTORY not in statuses
+    assert np.hypot(*(poses[-1, :2] - [goal.x, goal.y])) <= 0.05
+    outline = FOOTPRINT.perimeter(spacing_m=0.025)
+    assert not (footprint_costs(cm, poses[None], outline) == LETHAL).any()
+
+
+MARGIN = Footprint(length_m=0.5, width_m=0.5)
+
+
+def test_a_robot_inside_its_margin_moves_out_instead_of_freezing():
+    """A scan marked a wall 4 cm inside the kept-clear margin (0.25 m half
+    width) but clear of the body (0.2 m): the controller backs away along
+    the plan rather than report that no trajectory is valid."""
+    cm = wall_costmap(0.22)  # cell spans 0.20..0.25: the body's front 0.2
+    start = np.array([-0.02, 0.0, 0.0])
+    goal = Pose2D(-1.5, 0.0, 0.0)
+    frozen = Controller(ControllerConfig(), LIMITS, MARGIN, SEED)
+    frozen.set_plan(straight_plan(start[:2], goal))
+    assert (
+        frozen.compute(Pose2D(*start), Velocity(), cm).status
+        is ControlStatus.NO_VALID_TRAJECTORY
+    )
+    controller = Controller(ControllerConfig(), LIMITS, MARGIN, SEED, body=FOOTPRINT)
+    controller.set_plan(straight_plan(start[:2], goal))
+    poses, _, statuses = drive(controller, start, lambda p: cm, cycles=40)
+    assert ControlStatus.NO_VALID_TRAJECTORY not in statuses
+    assert poses[-1, 0] < start[0] - 0.3
+
+
+def test_the_way_out_of_the_margin_never_presses_the_body_further_in():
+    """A plan straight through a thin wall the body already touches: leaving
+    the margin by passing through the wall is refused; backing off is not."""
+    cm = wall_costmap(0.2)  # cell spans 0.20..0.25, the body's front at 0.21
+    start = np.array([0.01, 0.0, 0.0])
+    controller = Controller(ControllerConfig(), LIMITS, MARGIN, SEED, body=FOOTPRINT)
+    controller.set_plan(straight_plan(start[:2], Pose2D(1.5, 0.0, 0.0)))
+    through = np.array([[0.7, 0.0, 0.0]])
+    back = np.array([[-0.3, 0.0, 0.0]])
+    assert controller.collides(Pose2D(*start), through, cm)[0]
+    assert not controller.collides(Pose2D(*start), back, cm)[0]
+    poses, _, _ = drive(controller, start, lambda p: cm, cycles=40)
+    assert (poses[:, 0] <= start[0] + 1e-9).all()

@@ -8,7 +8,17 @@ of the local costmap and scores the rest as base_local_planner does
 the path, obstacle cost, and heading error (to the path's direction far from the
 goal, to the goal yaw near it). Close to the goal it drives straight at it with a
 speed it can stop from; once inside the xy tolerance it latches and only
-rotates, so it cannot dither around the goal.
+rotates, so it cannot dither around the goal. Those two motions are checked
+along the path the control law itself will take (braking to the goal, the
+turn decaying at the goal yaw), not holding this cycle's command for the
+whole horizon, which would run past the goal into whatever lies behind it.
+
+Two footprints: the ``clearance`` one the controller keeps free (the body
+plus the collision monitor's stop zone and the grid's resolution), and the
+``body`` itself. A robot that finds itself inside the clearance margin (a
+new scan marked a cell, localization moved it) may take any motion that
+never touches the body's outline and, once out of the margin, stays out:
+it backs away from a chair leg instead of freezing beside it.
 """
 
 from __future__ import annotations
@@ -19,12 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .costmap import INSCRIBED, MAX_NON_OBSTACLE, NO_INFORMATION, Costmap
+from .costmap import INSCRIBED, LETHAL, MAX_NON_OBSTACLE, NO_INFORMATION, Costmap
 from .errors import InvalidInput
 from .footprint import Footprint
 from .geometry import Pose2D, Velocity, wrap_angle
 from .inflation import Inflation, inflation_cost
-from .rollout import collides, rollout
+from .rollout import collides, footprint_costs, rollout
 from .search import GridGraph
 
 
@@ -56,6 +66,45 @@ def stopping_speed(distance: float, accel: float, dt_s: float) -> float:
     return min(v, d / dt_s)
 
 
+class _Outline:
+    """One footprint's collision test on a costmap (outline cached per resolution)."""
+
+    def __init__(self, footprint: Footprint, inflation: Inflation) -> None:
+        self._footprint = footprint
+        self._inflation = inflation
+        self._points: dict[float, np.ndarray] = {}
+        self._clear_below: dict[float, int] = {}
+
+    def hits(
+        self, costmap: Costmap, poses: np.ndarray, centre: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Per pose (..., 3): does the footprint there meet a lethal/unknown cell?"""
+        res = costmap.geometry.resolution_m
+        if res not in self._points:
+            # Outline points half a cell apart: no lethal cell fits between two.
+            self._points[res] = self._footprint.perimeter(spacing_m=0.5 * res)
+            # The centre cost below which the whole footprint is clear: the
+            # centre point and the touched point each sit up to half a cell
+            # diagonal from the centres of their cells, whose distance the
+            # inflation measured.
+            reach = self._footprint.circumscribed_radius_m + res * math.sqrt(2.0)
+            self._clear_below[res] = int(
+                inflation_cost(np.array(reach), self._inflation)
+            )
+        return collides(
+            costmap, poses, self._points[res], self._clear_below[res], centre
+        )
+
+    def overlap(self, costmap: Costmap, poses: np.ndarray) -> np.ndarray:
+        """Per pose (..., 3): how many outline points lie on lethal/unknown cells."""
+        self.hits(costmap, poses[:0])  # the outline at this resolution
+        costs = footprint_costs(
+            costmap, poses, self._points[costmap.geometry.resolution_m]
+        )
+        edge = costs[..., :-1]
+        return ((edge == LETHAL) | (edge == NO_INFORMATION)).sum(axis=-1)
+
+
 class Controller:
     """Turns a global plan, the robot's state and the local costmap into commands.
 
@@ -63,16 +112,25 @@ class Controller:
     ----------
     cfg : a ``ControllerConfig``.
     limits : the base's ``Limits`` (max_vel_x/y/theta, acc_lim_x/y/theta).
-    footprint : the robot's footprint (padding included).
+    footprint : the footprint kept clear (padding and safety margin included).
     inflation : the local costmap's inflation, to skip outline checks far
         from obstacles.
+    body : the footprint that must never touch an obstacle, inside
+        ``footprint``; a robot already inside the margin between the two may
+        move out of it. Default: ``footprint`` (no margin to move out of).
     """
 
-    def __init__(self, cfg, limits, footprint: Footprint, inflation: Inflation) -> None:
+    def __init__(
+        self,
+        cfg,
+        limits,
+        footprint: Footprint,
+        inflation: Inflation,
+        body: Footprint | None = None,
+    ) -> None:
         self.cfg = cfg
-        self._footprint = footprint
-        self._inflation = inflation
-        self._clear_below: dict[float, int] = {}
+        self._clearance = _Outline(footprint, inflation)
+        self._body = None if body is None else _Outline(body, inflation)
         self.dt_s = 1.0 / cfg.frequency_hz
         self._vmax = np.array(
             [limits.max_vel_x, limits.max_vel_y, limits.max_vel_theta]
@@ -80,7 +138,6 @@ class Controller:
         self._amax = np.array(
             [limits.acc_lim_x, limits.acc_lim_y, limits.acc_lim_theta]
         )
-        self._outlines: dict[float, np.ndarray] = {}
         self._times = np.linspace(
             cfg.sim_time_s / cfg.sim_steps, cfg.sim_time_s, cfg.sim_steps
         )
@@ -141,9 +198,38 @@ class Controller:
 
         if dist <= cfg.final_approach_m:
             command = self._toward(pose, goal[:2], goal[2], v0, lo, hi, dist)
-            if self._valid(pose, command[None, :], costmap).all():
+            path = self._closed_loop(pose, v0, self._approach_law(goal))
+            if self._valid(pose, path, costmap).all():
                 return self._result(command, ControlStatus.FOLLOWING, dist, yaw_err)
         return self._dwa(pose, v0, lo, hi, costmap, dist, yaw_err)
+
+    def _approach_law(self, goal: np.ndarray):
+        def law(pose: Pose2D, v: np.ndarray, lo, hi) -> np.ndarray:
+            dist = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
+            return self._toward(pose, goal[:2], goal[2], v, lo, hi, dist)
+
+        return law
+
+    def _rotate_law(self, goal_yaw: float):
+        def law(pose: Pose2D, v: np.ndarray, lo, hi) -> np.ndarray:
+            rate = self._yaw_rate(float(wrap_angle(goal_yaw - pose.yaw)))
+            return np.clip(np.array([0.0, 0.0, rate]), lo, hi)
+
+        return law
+
+    def _closed_loop(self, pose: Pose2D, v0: np.ndarray, law) -> np.ndarray:
+        """Poses (1, T, 3) the robot takes over the horizon when ``law(pose,
+        velocity, lo, hi)`` picks each period's command within the window."""
+        times = self._times
+        out = np.empty((1, len(times), 3))
+        here, v, t = pose, v0, 0.0
+        for k, t_next in enumerate(times):
+            lo = np.maximum(v - self._amax * self.dt_s, -self._vmax)
+            hi = np.minimum(v + self._amax * self.dt_s, self._vmax)
+            v = law(here, v, lo, hi)
+            out[0, k] = rollout(here, v[None, :], np.array([t_next - t]))[0, 0]
+            here, t = Pose2D(*out[0, k]), t_next
+        return out
 
     def _result(self, command, status, dist, yaw_err) -> ControlResult:
         return ControlResult(
@@ -171,7 +257,8 @@ class Controller:
         still = np.all(np.abs(v0) <= cfg.stopped_speed)
         if aligned and (still or np.all(np.abs(command) <= cfg.stopped_speed)):
             return self._result(np.zeros(3), ControlStatus.ARRIVED, dist, yaw_err)
-        if not self._valid(pose, command[None, :], costmap).all():
+        path = self._closed_loop(pose, v0, self._rotate_law(float(self._plan[-1, 2])))
+        if not self._valid(pose, path, costmap).all():
             return self._result(
                 self._brake(lo, hi), ControlStatus.NO_VALID_TRAJECTORY, dist, yaw_err
             )
@@ -194,37 +281,42 @@ class Controller:
         wz = self._yaw_rate(float(wrap_angle(target_yaw - pose.yaw)))
         return np.clip(np.array([lin[0], lin[1], wz]), lo, hi)
 
-    def _valid(self, pose, commands, costmap) -> np.ndarray:
-        return ~self.collides(pose, commands, costmap)
+    def _valid(
+        self,
+        pose: Pose2D,
+        poses: np.ndarray,
+        costmap: Costmap,
+        centre: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Per rollout (S, T, 3) from ``pose``: may the robot take it?"""
+        margin = self._clearance.hits(costmap, poses, centre)
+        here = np.array([[[pose.x, pose.y, pose.yaw]]])
+        if self._body is None or not self._clearance.hits(costmap, here)[0, 0]:
+            return ~margin.any(axis=1)
+        # Inside the margin already: leave it within the horizon, never come
+        # back, and on the way out never press the body further in.
+        out = np.logical_or.accumulate(~margin, axis=1)
+        leaves = ~(margin & out).any(axis=1) & ~margin[:, -1]
+        chosen = np.flatnonzero(leaves)
+        if chosen.size:
+            depth = self._body.overlap(costmap, poses[chosen])
+            before = np.concatenate(
+                (
+                    np.broadcast_to(
+                        self._body.overlap(costmap, here)[0], (chosen.size, 1)
+                    ),
+                    depth[:, :-1],
+                ),
+                axis=1,
+            )
+            leaves[chosen] = (depth <= before).all(axis=1)
+        return leaves
 
     def collides(
         self, pose: Pose2D, commands: np.ndarray, costmap: Costmap
     ) -> np.ndarray:
-        """Per command (S, 3): does holding it for ``sim_time_s`` hit anything?"""
-        poses = rollout(pose, commands, self._times)
-        outline = self._outline(costmap)
-        hit = collides(costmap, poses, outline, self._threshold(costmap))
-        return hit.any(axis=1)
-
-    def _outline(self, costmap: Costmap) -> np.ndarray:
-        """Outline points half a cell apart: no lethal cell fits between two."""
-        res = costmap.geometry.resolution_m
-        if res not in self._outlines:
-            self._outlines[res] = self._footprint.perimeter(spacing_m=0.5 * res)
-        return self._outlines[res]
-
-    def _threshold(self, costmap: Costmap) -> int:
-        """The centre cost below which the whole footprint is clear."""
-        res = costmap.geometry.resolution_m
-        if res not in self._clear_below:
-            # The centre point and the touched point each sit up to half a cell
-            # diagonal from the centres of their cells, whose distance the
-            # inflation measured.
-            reach = self._footprint.circumscribed_radius_m + res * math.sqrt(2.0)
-            self._clear_below[res] = int(
-                inflation_cost(np.array(reach), self._inflation)
-            )
-        return self._clear_below[res]
+        """Per command (S, 3): would holding it for ``sim_time_s`` be refused?"""
+        return ~self._valid(pose, rollout(pose, commands, self._times), costmap)
 
     def _dwa(self, pose, v0, lo, hi, costmap, dist, yaw_err) -> ControlResult:
         cfg = self.cfg
@@ -244,10 +336,7 @@ class Controller:
 
         poses = rollout(pose, samples, self._times)
         centre = costmap.cost_at(poses[..., 0], poses[..., 1])
-        hit = collides(
-            costmap, poses, self._outline(costmap), self._threshold(costmap), centre
-        )
-        valid = ~hit.any(axis=1)
+        valid = self._valid(pose, poses, costmap, centre)
         if not valid.any():
             return self._result(
                 self._brake(lo, hi), ControlStatus.NO_VALID_TRAJECTORY, dist, yaw_err
