@@ -43,6 +43,9 @@ class BackgroundPlanner:
             return None
         return job.result()
 
+    def path_cost(self, costmap: Costmap, poses) -> float:
+        return self._planner.path_cost(costmap, poses)
+
     def settle(self, timeout_s: float) -> None:
         """Wait up to ``timeout_s`` for a running replan (tests, shutdown)."""
         if self._job is not None:

@@ -80,6 +80,9 @@ class GlobalPlannerConfig(_Section):
     # Seed planner_patience 5 s: give up planning after this long.
     timeout_s: Positive = 5.0
     replan_frequency_hz: Positive = 1.0
+    # A replan replaces the plan being followed only when it is this much
+    # cheaper (a fraction of the current plan's remaining cost).
+    keep_plan_margin: Annotated[float, Meta(ge=0.0, lt=1.0)] = 0.1
 
 
 class ControllerConfig(_Section):

@@ -17,6 +17,7 @@ from services.planner.core import (
     GridGeometry,
     Navigator,
     NavState,
+    Plan,
     Pose2D,
     Velocity,
     inflate,
@@ -157,3 +158,75 @@ def test_time_without_ticks_is_not_counted_as_no_progress():
     assert step.status.state is NavState.RECOVERING
     assert step.status.error_code == "NoProgress"
     assert k * dt > CFG.recovery.controller_patience_s
+
+
+class TwoWaysRound:
+    """The real planner, made to go round a pillar at (3, 2.5) by the left
+    ("L") or the right ("R") in the order of ``sides`` (the last one repeats)
+    until it is there,
+    as replans do when the robot's position tips the balance between two
+    near-equal ways. ``via_m``: how far beside the pillar each side passes."""
+
+    def __init__(self, sides: str, via_m: dict[str, float]) -> None:
+        self.planner = GlobalPlanner(CFG.global_planner)
+        self.sides = list(sides)
+        self.via_m = via_m
+        self.calls = []
+
+    def path_cost(self, costmap, poses) -> float:
+        return self.planner.path_cost(costmap, poses)
+
+    def plan(self, costmap, start, goal):
+        side = self.sides.pop(0) if len(self.sides) > 1 else self.sides[0]
+        self.calls.append(side)
+        offset = self.via_m[side] if side == "L" else -self.via_m[side]
+        via = Pose2D(3.0, 2.5 + offset, 0.0)
+        if start.x >= via.x - 0.3:  # at the pillar already: straight on
+            return self.planner.plan(costmap, start, goal)
+        first = self.planner.plan(costmap, start, via)
+        second = self.planner.plan(costmap, via, goal)
+        poses = np.vstack((first.poses, second.poses[1:]))
+        return Plan(poses=poses, cost=first.cost + second.cost, length_m=0.0)
+
+
+def pillar_room() -> Costmap:
+    occ = np.zeros((100, 120), dtype=np.int8)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 100
+    occ[48:53, 58:63] = 100  # a pillar round (3.0, 2.5)
+    geo = GridGeometry(0.05, 0.0, 0.0, *occ.shape)
+    return GlobalCostmap(
+        occ,
+        geo,
+        footprint=FOOTPRINT,
+        occupied_threshold=65,
+        obstacle_range_m=2.5,
+        raytrace_range_m=3.0,
+        inflation_radius_m=0.55,
+        cost_scaling_factor=10.0,
+    ).costmap()
+
+
+def adopted_plans(sides: str, via_m: dict[str, float]):
+    nav = navigator()
+    ways = TwoWaysRound(sides, via_m)
+    nav.planner = ways
+    nav.start(Pose2D(5.0, 2.5, 0.0), 0.0)
+    _, steps = run(nav, pillar_room(), np.array([1.0, 2.5, 0.0]))
+    assert steps[-1].status.state is NavState.SUCCEEDED
+    return ways.calls, [s.plan.poses for s in steps if s.plan is not None]
+
+
+def test_an_equally_good_replan_round_the_other_side_does_not_replace_the_plan():
+    calls, adopted = adopted_plans("LRLRLRLRLRLR", {"L": 0.8, "R": 0.8})
+    assert len(calls) >= 3 and "R" in calls
+    assert len(adopted) == 1  # every replan round the other side was dropped
+    assert (adopted[0][:, 1] >= 2.5 - 1e-9).all()
+
+
+def test_a_clearly_cheaper_replan_replaces_the_plan():
+    # A wide detour by the left first, then a close one by the right.
+    calls, adopted = adopted_plans("LR", {"L": 1.8, "R": 0.8})
+    assert calls[:2] == ["L", "R"]
+    assert len(adopted) >= 2
+    assert (adopted[0][:, 1] >= 2.5 - 1e-9).all()
+    assert (adopted[1][:, 1] < 2.5 - 0.5).any()

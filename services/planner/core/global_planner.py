@@ -10,6 +10,7 @@ shortcut to any-angle segments (``smoothing``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -58,6 +59,22 @@ class GlobalPlanner:
         ``allow_unknown``, else they are untraversable like inscribed and lethal.
         """
         return CostFactor(costmap.cost, self.cfg.cost_weight, self.cfg.allow_unknown)
+
+    def path_cost(self, costmap: Costmap, poses: np.ndarray) -> float:
+        """The traversal cost of the polyline ``poses`` (n, 3) on ``costmap``,
+        as the search weighs it: each segment's length times the factor of the
+        cell at its middle; ∞ when a segment crosses an untraversable cell
+        (segments are about a cell long, as plans are)."""
+        if len(poses) < 2:
+            return 0.0
+        geo = costmap.geometry
+        xy = densify(np.asarray(poses)[:, :2], geo.resolution_m)
+        middle = 0.5 * (xy[1:] + xy[:-1])
+        row, col = geo.world_to_cell(middle[:, 0], middle[:, 1])
+        if not geo.contains(row, col).all():
+            return math.inf
+        factor = self.traversal(costmap)[row, col]
+        return float(np.sum(np.hypot(*np.diff(xy, axis=0).T) * factor))
 
     def plan(self, costmap: Costmap, start: Pose2D, goal: Pose2D) -> Plan:
         """The cheapest path from ``start`` to ``goal`` (poses in the costmap frame).

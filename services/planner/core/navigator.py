@@ -189,6 +189,11 @@ class Navigator:
                 return self._begin_recovery(
                     now_s, velocity, type(exc).__name__, str(exc)
                 )
+            if new_plan is not None and self._keeps_plan(
+                pose, new_plan, global_costmap
+            ):
+                new_plan = None
+                self._planned_at = now_s
             if new_plan is not None:
                 self._plan = new_plan
                 self._planned_at = now_s
@@ -227,6 +232,21 @@ class Navigator:
             return True
         here = nearest_index(self._plan.poses, pose.x, pose.y)
         return path_blocked(costmap, self._plan.poses, from_index=here)
+
+    def _keeps_plan(self, pose: Pose2D, new: Plan, costmap: Costmap) -> bool:
+        """Whether the plan being followed stays: the replan must be cheaper by
+        ``keep_plan_margin``, or two near-equal ways round an obstacle (left
+        of it, right of it) take turns at each replan and the robot dithers
+        between them."""
+        if self._plan is None:
+            return False
+        poses = self._plan.poses
+        here = nearest_index(poses, pose.x, pose.y)
+        rest = np.vstack(([pose.x, pose.y, pose.yaw], poses[here:]))
+        current = self.planner.path_cost(costmap, rest)
+        replan = self.planner.path_cost(costmap, new.poses)
+        margin = self.cfg.global_planner.keep_plan_margin
+        return math.isfinite(current) and replan > (1.0 - margin) * current
 
     def _stalled(self, now_s: float, pose: Pose2D, status: ControlStatus) -> bool:
         rec = self.cfg.recovery
