@@ -26,7 +26,6 @@ from schemas import (
     NavigateToPoseRequest,
     NavigateToPoseResponse,
     OccupancyGrid,
-    Odometry,
     PoseStamped,
 )
 from services.planner import wire
@@ -61,7 +60,6 @@ def run(config, node: Node) -> None:
     for event in node.inputs(
         keys.map,
         keys.scan,
-        keys.odom,
         keys.goal,
         keys.navigate,
         keys.cancel,
@@ -72,8 +70,6 @@ def run(config, node: Node) -> None:
                 planner.on_map(grid)
             case Sample(message=LaserScan() as scan):
                 planner.on_scan(scan)
-            case Sample(message=Odometry() as odom):
-                planner.on_odom(odom)
             case Sample(message=PoseStamped() as goal):
                 planner.start(goal.pose.to_2d(), node.clock.now_ns())
             case Call(request=NavigateToPoseRequest() as request):
@@ -137,7 +133,9 @@ class Planner:
         )
         self.monitor = CollisionMonitor(self.cfg.safety, self.footprint)
         self.safety_action = SafetyAction.CLEAR
-        self.velocity = Velocity()
+        # Only the newest odometry matters (its twist): a holder, not the
+        # inbox, where 50 Hz odometry would crowd out scans and calls.
+        self.odom = node.latest(self.keys.odom)
         self.goal_id = ""
         self.was_active = False
         self.last_status = None
@@ -188,9 +186,14 @@ class Planner:
         costmap = self.global_costmap.costmap()
         self.publish_costmap(self.keys.costmap, costmap, grid.stamp_ns)
 
-    def on_odom(self, odom: Odometry) -> None:
+    @property
+    def velocity(self) -> Velocity:
+        """The base's body velocity from the newest odometry (zero before any)."""
+        odom = self.odom.value
+        if odom is None:
+            return Velocity()
         twist = odom.twist.twist
-        self.velocity = Velocity(twist.linear.x, twist.linear.y, twist.angular.z)
+        return Velocity(twist.linear.x, twist.linear.y, twist.angular.z)
 
     def on_scan(self, scan: LaserScan) -> None:
         robot = self.pose(scan.stamp_ns)

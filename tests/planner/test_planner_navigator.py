@@ -119,6 +119,37 @@ def test_boxed_in_robot_recovers_then_gives_up():
     assert {s.status.state for s in steps} >= {NavState.RECOVERING}
 
 
+def test_a_recovery_that_cannot_move_waits_for_the_way_to_clear():
+    """Boxed in for 4 s (a person standing beside the robot, say): the
+    recoveries it cannot run safely hold the robot still for their time
+    rather than being skipped, so the goal is reached once the box is gone
+    instead of failing within a second."""
+    cm = room()
+    geo = cm.geometry
+    box = np.zeros(geo.shape, dtype=np.uint8)
+    r, c = (int(v) for v in geo.world_to_cell(1.0, 1.0))
+    box[r - 5 : r + 6, c - 5] = box[r - 5 : r + 6, c + 5] = LETHAL
+    box[r - 5, c - 5 : c + 6] = box[r + 5, c - 5 : c + 6] = LETHAL
+    boxed = Costmap(inflate(box, 0.05, inflation_for(FOOTPRINT, 0.55, 10.0)), geo)
+    nav = navigator()
+    goal = Pose2D(2.0, 1.0, 0.0)
+    nav.start(goal, 0.0)
+    dt = 1.0 / CFG.controller.frequency_hz
+    pose, velocity, steps = np.array([1.0, 1.0, 0.0]), Velocity(), []
+    for k in range(1200):
+        local = boxed if k * dt < 4.0 else cm
+        step = nav.tick(k * dt, Pose2D(*pose), velocity, cm, local)
+        steps.append(step)
+        velocity = step.command
+        u = np.array([[velocity.vx, velocity.vy, velocity.wz]])
+        pose = rollout(Pose2D(*pose), u, np.array([dt]))[0, 0]
+        if step.status.state in (NavState.SUCCEEDED, NavState.FAILED):
+            break
+    assert steps[-1].status.state is NavState.SUCCEEDED, steps[-1].status
+    assert steps[-1].status.recoveries >= 1
+    assert math.hypot(pose[0] - goal.x, pose[1] - goal.y) <= 0.05
+
+
 def test_cancel_stops_the_robot_within_acceleration_limits():
     cm = room()
     nav = navigator()

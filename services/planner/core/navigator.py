@@ -319,7 +319,9 @@ class Navigator:
             want = Velocity(self.cfg.recovery.escape_vel, 0.0, 0.0)
         command = self._ramp(velocity, want)
         if not self._safe(pose, command, local_costmap):
-            self._recovery_until = now_s  # this motion would collide: skip it
+            # This motion would collide: stand still for the rest of the
+            # recovery's time instead, as a person beside the robot or a box
+            # dropped in its way may well be gone by then.
             command = self._stop(velocity)
         return NavStep(command=command, status=self.status())
 
