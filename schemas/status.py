@@ -35,6 +35,9 @@ class Collision(Stamped, frozen=True, kw_only=True):
 
     pose: Pose2D = Pose2D()
     obstacle: str = ""
+    robot_speed_m_s: float = 0.0
+    """How fast any point of the footprint was driven at the contact (added
+    after ``obstacle``): about zero when something walked into a robot at rest."""
 
 
 class SpawnObstacle(Stamped, frozen=True, kw_only=True):

@@ -74,6 +74,7 @@ def collision_message(event: CollisionEvent) -> Collision:
         frame_id="map",
         pose=Pose2D(x=p.x, y=p.y, yaw=p.yaw),
         obstacle=f"{event.kind} {event.index}",
+        robot_speed_m_s=event.robot_speed_m_s,
     )
 
 

@@ -10,8 +10,12 @@ have passed. It reports:
 
 - ``sim_hours``: simulated time of missions;
 - ``missions``: goals reached (``missions_failed``: aborted or timed out);
-- ``collisions``: contacts on ``sim/collisions``, one per episode (messages
-  less than a second apart are the same contact);
+- ``collisions``: contacts on ``sim/collisions`` the robot drove into, one
+  per episode (messages less than a second apart are the same contact);
+  ``struck_at_rest``: episodes where a moving obstacle (the walking person)
+  walked into the robot standing still (``robot_speed_m_s`` below
+  ``AT_REST_M_S``), which no planner without a model of moving obstacles
+  can avoid;
 - ``rss_growth_percent_max``: the largest growth of any service's resident
   memory (``VmRSS`` of ``/proc/<pid>/status``) from the end of the first
   mission (every service has then localized, planned and driven once, so
@@ -68,6 +72,7 @@ CLEARANCE_M = 0.5
 MIN_GOAL_DISTANCE_M = 1.0
 MISSION_TIMEOUT_S = 180.0
 COLLISION_GAP_NS = 1_000_000_000
+AT_REST_M_S = 0.02
 READY_TIMEOUT_S = 120.0
 PROGRESS_EVERY_S = 60.0
 
@@ -125,6 +130,7 @@ class Watch:
     lock: threading.Lock = field(default_factory=threading.Lock)
     results: dict[str, NavResult] = field(default_factory=dict)
     collision_episodes: int = 0
+    struck_at_rest: int = 0
     last_collision_ns: int = -COLLISION_GAP_NS
     status: dict[str, dict[str, float]] = field(default_factory=dict)
     pose: tuple[float, float] | None = None
@@ -145,7 +151,10 @@ class Watch:
     def _collision(self, msg) -> None:
         with self.lock:
             if msg.stamp_ns - self.last_collision_ns >= COLLISION_GAP_NS:
-                self.collision_episodes += 1
+                if msg.robot_speed_m_s < AT_REST_M_S:
+                    self.struck_at_rest += 1
+                else:
+                    self.collision_episodes += 1
             self.last_collision_ns = msg.stamp_ns
 
     def _pose(self, msg) -> None:
@@ -291,7 +300,8 @@ def run(progress: Progress, sim_hours: float = 1.0) -> dict[str, Metric]:
                     f"soak: {sim_s / 3600:.3f} sim h in "
                     f"{last_progress - wall_start:.0f} s wall "
                     f"(×{sim_s / (last_progress - wall_start):.2f}), {outcomes}, "
-                    f"collisions {watch.collision_episodes}"
+                    f"collisions {watch.collision_episodes}, "
+                    f"struck at rest {watch.struck_at_rest}"
                 )
         sim_s = (node.clock.now_ns() - sim_start) * 1e-9
         wall_s = time.monotonic() - wall_start
@@ -318,6 +328,9 @@ def run(progress: Progress, sim_hours: float = 1.0) -> dict[str, Metric]:
         ),
         "collisions": Metric(
             value=watch.collision_episodes, unit="count", target=0, better="lower"
+        ),
+        "struck_at_rest": Metric(
+            value=watch.struck_at_rest, unit="count", better="lower"
         ),
         "rss_growth_percent_max": Metric(
             value=max(growth.values(), default=math.nan),

@@ -17,6 +17,7 @@ from services.sim.config import SimConfig, SlipConfig, SlipPatch
 from services.sim.core import (
     Circle,
     CommandError,
+    MovingBox,
     Pose2,
     Simulation,
     Twist2,
@@ -117,7 +118,23 @@ def test_collision_stops_the_robot_at_the_wall_and_reports_once(no_slip):
     assert front < 3.0  # never into the wall
     assert front > 3.0 - 0.05  # but right up against it
     assert len(events) == 1 and events[0].kind == "map"
+    assert events[0].robot_speed_m_s > 0.3  # driven into it near full speed
     assert out.in_contact and out.twist == Twist2()
+
+
+def test_a_mover_walking_into_the_robot_at_rest_is_told_apart(no_slip):
+    """The walking person comes to the robot; the robot never moves."""
+    person = MovingBox(
+        waypoints=((3.0, 0.0), (-3.0, 0.0)), length_m=0.3, width_m=0.3, speed_m_s=0.5
+    )
+    sim = Simulation(open_world(moving=[person]), Pose2(y=0.0), no_slip)
+    events = []
+    for _ in range(int(6.0 / sim.dt_s)):
+        out = sim.step(np.zeros(4))
+        if out.collision is not None:
+            events.append(out.collision)
+    assert events and events[0].kind == "moving_box"
+    assert events[0].robot_speed_m_s < 1e-9
 
 
 def test_collision_with_an_obstacle_missing_from_the_map(no_slip):

@@ -29,12 +29,18 @@ from .world import ContactKind, World
 
 @dataclass(frozen=True, slots=True)
 class CollisionEvent:
-    """The robot touched something at ``stamp_ns``; ``kind`` says what."""
+    """The robot touched something at ``stamp_ns``; ``kind`` says what.
+
+    ``robot_speed_m_s`` bounds how fast any point of the footprint was
+    driven at the contact (translation plus turn rate × the half-diagonal):
+    about zero when a moving obstacle walked into a robot standing still.
+    """
 
     stamp_ns: int
     pose: Pose2
     kind: ContactKind
     index: int
+    robot_speed_m_s: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,6 +176,9 @@ class Simulation:
         )
         collision = None
         if contact is not None:
+            driven_m_s = math.hypot(twist.vx, twist.vy) + abs(twist.wz) * 0.5 * (
+                math.hypot(fp.length_m, fp.width_m)
+            )
             self.base.stall(angles_before)
             twist = Twist2()
             quiet_ns = t_ns - self._last_contact_ns
@@ -179,6 +188,7 @@ class Simulation:
                     pose=self.pose,
                     kind=contact.kind,
                     index=contact.index,
+                    robot_speed_m_s=driven_m_s,
                 )
             self.in_contact = True
             self._last_contact_ns = t_ns
