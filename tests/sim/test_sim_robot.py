@@ -137,6 +137,34 @@ def test_a_mover_walking_into_the_robot_at_rest_is_told_apart(no_slip):
     assert events[0].robot_speed_m_s < 1e-9
 
 
+def test_a_yielding_mover_waits_a_gap_short_of_the_robot_then_walks_on(no_slip):
+    """A person (yields) walks at the robot, stops 10 cm short, and walks on
+    along its timetable once the robot has driven out of its way."""
+    person = MovingBox(
+        waypoints=((3.0, 0.0), (-3.0, 0.0)),
+        length_m=0.3,
+        width_m=0.3,
+        speed_m_s=0.5,
+        yields=True,
+    )
+    world = open_world(moving=[person])
+    sim = Simulation(world, Pose2(), no_slip)
+    for _ in range(int(6.0 / sim.dt_s)):
+        out = sim.step(np.zeros(4))
+        assert out.collision is None
+    mx, _ = world.moving_centres(np.array([sim.t_s]))
+    gap = mx[0, 0] - 0.15 - ROBOT.footprint.length_m / 2
+    assert 0.05 < gap < 0.1 + 1e-9
+    # Strafe out of the way (+y) and the person walks past.
+    for _ in range(int(3.0 / sim.dt_s)):
+        out = sim.step(np.array([-150.0, 150.0, 150.0, -150.0]))
+    assert out.pose.y > 0.4
+    for _ in range(int(3.0 / sim.dt_s)):
+        sim.step(np.zeros(4))
+    mx, _ = world.moving_centres(np.array([sim.t_s]))
+    assert mx[0, 0] < -0.3
+
+
 def test_collision_with_an_obstacle_missing_from_the_map(no_slip):
     world = open_world(circles=[Circle(x=2.0, y=0.0, radius_m=0.3)])
     sim = Simulation(world, Pose2(), no_slip)

@@ -171,6 +171,9 @@ class Simulation:
         twist = self.base.step(pwm, self.dt_s, self.pose)
         candidate = integrate(self.pose, twist, self.dt_s)
         t_ns = self.t_ns + self.dt_ns
+        self.world.hold_yielding_movers(
+            candidate, fp.length_m, fp.width_m, t_ns * 1e-9, self.dt_s
+        )
         contact = self.world.footprint_contact(
             candidate, fp.length_m, fp.width_m, t_ns * 1e-9, self._samples
         )

@@ -47,6 +47,10 @@ class MovingBox:
 
     With ``closed`` it goes round the polygon; otherwise it walks to the last
     waypoint and back. ``waypoints`` is (K, 2) metres in the world frame.
+    With ``yields`` it waits, as a person would, while its next step would
+    bring it within ``yield_gap_m`` of the robot (the robot can still drive
+    into it); without, it keeps to its timetable whatever is in its way (a
+    forklift on rails).
     """
 
     waypoints: tuple[tuple[float, float], ...]
@@ -55,6 +59,8 @@ class MovingBox:
     speed_m_s: float
     yaw: float = 0.0
     closed: bool = False
+    yields: bool = False
+    yield_gap_m: float = 0.1
     _cum: np.ndarray = field(init=False, repr=False, compare=False)
     _points: np.ndarray = field(init=False, repr=False, compare=False)
 
@@ -177,6 +183,9 @@ class World:
         self._oyaw = o.yaw
         self._box = self._box_arrays(self.boxes)
         self._circ = self._circle_arrays(self.circles)
+        # Seconds each mover has waited for the robot: it is where its
+        # timetable puts it that long ago.
+        self._waited_s = np.zeros(len(self.moving))
         self._mov_half = (
             np.array([m.length_m / 2 for m in self.moving]),
             np.array([m.width_m / 2 for m in self.moving]),
@@ -261,8 +270,30 @@ class World:
     def moving_centres(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, M) centres of the M moving boxes at N times."""
         t = np.atleast_1d(t_s)
-        xs, ys = zip(*(m.centres_at(t) for m in self.moving), strict=True)
+        waited = zip(self.moving, self._waited_s, strict=True)
+        xs, ys = zip(*(m.centres_at(t - w) for m, w in waited), strict=True)
         return np.stack(xs, axis=1), np.stack(ys, axis=1)
+
+    def _mover_pose(self, i: int, t_s: float) -> Pose2:
+        mover = self.moving[i]
+        mx, my = mover.centres_at(np.array([t_s - self._waited_s[i]]))
+        return Pose2(x=float(mx[0]), y=float(my[0]), yaw=mover.yaw)
+
+    def hold_yielding_movers(
+        self, robot: Pose2, length_m: float, width_m: float, t_s: float, dt_s: float
+    ) -> None:
+        """Keep every yielding mover where it is for ``dt_s`` when its position
+        at ``t_s`` would come within its gap of the robot's rectangle."""
+        for i, mover in enumerate(self.moving):
+            if not mover.yields:
+                continue
+            gap = mover.yield_gap_m
+            half = (length_m / 2.0 + gap, width_m / 2.0 + gap)
+            other = self._mover_pose(i, t_s)
+            if _rect_overlaps_rect(
+                robot, half, other, (mover.length_m / 2, mover.width_m / 2)
+            ):
+                self._waited_s[i] += dt_s
 
     def footprint_contact(
         self,
@@ -314,8 +345,7 @@ class World:
             ):
                 return Contact(kind="box", index=i)
         for i, mover in enumerate(self.moving):
-            mx, my = mover.centres_at(np.array([t_s]))
-            other = Pose2(x=float(mx[0]), y=float(my[0]), yaw=mover.yaw)
+            other = self._mover_pose(i, t_s)
             if _rect_overlaps_rect(
                 pose, half, other, (mover.length_m / 2, mover.width_m / 2)
             ):
@@ -360,11 +390,9 @@ class World:
         shapes: list[tuple[float, float, float, float, float]] = [
             (b.x, b.y, b.yaw, b.length_m / 2, b.width_m / 2) for b in self.boxes
         ]
-        for m in self.moving:
-            mx, my = m.centres_at(np.array([t_s]))
-            shapes.append(
-                (float(mx[0]), float(my[0]), m.yaw, m.length_m / 2, m.width_m / 2)
-            )
+        for i, m in enumerate(self.moving):
+            p = self._mover_pose(i, t_s)
+            shapes.append((p.x, p.y, m.yaw, m.length_m / 2, m.width_m / 2))
         for bx, by, byaw, hl, hw in shapes:
             c, s = math.cos(byaw), math.sin(byaw)
             lx = c * (wx - bx) + s * (wy - by)

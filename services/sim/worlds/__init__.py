@@ -10,7 +10,8 @@ A world file is TOML::
     [[boxes]]                        # x, y, length_m, width_m, yaw
     [[circles]]                      # x, y, radius_m
     [[moving_boxes]]                 # waypoints, length_m, width_m, speed_m_s,
-                                     # yaw, closed
+                                     # yaw, closed, yields (waits rather than
+                                     # come within yield_gap_m of the robot)
 
 Errors::
 
@@ -76,6 +77,8 @@ class MovingBoxSpec(_Spec):
     speed_m_s: Annotated[float, Meta(ge=0.0)]
     yaw: float = 0.0
     closed: bool = False
+    yields: bool = False
+    yield_gap_m: Annotated[float, Meta(ge=0.0)] = 0.1
 
 
 class WorldFile(_Spec):
@@ -175,6 +178,8 @@ def load_world(name_or_path: str | Path, *, solid_min: int = 50) -> LoadedWorld:
                 speed_m_s=m.speed_m_s,
                 yaw=m.yaw,
                 closed=m.closed,
+                yields=m.yields,
+                yield_gap_m=m.yield_gap_m,
             )
             for m in spec.moving_boxes
         ]
