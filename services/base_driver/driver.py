@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from typing import Protocol
 
+from mecanav.device_clock import ClockEstimator
 from mecanav.robot import RobotDescription
 from schemas import (
     Imu,
@@ -51,7 +52,6 @@ from services.base_driver.core.protocol import (
 )
 from services.base_driver.core.stream import StreamDecoder
 from services.base_driver.core.timebase import MicrosUnwrapper
-from services.imu_bridge.core.clock import ClockEstimator
 
 log = logging.getLogger(__name__)
 

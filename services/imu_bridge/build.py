@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from mecanav.device_clock import ClockParams
 from mecanav.robot import Mount, PhoneMount
 
 from .config import ImuBridgeConfig
-from .core import ClockParams, CombineParams, Mounting, PhoneBridge, SensorKind
+from .core import CombineParams, Mounting, PhoneBridge, SensorKind
 
 if TYPE_CHECKING:
     from .sources import ImuSource

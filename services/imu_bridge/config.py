@@ -79,7 +79,7 @@ class CovarianceConfig(_Section):
 
 
 class ClockConfig(_Section):
-    """Phone → robot clock estimator windows (see core.clock.ClockParams)."""
+    """Phone → robot clock estimator windows (see mecanav.device_clock.ClockParams)."""
 
     bucket_s: Positive = 1.0
     window_s: Positive = 30.0

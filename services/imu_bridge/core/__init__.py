@@ -1,4 +1,5 @@
-"""Pure imu_bridge core: phone-app parsers, mounting, clock mapping, combination.
+"""Pure imu_bridge core: phone-app parsers, mounting, combination (clock mapping:
+mecanav.device_clock).
 
 Parsers raise on a message they cannot read; sources count and skip it::
 
@@ -9,7 +10,6 @@ Parsers raise on a message they cannot read; sources count and skip it::
 """
 
 from .bridge import BridgeStatus, PhoneBridge
-from .clock import ClockEstimate, ClockEstimator, ClockParams
 from .combine import CombineParams, Combiner
 from .errors import ImuBridgeError, MessageError, MountingError, UnknownSensorError
 from .mounting import Mounting
@@ -24,9 +24,6 @@ from .stale import StaleWatch
 
 __all__ = [
     "BridgeStatus",
-    "ClockEstimate",
-    "ClockEstimator",
-    "ClockParams",
     "CombineParams",
     "Combiner",
     "ImuBridgeError",

@@ -5,7 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from .clock import ClockEstimate, ClockEstimator, ClockParams
+from mecanav.device_clock import ClockEstimate, ClockEstimator, ClockParams
+
 from .combine import CombineParams, Combiner
 from .mounting import Mounting
 from .samples import ImuSample, PhoneSample, SensorKind

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.imu_bridge.core import ClockEstimator, ClockParams
+from mecanav.device_clock import ClockEstimator, ClockParams
 
 OFFSET_NS = 3_600_000_000_000  # the phone's clock is an hour behind
 DRIFT = 50e-6  # and runs 50 ppm slow

@@ -1,7 +1,8 @@
 """Device clock → robot clock: an online offset and drift estimate robust to jitter.
 
-Written for the phone's sample stamps; base_driver maps the Due's
-``micros()`` with it too.
+imu_bridge maps the phone's sample stamps with it, base_driver the Due's
+``micros()``: each message keeps the time it was sampled, not the time the
+link and the scheduler let it in.
 """
 
 from __future__ import annotations
