@@ -24,6 +24,7 @@ from mecanav.config import (
     load_config,
 )
 from mecanav.runtime import Node, setup_logging, stop_on_signals
+from mecanav.runtime.memory import limit_malloc_arenas
 from mecanav.tools.flags import add_common_flags, config_from_flags
 from schemas import KeyNameError
 
@@ -44,6 +45,8 @@ SIM_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sim.toml"
 
 def run_service(name: str, config: MecanavConfig) -> int:
     """Run one service in this process until SIGINT/SIGTERM."""
+    # Before the imports: numerical libraries start their threads on load.
+    limit_malloc_arenas(config.malloc_arenas)
     try:
         module = importlib.import_module(f"services.{name}.node")
     except ModuleNotFoundError as err:

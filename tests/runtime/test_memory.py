@@ -1,0 +1,56 @@
+"""mecanav.runtime.memory: the malloc arena limit takes effect for later threads."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import REPO
+
+# Eight threads allocate at once; then glibc's malloc_info lists its heaps.
+PROGRAM = """
+import ctypes, ctypes.util, sys, tempfile, threading
+from mecanav.runtime.memory import limit_malloc_arenas
+limited = limit_malloc_arenas(int(sys.argv[1]))
+barrier = threading.Barrier(8)
+def work():
+    barrier.wait()
+    blocks = [bytearray(4096) for _ in range(2000)]
+    barrier.wait()
+threads = [threading.Thread(target=work) for _ in range(8)]
+for t in threads: t.start()
+for t in threads: t.join()
+libc = ctypes.CDLL(ctypes.util.find_library("c"))
+libc.fopen.restype = ctypes.c_void_p
+libc.malloc_info.argtypes = (ctypes.c_int, ctypes.c_void_p)
+libc.fclose.argtypes = (ctypes.c_void_p,)
+with tempfile.NamedTemporaryFile(suffix=".xml") as out:
+    f = libc.fopen(out.name.encode(), b"w")
+    libc.malloc_info(0, f)
+    libc.fclose(f)
+    print(limited, open(out.name).read().count("<heap nr="))
+"""
+
+
+def heaps(arenas: int) -> tuple[str, int]:
+    done = subprocess.run(
+        [sys.executable, "-c", PROGRAM, str(arenas)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 0, done.stderr
+    limited, count = done.stdout.split()
+    return limited, int(count)
+
+
+def test_threads_share_at_most_the_arenas_allowed():
+    limited, count = heaps(0)
+    if count <= 2:
+        pytest.skip(f"this C library made {count} heaps for 8 threads anyway")
+    assert limited == "False"  # 0 leaves the default
+    limited, count = heaps(2)
+    assert limited == "True" and count <= 2
