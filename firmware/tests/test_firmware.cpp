@@ -125,6 +125,20 @@ TEST(body_command_drives_wheels_by_inverse_kinematics) {
   }
 }
 
+TEST(too_fast_body_command_is_scaled_down_keeping_its_direction) {
+  Rig r;
+  Packet p;
+  p.type = kBodyCommand;
+  p.body_command = {4, 1.0f, 1.0f, 0.0f};  // diagonal: wheels 0, 2, 2, 0 m/s
+  r.send(p);
+  r.run(20000);
+  const Telemetry t = r.telemetry().back();
+  CHECK_NEAR(t.target_mps[0], 0.0, 1e-7);
+  CHECK_NEAR(t.target_mps[1], 1.25, 1e-6);  // max_wheel_mps
+  CHECK_NEAR(t.target_mps[2], 1.25, 1e-6);
+  CHECK_NEAR(t.target_mps[3], 0.0, 1e-7);
+}
+
 TEST(telemetry_runs_at_50hz_with_consecutive_sequence_numbers) {
   Rig r;
   r.run(1000000);

@@ -45,3 +45,22 @@ TEST(inverse_then_forward_is_identity_on_random_twists) {
     CHECK_NEAR(r.wz_rad_s, t.wz_rad_s, 1e-4);
   }
 }
+
+TEST(desaturate_scales_all_wheels_together_keeping_direction) {
+  float v[4];
+  inverse_kinematics({1.0f, 1.0f, 0.0f}, 0.1f, 0.1f, v);  // wheels 0, 2, 2, 0
+  desaturate(v, 1.25f);
+  CHECK_NEAR(v[0], 0.0, 1e-7);
+  CHECK_NEAR(v[1], 1.25, 1e-6);
+  CHECK_NEAR(v[2], 1.25, 1e-6);
+  CHECK_NEAR(v[3], 0.0, 1e-7);
+  const Twist2D t = forward_kinematics(v, 0.1f, 0.1f);
+  CHECK_NEAR(t.vx_mps, t.vy_mps, 1e-7);  // still diagonal
+}
+
+TEST(desaturate_leaves_speeds_under_the_ceiling_alone) {
+  float v[4] = {0.5f, -0.7f, 0.2f, 1.25f};
+  desaturate(v, 1.25f);
+  CHECK_NEAR(v[1], -0.7, 1e-7);
+  CHECK_NEAR(v[3], 1.25, 1e-7);
+}

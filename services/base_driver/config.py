@@ -50,6 +50,7 @@ class PidGains(_Config, frozen=True):
     kff: NonNegative = 200.0
     i_limit_pwm: NonNegative = 100.0
     max_wheel_mps: Positive = 1.25
+    """The firmware scales a body command's four wheel speeds down together to this."""
     pwm_max: Annotated[int, Meta(ge=1, le=255)] = 255
 
 

@@ -39,6 +39,7 @@ from services.base_driver.core.odometry import OdometryEstimate, WheelOdometry
 from services.base_driver.core.protocol import (
     AckStatus,
     BaseConfig,
+    BodyCommand,
     ConfigAck,
     Flag,
     Hello,
@@ -46,7 +47,6 @@ from services.base_driver.core.protocol import (
     Message,
     PidConfig,
     Telemetry,
-    WheelCommand,
     encode_frame,
 )
 from services.base_driver.core.stream import StreamDecoder
@@ -146,13 +146,16 @@ class BaseDriver:
         want = Twist2D() if self._timeout.expired(now_ns) else self._cmd
         twist = self._limiter.limit(want, dt_s)
         if port is not None and self._state in ("connected", "silent"):
-            wheels = self._kin.wheel_speeds(twist, self._cfg.pid.max_wheel_mps)
+            # The body twist goes as is: the firmware owns the inverse kinematics
+            # (its BASE_CONFIG geometry) and scales the wheels down together.
             self._cmd_seq = (self._cmd_seq + 1) & 0xFFFF
             port.write(
                 encode_frame(
-                    WheelCommand(
+                    BodyCommand(
                         cmd_seq=self._cmd_seq,
-                        target_mps=tuple(float(v) for v in wheels),
+                        vx_mps=twist.vx_mps,
+                        vy_mps=twist.vy_mps,
+                        wz_rad_s=twist.wz_rad_s,
                     )
                 )
             )

@@ -10,7 +10,6 @@ import pytest
 from services.base_driver.core import GeometryError
 from services.base_driver.core.kinematics import (
     MecanumKinematics,
-    Twist2D,
     yaw_from_quaternion,
 )
 
@@ -51,19 +50,6 @@ def test_rigid_motions_have_no_slip_residual() -> None:
     wheels = KIN.inverse(rng.normal(size=(50, 3)))
     np.testing.assert_allclose(KIN.slip_residual(wheels), 0.0, atol=1e-12)
     assert KIN.slip_residual(np.array([0.1, 0.0, 0.0, 0.0])) == pytest.approx(0.05)
-
-
-def test_wheel_speeds_scale_down_together_keeping_direction() -> None:
-    t = Twist2D(vx_mps=1.0, vy_mps=1.0, wz_rad_s=0.0)  # wheels 0, 2, 2, 0
-    v = KIN.wheel_speeds(t, max_wheel_mps=1.2)
-    np.testing.assert_allclose(v, [0.0, 1.2, 1.2, 0.0])
-    back = KIN.body_twist(v)
-    assert back.vx_mps == pytest.approx(back.vy_mps)
-
-
-def test_wheel_speeds_below_the_ceiling_are_untouched() -> None:
-    v = KIN.wheel_speeds(Twist2D(vx_mps=0.5), max_wheel_mps=1.2)
-    np.testing.assert_allclose(v, [0.5] * 4)
 
 
 def test_bad_geometry_is_refused_with_the_values() -> None:

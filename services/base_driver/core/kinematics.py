@@ -63,17 +63,6 @@ class MecanumKinematics:
         w = np.asarray(wheels, dtype=float)
         return 0.5 * (w[..., 0] + w[..., 1] - w[..., 2] - w[..., 3])
 
-    def wheel_speeds(self, twist: Twist2D, max_wheel_mps: float) -> np.ndarray:
-        """Wheel targets for ``twist``, scaled down together (direction kept) so
-        that no wheel exceeds ``max_wheel_mps``."""
-        r = self.k_m * twist.wz_rad_s
-        vx, vy = twist.vx_mps, twist.vy_mps
-        v = np.array([vx - vy - r, vx + vy + r, vx + vy - r, vx - vy + r])
-        peak = float(np.max(np.abs(v)))
-        if peak > max_wheel_mps:
-            v *= max_wheel_mps / peak
-        return v
-
     def body_twist(self, wheels: np.ndarray) -> Twist2D:
         """The least-squares body twist for four wheel speeds, m/s."""
         w = np.asarray(wheels, dtype=float)

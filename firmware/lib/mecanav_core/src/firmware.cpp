@@ -57,6 +57,8 @@ void Firmware::handle(const Packet& p) {
       const Twist2D t = {p.body_command.vx_mps, p.body_command.vy_mps,
                          p.body_command.wz_rad_s};
       inverse_kinematics(t, cfg_.base.half_wheelbase_m, cfg_.base.half_track_m, target_mps_);
+      // Scale all four down together so the body moves in the commanded direction.
+      desaturate(target_mps_, cfg_.pid.max_wheel_mps);
       cmd_seq_ = p.body_command.cmd_seq;
       break;
     }

@@ -1,6 +1,8 @@
 // Mecanum inverse kinematics and its least-squares (pseudo-inverse) forward map.
 #include "kinematics.h"
 
+#include <math.h>
+
 namespace mecanav {
 
 void inverse_kinematics(const Twist2D& t, float a, float b, float v[4]) {
@@ -9,6 +11,20 @@ void inverse_kinematics(const Twist2D& t, float a, float b, float v[4]) {
   v[1] = t.vx_mps + t.vy_mps + r;
   v[2] = t.vx_mps + t.vy_mps - r;
   v[3] = t.vx_mps - t.vy_mps + r;
+}
+
+void desaturate(float v[4], float max_wheel_mps) {
+  float peak = 0.0f;
+  for (int i = 0; i < 4; ++i) {
+    if (!isfinite(v[i])) {
+      for (int j = 0; j < 4; ++j) v[j] = 0.0f;
+      return;
+    }
+    peak = fabsf(v[i]) > peak ? fabsf(v[i]) : peak;
+  }
+  if (peak <= max_wheel_mps) return;
+  const float scale = max_wheel_mps / peak;
+  for (int i = 0; i < 4; ++i) v[i] *= scale;
 }
 
 Twist2D forward_kinematics(const float v[4], float a, float b) {
