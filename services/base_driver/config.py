@@ -34,6 +34,9 @@ class SerialConfig(_Config, frozen=True):
     """No HelloReply within this → try again (the Due resets when the port opens)."""
     link_timeout_s: Positive = 0.5
     """No telemetry for this long → the link is reported down."""
+    version_mismatch_packets: Annotated[int, Meta(ge=1)] = 3
+    """This many good-CRC packets of another protocol version in a row (a firmware
+    of another version: its 50 Hz telemetry) → the firmware is refused."""
 
 
 class PidGains(_Config, frozen=True):

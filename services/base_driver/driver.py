@@ -37,6 +37,7 @@ from services.base_driver.core.kinematics import (
 from services.base_driver.core.limits import CommandTimeout, VelocityLimiter
 from services.base_driver.core.odometry import OdometryEstimate, WheelOdometry
 from services.base_driver.core.protocol import (
+    PROTOCOL_VERSION,
     AckStatus,
     BaseConfig,
     BodyCommand,
@@ -49,7 +50,7 @@ from services.base_driver.core.protocol import (
     Telemetry,
     encode_frame,
 )
-from services.base_driver.core.stream import StreamDecoder
+from services.base_driver.core.stream import ForeignPacket, StreamDecoder
 from services.base_driver.core.timebase import MicrosUnwrapper
 
 log = logging.getLogger(__name__)
@@ -110,6 +111,8 @@ class BaseDriver:
         self._firmware_version = ""
         self._send_config = False
         self._reconnects = 0
+        self._foreign_streak = 0
+        self._foreign_version: int | None = None
 
     # -- inputs ---------------------------------------------------------------
 
@@ -170,6 +173,7 @@ class BaseDriver:
             if now - self._last_open_try >= scfg.reconnect_s:
                 self._last_open_try = now
                 if port.open():
+                    self._foreign_streak = 0
                     if port.opens > 1:
                         self._reconnects += 1
                     self._set_state("handshaking")
@@ -192,11 +196,20 @@ class BaseDriver:
 
     # -- telemetry --------------------------------------------------------------
 
-    def _handle(self, msg: Message) -> None:
+    def _handle(self, msg: Message | ForeignPacket) -> None:
+        if type(msg) is ForeignPacket:
+            self._on_foreign(msg.version)
+            return
+        self._foreign_streak = 0
+        if self._foreign_version is not None and type(msg) is not HelloReply:
+            return  # refused until a HelloReply of our protocol arrives
         match msg:
             case Telemetry():
                 self._on_telemetry(msg)
+            case HelloReply(protocol_version=version) if version != PROTOCOL_VERSION:
+                self._on_foreign(version, definite=True)
             case HelloReply():
+                self._foreign_version = None
                 self._firmware_version = (
                     f"{msg.fw_major}.{msg.fw_minor}.{msg.fw_patch} "
                     f"(protocol {msg.protocol_version})"
@@ -206,6 +219,34 @@ class BaseDriver:
                 self._set_state("connected")
             case ConfigAck(status=status) if status != AckStatus.ACCEPTED:
                 log.error("firmware rejected config message 0x%02X", msg.acked_type)
+
+    def _on_foreign(self, version: int, definite: bool = False) -> None:
+        """Packets of another protocol version: after ``version_mismatch_packets``
+        in a row (or a HelloReply naming another version) the firmware is refused:
+        no commands or config go out and ``problem`` says why, until a HelloReply
+        of this protocol arrives (the firmware was flashed to match)."""
+        self._foreign_streak += 1
+        limit = self._cfg.serial.version_mismatch_packets
+        if not definite and self._foreign_streak < limit:
+            return
+        if self._foreign_version != version:
+            self._foreign_version = version
+            log.error("%s", self.problem)
+        self._firmware_version = ""
+        self._telemetry = None
+        self._send_config = False
+        self._set_state("handshaking")
+
+    @property
+    def problem(self) -> str:
+        """Why the link cannot work as it is ("" if nothing is known to be wrong)."""
+        if self._foreign_version is None:
+            return ""
+        return (
+            f"firmware speaks protocol version {self._foreign_version}, base_driver "
+            f"speaks {PROTOCOL_VERSION}: refusing it; flash the firmware built from "
+            "this checkout (firmware/)"
+        )
 
     def _on_telemetry(self, t: Telemetry) -> None:
         if self._last_seq is not None and t.seq < self._last_seq:
@@ -298,13 +339,19 @@ class BaseDriver:
             reconnects=self._reconnects,
         )
         if t is None:
+            version = self._firmware_version
+            if self._foreign_version is not None:
+                version = (
+                    f"incompatible: protocol {self._foreign_version} "
+                    f"(base_driver speaks {PROTOCOL_VERSION})"
+                )
             return WheelState(
                 stamp_ns=now_ns,
                 frame_id=self._cfg.frames.base,
                 link=self._state,
                 watchdog_tripped=True,
                 imu_ok=False,
-                firmware_version=self._firmware_version,
+                firmware_version=version,
                 stats=stats,
             )
         return WheelState(

@@ -16,16 +16,17 @@ from services.base_driver.link import SerialLink
 LEVELS = {"connected": "ok", "handshaking": "warn", "silent": "error"}
 
 
-def publish_status(node: Node, link: str) -> None:
+def publish_status(node: Node, link: str, problem: str = "") -> None:
     """status/base_driver: the link's level (base/state has the details) and,
-    like every service's status, the runtime's drop counters."""
+    like every service's status, the runtime's drop counters. A known problem
+    (a firmware of another protocol version) is an error whatever the link."""
     node.publish(
         node.keys.status("base_driver"),
         Diagnostics(
             stamp_ns=node.clock.now_ns(),
             service="base_driver",
-            level=LEVELS.get(link, "error"),
-            message=f"link {link}",
+            level="error" if problem else LEVELS.get(link, "error"),
+            message=f"link {link}: {problem}" if problem else f"link {link}",
         ),
     )
 
@@ -57,4 +58,4 @@ def run(config: MecanavConfig, node: Node) -> None:
                     driver.tick(now_ns)
                     if now_ns >= next_status_ns:
                         next_status_ns = now_ns + int(cfg.status_period_s * 1e9)
-                        publish_status(node, driver.state)
+                        publish_status(node, driver.state, driver.problem)

@@ -22,6 +22,11 @@ class ChecksumError(ProtocolError):
 class VersionError(ProtocolError):
     """The packet's protocol version is not the one this driver speaks."""
 
+    def __init__(self, message: str, version: int, message_type: int) -> None:
+        super().__init__(message)
+        self.version = version
+        self.message_type = message_type
+
 
 class LengthError(ProtocolError):
     """The packet is shorter or longer than its message type requires."""

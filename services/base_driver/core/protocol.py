@@ -365,7 +365,11 @@ def decode_packet(packet: bytes) -> Message:
             f"CRC 0x{crc:04X} in a {n}-byte packet, computed 0x{expected:04X}"
         )
     if packet[0] != PROTOCOL_VERSION:
-        raise VersionError(f"protocol version {packet[0]}, expected {PROTOCOL_VERSION}")
+        raise VersionError(
+            f"protocol version {packet[0]}, expected {PROTOCOL_VERSION}",
+            version=packet[0],
+            message_type=packet[1],
+        )
     message_type = _TYPES.get(packet[1])
     if message_type is None:
         raise UnknownMessageError(f"message type 0x{packet[1]:02X}")

@@ -52,6 +52,14 @@ class LinkStats(msgspec.Struct, frozen=True, kw_only=True):
     """Telemetry sequence went backwards: the firmware restarted."""
 
 
+class ForeignPacket(msgspec.Struct, frozen=True, kw_only=True):
+    """A packet with a good CRC but another protocol version: a firmware that
+    speaks another protocol (byte 0 is the version in every version)."""
+
+    version: int
+    message_type: int
+
+
 class StreamDecoder:
     """Split a serial byte stream on 0x00, decode each frame, count failures.
 
@@ -65,10 +73,11 @@ class StreamDecoder:
         self._last_seq: int | None = None
         self._c = dict.fromkeys(LinkStats.__struct_fields__, 0)
 
-    def feed(self, data: bytes) -> list[Message]:
-        """Consume ``data`` and return the messages completed by it, in order."""
+    def feed(self, data: bytes) -> list[Message | ForeignPacket]:
+        """Consume ``data`` and return the messages completed by it, in order,
+        with a :class:`ForeignPacket` for each packet of another protocol version."""
         self._c["bytes_in"] += len(data)
-        out: list[Message] = []
+        out: list[Message | ForeignPacket] = []
         *frames, tail = data.split(b"\x00")
         for chunk in frames:
             if self._buf or self._discarding:
@@ -106,7 +115,7 @@ class StreamDecoder:
             self._buf.clear()
             self._discarding = True
 
-    def _decode(self, frame: bytes) -> Message | None:
+    def _decode(self, frame: bytes) -> Message | ForeignPacket | None:
         c = self._c
         try:
             msg = decode_packet(cobs_decode(frame))
@@ -114,8 +123,10 @@ class StreamDecoder:
             c["framing_errors"] += 1
         except ChecksumError:
             c["crc_errors"] += 1
-        except VersionError:
+        except VersionError as err:
             c["version_errors"] += 1
+            c["bad_bytes"] += len(frame) + 1
+            return ForeignPacket(version=err.version, message_type=err.message_type)
         except UnknownMessageError:
             c["unknown_types"] += 1
         except LengthError:
