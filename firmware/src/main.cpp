@@ -5,6 +5,11 @@
 //   3 RL:  5,  6, 23, 25      4 RR:  4,  3, 29, 27
 // MPU6050 on I2C (SDA 20, SCL 21), DMP polled from its FIFO. Link: Serial
 // (programming port) at 115200 baud.
+//
+// MECANAV_ENCODER_EDGES (platformio.ini build_flags) picks the encoder edges that
+// interrupt: 4 = every edge of A and B, 2 = both edges of A, 1 = rising edges of
+// A. Counts stay in 4x units (48 960 per turn) in every mode; README.md
+// "Encoder counting load" has the interrupt arithmetic behind the choice.
 #include <Arduino.h>
 #include <Wire.h>
 
@@ -22,11 +27,23 @@ struct MotorPins {
 constexpr MotorPins kPins[4] = {{9, 10, 22, 24}, {8, 7, 28, 26}, {5, 6, 23, 25}, {4, 3, 29, 27}};
 constexpr uint32_t kBaud = 115200;
 
-mecanav::QuadratureDecoder g_enc[4];
+#ifndef MECANAV_ENCODER_EDGES
+#define MECANAV_ENCODER_EDGES 4
+#endif
+static_assert(MECANAV_ENCODER_EDGES == 4 || MECANAV_ENCODER_EDGES == 2 ||
+                  MECANAV_ENCODER_EDGES == 1,
+              "MECANAV_ENCODER_EDGES must be 4, 2 or 1");
+constexpr mecanav::EdgeCounting kCounting =
+    static_cast<mecanav::EdgeCounting>(MECANAV_ENCODER_EDGES);
+
+mecanav::QuadratureDecoder g_enc[4] = {mecanav::QuadratureDecoder(kCounting),
+                                       mecanav::QuadratureDecoder(kCounting),
+                                       mecanav::QuadratureDecoder(kCounting),
+                                       mecanav::QuadratureDecoder(kCounting)};
 MPU6050 g_mpu;
 bool g_dmp_ready = false;
 
-// Direct port reads: every edge of 8 channels interrupts, so keep the ISR short.
+// Direct port reads: up to every edge of 8 channels interrupts, so keep the ISR short.
 inline bool fast_read(uint8_t pin) {
   const PinDescription& d = g_APinDescription[pin];
   return (d.pPort->PIO_PDSR & d.ulPin) != 0;
@@ -73,8 +90,18 @@ void attach_encoder(int n, void (*isr)()) {
   pinMode(kPins[n].enc_a, INPUT_PULLUP);
   pinMode(kPins[n].enc_b, INPUT_PULLUP);
   g_enc[n].begin(fast_read(kPins[n].enc_a), fast_read(kPins[n].enc_b));
-  attachInterrupt(digitalPinToInterrupt(kPins[n].enc_a), isr, CHANGE);
-  attachInterrupt(digitalPinToInterrupt(kPins[n].enc_b), isr, CHANGE);
+  switch (kCounting) {
+    case mecanav::EdgeCounting::k4x:
+      attachInterrupt(digitalPinToInterrupt(kPins[n].enc_a), isr, CHANGE);
+      attachInterrupt(digitalPinToInterrupt(kPins[n].enc_b), isr, CHANGE);
+      break;
+    case mecanav::EdgeCounting::k2x:
+      attachInterrupt(digitalPinToInterrupt(kPins[n].enc_a), isr, CHANGE);
+      break;
+    case mecanav::EdgeCounting::k1x:
+      attachInterrupt(digitalPinToInterrupt(kPins[n].enc_a), isr, RISING);
+      break;
+  }
 }
 
 }  // namespace
