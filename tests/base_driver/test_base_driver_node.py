@@ -4,7 +4,18 @@ A thread plays the robot: the firmware core (``libmecanav_fw.so``) stepped in
 real time every 2 ms, four first-order motors (τ 80 ms, no slip), a simulated
 MPU6050 and a pty in place of the Due's USB serial port, with bursts of
 garbage injected into the stream. The test commands paths over Zenoh and
-compares ``odom/wheel`` with the closed-form path and with the simulated truth.
+compares ``odom/wheel`` with the closed-form path of the commands and with the
+simulated truth.
+
+The closed-form path is the body twist of every BODY_COMMAND the firmware got,
+integrated exactly (constant twist per control period, SE(2) exponential) over
+the control periods the firmware ran it in. It is independent of the motor
+model and of the odometry, and unlike the nominal path it includes what the
+driver made of cmd_vel: sampled at its command rate (50 Hz here), ramped at the
+acceleration limits, paced by the wall clock. With no slip the wheels cover
+exactly what was commanded once they are at rest: the speed PID's integral is
+then back to zero, so Σ (target − measured)·dt = 0 and the travel Σ measured·dt
+equals Σ target·dt (to its PWM rounding, ~0.5 mm).
 """
 
 from __future__ import annotations
@@ -30,10 +41,13 @@ from schemas import (
     Vector3,
     WheelState,
 )
+from services.base_driver.core.protocol import BodyCommand
+from services.base_driver.core.stream import StreamDecoder
 from tests.conftest import loopback
 
 pytestmark = [
     pytest.mark.slow,
+    pytest.mark.timeout(120),
     pytest.mark.skipif(
         not fwlib.library_path().exists(),
         reason=f"{fwlib.library_path()} not built (make -C firmware lib)",
@@ -49,6 +63,9 @@ class PtyRobot(threading.Thread):
     """Firmware + motors + MPU behind a pty, paced by the wall clock."""
 
     STEP_US = 2000
+    # The firmware's PID runs every 10 ms from its first step (step 1), i.e. in
+    # the steps 6, 11, 16, ...; each uses the latest target over the 10 ms before.
+    CONTROL_STEPS = 5
 
     def __init__(self, seed: int, port: Path) -> None:
         super().__init__(daemon=True)
@@ -61,6 +78,9 @@ class PtyRobot(threading.Thread):
         self.pwm = np.zeros(4)
         self.pose = np.zeros(3)  # truth: x, y, yaw in the start frame
         self.garbage_bytes = 0
+        self.commands = StreamDecoder()  # what the driver sends the firmware
+        self.command = np.zeros(3)  # latest BODY_COMMAND: vx, vy, wz
+        self.commanded = np.zeros(3)  # its closed-form path: x, y, yaw
         self.lock = threading.Lock()
         self.stop_event = threading.Event()
         self.gain = 320 / 60 * math.pi * 0.075 / 255
@@ -105,6 +125,9 @@ class PtyRobot(threading.Thread):
                 data = b""
             if data:
                 self.fw.feed_rx(data)
+                for msg in self.commands.feed(data):
+                    if type(msg) is BodyCommand:
+                        self.command = np.array([msg.vx_mps, msg.vy_mps, msg.wz_rad_s])
             out = bytearray()
             for _ in range(min(due - step, 100)):
                 step += 1
@@ -127,6 +150,8 @@ class PtyRobot(threading.Thread):
                 (0.0, 0.0, 9.80665),
             )
         self.pwm = np.array(self.fw.step(step * self.STEP_US, counts, dmp), dtype=float)
+        if step > 1 and (step - 1) % self.CONTROL_STEPS == 0:
+            self._integrate_command()
         out = self.fw.take_tx()
         if step % 250 == 0:  # every 0.5 s a burst of line noise
             junk = self.rng.integers(0, 256, size=40, dtype=np.uint8).tobytes()
@@ -143,6 +168,28 @@ class PtyRobot(threading.Thread):
                 vx, vy, wz = PINV @ self.v
                 c, s = math.cos(self.pose[2]), math.sin(self.pose[2])
                 self.pose += h * np.array([c * vx - s * vy, s * vx + c * vy, wz])
+
+    def _integrate_command(self) -> None:
+        """One control period of the latest command, exactly: constant twist."""
+        h = self.CONTROL_STEPS * self.STEP_US * 1e-6
+        vx, vy, wz = self.command * h
+        if abs(wz) > 1e-12:
+            s, c = math.sin(wz) / wz, (1.0 - math.cos(wz)) / wz
+        else:
+            s, c = 1.0, 0.0
+        bx, by = s * vx - c * vy, c * vx + s * vy
+        with self.lock:
+            yaw = self.commanded[2]
+            self.commanded += (
+                math.cos(yaw) * bx - math.sin(yaw) * by,
+                math.sin(yaw) * bx + math.cos(yaw) * by,
+                wz,
+            )
+
+    def commanded_path(self) -> np.ndarray:
+        """Where the commands the firmware ran take the robot, in closed form."""
+        with self.lock:
+            return self.commanded.copy()
 
     def truth(self) -> np.ndarray:
         with self.lock:
@@ -224,12 +271,26 @@ def _drive(
         pub.put(
             TwistStamped(twist=Twist(linear=Vector3(x=vx, y=vy), angular=Vector3(z=wz)))
         )
-        node.wait(1.0 / rate_hz)
+        # Wake at the end of the period, or exactly at the end of the drive, so
+        # that the next command (the caller's stop) is not up to a period late.
+        node.wait(min(1.0 / rate_hz, duration_s - (time.monotonic() - t0)))
 
 
-def _stop_and_read(node: Node, odom: queue.Queue, seconds: float = 0.6) -> Odometry:
-    """Command zero, wait for the robot to stop, return the newest odometry."""
-    _drive(node, lambda t: (0.0, 0.0), seconds)
+def _stop_and_read(node: Node, odom: queue.Queue, robot: PtyRobot) -> Odometry:
+    """Command zero until the wheels are at rest, return the newest odometry.
+
+    "At rest" is the model's wheels below 0.5 mm/s, not a fixed wait: after a
+    stop the speed PID gives back what its integral still holds (up to ~1 cm
+    after a ramp the driver's ticks made uneven) through a slow tail, its
+    integral pole ki·g / (1 + kp·g) ≈ 2 /s (g = 1.257 m/s / 255 PWM), so 0.6 s
+    after the stop command the wheels can still be creeping at ~1 cm/s.
+    """
+    _drive(node, lambda t: (0.0, 0.0), 0.6)
+    deadline = time.monotonic() + 10.0
+    while float(np.max(np.abs(robot.v))) > 5e-4:
+        assert time.monotonic() < deadline, f"wheels never stopped: {robot.v} m/s"
+        _drive(node, lambda t: (0.0, 0.0), 0.1)
+    _drive(node, lambda t: (0.0, 0.0), 0.1)  # the last telemetry after the stop
     latest = None
     while True:
         try:
@@ -243,40 +304,50 @@ def _reset(node: Node) -> None:
 
 
 def test_square_and_circle_match_closed_form_and_survive_garbage(driver, robot):
-    """Each leg ends at rest; odometry is compared with the closed-form corner and
-    with the simulated robot. Wall-clock pacing of three threads and a process
-    (commands at 50 Hz) leaves ~1 cm of jitter in how far the robot really
-    went, so the closed-form bound is 2 cm and the truth bound 1 cm.
+    """Each leg ends at rest; odometry is compared with the closed-form path of
+    the commands the firmware ran, with the simulated robot and with the
+    nominal corner, all within 1 cm (measured: ≤ 0.7 mm, ≤ 0.02 mm, ≤ 2.1 mm).
+
+    The nominal square holds to 1 cm because each leg lasts a whole number of
+    the driver's 20 ms command periods, so its start and stop meet the driver's
+    ticks at the same phase. The circle's 2π s does not, so its start and stop
+    are sampled up to a period (1 cm at 0.5 m/s) apart, plus the ticks' jitter
+    on a busy machine: its nominal closure is bounded at 3 cm (measured 1.7 and
+    11.5 mm), the closed-form path of its commands at 1 cm.
     """
     node, odom, state, child = driver
     _reset(node)
-    start = robot.truth()
+    start, commanded = robot.truth(), robot.commanded_path()
     speed, side_s = 0.5, 2.0  # 1 m sides
     expected = [(1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (0.0, 0.0)]
     legs = ((speed, 0.0), (0.0, speed), (-speed, 0.0), (0.0, -speed))
     for (vx, vy), (ex, ey) in zip(legs, expected, strict=True):
         _drive(node, lambda t, vx=vx, vy=vy: (vx, vy), side_s)
-        end = _stop_and_read(node, odom)
+        end = _stop_and_read(node, odom, robot)
         truth = robot.truth() - start
+        closed_form = robot.commanded_path() - commanded
         p = end.pose.pose.position
-        assert math.hypot(p.x - truth[0], p.y - truth[1]) < 0.01
-        assert math.hypot(p.x - ex, p.y - ey) < 0.02
+        assert math.hypot(p.x - closed_form[0], p.y - closed_form[1]) <= 0.01
+        assert math.hypot(p.x - truth[0], p.y - truth[1]) <= 0.01
+        assert math.hypot(p.x - ex, p.y - ey) <= 0.01
         assert abs(end.pose.pose.orientation.yaw) < 1e-3
 
     # A 1 m circle, holonomic (no rotation): v = 0.5 m/s turning at 1 rad/s.
     _reset(node)
-    start = robot.truth()
+    start, commanded = robot.truth(), robot.commanded_path()
     omega = 1.0
     _drive(
         node,
         lambda t: (speed * math.cos(omega * t), speed * math.sin(omega * t)),
         2 * math.pi / omega,
     )
-    end = _stop_and_read(node, odom)
+    end = _stop_and_read(node, odom, robot)
     truth = robot.truth() - start
+    closed_form = robot.commanded_path() - commanded
     p = end.pose.pose.position
-    assert math.hypot(p.x - truth[0], p.y - truth[1]) < 0.01
-    assert math.hypot(p.x, p.y) < 0.05  # back where the circle began
+    assert math.hypot(p.x - closed_form[0], p.y - closed_form[1]) <= 0.01
+    assert math.hypot(p.x - truth[0], p.y - truth[1]) <= 0.01
+    assert math.hypot(p.x, p.y) < 0.03  # back where the circle began
 
     # The garbage was seen, counted and survived.
     s = state.get(timeout=2)
@@ -338,7 +409,7 @@ def test_turning_circle_uses_the_mpu_heading(driver, robot):
     _reset(node)
     start = robot.truth()
     _drive(node, lambda t: (0.4, 0.0), math.pi / 0.8, wz=0.8)  # half a turn
-    end = _stop_and_read(node, odom)
+    end = _stop_and_read(node, odom, robot)
     truth = robot.truth() - start
     p = end.pose.pose.position
     # Truth is in the start frame too: the half circle ends ~(0, 1) at yaw ~π.
