@@ -327,9 +327,10 @@ def test_square_and_circle_match_closed_form_and_survive_garbage(driver, robot):
         truth = robot.truth() - start
         closed_form = robot.commanded_path() - commanded
         p = end.pose.pose.position
-        assert math.hypot(p.x - closed_form[0], p.y - closed_form[1]) <= 0.01
-        assert math.hypot(p.x - truth[0], p.y - truth[1]) <= 0.01
-        assert math.hypot(p.x - ex, p.y - ey) <= 0.01
+        where = f"odom ({p.x:.4f}, {p.y:.4f}), commands {closed_form}, truth {truth}"
+        assert math.hypot(p.x - closed_form[0], p.y - closed_form[1]) <= 0.01, where
+        assert math.hypot(p.x - truth[0], p.y - truth[1]) <= 0.01, where
+        assert math.hypot(p.x - ex, p.y - ey) <= 0.01, f"corner ({ex}, {ey}): {where}"
         assert abs(end.pose.pose.orientation.yaw) < 1e-3
 
     # A 1 m circle, holonomic (no rotation): v = 0.5 m/s turning at 1 rad/s.
@@ -345,9 +346,10 @@ def test_square_and_circle_match_closed_form_and_survive_garbage(driver, robot):
     truth = robot.truth() - start
     closed_form = robot.commanded_path() - commanded
     p = end.pose.pose.position
-    assert math.hypot(p.x - closed_form[0], p.y - closed_form[1]) <= 0.01
-    assert math.hypot(p.x - truth[0], p.y - truth[1]) <= 0.01
-    assert math.hypot(p.x, p.y) < 0.03  # back where the circle began
+    where = f"odom ({p.x:.4f}, {p.y:.4f}), commands {closed_form}, truth {truth}"
+    assert math.hypot(p.x - closed_form[0], p.y - closed_form[1]) <= 0.01, where
+    assert math.hypot(p.x - truth[0], p.y - truth[1]) <= 0.01, where
+    assert math.hypot(p.x, p.y) < 0.03, where  # back where the circle began
 
     # The garbage was seen, counted and survived.
     s = state.get(timeout=2)

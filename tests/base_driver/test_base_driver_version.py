@@ -12,34 +12,23 @@ import pytest
 
 from mecanav import firmware_host as fwlib
 from mecanav.robot import RobotDescription
-from schemas import Twist, TwistStamped, WheelState
-from schemas import Vector3 as Linear
+from schemas import Twist, TwistStamped, Vector3, WheelState
 from services.base_driver.config import BaseDriverConfig
+from services.base_driver.core import protocol as wire
 from services.base_driver.core.framing import cobs_encode, crc16_ccitt_false
-from services.base_driver.core.protocol import (
-    BodyCommand,
-    Hello,
-    HelloReply,
-    PidConfig,
-    Quaternion,
-    Telemetry,
-    Vector3,
-    encode_frame,
-    encode_packet,
-)
 from services.base_driver.core.stream import ForeignPacket, StreamDecoder
 from services.base_driver.driver import BaseDriver, Outputs
 
-TELEMETRY = Telemetry(
+TELEMETRY = wire.Telemetry(
     seq=0,
     micros=0,
     counts=(0, 0, 0, 0),
     speed_mps=(0.0,) * 4,
     target_mps=(0.0,) * 4,
     pwm=(0, 0, 0, 0),
-    orientation=Quaternion(),
-    gyro_rad_s=Vector3(),
-    accel_mps2=Vector3(),
+    orientation=wire.Quaternion(),
+    gyro_rad_s=wire.Vector3(),
+    accel_mps2=wire.Vector3(),
     control_period_us=10_000,
     busy_us_max=0,
     flags=0,
@@ -48,12 +37,12 @@ TELEMETRY = Telemetry(
     tx_dropped=0,
     dmp_status=0,
 )
-FORWARD = TwistStamped(twist=Twist(linear=Linear(x=0.3)))
+FORWARD = TwistStamped(twist=Twist(linear=Vector3(x=0.3)))
 
 
 def as_version(msg, version: int) -> bytes:
     """``msg`` framed as a firmware of protocol ``version`` would send it."""
-    packet = bytearray(encode_packet(msg))
+    packet = bytearray(wire.encode_packet(msg))
     packet[0] = version
     body = bytes(packet[:-2])
     return cobs_encode(body + crc16_ccitt_false(body).to_bytes(2, "big")) + b"\x00"
@@ -129,13 +118,13 @@ def test_version_2_telemetry_is_refused_with_a_clear_status() -> None:
     assert s.stats.bad_frames == 5
     assert rig.odom == []  # its telemetry never becomes odometry
     # Only HELLOs went out: no config, no commands to a firmware we cannot read.
-    assert rig.port.sent_types() == {Hello}
+    assert rig.port.sent_types() == {wire.Hello}
 
 
 def test_a_hello_reply_naming_another_version_is_refused_at_once() -> None:
     rig = Rig()
     rig.tick()
-    reply = HelloReply(
+    reply = wire.HelloReply(
         nonce=1,
         protocol_version=3,
         fw_major=3,
@@ -145,18 +134,18 @@ def test_a_hello_reply_naming_another_version_is_refused_at_once() -> None:
         telemetry_period_us=20_000,
         control_period_us=10_000,
     )
-    rig.driver.on_bytes(encode_frame(reply))
+    rig.driver.on_bytes(wire.encode_frame(reply))
     rig.tick()
     assert rig.state[-1].link == "handshaking"
     assert "protocol version 3" in rig.driver.problem
-    assert BodyCommand not in rig.port.sent_types()
+    assert wire.BodyCommand not in rig.port.sent_types()
 
 
 def test_one_stray_foreign_packet_in_good_traffic_is_only_counted() -> None:
     rig = Rig()
     rig.tick()
     rig.driver.on_bytes(as_version(TELEMETRY, 2))
-    rig.driver.on_bytes(encode_frame(TELEMETRY))
+    rig.driver.on_bytes(wire.encode_frame(TELEMETRY))
     rig.driver.on_bytes(as_version(TELEMETRY, 2))
     assert rig.driver.problem == ""
 
@@ -181,4 +170,4 @@ def test_reflashing_a_matching_firmware_lifts_the_refusal() -> None:
     assert rig.driver.problem == ""
     assert rig.state[-1].link == "connected"
     assert rig.state[-1].firmware_version == "1.0.0 (protocol 1)"
-    assert {BodyCommand, PidConfig} <= rig.port.sent_types()
+    assert {wire.BodyCommand, wire.PidConfig} <= rig.port.sent_types()
