@@ -304,16 +304,18 @@ def _reset(node: Node) -> None:
 
 
 def test_square_and_circle_match_closed_form_and_survive_garbage(driver, robot):
-    """Each leg ends at rest; odometry is compared with the closed-form path of
-    the commands the firmware ran, with the simulated robot and with the
-    nominal corner, all within 1 cm (measured: ≤ 0.7 mm, ≤ 0.02 mm, ≤ 2.1 mm).
+    """Each leg ends at rest. Odometry is within 1 cm of the closed-form path of
+    the commands the firmware ran and of the simulated robot (measured ≤ 0.7 mm
+    and ≤ 0.02 mm at load 4-8).
 
-    The nominal square holds to 1 cm because each leg lasts a whole number of
-    the driver's 20 ms command periods, so its start and stop meet the driver's
-    ticks at the same phase. The circle's 2π s does not, so its start and stop
-    are sampled up to a period (1 cm at 0.5 m/s) apart, plus the ticks' jitter
-    on a busy machine: its nominal closure is bounded at 3 cm (measured 1.7 and
-    11.5 mm), the closed-form path of its commands at 1 cm.
+    The commanded path is the nominal square and circle only as far as the wall
+    clock allows: a leg lasts from the first to the last of the driver's 50 Hz
+    ticks that saw it, and on a 2-core machine shared by several stacks the
+    commands can be tens of ms late (one leg came out 1.030 m long at load 8,
+    the odometry 0.6 mm from it). So the nominal corners are checked at 5 cm
+    (measured ≤ 2.1 mm at load 4-6; the circle's closure 1.7-11.5 mm, its 2π s
+    not being a whole number of 20 ms periods): that the commands were the
+    square, not how well the odometry follows them.
     """
     node, odom, state, child = driver
     _reset(node)
@@ -330,7 +332,7 @@ def test_square_and_circle_match_closed_form_and_survive_garbage(driver, robot):
         where = f"odom ({p.x:.4f}, {p.y:.4f}), commands {closed_form}, truth {truth}"
         assert math.hypot(p.x - closed_form[0], p.y - closed_form[1]) <= 0.01, where
         assert math.hypot(p.x - truth[0], p.y - truth[1]) <= 0.01, where
-        assert math.hypot(p.x - ex, p.y - ey) <= 0.01, f"corner ({ex}, {ey}): {where}"
+        assert math.hypot(p.x - ex, p.y - ey) <= 0.05, f"corner ({ex}, {ey}): {where}"
         assert abs(end.pose.pose.orientation.yaw) < 1e-3
 
     # A 1 m circle, holonomic (no rotation): v = 0.5 m/s turning at 1 rad/s.
@@ -349,7 +351,7 @@ def test_square_and_circle_match_closed_form_and_survive_garbage(driver, robot):
     where = f"odom ({p.x:.4f}, {p.y:.4f}), commands {closed_form}, truth {truth}"
     assert math.hypot(p.x - closed_form[0], p.y - closed_form[1]) <= 0.01, where
     assert math.hypot(p.x - truth[0], p.y - truth[1]) <= 0.01, where
-    assert math.hypot(p.x, p.y) < 0.03, where  # back where the circle began
+    assert math.hypot(p.x, p.y) <= 0.05, where  # back where the circle began
 
     # The garbage was seen, counted and survived.
     s = state.get(timeout=2)
