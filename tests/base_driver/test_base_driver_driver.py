@@ -104,7 +104,7 @@ def test_handshake_connects_and_the_firmware_accepts_the_config(rig: DriverRig) 
     rig.run(0.5)
     s = rig.state[-1]
     assert s.link == "connected"
-    assert s.firmware_version == "1.0.0 (protocol 1)"
+    assert s.firmware_version == "1.1.0 (protocol 1)"
     assert not s.firmware_flags & 0x0010  # DEFAULT_CONFIG cleared: config accepted
     assert s.stats.crc_errors == 0
 

@@ -169,5 +169,5 @@ def test_reflashing_a_matching_firmware_lifts_the_refusal() -> None:
                 rig.tick()
     assert rig.driver.problem == ""
     assert rig.state[-1].link == "connected"
-    assert rig.state[-1].firmware_version == "1.0.0 (protocol 1)"
+    assert rig.state[-1].firmware_version == "1.1.0 (protocol 1)"
     assert {wire.BodyCommand, wire.PidConfig} <= rig.port.sent_types()

@@ -11,7 +11,8 @@
 
 namespace mecanav {
 
-constexpr uint8_t kFwMajor = 1, kFwMinor = 0, kFwPatch = 0;
+// 1.1.0: BODY_COMMAND scales the wheels down together; 4x/2x/1x encoder counting.
+constexpr uint8_t kFwMajor = 1, kFwMinor = 1, kFwPatch = 0;
 
 struct FirmwareConfig {
   // Seed robot (thesis §2.2, devices.md); gains tuned on the first-order motor
