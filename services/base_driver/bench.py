@@ -83,15 +83,21 @@ class _Pipeline:
 
 
 def packet_us_median(frames: list[bytes], cfg: BaseDriverConfig) -> float:
-    """Median over repeats of the mean time per packet, microseconds."""
+    """Median over repeats of the mean CPU time per packet, microseconds.
+
+    Process CPU time, not wall time: on a machine shared with other work (CI,
+    several stacks on two cores) the wall time counts the slices the scheduler
+    gave to others (45-75 µs measured at load 9 for the 15 µs the work takes at
+    load 4); on an idle Pi the two agree.
+    """
     robot = RobotDescription()
     per_packet = []
     for _ in range(REPEATS):
         pipe = _Pipeline(cfg, robot)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for frame in frames:
             pipe.feed(frame)
-        per_packet.append((time.perf_counter() - t0) / len(frames) * 1e6)
+        per_packet.append((time.process_time() - t0) / len(frames) * 1e6)
     return statistics.median(per_packet)
 
 
