@@ -407,7 +407,7 @@ def encode_pgm(grey: np.ndarray, comment: str = "") -> bytes:
     return head.encode("ascii") + np.ascontiguousarray(grey, dtype=np.uint8).tobytes()
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
+def write_atomic(path: Path, data: bytes) -> None:
     """Put ``data`` at ``path`` whole or not at all: a temporary file in the
     same folder, fsynced, renamed over ``path``, and the folder fsynced so the
     rename itself survives a power cut.
@@ -469,7 +469,7 @@ def save_map(
         grid.cells, free_max=free_max, occupied_min=occupied_min
     )
     comment = f"CREATOR: map_saver.cpp {grid.resolution_m:.3f} m/pix"
-    _write_atomic(image_path, encode_pgm(grey[::-1], comment))
+    write_atomic(image_path, encode_pgm(grey[::-1], comment))
     o = grid.origin
     text = (
         f"image: {image_path.name}\n"
@@ -479,7 +479,7 @@ def save_map(
         "occupied_thresh: 0.65\n"
         "free_thresh: 0.196\n\n"
     )
-    _write_atomic(yaml_path, text.encode("utf-8"))
+    write_atomic(yaml_path, text.encode("utf-8"))
     if current in names and current != image_path.name:
         with contextlib.suppress(FileNotFoundError):
             stem.with_name(current).unlink()

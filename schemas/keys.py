@@ -40,9 +40,15 @@ from schemas.requests import (
     NavigateToPoseResponse,
     ResetOdometryRequest,
     ResetOdometryResponse,
+    ResetSlamRequest,
+    ResetSlamResponse,
     Response,
+    ResumeSlamRequest,
+    ResumeSlamResponse,
     SaveMapRequest,
     SaveMapResponse,
+    SerializeSlamRequest,
+    SerializeSlamResponse,
     SetPoseRequest,
     SetPoseResponse,
 )
@@ -141,6 +147,15 @@ class Keys:
             GlobalLocalizationResponse,
         )
         self.save_map = Service(f"{r}/slam/save_map", SaveMapRequest, SaveMapResponse)
+        self.slam_reset = Service(
+            f"{r}/slam/reset", ResetSlamRequest, ResetSlamResponse
+        )
+        self.slam_serialize = Service(
+            f"{r}/slam/serialize", SerializeSlamRequest, SerializeSlamResponse
+        )
+        self.slam_resume = Service(
+            f"{r}/slam/resume", ResumeSlamRequest, ResumeSlamResponse
+        )
         self.navigate = Service(
             f"{r}/nav/navigate", NavigateToPoseRequest, NavigateToPoseResponse
         )

@@ -38,6 +38,38 @@ class SaveMapResponse(Response, frozen=True, kw_only=True):
     image_path: str = ""
 
 
+class ResetSlamRequest(Message, frozen=True, kw_only=True):
+    """Drop SLAM's graph and map; the next scan starts a new map."""
+
+
+class ResetSlamResponse(Response, frozen=True, kw_only=True):
+    scans_dropped: int = 0
+
+
+class SerializeSlamRequest(Message, frozen=True, kw_only=True):
+    """Write the whole SLAM session (graph, submaps, odometry state) to ``path``."""
+
+    path: str = "slam.session"
+
+
+class SerializeSlamResponse(Response, frozen=True, kw_only=True):
+    path: str = ""
+    size_bytes: int = 0
+    scans: int = 0
+    keyframes: int = 0
+
+
+class ResumeSlamRequest(Message, frozen=True, kw_only=True):
+    """Replace SLAM's session with the one saved at ``path`` and map on from it."""
+
+    path: str = "slam.session"
+
+
+class ResumeSlamResponse(Response, frozen=True, kw_only=True):
+    scans: int = 0
+    keyframes: int = 0
+
+
 class GlobalLocalizationRequest(Message, frozen=True, kw_only=True):
     """Forget the pose and search the whole map for the robot."""
 

@@ -9,16 +9,14 @@ the log's own duration.
 from __future__ import annotations
 
 import math
-import os
 import resource
-import tempfile
 import time
 from dataclasses import dataclass
 from io import BytesIO
 from pathlib import Path
 
 from mecanav.benchmark import Metric, Progress
-from mecanav.mapfile import GridMap, MapOrigin, save_map
+from mecanav.mapfile import GridMap, MapOrigin, save_map, write_atomic
 from services.slam.config import SlamConfig
 from services.slam.core import OccupancyGrid, Pose2D, Slam, SlamStats, Trajectory
 from services.slam.datasets import (
@@ -116,20 +114,6 @@ def replay(
     return result
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write to a temporary file beside ``path`` and rename it into place."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_tum(path: Path, traj: Trajectory) -> None:
     """``stamp_s x y z qx qy qz qw`` per pose, stamps to the microsecond."""
     lines = []
@@ -139,7 +123,7 @@ def write_tum(path: Path, traj: Trajectory) -> None:
             f"{us // 1_000_000}.{us % 1_000_000:06d} {x:.6f} {y:.6f} 0.000000 "
             f"0.000000 0.000000 {math.sin(yaw / 2):.9f} {math.cos(yaw / 2):.9f}\n"
         )
-    _atomic_write(path, "".join(lines).encode())
+    write_atomic(path, "".join(lines).encode())
 
 
 def write_map(stem: Path, grid: OccupancyGrid) -> None:
@@ -159,7 +143,7 @@ def write_map(stem: Path, grid: OccupancyGrid) -> None:
         return
     buf = BytesIO()
     Image.open(image_path).save(buf, format="PNG")
-    _atomic_write(stem.with_suffix(".png"), buf.getvalue())
+    write_atomic(stem.with_suffix(".png"), buf.getvalue())
 
 
 def _score(log_path: Path, rel_path: Path, progress: Progress, name: str):

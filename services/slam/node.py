@@ -3,7 +3,10 @@
 Inputs: ``scan`` and the odometry as the transform odom→base_link at each
 scan's stamp (fusion publishes it). Outputs: ``slam/pose``, tf map→odom, the
 latched ``map`` (cropped to what has been seen, every ``map_pub_period``
-seconds) and the ``slam/save_map`` queryable (ROS map_server files).
+seconds). Queryables: ``slam/save_map`` (ROS map_server files),
+``slam/reset`` (a new, empty map from the next scan), ``slam/serialize`` (the
+whole session to a file, ``services.slam.session``) and ``slam/resume`` (map on
+from such a file).
 """
 
 from __future__ import annotations
@@ -23,8 +26,14 @@ from schemas import (
     Pose,
     PoseWithCovariance,
     PoseWithCovarianceStamped,
+    ResetSlamRequest,
+    ResetSlamResponse,
+    ResumeSlamRequest,
+    ResumeSlamResponse,
     SaveMapRequest,
     SaveMapResponse,
+    SerializeSlamRequest,
+    SerializeSlamResponse,
 )
 from schemas.frames import BASE_LINK, MAP, ODOM
 from services.slam.config import LaserMount, SlamConfig
@@ -32,6 +41,7 @@ from services.slam.core.crop import known_window
 from services.slam.core.errors import SlamError
 from services.slam.core.pose import Pose2D
 from services.slam.core.slam import Slam
+from services.slam.session import SessionError, load_session, save_session
 
 log = logging.getLogger(__name__)
 
@@ -60,11 +70,17 @@ def slam_config(config: MecanavConfig) -> SlamConfig:
 def run(config: MecanavConfig, node: Node) -> None:
     """Map until stopped."""
     cfg = slam_config(config)
-    slam = Slam(cfg)
     keys = node.keys
     transforms = node.transforms()
-    mapping = Mapping(slam, cfg)
-    for event in node.inputs(keys.scan, keys.save_map, tick_s=cfg.map_pub_period):
+    mapping = Mapping(Slam(cfg), cfg)
+    for event in node.inputs(
+        keys.scan,
+        keys.save_map,
+        keys.slam_reset,
+        keys.slam_serialize,
+        keys.slam_resume,
+        tick_s=cfg.map_pub_period,
+    ):
         match event:
             case Sample(message=LaserScan() as scan):
                 mapping.add(node, transforms, scan)
@@ -74,7 +90,16 @@ def run(config: MecanavConfig, node: Node) -> None:
                     node.publish(keys.map, grid)
             case Call(request=SaveMapRequest() as request):
                 event.reply(mapping.save(Path(request.path)))
-    log.info("stopped after %s", slam.stats())
+            case Call(request=ResetSlamRequest()):
+                event.reply(mapping.reset())
+            case Call(request=SerializeSlamRequest() as request):
+                event.reply(mapping.serialize(Path(request.path)))
+            case Call(request=ResumeSlamRequest() as request):
+                event.reply(mapping.resume(Path(request.path)))
+                grid = mapping.grid(node.clock.now_ns())
+                if grid is not None:
+                    node.publish(keys.map, grid)
+    log.info("stopped after %s", mapping.slam.stats())
 
 
 class Mapping:
@@ -87,6 +112,52 @@ class Mapping:
         self.skipped = 0
         self.without_odometry = 0
         self.scans = 0
+
+    def reset(self) -> ResetSlamResponse:
+        """Drop the graph and the map: the next scan starts a new map."""
+        dropped = self.slam.stats().scans
+        self.slam = Slam(self.cfg)
+        self.newest_scan_ns = 0
+        self.scans = 0
+        log.info("reset: %d scans dropped, the next scan starts a new map", dropped)
+        return ResetSlamResponse(scans_dropped=dropped)
+
+    def serialize(self, path: Path) -> SerializeSlamResponse:
+        """Write the whole session to ``path`` atomically; errors become codes."""
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            size = save_session(path, self.slam, self.cfg, self.newest_scan_ns)
+        except OSError as err:
+            return SerializeSlamResponse(
+                ok=False, error_code="SaveFailed", error=f"{path}: {err}"
+            )
+        stats = self.slam.stats()
+        log.info("session saved: %s (%d bytes, %d scans)", path, size, stats.scans)
+        return SerializeSlamResponse(
+            path=str(path),
+            size_bytes=size,
+            scans=stats.scans,
+            keyframes=stats.keyframes,
+        )
+
+    def resume(self, path: Path) -> ResumeSlamResponse:
+        """Replace the session with the one in ``path``; on error keep the current."""
+        try:
+            session = load_session(path, self.cfg)
+        except OSError as err:
+            return ResumeSlamResponse(
+                ok=False, error_code="ReadFailed", error=f"{path}: {err}"
+            )
+        except SessionError as err:
+            return ResumeSlamResponse(ok=False, error_code="BadSession", error=str(err))
+        self.slam = session.slam
+        self.newest_scan_ns = session.newest_scan_ns
+        stats = self.slam.stats()
+        self.scans = stats.scans
+        log.info(
+            "resumed %s: %d scans, %d keyframes", path, stats.scans, stats.keyframes
+        )
+        return ResumeSlamResponse(scans=stats.scans, keyframes=stats.keyframes)
 
     def add(self, node: Node, transforms, scan: LaserScan) -> None:
         behind_s = (node.clock.now_ns() - scan.stamp_ns) / 1e9

@@ -4,13 +4,14 @@ Exceptions::
 
     SlamError
      ├── ScanError   (ValueError) a scan whose arrays do not fit or is out of order
-     └── GridError   (ValueError) a grid with impossible geometry
+     ├── GridError   (ValueError) a grid with impossible geometry
+     └── StateError  (ValueError) a saved state whose parts do not fit together
 """
 
-from services.slam.core.errors import GridError, ScanError, SlamError
+from services.slam.core.errors import GridError, ScanError, SlamError, StateError
 from services.slam.core.grid import OccupancyGrid
 from services.slam.core.pose import Pose2D
-from services.slam.core.slam import Slam, SlamStats, Trajectory
+from services.slam.core.slam import Slam, SlamState, SlamStats, Trajectory
 
 __all__ = [
     "GridError",
@@ -19,6 +20,8 @@ __all__ = [
     "ScanError",
     "Slam",
     "SlamError",
+    "SlamState",
     "SlamStats",
+    "StateError",
     "Trajectory",
 ]

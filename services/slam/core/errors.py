@@ -11,3 +11,7 @@ class ScanError(SlamError, ValueError):
 
 class GridError(SlamError, ValueError):
     """A grid built or queried with impossible geometry."""
+
+
+class StateError(SlamError, ValueError):
+    """A saved state whose parts do not fit together."""

@@ -14,11 +14,49 @@ first sight, and the check removes what Huber merely damps).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import gtsam
 import numpy as np
 
 from services.slam.config import OptimizerConfig
 from services.slam.core.pose import between
+
+ODOMETRY = 0
+SUBMAP = 1
+
+
+@dataclass(frozen=True, slots=True)
+class Edge:
+    """A Gaussian constraint: ``rel`` is node ``j`` in the frame of node ``i``;
+    ``kind`` is ``ODOMETRY`` or ``SUBMAP``."""
+
+    kind: int
+    i: int
+    j: int
+    rel: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class GraphState:
+    """Everything a pose graph holds, as arrays: ``estimate`` (N, 3) and the
+    solver's own values ``x, y, cos, sin`` (N, 4, kept to the bit so a restored
+    graph solves exactly as the original would); where node 0 is held
+    (``prior``, (3,)); the Gaussian edges ``edge_kind`` (E,), ``edge_ij`` (E, 2),
+    ``edge_rel`` (E, 3); the loop closures ``loop_ij`` (L, 2), ``loop_rel``
+    (L, 3), ``loop_active`` (L,) and how many of them the last solve had seen
+    (``solved_loops``)."""
+
+    estimate: np.ndarray
+    values: np.ndarray
+    prior: np.ndarray
+    edge_kind: np.ndarray
+    edge_ij: np.ndarray
+    edge_rel: np.ndarray
+    loop_ij: np.ndarray
+    loop_rel: np.ndarray
+    loop_active: np.ndarray
+    solved_loops: int
 
 
 class PoseGraph:
@@ -56,6 +94,8 @@ class PoseGraph:
         self.loops: list[tuple[int, int, np.ndarray]] = []
         self._active: list[bool] = []
         self._solved_count = 0
+        self._edges: list[Edge] = []
+        self._prior_pose = np.zeros(3)
 
     @property
     def loop_count(self) -> int:
@@ -70,22 +110,31 @@ class PoseGraph:
         i = self.size
         self._values.insert(i, gtsam.Pose2(*map(float, pose)))
         if i == 0:
-            self._base.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(*pose), self._prior))
+            self._add_prior(pose)
         self._estimate = np.vstack([self._estimate, np.asarray(pose, float)[None]])
         return i
 
-    def _between(self, i: int, j: int, rel: np.ndarray, noise) -> None:
+    def _add_prior(self, pose: np.ndarray) -> None:
+        self._prior_pose = np.array(pose, dtype=np.float64)
+        self._base.add(
+            gtsam.PriorFactorPose2(0, gtsam.Pose2(*map(float, pose)), self._prior)
+        )
+
+    def _between(self, kind: int, i: int, j: int, rel: np.ndarray) -> None:
+        rel = np.array(rel, dtype=np.float64)
+        noise = self._odometry if kind == ODOMETRY else self._submap
         self._base.add(
             gtsam.BetweenFactorPose2(i, j, gtsam.Pose2(*map(float, rel)), noise)
         )
+        self._edges.append(Edge(kind, i, j, rel))
 
     def add_odometry(self, i: int, j: int, rel: np.ndarray) -> None:
         """Constraint from the front end between consecutive keyframes."""
-        self._between(i, j, rel, self._odometry)
+        self._between(ODOMETRY, i, j, rel)
 
     def add_submap(self, anchor: int, j: int, rel: np.ndarray) -> None:
         """Constraint holding keyframe ``j`` where it was inserted in a submap."""
-        self._between(anchor, j, rel, self._submap)
+        self._between(SUBMAP, anchor, j, rel)
 
     def add_loop(self, anchor: int, j: int, rel: np.ndarray) -> None:
         """Robust loop closure: keyframe ``j`` in the frame of submap ``anchor``."""
@@ -99,6 +148,52 @@ class PoseGraph:
     def estimate(self) -> np.ndarray:
         """(N, 3) current map-frame poses of every node (a copy)."""
         return self._estimate.copy()
+
+    def state(self) -> GraphState:
+        """A copy of the graph as arrays (:meth:`restore` rebuilds it)."""
+        return GraphState(
+            estimate=self.estimate(),
+            values=np.array(
+                [
+                    (p.x(), p.y(), p.rotation().c(), p.rotation().s())
+                    for p in (self._values.atPose2(i) for i in range(self.size))
+                ]
+            ).reshape(-1, 4),
+            prior=self._prior_pose.copy(),
+            edge_kind=np.array([e.kind for e in self._edges], dtype=np.int64),
+            edge_ij=np.array([(e.i, e.j) for e in self._edges], np.int64).reshape(
+                -1, 2
+            ),
+            edge_rel=np.array([e.rel for e in self._edges]).reshape(-1, 3),
+            loop_ij=np.array([lp[:2] for lp in self.loops], np.int64).reshape(-1, 2),
+            loop_rel=np.array([lp[2] for lp in self.loops]).reshape(-1, 3),
+            loop_active=np.array(self._active, dtype=bool),
+            solved_loops=self._solved_count,
+        )
+
+    @staticmethod
+    def restore(cfg: OptimizerConfig, state: GraphState) -> PoseGraph:
+        """The graph :meth:`state` described, solved no further."""
+        graph = PoseGraph(cfg)
+        for i, (x, y, c, s) in enumerate(state.values.tolist()):
+            graph._values.insert(
+                i, gtsam.Pose2(gtsam.Rot2.fromCosSin(c, s), np.array([x, y]))
+            )
+        graph._estimate = np.array(state.estimate, dtype=np.float64).reshape(-1, 3)
+        if graph.size:
+            graph._add_prior(state.prior)
+        for kind, (i, j), rel in zip(
+            state.edge_kind.tolist(),
+            state.edge_ij.tolist(),
+            state.edge_rel,
+            strict=True,
+        ):
+            graph._between(kind, i, j, rel)
+        for (a, j), rel in zip(state.loop_ij.tolist(), state.loop_rel, strict=True):
+            graph.add_loop(a, j, rel)
+        graph._active = [bool(v) for v in state.loop_active]
+        graph._solved_count = int(state.solved_loops)
+        return graph
 
     def optimize(self) -> np.ndarray:
         """Solve, switch off closures the solution contradicts, solve again."""

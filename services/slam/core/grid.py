@@ -161,6 +161,38 @@ class ProbabilityGrid:
         slot[flat] = order
         return flat[slot[flat] == order]
 
+    @staticmethod
+    def from_arrays(
+        logodds: np.ndarray,
+        prob: np.ndarray,
+        resolution_m: float,
+        origin_xy: np.ndarray,
+        update: GridUpdate,
+        known_min: np.ndarray,
+        known_max: np.ndarray,
+    ) -> ProbabilityGrid:
+        """A grid holding copies of ``logodds``, its cached ``prob`` and the
+        (row, col) window of cells ever updated, as a saved session stores them."""
+        logodds = np.asarray(logodds, dtype=np.float32)
+        prob = np.asarray(prob, dtype=np.float32)
+        if logodds.ndim != 2 or prob.shape != logodds.shape:
+            raise GridError(
+                "expected 2-D logodds and prob of one shape, got "
+                f"{logodds.shape} and {prob.shape} in ProbabilityGrid.from_arrays"
+            )
+        out = ProbabilityGrid(
+            logodds.shape,
+            resolution_m,
+            float(origin_xy[0]),
+            float(origin_xy[1]),
+            update,
+        )
+        out.logodds = logodds.copy()
+        out.prob = prob.copy()
+        out.known_min = np.array(known_min, dtype=np.int64).reshape(2)
+        out.known_max = np.array(known_max, dtype=np.int64).reshape(2)
+        return out
+
     def cropped(self) -> ProbabilityGrid:
         """A copy trimmed to the cells ever updated (plus a one-cell border)."""
         if self.known_max[0] < 0:

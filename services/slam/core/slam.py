@@ -9,15 +9,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.slam.config import SlamConfig
-from services.slam.core.errors import ScanError
-from services.slam.core.graph import PoseGraph
+from services.slam.core.errors import ScanError, StateError
+from services.slam.core.graph import GraphState, PoseGraph
 from services.slam.core.grid import GridUpdate, OccupancyGrid
 from services.slam.core.matcher import correlative, refine
 from services.slam.core.pose import Pose2D, between, compose, wrap_angle
 from services.slam.core.render import render
 from services.slam.core.scan import endpoints, subsample, within
 from services.slam.core.search import branch_and_bound, depth_for_window
-from services.slam.core.submap import Submap
+from services.slam.core.submap import Submap, SubmapState
 
 
 @dataclass(frozen=True, slots=True)
@@ -26,6 +26,32 @@ class Trajectory:
 
     stamps_ns: np.ndarray
     xyyaw: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class SlamState:
+    """A whole session as arrays, enough to go on mapping exactly where it stopped.
+
+    The graph and submaps (which hold the map); per scan its stamp, its
+    keyframe ``anchor`` (-1 before the first) and its pose ``rel`` in that
+    keyframe; per keyframe the distance ``travel_m`` driven to it; the
+    ``active`` submaps' indices; the tracked ``pose``, the odometry pose of the
+    last scan (``last_odom``, None without odometry) and the last motion.
+    """
+
+    graph: GraphState
+    submaps: list[SubmapState]
+    active: list[int]
+    stamps_ns: np.ndarray
+    anchor: np.ndarray
+    rel: np.ndarray
+    travel_m: np.ndarray
+    pose: np.ndarray
+    last_odom: np.ndarray | None
+    last_delta: np.ndarray
+    closures_pending: int
+    loop_searches: int
+    optimizations: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,7 +87,6 @@ class Slam:
         self._sensor_xy = np.array([cfg.laser.x_m, cfg.laser.y_m])
         self._graph = PoseGraph(cfg.optimizer)
         self._est = np.zeros((0, 3))
-        self._kf_points: list[np.ndarray] = []
         self._travel_m: list[float] = []
         self._submaps: list[Submap] = []
         self._active: list[Submap] = []
@@ -161,6 +186,54 @@ class Slam:
         ]
         return render(grids, (size, size), cfg.map_resolution, origin, self._update)
 
+    def state(self) -> SlamState:
+        """A copy of everything this Slam holds (:meth:`restore` takes it back)."""
+        return SlamState(
+            graph=self._graph.state(),
+            submaps=[s.state() for s in self._submaps],
+            active=[s.index for s in self._active],
+            stamps_ns=np.array(self._stamps, dtype=np.int64),
+            anchor=np.array(self._anchor, dtype=np.int64),
+            rel=np.array(self._rel, dtype=np.float64).reshape(-1, 3),
+            travel_m=np.array(self._travel_m, dtype=np.float64),
+            pose=self._pose.copy(),
+            last_odom=None if self._last_odom is None else self._last_odom.copy(),
+            last_delta=self._last_delta.copy(),
+            closures_pending=self._closures_pending,
+            loop_searches=self._loop_searches,
+            optimizations=self._optimizations,
+        )
+
+    @staticmethod
+    def restore(cfg: SlamConfig, state: SlamState) -> Slam:
+        """A Slam that goes on from ``state`` as the one that made it would.
+
+        Raises ``StateError`` when the parts of ``state`` do not fit together.
+        """
+        _check_state(state)
+        slam = Slam(cfg)
+        slam._graph = PoseGraph.restore(cfg.optimizer, state.graph)
+        slam._est = slam._graph.estimate()
+        slam._submaps = [
+            Submap.restore(s, cfg.map_resolution, slam._update) for s in state.submaps
+        ]
+        slam._active = [slam._submaps[i] for i in state.active]
+        slam._stamps = [int(t) for t in state.stamps_ns]
+        slam._anchor = [int(a) for a in state.anchor]
+        slam._rel = [np.array(r, dtype=np.float64) for r in state.rel]
+        slam._travel_m = [float(d) for d in state.travel_m]
+        slam._pose = np.array(state.pose, dtype=np.float64)
+        slam._last_odom = (
+            None
+            if state.last_odom is None
+            else np.array(state.last_odom, dtype=np.float64)
+        )
+        slam._last_delta = np.array(state.last_delta, dtype=np.float64)
+        slam._closures_pending = int(state.closures_pending)
+        slam._loop_searches = int(state.loop_searches)
+        slam._optimizations = int(state.optimizations)
+        return slam
+
     def stats(self) -> SlamStats:
         return SlamStats(
             scans=len(self._stamps),
@@ -231,7 +304,6 @@ class Slam:
     def _add_keyframe(self, pose: np.ndarray, points: np.ndarray) -> None:
         j = self._graph.add_node(pose)
         self._est = np.vstack([self._est, pose[None]])
-        self._kf_points.append(points.astype(np.float32))
         if j > 0:
             step = between(self._est[j - 1], pose)
             self._graph.add_odometry(j - 1, j, step)
@@ -251,7 +323,7 @@ class Slam:
         if not self._active or len(self._active[-1].keyframes) >= half:
             if len(self._active) == 2:
                 self._active.pop(0).finish()
-            new = Submap(
+            new = Submap.empty(
                 len(self._submaps),
                 j,
                 self._half_extent_m,
@@ -329,3 +401,35 @@ class Slam:
         rel = between(self._est[-1], self._pose)
         self._est = est
         self._pose = compose(est[-1], rel)
+
+
+def _check_state(state: SlamState) -> None:
+    """Raise ``StateError`` unless the arrays of ``state`` fit together."""
+    n_kf = len(state.graph.estimate)
+    n_scans = len(state.stamps_ns)
+    problems = []
+    if len(state.anchor) != n_scans or len(state.rel) != n_scans:
+        problems.append(
+            f"{n_scans} stamps but {len(state.anchor)} anchors and "
+            f"{len(state.rel)} relative poses"
+        )
+    if len(state.travel_m) != n_kf:
+        problems.append(f"{n_kf} keyframes but {len(state.travel_m)} travel distances")
+    if n_scans and (state.anchor.max() >= n_kf or state.anchor.min() < -1):
+        problems.append(f"scan anchors outside the {n_kf} keyframes")
+    g = state.graph
+    if g.values.shape != (n_kf, 4):
+        problems.append(f"{n_kf} keyframes but solver values of shape {g.values.shape}")
+    for name, ij in (("edge", g.edge_ij), ("loop", g.loop_ij)):
+        if len(ij) and (ij.min() < 0 or ij.max() >= n_kf):
+            problems.append(f"{name}s between nodes outside the {n_kf} keyframes")
+    if len(g.loop_active) != len(g.loop_ij) or len(g.edge_kind) != len(g.edge_ij):
+        problems.append("loop or edge arrays of different lengths")
+    if any(s.index != k for k, s in enumerate(state.submaps)):
+        problems.append("submaps not numbered 0, 1, … in order")
+    if any(not 0 <= a < len(state.submaps) for a in state.active):
+        problems.append(f"active submaps {state.active} outside the submaps")
+    if any(s.anchor >= n_kf or len(s.keyframes) == 0 for s in state.submaps):
+        problems.append("a submap without keyframes or anchored outside the graph")
+    if problems:
+        raise StateError("inconsistent SLAM state: " + "; ".join(problems))
