@@ -115,16 +115,40 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sim", help="the simulator's built-in worlds")
     p.add_argument("what", choices=["worlds"], help="list the built-in worlds")
 
-    p = sub.add_parser("slam", help="map a recorded log offline")
-    p.add_argument("what", choices=["replay"])
+    p = sub.add_parser("slam", help="map a log offline; save or resume a live session")
+    slam = p.add_subparsers(dest="what", required=True)
+    p = slam.add_parser("replay", help="map a recorded log offline")
     p.add_argument(
-        "log", type=Path, help="a mecanav recording (.mcap) or a CARMEN log (.clf[.gz])"
+        "log",
+        type=Path,
+        help="a mecanav recording (.mcap), a CARMEN log (.clf[.gz]), a ROS 1 bag "
+        "(.bag) or a ROS 2 bag (its folder)",
     )
     p.add_argument(
         "--out", type=Path, default=Path("out/slam"), help="map + trajectory here"
     )
-    p.add_argument("--config", type=Path, help="robot config (laser mount) for .mcap")
+    p.add_argument(
+        "--config", type=Path, help="robot config: laser mount (.mcap), [slam] (bags)"
+    )
     p.add_argument("--robot", help="robot name of the recording's keys")
+    p.add_argument("--scan-topic", help="bags: the LaserScan topic (default: the only)")
+    p.add_argument(
+        "--odom-topic",
+        help="bags: the Odometry topic (default: the only one if any; 'none': ignore)",
+    )
+    p = slam.add_parser(
+        "session", help="save the running SLAM's session to FILE, or resume from it"
+    )
+    p.add_argument("action", choices=["save", "resume"])
+    p.add_argument("file", type=Path, help="the session file (on the SLAM's host)")
+    p.add_argument("--timeout", type=float, default=60.0)
+    add_common_flags(p)
+
+    p = sub.add_parser("eval", help="score a trajectory against reference data")
+    p.add_argument("what", choices=["relations"])
+    p.add_argument("relations", type=Path, help="a relations file (t1 t2 x y z r p y)")
+    p.add_argument("trajectory", type=Path, help="a TUM trajectory (trajectory.tum)")
+    p.add_argument("--json", action="store_true", help="print the metric as JSON")
 
     p = sub.add_parser("explore", help="map an unknown world: drive to frontiers")
     p.add_argument(
@@ -407,27 +431,10 @@ def _dispatch(args: argparse.Namespace) -> int:
             return supervise(up_children(args))
         case "sim":
             return list_sim_worlds()
-        case "slam":
-            if args.log.suffix == ".mcap":
-                from services.slam.recording import replay_recording
-
-                config = load_config(args.config, robot=args.robot)
-                result = replay_recording(args.log, config, args.out)
-            else:
-                from services.slam.bench import replay
-
-                result = replay(args.log, args.out, progress=_progress)
-            log.info(
-                "%s: %d scans mapped in %.1f s (%.0fx real time), %d loop closures; "
-                "map and trajectory in %s",
-                args.log,
-                result.stats.scans,
-                result.wall_s,
-                result.realtime_factor,
-                result.stats.loop_closures_active,
-                args.out,
-            )
-            return 0
+        case "slam" if args.what == "replay":
+            return _slam_replay(args)
+        case "eval":
+            return _eval_relations(args.relations, args.trajectory, args.json)
         case "explore":
             config = config_from_flags(args)
             if args.budget is not None:
@@ -475,7 +482,81 @@ def _dispatch(args: argparse.Namespace) -> int:
                 return inspect.pub(node, args.key, args.json, args.rate, args.count)
             case "call":
                 return inspect.call(node, args.service, args.json, args.timeout)
+            case "slam":
+                service = f"slam/{'serialize' if args.action == 'save' else 'resume'}"
+                payload = msgspec.json.encode({"path": str(args.file.resolve())})
+                return inspect.call(node, service, payload.decode(), args.timeout)
     raise AssertionError(f"unhandled command {args.command}")
+
+
+def _slam_replay(args: argparse.Namespace) -> int:
+    """``mecanav slam replay``: a recording, a bag or a CARMEN log."""
+    from services.slam.bags import BagError, is_bag
+
+    try:
+        if args.log.suffix == ".mcap":
+            from services.slam.recording import replay_recording
+
+            config = load_config(args.config, robot=args.robot)
+            result = replay_recording(args.log, config, args.out)
+        elif is_bag(args.log):
+            from services.slam.bags import replay_bag
+
+            cfg = load_config(args.config, robot=args.robot).slam
+            result = replay_bag(
+                args.log,
+                cfg,
+                args.out,
+                args.scan_topic,
+                args.odom_topic,
+                progress=_progress,
+            )
+        else:
+            from services.slam.bench import replay
+
+            result = replay(args.log, args.out, progress=_progress)
+    except (BagError, OSError) as err:
+        log.error("%s", err)
+        return 1
+    log.info(
+        "%s: %d scans mapped in %.1f s (%.0fx real time), %d loop closures; "
+        "map and trajectory in %s",
+        args.log,
+        result.stats.scans,
+        result.wall_s,
+        result.realtime_factor,
+        result.stats.loop_closures_active,
+        args.out,
+    )
+    return 0
+
+
+def _eval_relations(relations: Path, trajectory: Path, as_json: bool) -> int:
+    """``mecanav eval relations``: the metric of Kümmerle et al. (2009)."""
+    from services.slam.datasets import (
+        DatasetError,
+        read_relations,
+        read_tum,
+        relations_error,
+    )
+
+    try:
+        stamps_ns, xyyaw = read_tum(trajectory)
+        err = relations_error(stamps_ns, xyyaw, read_relations(relations))
+    except (DatasetError, OSError) as exc:
+        log.error("%s", exc)
+        return 1
+    if as_json:
+        print(msgspec.json.encode(err).decode())
+        return 0
+    print(
+        f"relations: {err.count} scored, {err.skipped} outside the trajectory\n"
+        f"translation: {err.trans_mean_m:.4f} ± {err.trans_std_m:.4f} m "
+        f"(squared {err.trans_sq_mean_m2:.5f} ± {err.trans_sq_std_m2:.5f} m²)\n"
+        f"rotation:    {err.rot_mean_deg:.3f} ± {err.rot_std_deg:.3f}° "
+        f"(squared {err.rot_sq_mean_deg2:.3f} ± {err.rot_sq_std_deg2:.3f} deg²)"
+    )
+    return 0
 
 
 def _operate(args: argparse.Namespace, config: MecanavConfig) -> int:

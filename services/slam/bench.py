@@ -99,12 +99,21 @@ def replay(
     log = read_carmen(log_path)
     slam, wall_s = run_log(log, cfg or dataset_config(), progress, Path(log_path).name)
     n = len(log.stamps_ns)
+    duration_s = float(log.stamps_ns[n - 1] - log.stamps_ns[0]) * 1e-9
+    return finish(slam, wall_s, duration_s, out_dir)
+
+
+def finish(
+    slam: Slam, wall_s: float, log_duration_s: float, out_dir: str | Path | None
+) -> ReplayResult:
+    """The result of an optimised replay; with ``out_dir``, write
+    ``trajectory.tum`` and ``map.yaml`` / ``map.pgm`` / ``map.png`` there."""
     result = ReplayResult(
         trajectory=slam.poses(),
         grid=slam.grid(),
         stats=slam.stats(),
         wall_s=wall_s,
-        log_duration_s=float(log.stamps_ns[n - 1] - log.stamps_ns[0]) * 1e-9,
+        log_duration_s=log_duration_s,
     )
     if out_dir is not None:
         out = Path(out_dir)

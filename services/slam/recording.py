@@ -15,7 +15,7 @@ from mecanav.runtime import TransformBuffer, TransformError
 from mecanav.tools.record import read_messages
 from schemas import LaserScan, TransformStamped
 from schemas.frames import BASE_LINK, ODOM
-from services.slam.bench import ReplayResult, write_map, write_tum
+from services.slam.bench import ReplayResult, finish
 from services.slam.core.pose import Pose2D
 from services.slam.core.slam import Slam
 from services.slam.node import slam_config
@@ -49,15 +49,6 @@ def replay_recording(
     if first_ns is None:
         raise ValueError(f"{path}: the recording holds no scan")
     slam.optimize()
-    result = ReplayResult(
-        trajectory=slam.poses(),
-        grid=slam.grid(),
-        stats=slam.stats(),
-        wall_s=time.perf_counter() - started,
-        log_duration_s=(last_ns - first_ns) / 1e9,
+    return finish(
+        slam, time.perf_counter() - started, (last_ns - first_ns) / 1e9, out_dir
     )
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_tum(out_dir / "trajectory.tum", result.trajectory)
-        write_map(out_dir / "map", result.grid)
-    return result

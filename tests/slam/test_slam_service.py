@@ -1,0 +1,146 @@
+"""The SLAM service over Zenoh: scans and odometry published by a test node
+make a latched map that a late subscriber receives, and the save, serialize,
+reset and resume queryables do what they say on the running service."""
+
+from __future__ import annotations
+
+import math
+import queue
+import time
+
+import numpy as np
+import pytest
+from slam_synthetic import cast, room
+
+from mecanav.geometry import Transform
+from mecanav.mapfile import load_map
+from mecanav.runtime import Node, ServiceError
+from mecanav.stack import Part, Stack
+from schemas import (
+    LaserScan,
+    ResetSlamRequest,
+    ResumeSlamRequest,
+    SaveMapRequest,
+    SerializeSlamRequest,
+)
+from services.slam.session import decode_session
+from tests.conftest import loopback
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
+
+ANGLES = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+SCANS = 30
+# A long publishing period: a subscriber that joins between two publications
+# gets the map only if the topic is latched.
+CONFIG = """\
+[robot.laser]
+x = 0.0
+y = 0.0
+yaw = 0.0
+
+[slam]
+map_pub_period = 8.0
+map_size = 256
+laser_min_dist = 0.13
+laser_max_dist = 8.0
+"""
+
+
+def _drive(node: Node, scans: range) -> None:
+    """Scans at 10 Hz across the room, each after its odometry."""
+    for k in scans:
+        pose = (-2.0 + 0.05 * k, -1.0 + 0.02 * k, math.radians(2.0 * k))
+        stamp_ns = node.clock.now_ns()
+        node.publish_transform("odom", "base_link", Transform.planar(*pose), stamp_ns)
+        time.sleep(0.01)
+        ranges = cast(room(), np.array(pose), ANGLES, 8.0).astype(np.float32)
+        node.publish(
+            node.keys.scan,
+            LaserScan.from_arrays(
+                ranges,
+                stamp_ns=stamp_ns,
+                frame_id="laser",
+                angle_min=float(ANGLES[0]),
+                angle_increment=float(ANGLES[1] - ANGLES[0]),
+                range_min=0.13,
+                range_max=8.0,
+            ),
+        )
+        time.sleep(0.09)
+
+
+def _get(q: queue.Queue, what: str, stack: Stack, timeout_s: float = 30.0):
+    try:
+        return q.get(timeout=timeout_s)
+    except queue.Empty:
+        pytest.fail(f"no {what} within {timeout_s} s\n{stack.logs()}")
+
+
+def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
+    config = tmp_path / "robot.toml"
+    config.write_text(CONFIG)
+    with Stack(
+        [Part("slam")], log_dir=tmp_path, config=config, own_router=True
+    ) as stack:
+        node = stack.node
+        poses: queue.Queue = queue.Queue()
+        early: queue.Queue = queue.Queue()
+        node.subscribe(node.keys.slam_pose, poses.put)
+        node.subscribe(node.keys.map, early.put)
+        node.wait(0.5)
+        _drive(node, range(SCANS))
+        last = None
+        for _ in range(SCANS):
+            last = _get(poses, "slam/pose for every scan", stack)
+        np.testing.assert_allclose(
+            last.pose.pose.to_2d().x, 0.05 * (SCANS - 1), atol=0.05
+        )
+        published = _get(early, "map", stack)
+        # Joins after the publication; the next one is 8 s away.
+        late: queue.Queue = queue.Queue()
+        with Node("late", loopback(connect_port=stack.port)) as late_node:
+            late_node.subscribe(late_node.keys.map, late.put)
+            got = _get(late, "latched map for the late subscriber", stack, 4.0)
+        assert got.stamp_ns == published.stamp_ns
+        assert (got.width, got.height) == (published.width, published.height)
+        np.testing.assert_array_equal(got.cells_array, published.cells_array)
+
+        saved = node.call(
+            node.keys.save_map, SaveMapRequest(path=str(tmp_path / "room")), 20
+        )
+        grid = load_map(saved.yaml_path)
+        assert grid.cells.shape == (published.height, published.width)
+        assert (grid.cells == 100).sum() > 100 and (grid.cells == 0).sum() > 1000
+
+        session = tmp_path / "room.session"
+        answer = node.call(
+            node.keys.slam_serialize, SerializeSlamRequest(path=str(session)), 20
+        )
+        assert answer.scans == SCANS and answer.size_bytes == session.stat().st_size
+        assert len(decode_session(session.read_bytes()).state.stamps_ns) == SCANS
+
+        reset = node.call(node.keys.slam_reset, ResetSlamRequest(), 20)
+        assert reset.scans_dropped == SCANS
+        with pytest.raises(ServiceError, match="NoMap"):
+            node.call(node.keys.save_map, SaveMapRequest(path=str(tmp_path / "x")), 20)
+        # The next scan starts a new map: its pose is the new map frame's origin.
+        _drive(node, range(10, 13))
+        restart = _get(poses, "slam/pose after the reset", stack).pose.pose.to_2d()
+        assert (restart.x, restart.y, restart.yaw) == (0.0, 0.0, 0.0)
+        for _ in range(2):
+            _get(poses, "slam/pose after the reset", stack)
+
+        cut = tmp_path / "cut.session"
+        cut.write_bytes(session.read_bytes()[:-100])
+        with pytest.raises(ServiceError, match="BadSession.*truncated"):
+            node.call(node.keys.slam_resume, ResumeSlamRequest(path=str(cut)), 20)
+
+        resumed = node.call(
+            node.keys.slam_resume, ResumeSlamRequest(path=str(session)), 20
+        )
+        assert (resumed.scans, resumed.keyframes) == (SCANS, answer.keyframes)
+        again = node.call(
+            node.keys.save_map, SaveMapRequest(path=str(tmp_path / "again")), 20
+        )
+        np.testing.assert_array_equal(load_map(again.yaml_path).cells, grid.cells)
+        stack.check()
