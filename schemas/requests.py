@@ -60,9 +60,15 @@ class SerializeSlamResponse(Response, frozen=True, kw_only=True):
 
 
 class ResumeSlamRequest(Message, frozen=True, kw_only=True):
-    """Replace SLAM's session with the one saved at ``path`` and map on from it."""
+    """Replace SLAM's session with the one saved at ``path`` and map on from it.
+
+    The robot is taken to stand where the session stopped and odometry counts
+    from the next scan; ``keep_odometry`` instead trusts the saved odometry
+    pose (the odometry kept running, in the same frame, since the save).
+    """
 
     path: str = "slam.session"
+    keep_odometry: bool = False
 
 
 class ResumeSlamResponse(Response, frozen=True, kw_only=True):

@@ -50,7 +50,11 @@ class FrontEndConfig(_Config):
     cannot slide. Without odometry the prediction is only a constant-velocity
     guess, so the ``*_without_odometry`` weights apply instead. The window
     widens with the predicted motion (``window_m_per_m``, ``window_rad_per_rad``):
-    odometry is least trusted exactly when the robot moves or turns fast.
+    odometry is least trusted exactly when the robot moves or turns fast. It
+    stops at ``window_max_m`` / ``window_max_rad`` so that an odometry jump
+    (a reset, a resumed session in a new odometry frame) costs a bounded
+    search instead of stalling the service; the Intel and MIT CSAIL logs never
+    reach the bounds (their widest windows are 0.57 m and 47°).
     """
 
     correlative_search: bool = True
@@ -58,6 +62,8 @@ class FrontEndConfig(_Config):
     window_rad: NonNegative = math.radians(4.0)
     window_m_per_m: NonNegative = 0.5
     window_rad_per_rad: NonNegative = 0.5
+    window_max_m: Positive = 0.6
+    window_max_rad: Positive = math.radians(50.0)
     angle_step_rad: Positive = math.radians(0.5)
     gauss_newton_iterations: PositiveInt = 8
     translation_cost: NonNegative = 2.0

@@ -95,7 +95,7 @@ def run(config: MecanavConfig, node: Node) -> None:
             case Call(request=SerializeSlamRequest() as request):
                 event.reply(mapping.serialize(Path(request.path)))
             case Call(request=ResumeSlamRequest() as request):
-                event.reply(mapping.resume(Path(request.path)))
+                event.reply(mapping.resume(Path(request.path), request.keep_odometry))
                 grid = mapping.grid(node.clock.now_ns())
                 if grid is not None:
                     node.publish(keys.map, grid)
@@ -140,8 +140,11 @@ class Mapping:
             keyframes=stats.keyframes,
         )
 
-    def resume(self, path: Path) -> ResumeSlamResponse:
-        """Replace the session with the one in ``path``; on error keep the current."""
+    def resume(self, path: Path, keep_odometry: bool) -> ResumeSlamResponse:
+        """Replace the session with the one in ``path``; on error keep the current.
+
+        Without ``keep_odometry`` the next scan is predicted at the saved pose
+        (a restarted base counts odometry from zero in a new frame)."""
         try:
             session = load_session(path, self.cfg)
         except OSError as err:
@@ -150,6 +153,8 @@ class Mapping:
             )
         except SessionError as err:
             return ResumeSlamResponse(ok=False, error_code="BadSession", error=str(err))
+        if not keep_odometry:
+            session.slam.forget_odometry()
         self.slam = session.slam
         self.newest_scan_ns = session.newest_scan_ns
         stats = self.slam.stats()

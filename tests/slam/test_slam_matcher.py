@@ -100,3 +100,22 @@ def test_branch_and_bound_returns_none_when_nothing_beats_the_threshold():
         pre, wall, np.zeros(3), 0.5, math.radians(10), math.radians(1.0), 0.9
     )
     assert found is None
+
+
+def test_correlative_search_read_in_pieces_finds_the_same_pose_and_score():
+    """A wide window is searched a few angles at a time to bound memory; the
+    pieces must not change the answer (same pose, same score, bit for bit)."""
+    rng = np.random.default_rng(3)
+    grid = _room_map(rng)
+    truth = np.array([0.4, -0.3, 0.25])
+    pts = _scan(truth)
+    start = truth + [0.22, -0.17, -0.3]
+    whole = correlative(
+        grid, pts, start, 0.3, 0.4, math.radians(0.5), 2.0, 2.0, max_lookups=10**9
+    )
+    pieces = correlative(
+        grid, pts, start, 0.3, 0.4, math.radians(0.5), 2.0, 2.0, max_lookups=5000
+    )
+    np.testing.assert_array_equal(pieces.pose, whole.pose)
+    assert pieces.score == whole.score
+    assert np.hypot(*(whole.pose[:2] - truth[:2])) < 0.05

@@ -4,8 +4,11 @@ reset and resume queryables do what they say on the running service."""
 
 from __future__ import annotations
 
+import json
 import math
 import queue
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -23,8 +26,9 @@ from schemas import (
     SaveMapRequest,
     SerializeSlamRequest,
 )
+from services.slam.core.pose import between
 from services.slam.session import decode_session
-from tests.conftest import loopback
+from tests.conftest import REPO, loopback
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
 
@@ -46,14 +50,21 @@ laser_max_dist = 8.0
 """
 
 
-def _drive(node: Node, scans: range) -> None:
-    """Scans at 10 Hz across the room, each after its odometry."""
+def _pose(k: int) -> np.ndarray:
+    return np.array([-2.0 + 0.05 * k, -1.0 + 0.02 * k, math.radians(2.0 * k)])
+
+
+def _drive(node: Node, scans: range, odom_frame: Transform | None = None) -> None:
+    """Scans at 10 Hz across the room, each after its odometry (the true pose
+    seen from ``odom_frame``, default the map's origin)."""
+    odom_frame = odom_frame or Transform.planar(0.0, 0.0, 0.0)
     for k in scans:
-        pose = (-2.0 + 0.05 * k, -1.0 + 0.02 * k, math.radians(2.0 * k))
+        pose = _pose(k)
         stamp_ns = node.clock.now_ns()
-        node.publish_transform("odom", "base_link", Transform.planar(*pose), stamp_ns)
+        odom = odom_frame.inverse() @ Transform.planar(*pose)
+        node.publish_transform("odom", "base_link", odom, stamp_ns)
         time.sleep(0.01)
-        ranges = cast(room(), np.array(pose), ANGLES, 8.0).astype(np.float32)
+        ranges = cast(room(), pose, ANGLES, 8.0).astype(np.float32)
         node.publish(
             node.keys.scan,
             LaserScan.from_arrays(
@@ -119,6 +130,18 @@ def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
         assert answer.scans == SCANS and answer.size_bytes == session.stat().st_size
         assert len(decode_session(session.read_bytes()).state.stamps_ns) == SCANS
 
+        # The same through the command line, as a user would.
+        cli = subprocess.run(
+            [sys.executable, "-m", "mecanav", "slam", "session", "save",
+             str(tmp_path / "cli.session"), "--mode", "client",
+             "--connect", stack.endpoint, "--no-multicast"],
+            cwd=REPO, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert cli.returncode == 0, cli.stderr
+        reply = json.loads(cli.stdout)
+        assert reply["path"] == str((tmp_path / "cli.session").resolve())
+        assert reply["scans"] == SCANS
+
         reset = node.call(node.keys.slam_reset, ResetSlamRequest(), 20)
         assert reset.scans_dropped == SCANS
         with pytest.raises(ServiceError, match="NoMap"):
@@ -143,4 +166,12 @@ def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
             node.keys.save_map, SaveMapRequest(path=str(tmp_path / "again")), 20
         )
         np.testing.assert_array_equal(load_map(again.yaml_path).cells, grid.cells)
+        # Mapping goes on from the saved pose, with odometry in a new frame
+        # (a restarted base): the next scans land where the robot truly is.
+        _drive(node, range(SCANS, SCANS + 3), Transform.planar(5.0, -3.0, 1.0))
+        for _ in range(3):
+            got = _get(poses, "slam/pose after the resume", stack).pose.pose.to_2d()
+        rel = between(_pose(0), _pose(SCANS + 2))
+        assert math.hypot(got.x - rel[0], got.y - rel[1]) < 0.05
+        assert abs(math.remainder(got.yaw - rel[2], math.tau)) < math.radians(1.0)
         stack.check()

@@ -124,6 +124,7 @@ def correlative(
     angle_step_rad: float,
     translation_cost: float = 0.0,
     rotation_cost: float = 0.0,
+    max_lookups: int = 4_000_000,
 ) -> Match:
     """Exhaustive search over whole-cell offsets and ``angle_step_rad`` rotations
     within the window around ``center``; scores by nearest-cell probability.
@@ -131,7 +132,8 @@ def correlative(
     Each score is weighted by ``exp(-(translation_cost |Δt|² + rotation_cost
     Δθ²))`` (Cartographer's real-time matcher): where the scan cannot tell
     poses apart, as along a corridor, the one nearest the prediction wins
-    instead of the first in the search order.
+    instead of the first in the search order. Grid cells are read at most
+    ``max_lookups`` at a time (memory), which does not change the result.
     """
     res = grid.resolution_m
     w = int(round(window_m / res))
@@ -152,11 +154,19 @@ def correlative(
     # index; the rest (rare: the grid spans the sensor range) read unknown.
     inside = (row >= w) & (row < rows - w) & (col >= w) & (col < cols - w)
     base = np.where(inside, row * cols + col, w * cols + w)
-    flat = base[:, None, :] + (dy * cols + dx)[None, :, None]
-    vals = grid.prob.reshape(-1)[flat]
+    shift = (dy * cols + dx)[None, :, None]
+    prob = grid.prob.reshape(-1)
     n_pts = max(points.shape[0], 1)
     outside = (~inside).sum(axis=1)[:, None] * grid.update.unknown_prob
-    in_vals = np.where(inside[:, None, :], vals, 0.0).sum(axis=2)
+    sums = []
+    # A few angles at a time: a wide window (an odometry jump) must not
+    # build an angles x offsets x points array that does not fit in memory.
+    step = max(1, max_lookups // max(len(dx) * points.shape[0], 1))
+    for a0 in range(0, len(angles), step):
+        part = slice(a0, a0 + step)
+        vals = prob[base[part, None, :] + shift]
+        sums.append(np.where(inside[part, None, :], vals, 0.0).sum(axis=2))
+    in_vals = np.concatenate(sums)
     scores = (in_vals + outside) / n_pts
     d_ang = (angles - center[2])[:, None]
     d_xy2 = ((dx**2 + dy**2) * res**2)[None, :]

@@ -234,6 +234,12 @@ class Slam:
         slam._optimizations = int(state.optimizations)
         return slam
 
+    def forget_odometry(self) -> None:
+        """Predict the next scan at the current pose and take odometry from
+        there on (after a resume in a new odometry frame)."""
+        self._last_odom = None
+        self._last_delta = np.zeros(3)
+
     def stats(self) -> SlamStats:
         return SlamStats(
             scans=len(self._stamps),
@@ -271,8 +277,14 @@ class Slam:
                 submap.grid,
                 pts,
                 local,
-                fe.window_m + fe.window_m_per_m * math.hypot(motion[0], motion[1]),
-                fe.window_rad + fe.window_rad_per_rad * abs(motion[2]),
+                min(
+                    fe.window_max_m,
+                    fe.window_m + fe.window_m_per_m * math.hypot(motion[0], motion[1]),
+                ),
+                min(
+                    fe.window_max_rad,
+                    fe.window_rad + fe.window_rad_per_rad * abs(motion[2]),
+                ),
                 fe.angle_step_rad,
                 fe.translation_cost,
                 fe.rotation_cost,
