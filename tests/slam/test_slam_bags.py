@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from slam_synthetic import cast, room
 
+from mecanav.cli import main
 from services.slam.bags import BagError, Odometry, bag_scans, is_bag, replay_bag
 from services.slam.config import SlamConfig
 from services.slam.core.pose import between
@@ -108,9 +109,9 @@ def _write(writer, ts, serialize, ros1: bool, with_odom: bool) -> None:
         writer.write(scan, ns, serialize(_scan(ts, k, ros1), scan_type))
 
 
-def _check(out, result) -> None:
+def _check(out) -> None:
     stamps, est = read_tum(out / "trajectory.tum")
-    assert len(stamps) == SCANS == result.stats.scans
+    assert len(stamps) == SCANS
     assert stamps[0] == START_NS and stamps[-1] == START_NS + (SCANS - 1) * PERIOD_NS
     rel_true = between(truth(0), np.array([truth(k) for k in range(SCANS)]))
     rel_est = between(est[0], est)
@@ -125,8 +126,14 @@ def test_ros1_bag_with_odometry_replays_to_the_true_trajectory(tmp_path):
     with Writer1(bag) as writer:
         _write(writer, ts, ts.serialize_ros1, ros1=True, with_odom=True)
     assert is_bag(bag)
-    result = replay_bag(bag, CFG, tmp_path / "out")
-    _check(tmp_path / "out", result)
+    config = tmp_path / "slam.toml"
+    config.write_text(
+        "[slam]\nlaser_min_dist = 0.13\nlaser_max_dist = 8.0\nmap_size = 256\n"
+    )
+    argv = ["slam", "replay", str(bag), "--out", str(tmp_path / "out")]
+    argv += ["--config", str(config), "--scan-topic", "/scan", "--odom-topic", "/odom"]
+    assert main(argv) == 0
+    _check(tmp_path / "out")
 
 
 def test_ros2_bag_without_odometry_replays_to_the_true_trajectory(tmp_path):
@@ -136,7 +143,8 @@ def test_ros2_bag_without_odometry_replays_to_the_true_trajectory(tmp_path):
         _write(writer, ts, ts.serialize_cdr, ros1=False, with_odom=False)
     assert is_bag(bag) and is_bag(next(bag.glob("*.db3")))
     result = replay_bag(next(bag.glob("*.db3")), CFG, tmp_path / "out")
-    _check(tmp_path / "out", result)
+    assert result.stats.scans == SCANS
+    _check(tmp_path / "out")
 
 
 def test_a_bag_without_the_named_topic_says_which_topics_it_has(tmp_path):
