@@ -122,6 +122,8 @@ def decode_session(data: bytes, where: str = "<bytes>") -> SessionFile:
         return _DECODER.decode(zlib.decompress(payload))
     except (zlib.error, msgspec.DecodeError, msgspec.ValidationError) as err:
         raise SessionError(f"{where}: the payload does not decode: {err}") from err
+    except (ValueError, TypeError) as err:  # from the array extension
+        raise SessionError(f"{where}: an array does not decode: {err}") from err
 
 
 def save_session(path: Path, slam: Slam, cfg: SlamConfig, newest_scan_ns: int) -> int:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import math
 import struct
+import zlib
 
 import msgspec
 import numpy as np
@@ -145,3 +146,38 @@ def test_a_session_made_with_another_config_names_the_differing_fields(tmp_path)
         load_session(path, other)
     assert "slam.map_resolution" in str(err.value)
     assert "slam.loop_closure.min_score" in str(err.value)
+
+
+def _forge(payload: bytes) -> bytes:
+    """A file with a valid header and checksum around ``payload`` (msgpack)."""
+    body = zlib.compress(payload)
+    head = struct.pack("<8sIQ", MAGIC, FORMAT_VERSION, len(body))
+    return head + hashlib.sha256(body).digest() + body
+
+
+def test_a_checksummed_payload_with_parts_that_do_not_fit_is_a_session_error(
+    tmp_path,
+):
+    """A writer bug (not corruption: the checksum holds) must still be a clear
+    error: arrays of the wrong shape, an unknown extension, wrong lengths."""
+    _, path = _saved(tmp_path, scans=8)
+    raw = msgspec.msgpack.Decoder(ext_hook=msgspec.msgpack.Ext).decode(
+        zlib.decompress(path.read_bytes()[52:])
+    )
+
+    def array(dtype: str, shape: list[int], data: bytes) -> msgspec.msgpack.Ext:
+        return msgspec.msgpack.Ext(1, msgspec.msgpack.encode([dtype, shape, data]))
+
+    cases = {
+        "an array does not decode": ("pose", array("<f8", [5], bytes(24))),
+        "expected an array of": ("pose", array("|O", [1], bytes(8))),
+        "expected array extension 1": ("pose", msgspec.msgpack.Ext(7, b"")),
+        "pose of shape": ("pose", array("<f8", [2], bytes(16))),
+        "anchor of shape": ("anchor", array("<i8", [3], bytes(24))),
+    }
+    for message, (field, value) in cases.items():
+        forged = dict(raw, state=dict(raw["state"], **{field: value}))
+        data = _forge(msgspec.msgpack.encode(forged))
+        (tmp_path / "forged").write_bytes(data)
+        with pytest.raises(SessionError, match=message):
+            load_session(tmp_path / "forged", CFG)

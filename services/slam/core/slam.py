@@ -9,15 +9,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.slam.config import SlamConfig
-from services.slam.core.errors import ScanError, StateError
-from services.slam.core.graph import GraphState, PoseGraph
+from services.slam.core.errors import ScanError
+from services.slam.core.graph import PoseGraph
 from services.slam.core.grid import GridUpdate, OccupancyGrid
 from services.slam.core.matcher import correlative, refine
 from services.slam.core.pose import Pose2D, between, compose, wrap_angle
 from services.slam.core.render import render
 from services.slam.core.scan import endpoints, subsample, within
 from services.slam.core.search import branch_and_bound, depth_for_window
-from services.slam.core.submap import Submap, SubmapState
+from services.slam.core.state import SlamState, check_state
+from services.slam.core.submap import Submap
 
 
 @dataclass(frozen=True, slots=True)
@@ -26,32 +27,6 @@ class Trajectory:
 
     stamps_ns: np.ndarray
     xyyaw: np.ndarray
-
-
-@dataclass(frozen=True, slots=True)
-class SlamState:
-    """A whole session as arrays, enough to go on mapping exactly where it stopped.
-
-    The graph and submaps (which hold the map); per scan its stamp, its
-    keyframe ``anchor`` (-1 before the first) and its pose ``rel`` in that
-    keyframe; per keyframe the distance ``travel_m`` driven to it; the
-    ``active`` submaps' indices; the tracked ``pose``, the odometry pose of the
-    last scan (``last_odom``, None without odometry) and the last motion.
-    """
-
-    graph: GraphState
-    submaps: list[SubmapState]
-    active: list[int]
-    stamps_ns: np.ndarray
-    anchor: np.ndarray
-    rel: np.ndarray
-    travel_m: np.ndarray
-    pose: np.ndarray
-    last_odom: np.ndarray | None
-    last_delta: np.ndarray
-    closures_pending: int
-    loop_searches: int
-    optimizations: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -210,7 +185,7 @@ class Slam:
 
         Raises ``StateError`` when the parts of ``state`` do not fit together.
         """
-        _check_state(state)
+        check_state(state)
         slam = Slam(cfg)
         slam._graph = PoseGraph.restore(cfg.optimizer, state.graph)
         slam._est = slam._graph.estimate()
@@ -413,35 +388,3 @@ class Slam:
         rel = between(self._est[-1], self._pose)
         self._est = est
         self._pose = compose(est[-1], rel)
-
-
-def _check_state(state: SlamState) -> None:
-    """Raise ``StateError`` unless the arrays of ``state`` fit together."""
-    n_kf = len(state.graph.estimate)
-    n_scans = len(state.stamps_ns)
-    problems = []
-    if len(state.anchor) != n_scans or len(state.rel) != n_scans:
-        problems.append(
-            f"{n_scans} stamps but {len(state.anchor)} anchors and "
-            f"{len(state.rel)} relative poses"
-        )
-    if len(state.travel_m) != n_kf:
-        problems.append(f"{n_kf} keyframes but {len(state.travel_m)} travel distances")
-    if n_scans and (state.anchor.max() >= n_kf or state.anchor.min() < -1):
-        problems.append(f"scan anchors outside the {n_kf} keyframes")
-    g = state.graph
-    if g.values.shape != (n_kf, 4):
-        problems.append(f"{n_kf} keyframes but solver values of shape {g.values.shape}")
-    for name, ij in (("edge", g.edge_ij), ("loop", g.loop_ij)):
-        if len(ij) and (ij.min() < 0 or ij.max() >= n_kf):
-            problems.append(f"{name}s between nodes outside the {n_kf} keyframes")
-    if len(g.loop_active) != len(g.loop_ij) or len(g.edge_kind) != len(g.edge_ij):
-        problems.append("loop or edge arrays of different lengths")
-    if any(s.index != k for k, s in enumerate(state.submaps)):
-        problems.append("submaps not numbered 0, 1, … in order")
-    if any(not 0 <= a < len(state.submaps) for a in state.active):
-        problems.append(f"active submaps {state.active} outside the submaps")
-    if any(s.anchor >= n_kf or len(s.keyframes) == 0 for s in state.submaps):
-        problems.append("a submap without keyframes or anchored outside the graph")
-    if problems:
-        raise StateError("inconsistent SLAM state: " + "; ".join(problems))
