@@ -17,6 +17,7 @@ from services.slam.core.pose import Pose2D, between, compose, wrap_angle
 from services.slam.core.render import render
 from services.slam.core.scan import endpoints, subsample, within
 from services.slam.core.search import branch_and_bound, depth_for_window
+from services.slam.core.state import SlamState, check_state
 from services.slam.core.submap import Submap
 
 
@@ -61,7 +62,6 @@ class Slam:
         self._sensor_xy = np.array([cfg.laser.x_m, cfg.laser.y_m])
         self._graph = PoseGraph(cfg.optimizer)
         self._est = np.zeros((0, 3))
-        self._kf_points: list[np.ndarray] = []
         self._travel_m: list[float] = []
         self._submaps: list[Submap] = []
         self._active: list[Submap] = []
@@ -161,6 +161,60 @@ class Slam:
         ]
         return render(grids, (size, size), cfg.map_resolution, origin, self._update)
 
+    def state(self) -> SlamState:
+        """A copy of everything this Slam holds (:meth:`restore` takes it back)."""
+        return SlamState(
+            graph=self._graph.state(),
+            submaps=[s.state() for s in self._submaps],
+            active=[s.index for s in self._active],
+            stamps_ns=np.array(self._stamps, dtype=np.int64),
+            anchor=np.array(self._anchor, dtype=np.int64),
+            rel=np.array(self._rel, dtype=np.float64).reshape(-1, 3),
+            travel_m=np.array(self._travel_m, dtype=np.float64),
+            pose=self._pose.copy(),
+            last_odom=None if self._last_odom is None else self._last_odom.copy(),
+            last_delta=self._last_delta.copy(),
+            closures_pending=self._closures_pending,
+            loop_searches=self._loop_searches,
+            optimizations=self._optimizations,
+        )
+
+    @staticmethod
+    def restore(cfg: SlamConfig, state: SlamState) -> Slam:
+        """A Slam that goes on from ``state`` as the one that made it would.
+
+        Raises ``StateError`` when the parts of ``state`` do not fit together.
+        """
+        check_state(state)
+        slam = Slam(cfg)
+        slam._graph = PoseGraph.restore(cfg.optimizer, state.graph)
+        slam._est = slam._graph.estimate()
+        slam._submaps = [
+            Submap.restore(s, cfg.map_resolution, slam._update) for s in state.submaps
+        ]
+        slam._active = [slam._submaps[i] for i in state.active]
+        slam._stamps = [int(t) for t in state.stamps_ns]
+        slam._anchor = [int(a) for a in state.anchor]
+        slam._rel = [np.array(r, dtype=np.float64) for r in state.rel]
+        slam._travel_m = [float(d) for d in state.travel_m]
+        slam._pose = np.array(state.pose, dtype=np.float64)
+        slam._last_odom = (
+            None
+            if state.last_odom is None
+            else np.array(state.last_odom, dtype=np.float64)
+        )
+        slam._last_delta = np.array(state.last_delta, dtype=np.float64)
+        slam._closures_pending = int(state.closures_pending)
+        slam._loop_searches = int(state.loop_searches)
+        slam._optimizations = int(state.optimizations)
+        return slam
+
+    def forget_odometry(self) -> None:
+        """Predict the next scan at the current pose and take odometry from
+        there on (after a resume in a new odometry frame)."""
+        self._last_odom = None
+        self._last_delta = np.zeros(3)
+
     def stats(self) -> SlamStats:
         return SlamStats(
             scans=len(self._stamps),
@@ -198,8 +252,14 @@ class Slam:
                 submap.grid,
                 pts,
                 local,
-                fe.window_m + fe.window_m_per_m * math.hypot(motion[0], motion[1]),
-                fe.window_rad + fe.window_rad_per_rad * abs(motion[2]),
+                min(
+                    fe.window_max_m,
+                    fe.window_m + fe.window_m_per_m * math.hypot(motion[0], motion[1]),
+                ),
+                min(
+                    fe.window_max_rad,
+                    fe.window_rad + fe.window_rad_per_rad * abs(motion[2]),
+                ),
                 fe.angle_step_rad,
                 fe.translation_cost,
                 fe.rotation_cost,
@@ -231,7 +291,6 @@ class Slam:
     def _add_keyframe(self, pose: np.ndarray, points: np.ndarray) -> None:
         j = self._graph.add_node(pose)
         self._est = np.vstack([self._est, pose[None]])
-        self._kf_points.append(points.astype(np.float32))
         if j > 0:
             step = between(self._est[j - 1], pose)
             self._graph.add_odometry(j - 1, j, step)
@@ -251,7 +310,7 @@ class Slam:
         if not self._active or len(self._active[-1].keyframes) >= half:
             if len(self._active) == 2:
                 self._active.pop(0).finish()
-            new = Submap(
+            new = Submap.empty(
                 len(self._submaps),
                 j,
                 self._half_extent_m,
