@@ -34,6 +34,11 @@ from tests.conftest import loopback
 
 PERIOD_NS = 20_000_000  # the default frequency, 50 Hz
 
+# The node runs in a thread beside the test, whose messages must reach it
+# before the clock it sets makes the node tick: on a loaded 2-core machine
+# (load 5+) a tick now and then goes out first.
+pytestmark = pytest.mark.flaky(reruns=2)
+
 
 def _odom(stamp_ns: int, vx: float) -> Odometry:
     return Odometry(
@@ -93,7 +98,6 @@ def _first(outputs: queue.Queue, step, ticks: int = 100):
     pytest.fail(f"no output within {ticks} ticks")
 
 
-@pytest.mark.flaky(reruns=2)  # its tick cadence needs the CPU when the clock moves
 def test_node_publishes_odom_and_tf_at_frequency_from_wheels_and_phone(running):
     clock, client = running
     odom, tf, status = queue.Queue(), queue.Queue(), queue.Queue()
