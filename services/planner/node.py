@@ -202,7 +202,11 @@ class Planner:
         laser = self.laser_pose(robot)
         observation = wire.scan(scan)
         m = self.robot.laser
-        self.monitor.update(observation, Pose2D(m.x, m.y, m.yaw))
+        # The scan's mid-revolution: where the robot was when it took it.
+        taken_ns = scan.stamp_ns + round(0.5e9 * scan.scan_time)
+        self.monitor.update(
+            observation, Pose2D(m.x, m.y, m.yaw), self.odom_pose(taken_ns)
+        )
         self.local.update_pose(robot)
         self.local.update_scan(observation, laser)
         if self.global_costmap is not None:
@@ -304,7 +308,7 @@ class Planner:
     def command(self, velocity: Velocity, now_ns: int) -> None:
         """Publish ``velocity`` as cmd_vel after the collision monitor."""
         if self.cfg.safety.enabled:
-            verdict = self.monitor.check(velocity)
+            verdict = self.monitor.check(velocity, self.odom_pose())
             if verdict.action is not self.safety_action:
                 log.warning("collision monitor: %s", verdict.action.value)
                 self.safety_action = verdict.action
@@ -409,6 +413,18 @@ class Planner:
             return None
         return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
 
+    def odom_pose(self, stamp_ns: int | None = None) -> Pose2D | None:
+        """The robot in the odometry frame at ``stamp_ns`` (default: the newest
+        odometry), or None: what the collision monitor carries its points by."""
+        if stamp_ns is None:
+            odom = self.odom.value
+            return None if odom is None else _planar(odom.pose.pose.to_2d())
+        try:
+            t = self.tf.lookup(self.cfg.odom_frame, self.cfg.robot_base_frame, stamp_ns)
+        except TransformError:
+            return None
+        return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
+
     def laser_pose(self, robot: Pose2D) -> Pose2D:
         """The laser in the global frame, from the shared robot description."""
         m = self.robot.laser
@@ -416,3 +432,7 @@ class Planner:
         return Pose2D(
             robot.x + c * m.x - s * m.y, robot.y + s * m.x + c * m.y, robot.yaw + m.yaw
         )
+
+
+def _planar(p) -> Pose2D:
+    return Pose2D(p.x, p.y, p.yaw)

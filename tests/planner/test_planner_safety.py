@@ -71,3 +71,26 @@ def test_far_points_and_empty_scans_leave_commands_alone():
     )
     empty = CollisionMonitor(SafetyConfig(), FOOTPRINT)
     assert empty.check(Velocity(0.7, 0, 0)).command == Velocity(0.7, 0, 0)
+
+
+def test_points_move_with_the_robot_since_the_scan():
+    """A point 0.75 m ahead when the scan was taken; the robot has driven
+    0.5 m since, so it is 5 cm off the front: a slow creep that is fine as
+    the scan saw it is stopped once the point is carried along (and, the
+    robot turned to face +y, the point is off its right side)."""
+    monitor = CollisionMonitor(SafetyConfig(), FOOTPRINT)
+    scan = Scan(
+        ranges_m=np.array([0.75]),
+        angles_rad=np.array([0.0]),
+        range_min_m=0.05,
+        range_max_m=8.0,
+    )
+    monitor.update(scan, Pose2D(0.0, 0.0, 0.0), odom_pose=Pose2D(1.0, 2.0, 0.0))
+    creep = Velocity(0.1, 0.0, 0.0)
+    assert monitor.check(creep).action is SafetyAction.CLEAR
+    here = Pose2D(1.5, 2.0, 0.0)  # 0.5 m on: the point is 0.05 m off the front
+    assert monitor.check(creep, here).action is SafetyAction.STOP
+    turned = Pose2D(1.5, 2.0, math.pi / 2)  # and facing +y: the point is to the right
+    strafe_right = Velocity(0.0, -0.1, 0.0)
+    assert monitor.check(strafe_right, turned).action is SafetyAction.STOP
+    assert monitor.check(Velocity(0.0, 0.1, 0.0), turned).action is SafetyAction.CLEAR
