@@ -2,8 +2,10 @@
 
 The contract's localization metrics (BENCHMARKS.md) come from the real
 stack in the simulator (:mod:`services.amcl.simbench`: sim with the firmware,
-base_driver, lidar, imu_bridge, fusion and amcl as processes, the lab
-world's map file). The same figures on the synthetic lab of
+base_driver, lidar, imu_bridge, fusion and amcl as processes, on the lab
+and on the office corridor loop, each on its world's map file): the worst
+world's figures (global trials pooled), and each world's as
+``<world>_<metric>``. The same figures on the synthetic lab of
 :mod:`services.amcl.scenario` (ray-cast scans, noisy odometry, no
 processes; 20 global seeds and the corridor) follow as ``synthetic_*``.
 ``update_ms_median`` times the filter alone, 2000 particles × 60 beams.
@@ -214,12 +216,10 @@ def synthetic(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
     }
 
 
-def in_simulator(
-    progress: Progress, plan: simbench.SimPlan | None = None
+def _world_metrics(
+    fig: simbench.SimFigures, plan: simbench.SimPlan
 ) -> dict[str, Metric]:
-    """The contract's localization figures, from the real stack in the simulator."""
-    plan = plan or simbench.SimPlan()
-    fig = simbench.measure(progress, plan)
+    """One world's contract figures, named as BENCHMARKS.md, plus diagnostics."""
     success = np.isfinite(fig.global_m) & (fig.global_m <= plan.global_budget_m)
     finite = fig.global_m[np.isfinite(fig.global_m)]
     return {
@@ -257,6 +257,65 @@ def in_simulator(
             value=float(fig.hiccups["base_driver"]), unit=""
         ),
     }
+
+
+def in_simulator(
+    progress: Progress, plan: simbench.SimPlan | None = None
+) -> dict[str, Metric]:
+    """The contract's localization figures, from the real stack in the simulator."""
+    plan = plan or simbench.SimPlan()
+    return combined(simbench.measure(progress, plan), plan)
+
+
+def combined(
+    figs: dict[str, simbench.SimFigures], plan: simbench.SimPlan
+) -> dict[str, Metric]:
+    """Every world's figures as ``<world>_<metric>``, and the contract's.
+
+    The unprefixed contract figures are the worst world's (tracking, kidnap)
+    or all worlds' trials pooled (global localization), so that a target met
+    means met in every world.
+    """
+    per = {world: _world_metrics(fig, plan) for world, fig in figs.items()}
+    glob = np.concatenate([f.global_m for f in figs.values()])
+    wrong = np.concatenate([f.global_wrong for f in figs.values()])
+    success = np.isfinite(glob) & (glob <= plan.global_budget_m)
+    finite = glob[np.isfinite(glob)]
+
+    def worst(name: str) -> Metric:
+        values = [m[name] for m in per.values()]
+        pick = max if values[0].better == "lower" else min
+        return pick(values, key=lambda m: m.value)
+
+    metrics = {
+        name: worst(name)
+        for name in (
+            "tracking_error_mean_m",
+            "tracking_error_mean_deg",
+            "tracking_error_max_m",
+            "kidnap_recovery_m",
+        )
+    }
+    metrics |= {
+        "global_success_rate": Metric(
+            value=float(success.mean()), unit="", target=0.9, better="higher"
+        ),
+        "global_trials": Metric(value=float(glob.size), unit=""),
+        "global_confidently_wrong": Metric(
+            value=float(wrong.sum()), unit="", target=0, better="lower"
+        ),
+        "global_converge_m_median": Metric(
+            value=float(np.median(finite)) if finite.size else math.inf,
+            unit="m",
+            better="lower",
+        ),
+        "sim_bench_wall_s": Metric(
+            value=sum(f.wall_s for f in figs.values()), unit="s"
+        ),
+    }
+    for world, m in per.items():
+        metrics |= {f"{world}_{name}": metric for name, metric in m.items()}
+    return metrics
 
 
 def run(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:

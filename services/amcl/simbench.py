@@ -1,10 +1,13 @@
-"""The simulator half of ``mecanav bench amcl``: tracking, global, kidnap on the lab.
+"""The simulator half of ``mecanav bench amcl``: tracking, global, kidnap per world.
 
-One stack (:class:`services.amcl.simrun.SimRun`, lab world, its true map
-file) serves every trial in turn, so the figures cost one start-up:
+Each world of the plan (the lab, round its table; the office corridor loop,
+the self-similar case) gets one stack (:class:`services.amcl.simrun.SimRun`,
+the world's true map file) that serves every trial in turn, so the figures
+cost one start-up per world; the driver follows the world's loop
+(``simrun.LOOPS``):
 
 - tracking: ``initialpose`` 0.15 m / 0.1 m / 0.08 rad off the truth, then
-  a ``tour_s`` tour round the table; errors of every ``amcl/pose`` after
+  a ``tour_s`` tour round the loop; errors of every ``amcl/pose`` after
   the first converged one;
 - global localization: ``global_trials`` times, wherever the tour has got
   to, ``amcl/global_localization`` and drive on until the first converged
@@ -30,7 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from mecanav.benchmark import Progress
-from services.amcl.simrun import LAB_LOOP, Drive, SimRun
+from services.amcl.simrun import LOOPS, Drive, SimRun
+
+Loop = tuple[tuple[float, float], ...]
 
 
 @dataclass(frozen=True)
@@ -44,9 +49,10 @@ class SimPlan:
     stack keeps up as it would on the robot.
     """
 
+    worlds: tuple[str, ...] = ("lab", "office_loop")
     speed: float = 1.0
     tour_s: float = 180.0
-    global_trials: int = 20
+    global_trials: int = 10
     global_budget_m: float = 10.0
     watch_m: float = 1.0
     wrong_m: float = 0.5
@@ -58,7 +64,8 @@ class SimPlan:
 
 @dataclass(frozen=True, eq=False)
 class SimFigures:
-    """Tracking errors after convergence, per-trial travel (inf: failed)."""
+    """One world's tracking errors after convergence, per-trial travel (inf:
+    failed), and what went wrong in the failed trials."""
 
     xy_m: np.ndarray
     yaw_rad: np.ndarray
@@ -67,10 +74,11 @@ class SimFigures:
     kidnap_m: np.ndarray
     wall_s: float
     hiccups: dict[str, int]
+    failures: tuple[str, ...]
 
 
 def tracking(
-    run: SimRun, plan: SimPlan, target: int
+    run: SimRun, loop: Loop, plan: SimPlan, target: int
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """The tour from a rough initial pose; errors from the first convergence on."""
     t = run.track.latest_truth()
@@ -79,7 +87,7 @@ def tracking(
     run.settle(plan.settle_s)
     since = run.now_ns()
     target = run.drive(
-        LAB_LOOP, target, plan.drive.speed_m_s * plan.tour_s, drive=plan.drive
+        loop, target, plan.drive.speed_m_s * plan.tour_s, drive=plan.drive
     )
     run.catch_up(run.now_ns())
     j = run.track.judged(since)
@@ -88,7 +96,19 @@ def tracking(
     return j.xy_m[first:], j.yaw_rad[first:], target
 
 
-def global_trial(run: SimRun, plan: SimPlan, target: int) -> tuple[float, bool, int]:
+@dataclass(frozen=True)
+class Trial:
+    """A global or kidnap trial: travel until a correct convergence (inf: failed),
+    whether a converged pose was ever wrong, the next waypoint, and the
+    evidence (:meth:`SimRun.report`) when it failed."""
+
+    travel_m: float
+    wrong: bool
+    target: int
+    failure: str = ""
+
+
+def global_trial(run: SimRun, loop: Loop, plan: SimPlan, target: int) -> Trial:
     """Travel until a correct convergence (inf if none), whether ever wrong."""
     run.catch_up(run.now_ns())
     start_m = run.track.travel_now()
@@ -100,10 +120,10 @@ def global_trial(run: SimRun, plan: SimPlan, target: int) -> tuple[float, bool, 
         return bool(run.track.judged(since).converged.any())
 
     target = run.drive(
-        LAB_LOOP, target, plan.global_budget_m, until=converged, drive=plan.drive
+        loop, target, plan.global_budget_m, until=converged, drive=plan.drive
     )
     if converged():
-        target = run.drive(LAB_LOOP, target, plan.watch_m, drive=plan.drive)
+        target = run.drive(loop, target, plan.watch_m, drive=plan.drive)
     run.catch_up(run.now_ns())
     j = run.track.judged(since)
     flagged = j.converged
@@ -111,17 +131,17 @@ def global_trial(run: SimRun, plan: SimPlan, target: int) -> tuple[float, bool, 
     ok = np.flatnonzero(flagged & (j.xy_m <= plan.wrong_m))
     travel = float(j.travel_m[ok[0]] - start_m) if ok.size else math.inf
     if wrong or travel > plan.global_budget_m:
-        travel = math.inf
-    return travel, wrong, target
+        return Trial(math.inf, wrong, target, run.report(since))
+    return Trial(travel, wrong, target)
 
 
-def kidnap_trial(run: SimRun, plan: SimPlan, target: int) -> tuple[float, int]:
+def kidnap_trial(run: SimRun, loop: Loop, plan: SimPlan, target: int) -> Trial:
     """Teleport to the loop's far side; travel until converged near the truth."""
     run.catch_up(run.now_ns())
-    n = len(LAB_LOOP)
+    n = len(loop)
     far = (target + n // 2) % n
     after = (far + 1) % n
-    (x, y), (nx, ny) = LAB_LOOP[far], LAB_LOOP[after]
+    (x, y), (nx, ny) = loop[far], loop[after]
     run.teleport(x, y, math.atan2(ny - y, nx - x))
     start_m = run.track.travel_now()
     since = run.now_ns() + 300_000_000
@@ -131,54 +151,68 @@ def kidnap_trial(run: SimRun, plan: SimPlan, target: int) -> tuple[float, int]:
         return bool((j.converged & (j.xy_m <= plan.wrong_m)).any())
 
     target = run.drive(
-        LAB_LOOP, after, plan.kidnap_budget_m, until=recovered, drive=plan.drive
+        loop, after, plan.kidnap_budget_m, until=recovered, drive=plan.drive
     )
     run.catch_up(run.now_ns())
     j = run.track.judged(since)
     ok = np.flatnonzero(j.converged & (j.xy_m <= plan.wrong_m))
-    return (float(j.travel_m[ok[0]] - start_m) if ok.size else math.inf), target
+    if not ok.size:
+        return Trial(math.inf, False, target, run.report(since))
+    return Trial(float(j.travel_m[ok[0]] - start_m), False, target)
 
 
-def measure(progress: Progress, plan: SimPlan = SimPlan()) -> SimFigures:
-    """Run every trial on one stack."""
+def measure_world(world: str, progress: Progress, plan: SimPlan) -> SimFigures:
+    """Every trial on one stack on ``world``, driving round ``LOOPS[world]``."""
     t0 = time.monotonic()
-    run_dir = Path(tempfile.mkdtemp(prefix="mecanav-amcl-bench-"))
-    with SimRun(world="lab", speed=plan.speed, run_dir=run_dir) as run:
+    loop = LOOPS[world]
+    run_dir = Path(tempfile.mkdtemp(prefix=f"mecanav-amcl-bench-{world}-"))
+    with SimRun(world=world, speed=plan.speed, run_dir=run_dir) as run:
         progress(
-            f"amcl sim: stack up on the lab at {plan.speed:g}x (logs in {run_dir}); "
+            f"amcl sim {world}: stack up at {plan.speed:g}x (logs in {run_dir}); "
             "tracking tour"
         )
-        xy, yaw, target = tracking(run, plan, 0)
+        xy, yaw, target = tracking(run, loop, plan, 0)
         progress(
-            f"amcl sim: tracking mean {xy.mean():.3f} m, max {xy.max():.3f} m "
-            f"over {xy.size} poses"
+            f"amcl sim {world}: tracking mean {xy.mean():.3f} m, "
+            f"max {xy.max():.3f} m over {xy.size} poses"
         )
-        glob, wrong = [], []
+        glob, wrong, failures = [], [], []
         for i in range(plan.global_trials):
-            travel, w, target = global_trial(run, plan, target)
-            glob.append(travel)
-            wrong.append(w)
+            trial = global_trial(run, loop, plan, target)
+            target = trial.target
+            glob.append(trial.travel_m)
+            wrong.append(trial.wrong)
             progress(
-                f"amcl sim global {i}: converged after {travel:.1f} m"
-                + (" (confidently wrong)" if w else "")
+                f"amcl sim {world} global {i}: converged after "
+                f"{trial.travel_m:.1f} m"
+                + (" (confidently wrong)" if trial.wrong else "")
             )
+            if trial.failure:
+                failures.append(f"{world} global {i}:\n{trial.failure}")
         kid = []
         for i in range(plan.kidnap_trials):
-            travel, target = kidnap_trial(run, plan, target)
-            kid.append(travel)
-            progress(f"amcl sim kidnap {i}: recovered after {travel:.1f} m")
+            trial = kidnap_trial(run, loop, plan, target)
+            target = trial.target
+            kid.append(trial.travel_m)
+            progress(
+                f"amcl sim {world} kidnap {i}: recovered after {trial.travel_m:.1f} m"
+            )
+            if trial.failure:
+                failures.append(f"{world} kidnap {i}:\n{trial.failure}")
         hits = list(run.track.collisions)
         hiccups = {**run.hiccups(), "collisions": len(hits)}
         if hits:
             progress(
-                "amcl sim: the driver hit something at "
+                f"amcl sim {world}: the driver hit something at "
                 + ", ".join(f"({x:.2f}, {y:.2f})" for x, y in hits[:5])
             )
         progress(
-            "amcl sim: stack hiccups (sim behind its speed, base_driver "
+            f"amcl sim {world}: stack hiccups (sim behind its speed, base_driver "
             "reconnects, runs of scans without odometry, the driver's collisions): "
             + ", ".join(f"{k} {v}" for k, v in hiccups.items())
         )
+    for failure in failures:
+        progress(f"amcl sim: failed trial, {failure}")
     return SimFigures(
         xy_m=xy,
         yaw_rad=yaw,
@@ -187,4 +221,10 @@ def measure(progress: Progress, plan: SimPlan = SimPlan()) -> SimFigures:
         kidnap_m=np.array(kid),
         wall_s=time.monotonic() - t0,
         hiccups=hiccups,
+        failures=tuple(failures),
     )
+
+
+def measure(progress: Progress, plan: SimPlan = SimPlan()) -> dict[str, SimFigures]:
+    """Every world of the plan in turn, one stack at a time."""
+    return {world: measure_world(world, progress, plan) for world in plan.worlds}

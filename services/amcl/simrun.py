@@ -49,6 +49,12 @@ CMD_PERIOD_NS = 50_000_000
 # Round the lab's table, clear of the walking person's path (x = 1.5 and
 # y = 4.6), the chair and the box by ≥ 0.2 m beyond the 0.4 m footprint.
 LAB_LOOP = ((2.2, 1.2), (6.2, 1.2), (6.2, 3.95), (2.2, 3.95))
+# Round the office corridor on its outer side, the cart's lane (0.25 m off
+# the offices' walls, 0.4 m wide) on the inside: the 0.4 m footprint keeps
+# ≥ 0.05 m from the pillars (0.2 m deep), the printer alcove (0.25 m) and
+# the cart; 31.5 m a lap, anticlockwise like the cart.
+OFFICE_LOOP = ((0.5, 0.475), (10.65, 0.475), (10.65, 6.05), (0.5, 6.05))
+LOOPS = {"lab": LAB_LOOP, "office_loop": OFFICE_LOOP}
 
 
 def world_map_path(world: str) -> Path:
@@ -87,6 +93,7 @@ class Track:
         self.travel_m: list[float] = []
         self.poses: list[tuple[int, float, float, float]] = []
         self.converged: dict[int, bool] = {}
+        self.status: dict[int, dict[str, float]] = {}
         self.processed_ns = 0
         self.collisions: list[tuple[float, float]] = []
 
@@ -114,6 +121,7 @@ class Track:
     def add_status(self, msg: Diagnostics) -> None:
         with self.lock:
             self.converged[msg.stamp_ns] = msg.values.get("converged", 0.0) > 0.5
+            self.status[msg.stamp_ns] = dict(msg.values)
 
     def add_tf(self, msg: TransformStamped, tolerance_ns: int) -> None:
         with self.lock:
@@ -126,6 +134,33 @@ class Track:
     def travel_now(self) -> float:
         with self.lock:
             return self.travel_m[-1] if self.travel_m else 0.0
+
+    def summary(self, since_ns: int = 0, last: int = 8) -> str:
+        """The filter's last reports since ``since_ns`` against the truth, as text:
+        what a failed trial's message carries."""
+        j = self.judged(since_ns)
+        until = j.stamp_ns[-1] if j.stamp_ns.size else since_ns
+        with self.lock:
+            poses = [p for p in self.poses if since_ns < p[0] <= until][-last:]
+            status = [self.status.get(p[0], {}) for p in poses]
+            truth = self.truth[-1] if self.truth else None
+        lines = [
+            f"{j.stamp_ns.size} poses since {since_ns * 1e-9:.1f} s, "
+            f"{int(j.converged.sum())} flagged converged"
+        ]
+        if truth is not None:
+            lines.append(
+                f"truth now ({truth[1]:.2f}, {truth[2]:.2f}, {truth[3]:.2f} rad) "
+                f"at {truth[0] * 1e-9:.1f} s"
+            )
+        errors = j.xy_m[len(j.xy_m) - len(poses) :]
+        for (t, x, y, yaw), err, values in zip(poses, errors, status, strict=True):
+            stats = ", ".join(f"{key} {v:.3g}" for key, v in values.items())
+            lines.append(
+                f"  {t * 1e-9:.1f} s: ({x:.2f}, {y:.2f}, {yaw:.2f} rad), "
+                f"{err:.2f} m off; {stats}"
+            )
+        return "\n".join(lines)
 
     def judged(self, since_ns: int = 0) -> Judged:
         """AMCL's poses since ``since_ns`` against the truth at their stamps."""
@@ -241,6 +276,15 @@ class SimRun:
                     f"no {what} within {timeout_s:.0f} s\n{self.stack.logs()}"
                 )
             time.sleep(0.05)
+
+    def report(self, since_ns: int = 0) -> str:
+        """A failure's evidence: the filter's last reports against the truth
+        (:meth:`Track.summary`), the stack's hiccups and its logs' tails."""
+        hiccups = ", ".join(f"{k} {v}" for k, v in self.hiccups().items())
+        return (
+            f"{self.track.summary(since_ns)}\nstack hiccups: {hiccups}\n"
+            f"{self.stack.logs()}"
+        )
 
     def hiccups(self) -> dict[str, int]:
         """How often the stack itself stumbled (an overloaded machine): the sim

@@ -45,6 +45,7 @@ def run(tmp_path_factory):
         target = sim.drive(LAB_LOOP, target, WATCH_M)
         sim.catch_up(sim.now_ns())
         found = sim.track.judged(since)
+        found_report = sim.report(since)
 
         t = sim.track.latest_truth()
         dx, dy, dyaw = OFFSET
@@ -54,35 +55,45 @@ def run(tmp_path_factory):
         sim.drive(LAB_LOOP, target, TRACK_M)
         sim.catch_up(sim.now_ns())
         tracked = sim.track.judged(since)
-        logs = sim.stack.logs()
-    return {"found": found, "start_m": start_m, "tracked": tracked, "logs": logs}
+        tracked_report = sim.report(since)
+    return {
+        "found": found,
+        "start_m": start_m,
+        "found_report": found_report,
+        "tracked": tracked,
+        "tracked_report": tracked_report,
+    }
 
 
 def test_amcl_finds_the_robot_without_an_initial_pose_and_is_never_wrong(run):
     found = run["found"]
+    why = run["found_report"]
     flagged = np.flatnonzero(found.converged)
-    assert flagged.size, f"no convergence within {GLOBAL_BUDGET_M} m\n{run['logs']}"
+    assert flagged.size, f"no convergence within {GLOBAL_BUDGET_M} m\n{why}"
     travel = found.travel_m[flagged[0]] - run["start_m"]
-    assert travel <= GLOBAL_BUDGET_M
+    assert travel <= GLOBAL_BUDGET_M, f"converged after {travel:.1f} m\n{why}"
     # Never confidently wrong: every converged pose is within 0.5 m.
-    assert found.xy_m[flagged].max() < 0.5, found.xy_m[flagged]
+    off = found.xy_m[flagged]
+    assert off.max() < 0.5, f"converged poses off by {off.round(2)}\n{why}"
     # And once converged it tracks: the last metre within 0.10 m.
-    assert found.xy_m[flagged[-1]] < 0.10
+    assert off[-1] < 0.10, f"converged poses off by {off.round(2)}\n{why}"
 
 
 def test_amcl_tracks_the_truth_within_10cm_after_a_rough_initial_pose(run):
     tracked = run["tracked"]
-    assert tracked.travel_m[-1] - tracked.travel_m[0] > TRACK_M - 0.5
+    why = run["tracked_report"]
+    assert tracked.travel_m[-1] - tracked.travel_m[0] > TRACK_M - 0.5, why
     flagged = np.flatnonzero(tracked.converged)
-    assert flagged.size, run["logs"]
+    assert flagged.size, f"never converged after the initial pose\n{why}"
     # Converged within the first metre of the drive ...
-    assert tracked.travel_m[flagged[0]] - tracked.travel_m[0] < 1.0
+    assert tracked.travel_m[flagged[0]] - tracked.travel_m[0] < 1.0, why
     # ... and from then on it tracks: at the end within 0.10 m and 5°, the
     # median within 0.05 m. A single pose may stray further when the loaded
     # machine delays odometry (seen: 0.13 m, back to 0.02 m at the next).
-    after = slice(flagged[0], None)
-    assert tracked.xy_m[-1] < 0.10, tracked.xy_m[after]
-    assert np.degrees(tracked.yaw_rad[-1]) < 5.0
-    assert np.median(tracked.xy_m[after]) < 0.05, tracked.xy_m[after]
-    assert tracked.xy_m[after].max() < 0.25, tracked.xy_m[after]
-    assert tracked.converged[-1]
+    off = tracked.xy_m[flagged[0] :]
+    detail = f"poses off by {off.round(3)}\n{why}"
+    assert off[-1] < 0.10, detail
+    assert np.degrees(tracked.yaw_rad[-1]) < 5.0, detail
+    assert np.median(off) < 0.05, detail
+    assert off.max() < 0.25, detail
+    assert tracked.converged[-1], detail
