@@ -52,17 +52,28 @@ class LaserConfig(_Config):
     measurements, and the untempered product kills the right hypothesis in
     look-alike places (a synthetic corridor: 4 of 10 global runs confidently
     wrong at 1.0, 1 of 10 at 0.3, for a lab tracking error of 1.8 → 2.3 cm).
+
+    ``sigma_hit`` 0.1 m, not the seed's 0.2, with ``tempering`` 0.5 (was
+    0.3): the office corridor loop looks alike turned by 180° but for its
+    pillars (0.3 m offset) and a 0.25 m printer alcove, which 60 beams hit
+    with one to four beams; at 0.2 m the field scored the true pose and its
+    turned twin within 1 nat per scan. Global localization from no pose on
+    that map's ray-cast scans, 20 starts round the loop: 0.2 m / 0.3 found
+    the robot within 10 m in 14, 3 confidently wrong; 0.1 m / 0.3 in 16, 1
+    wrong; 0.1 m / 0.5 with three replays in 19, none wrong (lab: 20 of 20).
+    On the real stack 0.2 m / 0.3 reported a wrong pose in 1 of 5 global
+    trials and lost the robot to the twin once in the tracking tour.
     """
 
     model: Literal["likelihood_field", "beam"] = "likelihood_field"
     combine: Literal["log_sum", "cubes"] = "log_sum"
-    tempering: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.3
+    tempering: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.5
     max_beams: Annotated[int, Meta(ge=2)] = 60
     z_hit: NonNegative = 0.5
     z_short: NonNegative = 0.05
     z_max: NonNegative = 0.05
     z_rand: NonNegative = 0.5
-    sigma_hit: Positive = 0.2
+    sigma_hit: Positive = 0.1
     lambda_short: Positive = 0.1
     likelihood_max_dist: Positive = 2.0
 
@@ -121,7 +132,8 @@ class ConvergenceConfig(_Config):
     and must each end within ``replay_agree_m`` / ``replay_agree_rad`` of the
     estimate (0 turns the check off). Look-alike places fool one search far
     more often than three independent ones: in the synthetic corridor 1 of
-    20 global runs was confidently wrong with one replay, none with two.
+    20 global runs was confidently wrong with one replay, none with two; in
+    the office loop's twin halves three (see ``LaserConfig``).
     """
 
     min_cluster_weight: Fraction = 0.9
@@ -130,7 +142,7 @@ class ConvergenceConfig(_Config):
     hit_dist_m: Positive = 0.1
     min_hit_fraction: Fraction = 0.9
     min_updates: Count = 3
-    replays: Annotated[int, Meta(ge=0)] = 2
+    replays: Annotated[int, Meta(ge=0)] = 3
     replay_updates: Count = 15
     replay_agree_m: Positive = 0.5
     replay_agree_rad: Positive = math.radians(20.0)

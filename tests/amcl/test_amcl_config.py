@@ -33,7 +33,8 @@ def test_defaults_are_the_seeds_table_6_1():
         0.05,
         0.5,
     )
-    assert (c.laser.sigma_hit, c.laser.lambda_short) == (0.2, 0.1)
+    # sigma_hit is ours (the seed's 0.2 is too flat for the office corridor).
+    assert (c.laser.sigma_hit, c.laser.lambda_short) == (0.1, 0.1)
     assert c.laser.likelihood_max_dist == 2.0
     assert not c.use_initial_pose  # global localization at start
 

@@ -108,7 +108,7 @@ def test_scan_from_the_true_pose_is_likelier_than_from_nearby_poses(
 def test_beam_model_single_beam_matches_the_formula(box_grid):
     occ = box_grid(rows=40, cols=60)
     grid = build_grid(occ, RES, Pose2(), occupied_min=65, free_max=19, max_dist_m=2.0)
-    cfg = LaserConfig(model="beam", combine="log_sum")
+    cfg = LaserConfig(model="beam", combine="log_sum", sigma_hit=0.2)
     model = BeamModel(grid, cfg)
     # From x = 1.0 facing +x the wall (column 59) starts at 2.95 m: 1.95 m.
     expected = 1.95
