@@ -37,24 +37,40 @@ def metrics():
     )
 
 
-def test_each_world_keeps_its_own_figures_under_its_prefix(metrics):
-    assert metrics["lab_tracking_error_mean_m"].value == pytest.approx(0.03)
-    assert metrics["office_loop_tracking_error_mean_m"].value == pytest.approx(0.05)
-    assert metrics["lab_global_success_rate"].value == 1.0
-    assert metrics["office_loop_global_success_rate"].value == 0.5
-    assert metrics["office_loop_global_confidently_wrong"].value == 1
-    assert metrics["lab_kidnap_recovery_m"].value == 2.0
+# Each world's own figures, under its prefix.
+PER_WORLD = {
+    "lab_tracking_error_mean_m": 0.03,
+    "office_loop_tracking_error_mean_m": 0.05,
+    "lab_global_success_rate": 1.0,
+    "office_loop_global_success_rate": 0.5,
+    "office_loop_global_confidently_wrong": 1,
+    "lab_kidnap_recovery_m": 2.0,
+}
+# The worst world's tracking and kidnap; global trials pooled (3 of 4
+# converged within the budget over both worlds).
+CONTRACT = {
+    "tracking_error_mean_m": 0.05,
+    "tracking_error_max_m": 0.07,
+    "tracking_error_mean_deg": 0.5,
+    "kidnap_recovery_m": 10.0,
+    "global_success_rate": 0.75,
+    "global_trials": 4,
+    "global_confidently_wrong": 1,
+    "global_converge_m_median": 2.0,
+    "sim_bench_wall_s": 200.0,
+}
 
 
-def test_contract_figures_are_the_worst_world_and_pooled_trials(metrics):
-    assert metrics["tracking_error_mean_m"].value == pytest.approx(0.05)
-    assert metrics["tracking_error_max_m"].value == pytest.approx(0.07)
-    assert metrics["tracking_error_mean_deg"].value == pytest.approx(0.5)
-    assert metrics["kidnap_recovery_m"].value == 10.0
-    # 3 of 4 trials over both worlds converged within the budget.
-    assert metrics["global_success_rate"].value == 0.75
-    assert metrics["global_trials"].value == 4
-    assert metrics["global_confidently_wrong"].value == 1
-    assert metrics["global_converge_m_median"].value == 2.0
-    assert metrics["sim_bench_wall_s"].value == 200.0
+@pytest.mark.parametrize("name", PER_WORLD)
+def test_each_world_keeps_its_own_figures_under_its_prefix(metrics, name):
+    assert metrics[name].value == pytest.approx(PER_WORLD[name])
+
+
+@pytest.mark.parametrize("name", CONTRACT)
+def test_contract_figures_are_the_worst_world_and_pooled_trials(metrics, name):
+    assert metrics[name].value == pytest.approx(CONTRACT[name])
+
+
+def test_contract_figures_keep_the_issues_targets(metrics):
     assert metrics["global_success_rate"].target == 0.9
+    assert metrics["kidnap_recovery_m"].target == 15.0
