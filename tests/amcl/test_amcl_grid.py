@@ -81,3 +81,15 @@ def test_bad_resolution_fails():
             free_max=19,
             max_dist_m=2.0,
         )
+
+
+def test_is_free_tells_free_cells_from_walls_unknown_and_off_the_map():
+    occ = np.full((4, 6), 0, np.int8)
+    occ[:, 0] = 100
+    occ[3, :] = -1
+    grid = build_grid(
+        occ, 0.5, Pose2(x=1.0), occupied_min=65, free_max=19, max_dist_m=2.0
+    )
+    x = np.array([1.75, 1.25, 2.25, 2.25, 0.5, 4.2])
+    y = np.array([0.25, 0.25, 1.25, 1.75, 0.25, 0.25])
+    assert grid.is_free(x, y).tolist() == [True, False, True, False, False, False]

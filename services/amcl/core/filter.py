@@ -291,7 +291,9 @@ class Amcl:
                     particles[idx], prev, entry.odom, self._cfg.odom, self._rng
                 )
             prev = entry.odom
-            loglik = self._sensor.log_likelihood(particles, entry.beams)
+            loglik = self._in_free_space(
+                particles, self._sensor.log_likelihood(particles, entry.beams)
+            )
             weights = _normalised_exp(self._temper(loglik))
         other = best_cluster(particles, weights, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad)
         d_xy = float(
@@ -329,7 +331,9 @@ class Amcl:
         ``(Σ wᵢ·pᵢ)^(1/B)``, for ``log_sum``, so scans with more or fewer
         returns stay comparable.
         """
-        raw = self._sensor.log_likelihood(self._particles, beams)
+        raw = self._in_free_space(
+            self._particles, self._sensor.log_likelihood(self._particles, beams)
+        )
         with np.errstate(divide="ignore"):
             log_prior = np.log(self._weights)
         self._weights = _normalised_exp(log_prior + self._temper(raw))
@@ -344,6 +348,19 @@ class Amcl:
         w_avg = float(np.exp(log_avg))
         self._track_average(w_avg)
         return w_avg
+
+    def _in_free_space(self, particles: np.ndarray, loglik: np.ndarray) -> np.ndarray:
+        """``loglik`` with no chance for particles off the map's free space.
+
+        Motion carries particles into walls and solid blocks; from inside a
+        solid block every beam ends near an obstacle, so the likelihood field
+        alone scores such a pose well (the office loop's block of offices won
+        a global search on the real stack). Unless no particle is free.
+        """
+        free = self._grid.is_free(particles[:, 0], particles[:, 1])
+        if not free.any():
+            return loglik
+        return np.where(free, loglik, -np.inf)
 
     def _temper(self, loglik: np.ndarray) -> np.ndarray:
         if self._cfg.laser.combine == "log_sum":

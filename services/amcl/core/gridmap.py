@@ -79,6 +79,17 @@ class GridMap:
         u, v = self.to_grid(x, y)
         return self.obstacle_dist_m[padded_index(u, v, self.shape)]
 
+    def is_free(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Whether map-frame points lie in free cells (off the map: not free)."""
+        u, v = self.to_grid(x, y)
+        col = np.floor(u).astype(np.intp)
+        row = np.floor(v).astype(np.intp)
+        rows, cols = self.shape
+        inside = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+        out = np.zeros(np.shape(x), dtype=bool)
+        out[inside] = self.free[row[inside], col[inside]]
+        return out
+
     def sample_free(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``n`` poses (N×3) uniform over free space and heading."""
         pick = self.free_cells[rng.integers(0, len(self.free_cells), size=n)]
