@@ -17,8 +17,9 @@ Two footprints: the ``clearance`` one the controller keeps free (the body
 plus the collision monitor's stop zone and the grid's resolution), and the
 ``body`` itself. A robot that finds itself inside the clearance margin (a
 new scan marked a cell, localization moved it) may take any motion that
-never touches the body's outline and, once out of the margin, stays out:
-it backs away from a chair leg instead of freezing beside it.
+leaves the margin within the horizon, never re-enters it, and on the way
+never presses the body's outline further onto a mark: it backs away from
+a chair leg instead of freezing beside it.
 """
 
 from __future__ import annotations
