@@ -80,6 +80,10 @@ class GlobalPlannerConfig(_Section):
     # Seed planner_patience 5 s: give up planning after this long.
     timeout_s: Positive = 5.0
     replan_frequency_hz: Positive = 1.0
+    # A start inside the inscribed band (a mark within the footprint's
+    # inscribed radius) is planned from: inscribed cells within this distance
+    # of it count as passable (lethal ones never do).
+    start_band_m: NonNegative = 0.25
     # A replan replaces the plan being followed only when it is this much
     # cheaper (a fraction of the current plan's remaining cost).
     keep_plan_margin: Annotated[float, Meta(ge=0.0, lt=1.0)] = 0.1

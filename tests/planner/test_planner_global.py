@@ -265,3 +265,20 @@ def test_coarse_graphs_are_complete_and_the_piece_graph_is_sound():
         found = inside.shortest_path(inside.node(3, 3), inside.node(60, 68), "dijkstra")
         assert found is not None
     assert connected >= 5
+
+
+def test_a_start_in_the_inscribed_band_is_planned_from():
+    """A mark beside the robot (within its inscribed radius, not under its
+    centre): the plan leaves from where the robot stands, through the band,
+    never through the mark; under the centre it is still StartOccupied."""
+    cost = np.zeros((40, 40))
+    cost[20, 22] = LETHAL  # 10 cm to the right of the start's cell
+    cost[16:25, 17:28] = np.where(cost[16:25, 17:28] == LETHAL, LETHAL, INSCRIBED)
+    plan = GlobalPlanner(EXACT).plan(grid_costmap(cost), at(20, 20), at(20, 35))
+    assert plan.poses[0, :2] == pytest.approx([at(20, 20).x, at(20, 20).y])
+    assert plan.poses[-1, :2] == pytest.approx([at(20, 35).x, at(20, 35).y])
+    rows = (plan.poses[:, 1] / RES).astype(int)
+    cols = (plan.poses[:, 0] / RES).astype(int)
+    assert (cost[rows, cols] != LETHAL).all()
+    with pytest.raises(StartOccupied, match="cost 254"):
+        GlobalPlanner(EXACT).plan(grid_costmap(cost), at(20, 22), at(20, 35))

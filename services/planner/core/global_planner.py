@@ -16,7 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .coarse import block_path, component_path, corridor_mask
-from .costmap import INSCRIBED, Costmap
+from .costmap import INSCRIBED, MAX_NON_OBSTACLE, Costmap
 from .errors import (
     GoalOccupied,
     InvalidInput,
@@ -84,6 +84,7 @@ class GlobalPlanner:
         """
         t0 = self._clock() if self._clock else 0.0
         geo = costmap.geometry
+        costmap = self._clear_robot_band(costmap, start)
         factor = self.traversal(costmap)
         s_cell = self._cell(costmap, start, factor, StartOccupied, "start")
         g_cell = self._cell(costmap, goal, factor, GoalOccupied, "goal")
@@ -117,6 +118,27 @@ class GlobalPlanner:
         return Plan(
             poses=poses, cost=float(grid_path.cost), length_m=polyline_length(poses)
         )
+
+    def _clear_robot_band(self, costmap: Costmap, start: Pose2D) -> Costmap:
+        """``costmap`` with the inscribed cells round a start that stands in
+        them made passable (navfn's clearRobotCell, widened): the robot is
+        there, so a mark beside it (a person waiting a step away, say) must
+        not leave every plan failing with StartOccupied. Lethal cells stay.
+        """
+        geo = costmap.geometry
+        row, col = (int(v) for v in geo.world_to_cell(start.x, start.y))
+        inside = 0 <= row < geo.rows and 0 <= col < geo.cols
+        if not inside or costmap.cost[row, col] != INSCRIBED:
+            return costmap
+        k = math.ceil(self.cfg.start_band_m / geo.resolution_m)
+        r0, r1 = max(row - k, 0), min(row + k + 1, geo.rows)
+        c0, c1 = max(col - k, 0), min(col + k + 1, geo.cols)
+        rr, cc = np.mgrid[r0:r1, c0:c1]
+        near = (rr - row) ** 2 + (cc - col) ** 2 <= k * k
+        cost = costmap.cost.copy()
+        window = cost[r0:r1, c0:c1]
+        window[near & (window == INSCRIBED)] = MAX_NON_OBSTACLE
+        return Costmap(cost=cost, geometry=geo)
 
     def _check_time(self, t0: float, stage: str) -> None:
         if self._clock is None:
