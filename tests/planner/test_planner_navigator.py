@@ -31,12 +31,8 @@ ROBOT = RobotDescription()
 FOOTPRINT = Footprint(length_m=0.4, width_m=0.4)
 
 
-def room(extra_walls=()) -> Costmap:
-    occ = np.zeros((100, 120), dtype=np.int8)
-    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 100
-    occ[:70, 60] = 100  # a wall to go around
-    for rows, cols in extra_walls:
-        occ[rows, cols] = 100
+def inflated(occ: np.ndarray) -> Costmap:
+    """The global costmap (seed inflation) of an occupancy grid at 5 cm."""
     geo = GridGeometry(0.05, 0.0, 0.0, *occ.shape)
     return GlobalCostmap(
         occ,
@@ -48,6 +44,15 @@ def room(extra_walls=()) -> Costmap:
         inflation_radius_m=0.55,
         cost_scaling_factor=10.0,
     ).costmap()
+
+
+def room(extra_walls=()) -> Costmap:
+    occ = np.zeros((100, 120), dtype=np.int8)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 100
+    occ[:70, 60] = 100  # a wall to go around
+    for rows, cols in extra_walls:
+        occ[rows, cols] = 100
+    return inflated(occ)
 
 
 def navigator() -> Navigator:
@@ -224,17 +229,7 @@ def pillar_room() -> Costmap:
     occ = np.zeros((100, 120), dtype=np.int8)
     occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 100
     occ[48:53, 58:63] = 100  # a pillar round (3.0, 2.5)
-    geo = GridGeometry(0.05, 0.0, 0.0, *occ.shape)
-    return GlobalCostmap(
-        occ,
-        geo,
-        footprint=FOOTPRINT,
-        occupied_threshold=65,
-        obstacle_range_m=2.5,
-        raytrace_range_m=3.0,
-        inflation_radius_m=0.55,
-        cost_scaling_factor=10.0,
-    ).costmap()
+    return inflated(occ)
 
 
 def adopted_plans(sides: str, via_m: dict[str, float]):
