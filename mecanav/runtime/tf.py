@@ -118,6 +118,15 @@ class TransformBuffer:
                 edge.stamps.popleft()
                 edge.transforms.popleft()
 
+    def newest_stamp_ns(self, child: str) -> int | None:
+        """The stamp of the newest transform of ``child`` in its parent (None
+        for an unknown or static frame)."""
+        with self._lock:
+            edge = self._edges.get(child)
+            if edge is None or edge.static:
+                return None
+            return edge.stamps[-1]
+
     def frames(self) -> set[str]:
         with self._lock:
             return set(self._edges) | {e.parent for e in self._edges.values()}

@@ -105,3 +105,13 @@ def test_transform_composition_matches_planar_closed_form():
     c = a @ b
     np.testing.assert_allclose(c.translation, [1.0, 1.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(c.apply(np.array([[1.0, 0.0, 0.0]])), [[1.0, 2.0, 0.0]])
+
+
+def test_newest_stamp_is_the_latest_dynamic_sample_of_a_frame():
+    buffer = TransformBuffer()
+    buffer.add(tf("odom", "base_link", 2 * S))
+    buffer.add(tf("odom", "base_link", 1 * S))
+    buffer.add(tf("base_link", "laser", 0), static=True)
+    assert buffer.newest_stamp_ns("base_link") == 2 * S
+    assert buffer.newest_stamp_ns("laser") is None
+    assert buffer.newest_stamp_ns("map") is None
