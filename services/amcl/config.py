@@ -181,6 +181,8 @@ class AmclConfig(_Config):
     ``scan_wait_s`` (ours; amcl's tf message filter): a scan newer than the
     odometry waits for it until a scan this much newer has come, then it is
     dropped; waiting scans are retried every ``scan_retry_s``.
+    ``deskew`` (ours, on): each beam is moved to the pose at the middle of the
+    revolution with the odometry across it (:mod:`mecanav.deskew`).
 
     The filter starts by global localization unless ``use_initial_pose``:
     the seed had to give amcl its pose by hand; here that is optional.
@@ -193,6 +195,7 @@ class AmclConfig(_Config):
     map_path: str = ""
     publish_map: bool = True
     scan_wait_s: NonNegative = 1.0
+    deskew: bool = True
     scan_retry_s: Positive = 0.05
     base_frame_id: str = "base_link"
     odom_frame_id: str = "odom"

@@ -24,6 +24,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from mecanav.config import MecanavConfig
+from mecanav.deskew import Beams, deskew, scan_motion
 from mecanav.geometry import Transform
 from mecanav.mapfile import MapFileError, load_map, to_message
 from mecanav.robot import Mount
@@ -98,6 +99,7 @@ class Localizer:
 
     def __init__(self, cfg: AmclConfig, laser: Mount) -> None:
         self.cfg = cfg
+        self.laser = laser
         self.mount = Pose2(x=laser.x, y=laser.y, yaw=laser.yaw)
         self.rng = np.random.default_rng(cfg.random_seed)
         self.amcl: Amcl | None = None
@@ -294,7 +296,7 @@ def localize(node: Node, loc: Localizer, waiting: Waiting, tf: TransformBuffer) 
     assert loc.amcl is not None
     for scan, odom in waiting.ready(tf, cfg):
         try:
-            estimate = loc.amcl.update(odom, to_scan(scan))
+            estimate = loc.amcl.update(odom, to_scan(scan, beams(scan, loc, tf)))
         except ScanError as err:
             log.warning("scan refused: %s", err)
             continue
@@ -307,12 +309,21 @@ def odom_at(tf: TransformBuffer, cfg: AmclConfig, stamp_ns: int) -> Pose2:
     return Pose2(x=float(t.translation[0]), y=float(t.translation[1]), yaw=t.yaw)
 
 
-def to_scan(msg: LaserScan) -> Scan:
-    ranges = msg.ranges_m
-    angles = msg.angle_min + msg.angle_increment * np.arange(ranges.size)
+def beams(msg: LaserScan, loc: Localizer, tf: TransformBuffer) -> Beams:
+    """The scan's beams, de-skewed to the middle of its revolution when on."""
+    if loc.cfg.deskew:
+        try:
+            motion = scan_motion(tf, msg, loc.cfg.odom_frame_id, loc.cfg.base_frame_id)
+            return deskew(msg, motion, loc.laser, measured_at(msg))
+        except TransformError as err:
+            log.debug("scan taken as it is, no odometry across it: %s", err)
+    return Beams(ranges_m=msg.ranges_m, angles_rad=msg.angles_rad)
+
+
+def to_scan(msg: LaserScan, beams: Beams) -> Scan:
     return Scan(
-        ranges_m=ranges,
-        angles_rad=angles,
+        ranges_m=beams.ranges_m,
+        angles_rad=beams.angles_rad,
         range_min_m=msg.range_min,
         range_max_m=msg.range_max,
     )

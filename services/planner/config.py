@@ -167,6 +167,9 @@ class PlannerConfig(_Section):
     robot_base_frame: str = "base_link"
     # How stale the robot's pose may be before the planner stops the base.
     transform_tolerance_s: Positive = 0.3
+    # Scans are de-skewed to the middle of their revolution with the odometry
+    # across it (mecanav.deskew) before the costmaps and the monitor see them.
+    deskew: bool = True
     # Display copies of costmaps are downsampled by this factor.
     display_downsample: Count = 4
     status_frequency_hz: Positive = 1.0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mecanav.deskew import Beams
 from schemas import (
     LaserScan,
     NavResult,
@@ -55,10 +56,10 @@ def grid_geometry(grid: OccupancyGrid) -> GridGeometry:
     )
 
 
-def scan(message: LaserScan) -> Scan:
+def scan(message: LaserScan, beams: Beams) -> Scan:
     return Scan(
-        ranges_m=message.ranges_m.astype(np.float64),
-        angles_rad=message.angles_rad,
+        ranges_m=beams.ranges_m.astype(np.float64),
+        angles_rad=beams.angles_rad,
         range_min_m=message.range_min,
         range_max_m=message.range_max,
     )

@@ -8,6 +8,9 @@ Values named like hector's parameters keep the seed's Table 5.1 values
 ``map_pub_period`` 2 s. The front-end, submap, loop-closure and optimiser
 groups have no counterpart in the seed (hector has no back end); their defaults
 are ours, chosen on the Intel and MIT CSAIL logs (``bench.py``).
+``deskew`` (ours, on): a live scan's beams are moved to the pose at its stamp
+with the odometry over the revolution (:mod:`mecanav.deskew`); the logs'
+scans carry no beam timing and are taken as they are.
 """
 
 from __future__ import annotations
@@ -155,6 +158,7 @@ class SlamConfig(_Config):
     map_update_distance_thresh: NonNegative = 0.1
     map_update_angle_thresh: NonNegative = 0.025
     laser: LaserMount = LaserMount()
+    deskew: bool = True
     front_end: FrontEndConfig = FrontEndConfig()
     submaps: SubmapConfig = SubmapConfig()
     loop_closure: LoopClosureConfig = LoopClosureConfig()

@@ -1,7 +1,8 @@
 """SLAM: map from each scan and the odometry, publish the map and map→odom.
 
 Inputs: ``scan`` and the odometry as the transform odom→base_link at each
-scan's stamp (fusion publishes it). Outputs: ``slam/pose``, tf map→odom, the
+scan's stamp (fusion publishes it), also across the revolution to de-skew the
+scan (``deskew``). Outputs: ``slam/pose``, tf map→odom, the
 latched ``map`` (cropped to what has been seen, every ``map_pub_period``
 seconds). Queryables: ``slam/save_map`` (ROS map_server files),
 ``slam/reset`` (a new, empty map from the next scan), ``slam/serialize`` (the
@@ -18,8 +19,10 @@ from pathlib import Path
 import msgspec
 
 from mecanav.config import ConfigError, MecanavConfig
+from mecanav.deskew import deskew, scan_motion
 from mecanav.geometry import Transform
 from mecanav.mapfile import GridMap, MapFileError, MapOrigin, save_map, to_message
+from mecanav.robot import Mount
 from mecanav.runtime import Call, Node, Sample, Tick, TransformError
 from schemas import (
     LaserScan,
@@ -72,7 +75,7 @@ def run(config: MecanavConfig, node: Node) -> None:
     cfg = slam_config(config)
     keys = node.keys
     transforms = node.transforms()
-    mapping = Mapping(Slam(cfg), cfg)
+    mapping = Mapping(Slam(cfg), cfg, config.robot.laser)
     for event in node.inputs(
         keys.scan,
         keys.save_map,
@@ -105,9 +108,10 @@ def run(config: MecanavConfig, node: Node) -> None:
 class Mapping:
     """The SLAM core and what the node keeps beside it."""
 
-    def __init__(self, slam: Slam, cfg: SlamConfig) -> None:
+    def __init__(self, slam: Slam, cfg: SlamConfig, laser: Mount) -> None:
         self.slam = slam
         self.cfg = cfg
+        self.laser = laser
         self.newest_scan_ns = 0
         self.skipped = 0
         self.without_odometry = 0
@@ -175,11 +179,16 @@ class Mapping:
                 )
             return
         self.newest_scan_ns = scan.stamp_ns
+        ranges, angles = scan.ranges_m, scan.angles_rad
         try:
             odom_t = transforms.lookup(ODOM, BASE_LINK, scan.stamp_ns)
             odom = Pose2D(
                 float(odom_t.translation[0]), float(odom_t.translation[1]), odom_t.yaw
             )
+            if self.cfg.deskew:
+                motion = scan_motion(transforms, scan, ODOM, BASE_LINK)
+                beams = deskew(scan, motion, self.laser, scan.stamp_ns)
+                ranges, angles = beams.ranges_m, beams.angles_rad
         except TransformError as err:
             odom_t, odom = None, None
             self.without_odometry += 1
@@ -188,9 +197,7 @@ class Mapping:
                     "scan without odometry (%d so far): %s", self.without_odometry, err
                 )
         try:
-            pose = self.slam.add_scan(
-                scan.stamp_ns, scan.ranges_m, scan.angles_rad, odom
-            )
+            pose = self.slam.add_scan(scan.stamp_ns, ranges, angles, odom)
         except SlamError as err:
             log.warning("scan at %d ns dropped: %s", scan.stamp_ns, err)
             return
