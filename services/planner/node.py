@@ -9,6 +9,7 @@ import uuid
 
 import numpy as np
 
+from mecanav.deskew import Beams, deskew, scan_motion
 from mecanav.runtime import (
     Call,
     ExtrapolationError,
@@ -76,8 +77,10 @@ def run(config, node: Node) -> None:
                 event.reply(planner.on_navigate(request, node.clock.now_ns()))
             case Call(request=CancelRequest() as request):
                 event.reply(planner.on_cancel(request, node.clock.now_ns()))
-            case Tick(now_ns=now_ns):
-                planner.on_tick(now_ns)
+            case Tick():
+                # The clock's time, not the tick's: a loop that fell behind
+                # must not steer by where the robot was when the tick was due.
+                planner.on_tick(node.clock.now_ns())
     planner.background.close()
 
 
@@ -136,6 +139,12 @@ class Planner:
         # Only the newest odometry matters (its twist): a holder, not the
         # inbox, where 50 Hz odometry would crowd out scans and calls.
         self.odom = node.latest(self.keys.odom)
+        # The monitor checks each command against the newest scan, read from a
+        # holder at that moment: through the inbox a loop running behind
+        # (a new goal's first plan, a busy core) checked its burst of catch-up
+        # commands against scans from before someone walked up (soak contacts).
+        self.newest_scan = node.latest(self.keys.scan)
+        self.monitored_ns = -1
         self.goal_id = ""
         self.was_active = False
         self.last_status = None
@@ -196,17 +205,13 @@ class Planner:
         return Velocity(twist.linear.x, twist.linear.y, twist.angular.z)
 
     def on_scan(self, scan: LaserScan) -> None:
-        robot = self.pose(scan.stamp_ns)
+        # The scan's mid-revolution: where the robot was when it took it.
+        taken_ns = scan.stamp_ns + round(0.5e9 * scan.scan_time)
+        robot = self.pose(taken_ns)
         if robot is None:
             return
         laser = self.laser_pose(robot)
-        observation = wire.scan(scan)
-        m = self.robot.laser
-        # The scan's mid-revolution: where the robot was when it took it.
-        taken_ns = scan.stamp_ns + round(0.5e9 * scan.scan_time)
-        self.monitor.update(
-            observation, Pose2D(m.x, m.y, m.yaw), self.odom_pose(taken_ns)
-        )
+        observation = wire.scan(scan, self.beams(scan, taken_ns))
         self.local.update_pose(robot)
         self.local.update_scan(observation, laser)
         if self.global_costmap is not None:
@@ -305,9 +310,24 @@ class Planner:
         elif step.status != self.last_status:
             self.publish_status(now_ns)
 
+    def update_monitor(self) -> None:
+        """Give the collision monitor the newest scan, if it has not had it."""
+        scan = self.newest_scan.value
+        if scan is None or scan.stamp_ns == self.monitored_ns:
+            return
+        self.monitored_ns = scan.stamp_ns
+        taken_ns = scan.stamp_ns + round(0.5e9 * scan.scan_time)
+        m = self.robot.laser
+        self.monitor.update(
+            wire.scan(scan, self.beams(scan, taken_ns)),
+            Pose2D(m.x, m.y, m.yaw),
+            self.odom_pose(taken_ns),
+        )
+
     def command(self, velocity: Velocity, now_ns: int) -> None:
         """Publish ``velocity`` as cmd_vel after the collision monitor."""
         if self.cfg.safety.enabled:
+            self.update_monitor()
             verdict = self.monitor.check(velocity, self.odom_pose())
             if verdict.action is not self.safety_action:
                 log.warning("collision monitor: %s", verdict.action.value)
@@ -424,6 +444,18 @@ class Planner:
         except TransformError:
             return None
         return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
+
+    def beams(self, scan: LaserScan, taken_ns: int) -> Beams:
+        """The scan's beams, de-skewed to ``taken_ns`` when on and odometry allows."""
+        if self.cfg.deskew:
+            try:
+                motion = scan_motion(
+                    self.tf, scan, self.cfg.odom_frame, self.cfg.robot_base_frame
+                )
+                return deskew(scan, motion, self.robot.laser, taken_ns)
+            except TransformError as err:
+                log.debug("scan taken as it is, no odometry across it: %s", err)
+        return Beams(ranges_m=scan.ranges_m, angles_rad=scan.angles_rad)
 
     def laser_pose(self, robot: Pose2D) -> Pose2D:
         """The laser in the global frame, from the shared robot description."""

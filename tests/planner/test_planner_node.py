@@ -15,6 +15,7 @@ from mecanav.geometry import Transform
 from mecanav.runtime import Node, Sample, ServiceError, WallClock
 from schemas import (
     CancelRequest,
+    LaserScan,
     NavigateToPoseRequest,
     NavResult,
     NavStatus,
@@ -272,4 +273,47 @@ def test_the_clearing_recovery_forgets_scan_marks_in_both_costmaps(port):
         assert planner.global_costmap.costmap().cost_at(*mark)[0] < LETHAL
         assert planner.local.costmap().cost_at(*mark)[0] < LETHAL
         assert planner.global_costmap.costmap().cost_at(*wall)[0] == LETHAL
+        planner.background.close()
+
+
+def test_the_monitor_checks_a_command_against_the_newest_scan_not_the_inboxs(port):
+    """A loop running behind has scans waiting in its inbox; the collision
+    monitor must still see the newest one (soak contacts: a burst of catch-up
+    commands was checked against scans from before a person walked up)."""
+    from services.planner.core import Velocity as CoreVelocity
+    from services.planner.node import Planner
+
+    with (
+        Node("planner", loopback(listen_port=port)) as node,
+        Node("client", loopback(connect_port=port)) as client,
+    ):
+        planner = Planner(MecanavConfig(), node)
+        commands = client.inputs(client.keys.cmd_vel)
+        client.wait(0.5)
+        ahead = CoreVelocity(0.3, 0.0, 0.0)
+        planner.command(ahead, 0)
+        free = until(commands, lambda m: isinstance(m, TwistStamped))
+        assert free.twist.linear.x == pytest.approx(0.3)
+        # A point 0.3 m ahead of base_link: the laser sits 0.1 m behind the
+        # centre turned by -90°, so it sees it 0.4 m away at +90°.
+        angles = np.linspace(-np.pi, np.pi, 360, endpoint=False)
+        ranges = np.where(np.abs(angles - np.pi / 2) < 0.02, 0.4, np.inf)
+        client.publish(
+            client.keys.scan,
+            LaserScan(
+                stamp_ns=1,
+                angle_min=-np.pi,
+                angle_increment=2 * np.pi / 360,
+                range_min=0.1,
+                range_max=8.0,
+                ranges=ranges.astype(np.float32).tobytes(),
+            ),
+        )
+        deadline = time.monotonic() + 5
+        while planner.newest_scan.value is None:
+            assert time.monotonic() < deadline, "the scan never reached the holder"
+            time.sleep(0.01)
+        planner.command(ahead, 0)
+        stopped = until(commands, lambda m: isinstance(m, TwistStamped))
+        assert stopped.twist.linear.x == 0.0
         planner.background.close()
