@@ -17,10 +17,15 @@ have passed. It reports:
   ``AT_REST_M_S``), which no planner without a model of moving obstacles
   can avoid;
 - ``rss_growth_percent_max``: the largest growth of any service's resident
-  memory (``VmRSS`` of ``/proc/<pid>/status``) from the end of the first
-  mission (every service has then localized, planned and driven once, so
-  its buffers exist) to the end; the growth from when the stack came up,
-  warm-up included, is in the progress lines;
+  memory (``VmRSS`` of ``/proc/<pid>/status``, read every ``RSS_SAMPLE_S``
+  of wall time) from the first tenth of the run after the first mission
+  (every service has then localized, planned and driven once, so its buffers
+  exist) to the last tenth, each the median of its readings: a single
+  reading lands on whatever a planning cycle holds at that instant (the
+  planner's heap swings by 30 MB within a minute), a window's median shows
+  whether the level moves; ``rss_peak_mib_max`` is the highest single
+  reading, and the progress lines give every service's start, warm, end and
+  peak;
 - ``dropped_messages``: every counter named ``dropped`` or ``lost`` in the
   services' last ``status/*`` (fusion's per-sensor drops, the lidar's
   dropped revolutions …), the serial frames base_driver dropped (CRC, bad,
@@ -38,6 +43,7 @@ from __future__ import annotations
 
 import math
 import random
+import statistics
 import tempfile
 import threading
 import time
@@ -75,6 +81,8 @@ COLLISION_GAP_NS = 1_000_000_000
 AT_REST_M_S = 0.02
 READY_TIMEOUT_S = 120.0
 PROGRESS_EVERY_S = 60.0
+RSS_SAMPLE_S = 5.0
+RSS_WINDOW_FRACTION = 0.1
 
 
 def goal_cells(loaded: LoadedWorld) -> np.ndarray:
@@ -121,6 +129,44 @@ def service_rss_kb() -> dict[str, int]:
                 if line.startswith("VmRSS:"):
                     rss[service] = int(line.split()[1])
     return rss
+
+
+class RssSampler:
+    """Every service's resident memory, read every ``RSS_SAMPLE_S`` of wall time."""
+
+    def __init__(self) -> None:
+        self.samples: list[dict[str, int]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="rss", daemon=True)
+
+    def __enter__(self) -> RssSampler:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def _run(self) -> None:
+        while not self._stop.wait(RSS_SAMPLE_S):
+            self.samples.append(service_rss_kb())
+
+    def mark(self) -> int:
+        """The index the next reading will have (where a window starts)."""
+        return len(self.samples)
+
+    def window_kb(self, first: int, last: int) -> dict[str, float]:
+        """Each service's median reading among ``samples[first:last]``."""
+        window = self.samples[first:last]
+        services = {s for sample in window for s in sample}
+        return {s: statistics.median(x[s] for x in window if s in x) for s in services}
+
+    def peak_kb(self) -> dict[str, int]:
+        peaks: dict[str, int] = {}
+        for sample in self.samples:
+            for service, kb in sample.items():
+                peaks[service] = max(peaks.get(service, 0), kb)
+        return peaks
 
 
 @dataclass
@@ -261,14 +307,17 @@ def run(progress: Progress, sim_hours: float = 1.0) -> dict[str, Metric]:
     progress(
         f"soak: starting {', '.join(PARTS)} at ×{SPEED:g} in {WORLD}, logs in {run_dir}"
     )
-    with Stack(
-        parts,
-        log_dir=run_dir,
-        config=config,
-        sim_time=True,
-        own_router=True,
-        start_timeout_s=READY_TIMEOUT_S,
-    ) as stack:
+    with (
+        Stack(
+            parts,
+            log_dir=run_dir,
+            config=config,
+            sim_time=True,
+            own_router=True,
+            start_timeout_s=READY_TIMEOUT_S,
+        ) as stack,
+        RssSampler() as rss,
+    ):
         node = stack.node
         watch = Watch()
         watch.attach(node)
@@ -278,7 +327,7 @@ def run(progress: Progress, sim_hours: float = 1.0) -> dict[str, Metric]:
         wall_start, sim_start = time.monotonic(), node.clock.now_ns()
         sim_end = sim_start + round(sim_hours * 3600e9)
         outcomes: dict[str, int] = {}
-        rss_warm: dict[str, int] = {}
+        warm_at: int | None = None
         last_progress = wall_start
         while node.clock.now_ns() < sim_end:
             here = watch.pose or (loaded.start.x, loaded.start.y)
@@ -292,7 +341,7 @@ def run(progress: Progress, sim_hours: float = 1.0) -> dict[str, Metric]:
                 rng.uniform(-math.pi, math.pi),
             )
             outcomes[state] = outcomes.get(state, 0) + 1
-            rss_warm = rss_warm or service_rss_kb()
+            warm_at = rss.mark() if warm_at is None else warm_at
             if time.monotonic() - last_progress >= PROGRESS_EVERY_S:
                 last_progress = time.monotonic()
                 sim_s = (node.clock.now_ns() - sim_start) * 1e-9
@@ -305,17 +354,22 @@ def run(progress: Progress, sim_hours: float = 1.0) -> dict[str, Metric]:
                 )
         sim_s = (node.clock.now_ns() - sim_start) * 1e-9
         wall_s = time.monotonic() - wall_start
-        rss_end = service_rss_kb()
+        rss.samples.append(service_rss_kb())
         drops = watch.drops()
         dropped = sum(drops.values()) + sum(node.malformed.values())
+    end = len(rss.samples)
+    warm_at = min(warm_at or 0, end - 1)
+    span = max(1, round(RSS_WINDOW_FRACTION * (end - warm_at)))
+    rss_warm = rss.window_kb(warm_at, warm_at + span)
+    rss_end = rss.window_kb(end - span, end)
+    peak = rss.peak_kb()
     growth = _growth(rss_warm, rss_end)
-    from_start = _growth(rss_start, rss_end)
     for service in sorted(growth):
         progress(
-            f"soak: {service} RSS {rss_start[service] / 1024:.1f} (up) → "
+            f"soak: {service} RSS {rss_start.get(service, 0) / 1024:.1f} (up) → "
             f"{rss_warm[service] / 1024:.1f} (warm) → "
-            f"{rss_end[service] / 1024:.1f} MiB: {growth[service]:+.1f} % warm, "
-            f"{from_start[service]:+.1f} % from up"
+            f"{rss_end[service] / 1024:.1f} MiB (end, medians of {span} readings): "
+            f"{growth[service]:+.1f} %; peak {peak[service] / 1024:.1f} MiB"
         )
     progress(f"soak: dropped {drops or 'nothing'}, malformed {node.malformed}")
     progress(f"soak: outcomes {outcomes}, ×{sim_s / wall_s:.2f} real time")
@@ -337,6 +391,9 @@ def run(progress: Progress, sim_hours: float = 1.0) -> dict[str, Metric]:
             unit="%",
             target=10.0,
             better="lower",
+        ),
+        "rss_peak_mib_max": Metric(
+            value=max(peak.values(), default=0) / 1024, unit="MiB", better="lower"
         ),
         "dropped_messages": Metric(value=dropped, unit="count", better="lower"),
         "real_time_factor": Metric(value=sim_s / wall_s, unit="x", better="higher"),
