@@ -10,6 +10,7 @@ import argparse
 import importlib
 import logging
 import sys
+import threading
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -24,7 +25,7 @@ from mecanav.config import (
     load_config,
 )
 from mecanav.runtime import Node, setup_logging, stop_on_signals
-from mecanav.runtime.memory import limit_malloc_arenas
+from mecanav.runtime.memory import limit_malloc_arenas, trim_malloc_every
 from mecanav.tools.flags import add_common_flags, config_from_flags
 from schemas import KeyNameError
 
@@ -60,9 +61,16 @@ def run_service(name: str, config: MecanavConfig) -> int:
             name,
         )
         return 2
-    with Node(name, config.zenoh, robot=config.name, sim_time=config.sim_time) as node:
-        stop_on_signals(node.stop)
-        module.run(config, node)
+    stop_trimming = threading.Event()
+    trim_malloc_every(config.malloc_trim_s, stop_trimming)
+    try:
+        with Node(
+            name, config.zenoh, robot=config.name, sim_time=config.sim_time
+        ) as node:
+            stop_on_signals(node.stop)
+            module.run(config, node)
+    finally:
+        stop_trimming.set()
     return 0
 
 

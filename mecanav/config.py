@@ -56,6 +56,9 @@ class CommonConfig(
     # Measured in a 0.1 sim-h soak: the planner's RSS grew 19 % with glibc's
     # default, 1.9 % with 2 (mecanav.runtime.memory).
     malloc_arenas: Annotated[int, msgspec.Meta(ge=0)] = 2
+    # Freed heap pages handed back every so many seconds (0: never): the
+    # planner held up to 50 MB freed beside 17 MB in use without it.
+    malloc_trim_s: Annotated[float, msgspec.Meta(ge=0)] = 10.0
     zenoh: ZenohSettings = ZenohSettings()
     robot: RobotDescription = RobotDescription()
 

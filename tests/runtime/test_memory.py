@@ -54,3 +54,46 @@ def test_threads_share_at_most_the_arenas_allowed():
     assert limited == "False"  # 0 leaves the default
     limited, count = heaps(2)
     assert limited == "True" and count <= 2
+
+
+# 64 MB in 4 KiB blocks, one more block on top, all but that one freed; the
+# resident size is read before and after the trimming thread has run.
+TRIM_PROGRAM = """
+import sys, threading, time
+from mecanav.runtime.memory import trim_malloc_every
+def rss_mb():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+blocks = [bytearray(4096) for _ in range(16_000)]
+pin = bytearray(4096)
+del blocks
+held = rss_mb()
+stop = threading.Event()
+started = trim_malloc_every(float(sys.argv[1]), stop)
+time.sleep(0.5)
+stop.set()
+print(started, held - rss_mb())
+"""
+
+
+def released_mb(period_s: float) -> tuple[str, float]:
+    done = subprocess.run(
+        [sys.executable, "-c", TRIM_PROGRAM, str(period_s)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 0, done.stderr
+    started, released = done.stdout.split()
+    return started, float(released)
+
+
+def test_trimming_hands_back_freed_pages_below_the_heaps_top():
+    started, released = released_mb(0)
+    assert started == "False" and released < 5  # held without it
+    started, released = released_mb(0.05)
+    if started == "False":
+        pytest.skip("this C library has no malloc_trim")
+    assert released > 40
