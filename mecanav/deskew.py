@@ -9,8 +9,9 @@ it from the pose at a chosen reference time, using the odometry over the
 revolution (:func:`scan_motion`), which is smooth over 140 ms where it
 drifts over minutes.
 
-Beam ``i`` of a scan was measured at ``stamp_ns + i · time_increment``.
-Returns without an endpoint (non-finite ranges) keep their angle.
+Beam ``k`` of a scan was measured ``(k · time_increment) mod scan_time``
+after ``stamp_ns`` (:class:`schemas.LaserScan`; a clockwise head's increment
+is negative). Returns without an endpoint (non-finite ranges) keep their angle.
 """
 
 from __future__ import annotations
@@ -60,10 +61,10 @@ class Beams:
 
 def beam_stamps_ns(scan: LaserScan) -> np.ndarray:
     """(N,) int64 time each beam was measured."""
-    n = scan.ranges_m.size
-    return scan.stamp_ns + np.round(np.arange(n) * scan.time_increment * 1e9).astype(
-        np.int64
-    )
+    offsets_s = np.arange(scan.ranges_m.size) * scan.time_increment
+    if scan.scan_time > 0:
+        offsets_s = np.mod(offsets_s, scan.scan_time)
+    return scan.stamp_ns + np.round(offsets_s * 1e9).astype(np.int64)
 
 
 def scan_motion(
@@ -77,7 +78,7 @@ def scan_motion(
     :class:`~mecanav.runtime.tf.TransformError` when there is no odometry at
     the scan's start.
     """
-    end_ns = int(beam_stamps_ns(scan)[-1]) if scan.ranges_m.size else scan.stamp_ns
+    end_ns = int(beam_stamps_ns(scan).max(initial=scan.stamp_ns))
     times = np.unique(
         np.linspace(scan.stamp_ns, end_ns, KNOTS).round().astype(np.int64)
     )

@@ -17,7 +17,11 @@ class LaserScan(Stamped, frozen=True, kw_only=True):
     ``ranges`` and ``intensities`` are float32 arrays as bytes (``inf`` = no
     return); read them as numpy views with ``ranges_m`` and
     ``intensities_array``. Angles in radians in the laser frame, counter-
-    clockwise; ``stamp_ns`` is the time of the first sample.
+    clockwise; ``stamp_ns`` is the time of the first sample. Beam k was
+    measured ``(k · time_increment) mod scan_time`` after it: a head turning
+    clockwise (angles falling in time) has a negative ``time_increment``,
+    beam 0 first and beam 1 last (ROS's rule, k · time_increment, where
+    ``scan_time`` is 0).
     """
 
     angle_min: float = 0.0

@@ -55,10 +55,13 @@ def cast(origin: np.ndarray, heading: np.ndarray) -> np.ndarray:
     return np.minimum(np.abs(tx), np.abs(ty))
 
 
-def moving_scan() -> LaserScan:
-    increment = REVOLUTION_S / BEAMS
+def moving_scan(clockwise: bool = False) -> LaserScan:
+    """A head turning counter-clockwise measures beam k at k · increment; one
+    turning clockwise (the Delta-2A) measures beam 0 first and then the
+    beams from the last down (LaserScan's rule, a negative increment)."""
+    increment = (-1 if clockwise else 1) * REVOLUTION_S / BEAMS
     angles = -math.pi + np.arange(BEAMS) * 2 * math.pi / BEAMS
-    t_s = np.arange(BEAMS) * increment
+    t_s = np.mod(np.arange(BEAMS) * increment, REVOLUTION_S)
     pose = laser_pose(base_pose(t_s))
     ranges = cast(pose[:, :2], pose[:, 2] + angles).astype(np.float32)
     ranges[::45] = np.inf  # a few beams without a return
@@ -98,9 +101,12 @@ def wall_distance(ranges: np.ndarray, angles: np.ndarray, ref_s: float) -> np.nd
     return np.minimum(np.abs(np.abs(x) - HALF_X_M), np.abs(np.abs(y) - HALF_Y_M))
 
 
+@pytest.mark.parametrize("clockwise", [False, True])
 @pytest.mark.parametrize("ref_fraction", [0.0, 0.5, 1.0])
-def test_deskewed_endpoints_lie_on_the_walls_from_the_reference_pose(ref_fraction):
-    scan = moving_scan()
+def test_deskewed_endpoints_lie_on_the_walls_from_the_reference_pose(
+    ref_fraction, clockwise
+):
+    scan = moving_scan(clockwise)
     ref_s = ref_fraction * REVOLUTION_S
     motion = scan_motion(odometry(0.3), scan, "odom", "base_link")
     beams = deskew(scan, motion, LASER, START_NS + round(ref_s * S))
@@ -158,7 +164,14 @@ def test_a_still_robot_leaves_the_scan_as_it_was():
 
 def test_beam_stamps_follow_the_time_increment():
     stamps = beam_stamps_ns(moving_scan())
+    span_ns = (BEAMS - 1) / BEAMS * REVOLUTION_S * S
     assert stamps[0] == START_NS
-    assert stamps[-1] - stamps[0] == pytest.approx(
-        (BEAMS - 1) / BEAMS * 0.14 * S, abs=1
-    )
+    assert stamps[-1] - stamps[0] == pytest.approx(span_ns, abs=1)
+
+
+def test_a_clockwise_heads_beam_1_is_its_last():
+    stamps = beam_stamps_ns(moving_scan(clockwise=True))
+    span_ns = (BEAMS - 1) / BEAMS * REVOLUTION_S * S
+    assert stamps[0] == START_NS
+    assert stamps[1] - START_NS == pytest.approx(span_ns, abs=1)
+    assert np.all(np.diff(stamps[1:]) < 0)

@@ -60,7 +60,8 @@ def test_constant_range_turn_fills_every_bin_with_timing_from_speed() -> None:
     assert scan.angle_increment_rad == pytest.approx(math.radians(1.0))
     assert scan.angle_max_rad == pytest.approx(math.radians(359.0))
     assert scan.scan_time_s == pytest.approx(1 / SPEED)
-    assert scan.time_increment_s == pytest.approx(1 / SPEED / 360)
+    # The Delta-2A turns clockwise: beam 1 (1°) is the revolution's last.
+    assert scan.time_increment_s == pytest.approx(-1 / SPEED / 360)
     assert scan.stamp_ns == 0
     assert (scan.range_min_m, scan.range_max_m) == (0.13, 8.0)
 

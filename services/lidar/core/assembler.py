@@ -53,8 +53,10 @@ class Scan:
 
     Beam k is at ``angle_min_rad + k · angle_increment_rad``; its range is the
     nearest valid return that fell within half a bin of it, ``inf`` if none.
-    ``time_increment_s`` is the time between neighbouring beams (a magnitude:
-    for a clockwise device beam k + 1 was measured before beam k).
+    ``time_increment_s`` is the time from beam k to beam k + 1, negative for a
+    clockwise device (beam k + 1 was measured before beam k): beam k was
+    measured ``(k · time_increment_s) mod scan_time_s`` after ``stamp_ns``,
+    beam 0 first.
     """
 
     stamp_ns: int
@@ -243,11 +245,12 @@ class Assembler:
         out_ranges[ordered[first]] = ranges[order[first]]
         out_intensities[ordered[first]] = intensities[order[first]]
         finite_time = math.isfinite(scan_time_s)
+        turn = -1.0 if params.clockwise else 1.0
         return Scan(
             stamp_ns=rev.stamp_ns,
             angle_min_rad=0.0,
             angle_increment_rad=self._increment,
-            time_increment_s=scan_time_s / bins if finite_time else 0.0,
+            time_increment_s=turn * scan_time_s / bins if finite_time else 0.0,
             scan_time_s=scan_time_s if finite_time else 0.0,
             range_min_m=self._floor_m,
             range_max_m=params.range_max_m,
