@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mecanav.robot import Mount
-from mecanav.runtime.tf import TransformBuffer
+from mecanav.runtime.tf import TransformBuffer, TransformError
 from schemas import LaserScan
 
 # Odometry poses sampled across a revolution; linear in between (the motion
@@ -124,3 +124,25 @@ def deskew(
     turn = np.arctan2(ly, lx) - angles[hit]
     out_angles[hit] = angles[hit] + (turn + np.pi) % (2 * np.pi) - np.pi
     return Beams(ranges_m=out_ranges, angles_rad=out_angles)
+
+
+def scan_beams(scan: LaserScan) -> Beams:
+    """``scan``'s beams as measured."""
+    return Beams(ranges_m=scan.ranges_m, angles_rad=scan.angles_rad)
+
+
+def deskewed(
+    scan: LaserScan,
+    tf: TransformBuffer,
+    laser: Mount,
+    reference_ns: int,
+    odom_frame: str,
+    base_frame: str,
+) -> Beams:
+    """``scan`` de-skewed to ``reference_ns`` with ``tf``'s odometry, or as
+    measured when there is none across it (nothing to correct with)."""
+    try:
+        motion = scan_motion(tf, scan, odom_frame, base_frame)
+    except TransformError:
+        return scan_beams(scan)
+    return deskew(scan, motion, laser, reference_ns)

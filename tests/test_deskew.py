@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from mecanav.deskew import beam_stamps_ns, deskew, scan_motion
+from mecanav.deskew import beam_stamps_ns, deskew, deskewed, scan_motion
 from mecanav.robot import Mount
 from mecanav.runtime import TransformBuffer
 from schemas import LaserScan, Quaternion, TransformStamped, Vector3
@@ -175,3 +175,12 @@ def test_a_clockwise_heads_beam_1_is_its_last():
     assert stamps[0] == START_NS
     assert stamps[1] - START_NS == pytest.approx(span_ns, abs=1)
     assert np.all(np.diff(stamps[1:]) < 0)
+
+
+def test_without_odometry_across_the_scan_it_is_taken_as_measured():
+    scan = moving_scan()
+    beams = deskewed(scan, TransformBuffer(), LASER, START_NS, "odom", "base_link")
+    np.testing.assert_array_equal(beams.ranges_m, scan.ranges_m)
+    np.testing.assert_array_equal(beams.angles_rad, scan.angles_rad)
+    moved = deskewed(scan, odometry(0.3), LASER, START_NS, "odom", "base_link")
+    assert not np.allclose(moved.angles_rad, scan.angles_rad)

@@ -24,7 +24,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from mecanav.config import MecanavConfig
-from mecanav.deskew import Beams, deskew, scan_motion
+from mecanav.deskew import Beams, deskewed, scan_beams
 from mecanav.geometry import Transform
 from mecanav.mapfile import MapFileError, load_map, to_message
 from mecanav.robot import Mount
@@ -311,13 +311,11 @@ def odom_at(tf: TransformBuffer, cfg: AmclConfig, stamp_ns: int) -> Pose2:
 
 def beams(msg: LaserScan, loc: Localizer, tf: TransformBuffer) -> Beams:
     """The scan's beams, de-skewed to the middle of its revolution when on."""
-    if loc.cfg.deskew:
-        try:
-            motion = scan_motion(tf, msg, loc.cfg.odom_frame_id, loc.cfg.base_frame_id)
-            return deskew(msg, motion, loc.laser, measured_at(msg))
-        except TransformError as err:
-            log.debug("scan taken as it is, no odometry across it: %s", err)
-    return Beams(ranges_m=msg.ranges_m, angles_rad=msg.angles_rad)
+    cfg = loc.cfg
+    if not cfg.deskew:
+        return scan_beams(msg)
+    at_ns = measured_at(msg)
+    return deskewed(msg, tf, loc.laser, at_ns, cfg.odom_frame_id, cfg.base_frame_id)
 
 
 def to_scan(msg: LaserScan, beams: Beams) -> Scan:

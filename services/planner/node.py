@@ -9,7 +9,7 @@ import uuid
 
 import numpy as np
 
-from mecanav.deskew import Beams, deskew, scan_motion
+from mecanav.deskew import Beams, deskewed, scan_beams
 from mecanav.runtime import (
     Call,
     ExtrapolationError,
@@ -446,16 +446,18 @@ class Planner:
         return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
 
     def beams(self, scan: LaserScan, taken_ns: int) -> Beams:
-        """The scan's beams, de-skewed to ``taken_ns`` when on and odometry allows."""
-        if self.cfg.deskew:
-            try:
-                motion = scan_motion(
-                    self.tf, scan, self.cfg.odom_frame, self.cfg.robot_base_frame
-                )
-                return deskew(scan, motion, self.robot.laser, taken_ns)
-            except TransformError as err:
-                log.debug("scan taken as it is, no odometry across it: %s", err)
-        return Beams(ranges_m=scan.ranges_m, angles_rad=scan.angles_rad)
+        """The scan's beams, de-skewed to ``taken_ns`` when on."""
+        cfg = self.cfg
+        if not cfg.deskew:
+            return scan_beams(scan)
+        return deskewed(
+            scan,
+            self.tf,
+            self.robot.laser,
+            taken_ns,
+            cfg.odom_frame,
+            cfg.robot_base_frame,
+        )
 
     def laser_pose(self, robot: Pose2D) -> Pose2D:
         """The laser in the global frame, from the shared robot description."""

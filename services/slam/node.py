@@ -19,7 +19,7 @@ from pathlib import Path
 import msgspec
 
 from mecanav.config import ConfigError, MecanavConfig
-from mecanav.deskew import deskew, scan_motion
+from mecanav.deskew import deskewed
 from mecanav.geometry import Transform
 from mecanav.mapfile import GridMap, MapFileError, MapOrigin, save_map, to_message
 from mecanav.robot import Mount
@@ -186,8 +186,9 @@ class Mapping:
                 float(odom_t.translation[0]), float(odom_t.translation[1]), odom_t.yaw
             )
             if self.cfg.deskew:
-                motion = scan_motion(transforms, scan, ODOM, BASE_LINK)
-                beams = deskew(scan, motion, self.laser, scan.stamp_ns)
+                beams = deskewed(
+                    scan, transforms, self.laser, scan.stamp_ns, ODOM, BASE_LINK
+                )
                 ranges, angles = beams.ranges_m, beams.angles_rad
         except TransformError as err:
             odom_t, odom = None, None
