@@ -6,6 +6,7 @@ import logging
 import math
 import time
 import uuid
+from logging import DEBUG, WARNING
 
 import numpy as np
 
@@ -330,7 +331,10 @@ class Planner:
             self.update_monitor()
             verdict = self.monitor.check(velocity, self.odom_pose())
             if verdict.action is not self.safety_action:
-                log.warning("collision monitor: %s", verdict.action.value)
+                # Slowing near furniture is routine (it flickers on and off
+                # past a table many times a minute); a stop is worth a warning.
+                level = WARNING if verdict.action is SafetyAction.STOP else DEBUG
+                log.log(level, "collision monitor: %s", verdict.action.value)
                 self.safety_action = verdict.action
             velocity = verdict.command
         self.node.publish(
