@@ -78,11 +78,6 @@ def test_a_map_half_a_metre_off_disagrees_at_the_walls():
 @pytest.mark.timeout(540)
 @needs_firmware
 @pytest.mark.flaky(reruns=0)  # four minutes a run: no reruns
-@pytest.mark.xfail(
-    reason="issue 11 is open: the demo's end-to-end run is not reliable yet "
-    "(recent runs reached 3 of 4 goals; one failed with NoProgress)",
-    strict=False,
-)
 def test_the_demo_maps_the_lab_localizes_from_nothing_and_reaches_every_goal(tmp_path):
     run = subprocess.run(
         [
@@ -102,10 +97,13 @@ def test_the_demo_maps_the_lab_localizes_from_nothing_and_reaches_every_goal(tmp
     m = {name: metric["value"] for name, metric in report["metrics"].items()}
     assert m["map_agreement"] >= 0.90, m
     assert m["localization_converged"] == 1.0, m
-    assert m["localization_error_m"] < 0.25, m  # measured 0.08-0.19 m
+    # With de-skewed scans: 2.2 cm (7-19 cm before, on a map drawn from
+    # smeared revolutions).
+    assert m["localization_error_m"] < 0.10, m
     assert m["goals_succeeded"] == m["goals_reached"] == m["goals_total"] == 4, m
-    assert m["final_error_max_m"] <= 0.25, m  # AMCL's error + the planner's 5 cm
-    assert m["final_error_median_m"] < 0.15, m
+    # AMCL's error + the planner's 5 cm tolerance: measured 5.4 cm at most.
+    assert m["final_error_max_m"] <= 0.12, m
+    assert m["final_error_median_m"] < 0.08, m
     assert m["collisions"] == 0, m
     html = (tmp_path / "report.html").read_text()
     assert 'src="map.png"' in html and 'src="localization.png"' in html
