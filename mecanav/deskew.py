@@ -59,6 +59,14 @@ class Beams:
     angles_rad: np.ndarray
 
 
+def mid_revolution_ns(scan: LaserScan) -> int:
+    """The middle of the scan's revolution: where a moving robot was, on
+    average, while it took the scan (its stamp is the revolution's start).
+    Taking the pose at the stamp put AMCL's estimate half a turn (~70 ms)
+    ahead of a moving robot: 2-3 cm on the simulator's missions."""
+    return scan.stamp_ns + round(0.5 * scan.scan_time * 1e9)
+
+
 def beam_stamps_ns(scan: LaserScan) -> np.ndarray:
     """(N,) int64 time each beam was measured."""
     offsets_s = np.arange(scan.ranges_m.size) * scan.time_increment

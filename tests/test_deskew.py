@@ -13,7 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from mecanav.deskew import beam_stamps_ns, deskew, deskewed, scan_motion
+from mecanav.deskew import (
+    beam_stamps_ns,
+    deskew,
+    deskewed,
+    mid_revolution_ns,
+    scan_motion,
+)
 from mecanav.robot import Mount
 from mecanav.runtime import TransformBuffer
 from schemas import LaserScan, Quaternion, TransformStamped, Vector3
@@ -184,3 +190,7 @@ def test_without_odometry_across_the_scan_it_is_taken_as_measured():
     np.testing.assert_array_equal(beams.angles_rad, scan.angles_rad)
     moved = deskewed(scan, odometry(0.3), LASER, START_NS, "odom", "base_link")
     assert not np.allclose(moved.angles_rad, scan.angles_rad)
+
+
+def test_mid_revolution_is_half_a_turn_after_the_stamp():
+    assert mid_revolution_ns(moving_scan()) == START_NS + 70_000_000

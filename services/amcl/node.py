@@ -24,7 +24,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from mecanav.config import MecanavConfig
-from mecanav.deskew import Beams, deskewed, scan_beams
+from mecanav.deskew import Beams, deskewed, mid_revolution_ns, scan_beams
 from mecanav.geometry import Transform
 from mecanav.mapfile import MapFileError, load_map, to_message
 from mecanav.robot import Mount
@@ -242,15 +242,6 @@ def run(config: MecanavConfig, node: Node) -> None:
                     )
 
 
-def measured_at(scan: LaserScan) -> int:
-    """The middle of the scan's revolution: its stamp is the revolution's start
-    and the beams were measured over ``scan_time`` after it. Taking odometry at
-    the stamp put the estimate half a turn (~70 ms) ahead of a moving robot:
-    2-3 cm on the simulator's missions, which stopped the robot that far short.
-    """
-    return scan.stamp_ns + round(0.5 * scan.scan_time * 1e9)
-
-
 class Waiting:
     """Scans waiting for the odometry at their stamps, oldest first.
 
@@ -274,7 +265,7 @@ class Waiting:
         while self.scans:
             scan = self.scans[0]
             try:
-                odom = odom_at(tf, cfg, measured_at(scan))
+                odom = odom_at(tf, cfg, mid_revolution_ns(scan))
             except TransformError as err:
                 if self.scans[-1].stamp_ns - scan.stamp_ns <= self.wait_ns:
                     return
@@ -300,7 +291,7 @@ def localize(node: Node, loc: Localizer, waiting: Waiting, tf: TransformBuffer) 
         except ScanError as err:
             log.warning("scan refused: %s", err)
             continue
-        publish(node, cfg, loc.amcl, estimate, measured_at(scan))
+        publish(node, cfg, loc.amcl, estimate, mid_revolution_ns(scan))
 
 
 def odom_at(tf: TransformBuffer, cfg: AmclConfig, stamp_ns: int) -> Pose2:
@@ -314,7 +305,7 @@ def beams(msg: LaserScan, loc: Localizer, tf: TransformBuffer) -> Beams:
     cfg = loc.cfg
     if not cfg.deskew:
         return scan_beams(msg)
-    at_ns = measured_at(msg)
+    at_ns = mid_revolution_ns(msg)
     return deskewed(msg, tf, loc.laser, at_ns, cfg.odom_frame_id, cfg.base_frame_id)
 
 

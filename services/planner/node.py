@@ -10,7 +10,7 @@ from logging import DEBUG, WARNING
 
 import numpy as np
 
-from mecanav.deskew import Beams, deskewed, scan_beams
+from mecanav.deskew import Beams, deskewed, mid_revolution_ns, scan_beams
 from mecanav.runtime import (
     Call,
     ExtrapolationError,
@@ -206,8 +206,7 @@ class Planner:
         return Velocity(twist.linear.x, twist.linear.y, twist.angular.z)
 
     def on_scan(self, scan: LaserScan) -> None:
-        # The scan's mid-revolution: where the robot was when it took it.
-        taken_ns = scan.stamp_ns + round(0.5e9 * scan.scan_time)
+        taken_ns = mid_revolution_ns(scan)
         robot = self.pose(taken_ns)
         if robot is None:
             return
@@ -317,7 +316,7 @@ class Planner:
         if scan is None or scan.stamp_ns == self.monitored_ns:
             return
         self.monitored_ns = scan.stamp_ns
-        taken_ns = scan.stamp_ns + round(0.5e9 * scan.scan_time)
+        taken_ns = mid_revolution_ns(scan)
         m = self.robot.laser
         self.monitor.update(
             wire.scan(scan, self.beams(scan, taken_ns)),
