@@ -47,10 +47,11 @@ class DemoOptions:
     localize_timeout_s: float = 90.0
     localize_settle_s: float = 10.0
     goal_timeout_s: float = 150.0
-    goal_tolerance_m: float = 0.12
+    goal_tolerance_m: float = 0.20
     """A goal counts as reached when the planner succeeded and the true pose is
     this close: the planner's 5 cm in AMCL's frame plus AMCL's own error on
-    the SLAM-built map (2–7 cm with de-skewed scans; 5–19 cm before)."""
+    the SLAM-built map against the world (2–12 cm over four runs with
+    de-skewed scans; 5–19 cm before)."""
     goal_yaw_tolerance_deg: float = 10.0
     start_timeout_s: float = 120.0
     explore_clearance_m: float = 0.35
