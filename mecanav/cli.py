@@ -24,7 +24,7 @@ from mecanav.config import (
     dump_config,
     load_config,
 )
-from mecanav.runtime import Node, setup_logging, stop_on_signals
+from mecanav.runtime import Node, exit_on_sigterm, setup_logging, stop_on_signals
 from mecanav.runtime.memory import limit_malloc_arenas, trim_malloc_every
 from mecanav.tools.flags import add_common_flags, config_from_flags
 from schemas import KeyNameError
@@ -89,6 +89,7 @@ def run_bench(name: str, sim_hours: float | None = None) -> int:
     if options and name != "soak":
         log.error("--sim-hours is a flag of `bench soak` only")
         return 2
+    exit_on_sigterm()  # a bench's stack of processes goes down with it
     metrics = module.run(_progress, **options)
     sys.stdout.write(report(name, metrics).decode() + "\n")
     return 0
@@ -380,6 +381,7 @@ def run_demo(args: argparse.Namespace) -> int:
         headless=args.headless,
         explore_budget_s=args.budget,
     )
+    exit_on_sigterm()  # the demo's stack of processes goes down with it
     try:
         demo(options, lambda line: print(line, flush=True))
     except DemoError as err:

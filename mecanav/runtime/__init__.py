@@ -22,7 +22,7 @@ from mecanav.runtime.node import (
     ServiceUnavailable,
 )
 from mecanav.runtime.session import ZenohSettings, open_session
-from mecanav.runtime.signals import stop_on_signals
+from mecanav.runtime.signals import exit_on_sigterm, stop_on_signals
 from mecanav.runtime.tf import (
     ExtrapolationError,
     NotConnected,
@@ -52,5 +52,6 @@ __all__ = [
     "ZenohSettings",
     "open_session",
     "setup_logging",
+    "exit_on_sigterm",
     "stop_on_signals",
 ]

@@ -1,0 +1,79 @@
+"""A ``mecanav bench`` stopped with SIGTERM takes its stack of processes with it."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mecanav import firmware_host
+from tests.conftest import REPO
+
+
+def children(pid: int) -> set[int]:
+    """Every live process below ``pid``."""
+    found: set[int] = set()
+    todo = [pid]
+    while todo:
+        for task in Path(f"/proc/{todo.pop()}/task").glob("*"):
+            try:
+                kids = {int(k) for k in (task / "children").read_text().split()}
+            except OSError:
+                continue
+            todo += kids - found
+            found |= kids
+    return found
+
+
+def is_service(pid: int) -> bool:
+    """``mecanav run <service>``."""
+    try:
+        return b"run" in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return False
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(") ")[-1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+@pytest.mark.skipif(
+    not firmware_host.library_path().exists(),
+    reason="firmware host library not built (make -C firmware lib)",
+)
+def test_sigterm_to_a_bench_stops_every_service_it_started():
+    bench = subprocess.Popen(
+        [sys.executable, "-m", "mecanav", "bench", "soak", "--sim-hours", "1"],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        started: set[int] = set()
+        while len(started) < 7:  # sim, the drivers, fusion, amcl, planner
+            assert time.monotonic() < deadline, "the soak's stack never came up"
+            assert bench.poll() is None, bench.stderr.read()
+            time.sleep(0.2)
+            started = {p for p in children(bench.pid) if is_service(p)}
+        bench.send_signal(signal.SIGTERM)
+        assert bench.wait(timeout=40) == 128 + signal.SIGTERM
+        deadline = time.monotonic() + 10
+        while any(alive(p) for p in started) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [p for p in started if alive(p)], "services left running"
+    finally:
+        if bench.poll() is None:
+            bench.kill()
+            bench.wait()
