@@ -34,16 +34,21 @@ with tempfile.NamedTemporaryFile(suffix=".xml") as out:
 """
 
 
-def heaps(arenas: int) -> tuple[str, int]:
+def run_program(program: str, argument: object) -> list[str]:
+    """``program`` in a fresh interpreter (malloc set up from scratch): its words."""
     done = subprocess.run(
-        [sys.executable, "-c", PROGRAM, str(arenas)],
+        [sys.executable, "-c", program, str(argument)],
         cwd=REPO,
         capture_output=True,
         text=True,
         timeout=60,
     )
     assert done.returncode == 0, done.stderr
-    limited, count = done.stdout.split()
+    return done.stdout.split()
+
+
+def heaps(arenas: int) -> tuple[str, int]:
+    limited, count = run_program(PROGRAM, arenas)
     return limited, int(count)
 
 
@@ -78,15 +83,7 @@ print(started, held - rss_mb())
 
 
 def released_mb(period_s: float) -> tuple[str, float]:
-    done = subprocess.run(
-        [sys.executable, "-c", TRIM_PROGRAM, str(period_s)],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert done.returncode == 0, done.stderr
-    started, released = done.stdout.split()
+    started, released = run_program(TRIM_PROGRAM, period_s)
     return started, float(released)
 
 
