@@ -14,9 +14,9 @@ def _numpy_scalars(value: object) -> object:
     """Let numpy scalars (``np.float64(0.1)``) stand where a float or int goes."""
     if isinstance(value, np.generic):
         return value.item()
-    # msgspec's enc_hook contract: NotImplementedError means "not a type I
-    # know", and msgspec turns it into its own clear encoding error.
-    raise NotImplementedError(f"cannot encode {type(value).__name__}")
+    # msgspec passes a hook's exception through as it is: the TypeError it
+    # raises itself for a type it cannot encode.
+    raise TypeError(f"cannot encode {type(value).__name__}")
 
 
 _encoder = msgspec.msgpack.Encoder(enc_hook=_numpy_scalars)

@@ -59,9 +59,7 @@ def _enc_hook(obj: object) -> object:
     if isinstance(obj, np.ndarray):
         body = [obj.dtype.str, list(obj.shape), np.ascontiguousarray(obj).tobytes()]
         return msgspec.msgpack.Ext(_ARRAY_EXT, msgspec.msgpack.encode(body))
-    # msgspec's hook contract: NotImplementedError means "not a type I know",
-    # and msgspec turns it into its own encode or validation error.
-    raise NotImplementedError(f"cannot store a {type(obj).__name__} in a session")
+    raise TypeError(f"cannot store a {type(obj).__name__} in a session")
 
 
 def _ext_hook(code: int, data: memoryview) -> np.ndarray:
@@ -74,10 +72,11 @@ def _ext_hook(code: int, data: memoryview) -> np.ndarray:
 
 
 def _dec_hook(kind: type, obj: object) -> object:
-    """msgspec's dec_hook: NotImplementedError is its "unsupported type" answer."""
+    """msgspec's dec_hook: a TypeError here becomes a ValidationError naming the
+    field (other exceptions pass through msgspec untouched)."""
     if kind is np.ndarray and isinstance(obj, np.ndarray):
         return obj
-    raise NotImplementedError(f"expected {kind.__name__}, got {type(obj).__name__}")
+    raise TypeError(f"expected {kind.__name__}, got {type(obj).__name__}")
 
 
 _DECODER = msgspec.msgpack.Decoder(SessionFile, dec_hook=_dec_hook, ext_hook=_ext_hook)

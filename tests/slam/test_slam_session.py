@@ -174,6 +174,7 @@ def test_a_checksummed_payload_with_parts_that_do_not_fit_is_a_session_error(
         "expected array extension 1": ("pose", msgspec.msgpack.Ext(7, b"")),
         "pose of shape": ("pose", array("<f8", [2], bytes(16))),
         "anchor of shape": ("anchor", array("<i8", [3], bytes(24))),
+        "expected ndarray, got list": ("pose", [0.0, 0.0, 0.0]),
     }
     for message, (field, value) in cases.items():
         forged = dict(raw, state=dict(raw["state"], **{field: value}))
