@@ -20,7 +20,7 @@ def assembler_params(cfg: LidarConfig) -> AssemblerParams:
         range_max_m=model.range_max_m
         if cfg.range_max_m == "model"
         else cfg.range_max_m,
-        bins=cfg.bins,
+        bins=None if cfg.bins == "native" else cfg.bins,
         min_range_m=cfg.min_range_m,
         crop=tuple(Sector(start_rad=s.start_rad, end_rad=s.end_rad) for s in cfg.crop),
         clockwise=cfg.clockwise,

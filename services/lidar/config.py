@@ -46,7 +46,9 @@ class LidarConfig(
     read_bytes: Annotated[int, Meta(gt=0)] = 4096
     reconnect_period_s: Annotated[float, Meta(gt=0)] = 1.0
     frame_id: str = "laser"
-    bins: Annotated[int, Meta(ge=1, le=8192)] = 360
+    # Beams per scan: "native" keeps one per sample the head measured (see
+    # AssemblerParams.bins), a number re-bins every revolution to that many.
+    bins: Annotated[int, Meta(ge=1, le=8192)] | Literal["native"] = "native"
     crop: tuple[CropSector, ...] = ()
     min_range_m: Annotated[float, Meta(ge=0)] = 0.0
     range_min_m: Annotated[float, Meta(ge=0)] | Literal["model"] = "model"

@@ -117,8 +117,10 @@ class LidarConfig(_Config):
     quality: Annotated[int, Meta(ge=1, le=255)] = 180
     protocol_version: Literal[0, 1] = 1
     # Frames ray-cast together (speed); each still uses its samples' own poses,
-    # but they are returned together, up to (n − 1) frames after the first is due.
-    frames_per_batch: Annotated[int, Meta(ge=1, le=16)] = 4
+    # but they are returned together, up to (n − 1) frames after the first is
+    # due. More than 1 delays the scans as no real head does (4: 27 ms at 7 Hz,
+    # which a scan matcher fused with the other sensors sees as a lag).
+    frames_per_batch: Annotated[int, Meta(ge=1, le=16)] = 1
     # Device angles grow clockwise seen from above, as on most spinning lidars.
     clockwise: bool = True
 

@@ -260,10 +260,11 @@ def test_the_drivers_timeouts_run_on_simulated_time(run):
 
 def test_each_scan_matches_ray_casting_from_the_true_pose(run):
     """Beam k (laser frame, counter-clockwise) against rays cast from the
-    laser's true pose at the beam's own time. The scan's bins take the
-    nearest return within ±0.5°, and its stamp (arrival of the turn's first
-    frame, batched by 4) can lie up to ~70 ms after the measurement, so each
-    beam is compared with the rays over ±(0.5° + |wz|·70 ms) and accepted
+    laser's true pose at the beam's own time. Each beam is one sample at its
+    own angle (native bins; 0.1° is left for rounding), and the stamp (the
+    turn's first frame's arrival less a frame's sweep) lies up to ~20 ms
+    off the measurement (the simulator's 10 ms steps and clock), so each
+    beam is compared with the rays over ±(0.1° + |wz|·70 ms) and accepted
     within 3 σ(r) = 3 (0.01 + 0.002 r) plus |v|·70 ms. Dropouts (no return)
     are allowed, but a return where there is nothing is not.
     """
@@ -288,7 +289,7 @@ def test_each_scan_matches_ray_casting_from_the_true_pose(run):
             + device / (2 * math.pi) * (scan.scan_time * 1e9)
         )
         v, wz = truth.speed_near(scan.stamp_ns, 0.3e9)
-        half = math.radians(0.5) + wz * late_s
+        half = math.radians(0.1) + wz * late_s
         offsets = np.linspace(-half, half, 5)
         x, y, yaw = truth.at(t_beam)
         c, s = np.cos(yaw), np.sin(yaw)

@@ -15,11 +15,14 @@ from services.lidar.core.block import SampleBlock
 from services.lidar.core.errors import ScanConfigError
 
 SPEED = 6.5
-FRAME_NS = int(1e9 / SPEED / 16)
+FRAME_NS = round(1e9 / SPEED / 16)
 
 
 def delta_params(**overrides) -> AssemblerParams:
-    return AssemblerParams(range_min_m=0.13, range_max_m=8.0, **overrides)
+    """The Delta-2A's limits, re-binned to 360 beams unless ``bins`` says otherwise."""
+    return AssemblerParams(
+        range_min_m=0.13, range_max_m=8.0, **{"bins": 360, **overrides}
+    )
 
 
 def delta_block(k: int, ranges: np.ndarray, stamp_ns: int | None = None) -> SampleBlock:
@@ -30,7 +33,8 @@ def delta_block(k: int, ranges: np.ndarray, stamp_ns: int | None = None) -> Samp
         ranges_m=ranges,
         qualities=np.full(ranges.shape[0], 100),
     )
-    stamp = k * FRAME_NS if stamp_ns is None else stamp_ns
+    # Frame k's bytes arrive once its last sample is in: a frame after it began.
+    stamp = (k + 1) * FRAME_NS if stamp_ns is None else stamp_ns
     (block,) = delta2a.to_blocks(delta2a.Delta2aDecoder().feed(raw, stamp))
     return block
 
@@ -64,6 +68,38 @@ def test_constant_range_turn_fills_every_bin_with_timing_from_speed() -> None:
     assert scan.time_increment_s == pytest.approx(-1 / SPEED / 360)
     assert scan.stamp_ns == 0
     assert (scan.range_min_m, scan.range_max_m) == (0.13, 8.0)
+
+
+def test_native_bins_keep_every_sample_at_its_own_angle_and_time() -> None:
+    """752 samples a turn (16 frames × 47): 752 beams, beam k exactly the
+    sample the clockwise head took at device angle 2π − k · 2π/752, measured
+    (k · time_increment) mod scan_time after the stamp."""
+
+    def range_of(device_rad: np.ndarray) -> np.ndarray:
+        return 1.0 + device_rad / 4.0  # a different range for every sample
+
+    (scan,) = run(Assembler(delta_params(bins=None)), turns(2, range_of))
+    count = 16 * 47
+    assert scan.ranges_m.shape == (count,) and scan.samples == count
+    assert scan.angle_increment_rad == pytest.approx(2 * math.pi / count)
+    k = np.arange(count)
+    device = (2 * math.pi - k * scan.angle_increment_rad) % (2 * math.pi)
+    # Ranges go over the wire in 0.25 mm units.
+    np.testing.assert_allclose(scan.ranges_m, range_of(device), atol=2e-4)
+    assert scan.time_increment_s == pytest.approx(-1 / SPEED / count)
+    seconds = (k * scan.time_increment_s) % scan.scan_time_s
+    np.testing.assert_allclose(seconds, device / (2 * math.pi) / SPEED, atol=1e-9)
+
+
+def test_360_bins_move_samples_up_to_half_a_bin() -> None:
+    (scan,) = run(Assembler(delta_params()), turns(2, lambda a: 1.0 + a / 4.0))
+    k = np.arange(360)
+    device = (2 * math.pi - np.radians(k)) % (2 * math.pi)
+    # The nearest return in each bin is its lowest device angle: the error
+    # is an angle, up to half a bin (0.5° here: 2.2 mm of range at 1/4 m/rad).
+    off_rad = (scan.ranges_m - (1.0 + device / 4.0)) * 4.0
+    assert np.abs(off_rad[1:]).max() <= math.radians(0.5) + 1e-3
+    assert np.abs(off_rad[1:]).max() > math.radians(0.3)
 
 
 def test_second_scan_is_stamped_with_its_first_frame() -> None:
@@ -120,7 +156,11 @@ def test_nearest_return_in_a_bin_wins() -> None:
         stamp_ns=0,
     )
     params = AssemblerParams(
-        range_min_m=0.0, range_max_m=10.0, clockwise=False, max_gap_rad=2 * math.pi
+        range_min_m=0.0,
+        range_max_m=10.0,
+        bins=360,
+        clockwise=False,
+        max_gap_rad=2 * math.pi,
     )
     assembler = Assembler(params)
     assembler.push(block)

@@ -66,11 +66,11 @@ def test_default_config_is_the_seed_delta2a() -> None:
     assert (cfg.model, cfg.baud_candidates, cfg.bins) == (
         "delta2a",
         (230400, 115200),
-        360,
+        "native",
     )
     assert cfg.frame_id == "laser"
     params = assembler_params(cfg)
-    assert (params.range_min_m, params.range_max_m) == (0.13, 8.0)
+    assert (params.range_min_m, params.range_max_m, params.bins) == (0.13, 8.0, None)
 
 
 def test_config_overrides_reach_the_assembler() -> None:

@@ -128,6 +128,19 @@ def test_frame_is_stamped_with_the_arrival_of_its_header_byte() -> None:
     assert frame.stamp_ns == 2_000_000 - 20_000 + 10_000
 
 
+def test_a_block_starts_a_frame_sweep_before_its_frame_arrived() -> None:
+    """The head sends a frame after its last sample: at 6.5 rev/s the first
+    of its samples was measured 1/16 turn (9.6 ms) before the header came."""
+    raw = delta2a.encode_measurement(
+        speed_rev_s=6.5,
+        start_angle_rad=0.0,
+        ranges_m=np.full(47, 2.0),
+        qualities=np.full(47, 100),
+    )
+    (block,) = delta2a.to_blocks(Delta2aDecoder().feed(raw, stamp_ns=50_000_000))
+    assert block.stamp_ns == 50_000_000 - round(1e9 / (16 * 6.5))
+
+
 def _frames(rng: np.random.Generator, count: int) -> list[bytes]:
     return [
         encode_measurement(

@@ -98,15 +98,18 @@ def test_pty_bytes_become_laser_scans_and_a_replug_is_survived(tmp_path, port, s
             pytest.fail(f"no scan; the service said: {child.communicate()[1][-2000:]}")
         assert scan.frame_id == "laser"
         ranges = scan.ranges_m
-        assert ranges.shape == (360,)
-        assert scan.angle_increment == pytest.approx(math.radians(1.0))
+        # Native bins: one beam per sample, 16 frames × 47.
+        assert ranges.shape == (16 * 47,)
+        assert scan.angle_increment == pytest.approx(2 * math.pi / (16 * 47))
         assert scan.scan_time == pytest.approx(1 / SPEED)
         assert scan.range_min == pytest.approx(0.13) and scan.range_max == 8.0
         # Clockwise device: its 90° is the laser frame's 270°.
-        assert ranges[270] == pytest.approx(1.0)
-        near = set(np.flatnonzero(ranges < 1.5))
-        assert near <= set(range(266, 275)) and len(near) >= 5
-        np.testing.assert_allclose(np.delete(ranges, sorted(near)), 2.0, rtol=1e-6)
+        degrees = np.degrees(scan.angles_rad)
+        near = np.abs(degrees - 270.0) < 3.0
+        np.testing.assert_allclose(ranges[near], 1.0, rtol=1e-6)
+        np.testing.assert_allclose(
+            ranges[np.abs(degrees - 270.0) > 3.1], 2.0, rtol=1e-6
+        )
         assert scan.stamp_ns > 0
         # The mount from [robot.laser]: 0.1 m behind the centre, 0.2 m up, −90°.
         mount = transforms.lookup("base_link", "laser", scan.stamp_ns)
@@ -126,7 +129,7 @@ def test_pty_bytes_become_laser_scans_and_a_replug_is_survived(tmp_path, port, s
         assert status.values["bad_bytes"] > 0  # the garbage between turns
         while not scans.empty():
             scans.get_nowait()
-        assert scans.get(timeout=10).ranges_m[270] == pytest.approx(1.0)
+        assert scans.get(timeout=10).ranges_m[564] == pytest.approx(1.0)  # 270°
         lidar.unplug()
 
 

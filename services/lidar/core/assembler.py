@@ -28,6 +28,12 @@ class AssemblerParams:
     Attributes
     ----------
     bins : evenly spaced output beams over 360°; beam k is at k · 2π / bins.
+        ``None``: as many beams as the revolution has samples, so a head
+        whose samples lie on a regular grid from 0° (the Delta-2A: sample i
+        of a frame at start + i · 360° / (16 N)) keeps every sample at its
+        own angle. A fixed count moves each sample to the nearest bin, up
+        to half a bin off (±0.5° at 360): at 3 m a point 2.6 cm beside the
+        wall it hit, a bias a scan matcher turns into drift.
     range_min_m, range_max_m : the model's limits; returns outside become inf.
     min_range_m : an extra floor (e.g. the robot's own wheels); 0 = off.
     crop : sectors of the laser frame masked to inf (the robot's body).
@@ -39,7 +45,7 @@ class AssemblerParams:
 
     range_min_m: float
     range_max_m: float
-    bins: int = 360
+    bins: int | None = None
     min_range_m: float = 0.0
     crop: tuple[Sector, ...] = ()
     clockwise: bool = True
@@ -105,7 +111,7 @@ class Assembler:
     """
 
     def __init__(self, params: AssemblerParams) -> None:
-        if params.bins < 1:
+        if params.bins is not None and params.bins < 1:
             raise ScanConfigError(
                 f"lidar assembler: expected bins >= 1, got {params.bins}"
             )
@@ -116,7 +122,6 @@ class Assembler:
             )
         self.params = params
         self.stats = AssemblerStats()
-        self._increment = TWO_PI / params.bins
         self._floor_m = max(params.range_min_m, params.min_range_m)
         self.reset()
 
@@ -225,7 +230,8 @@ class Assembler:
         self, rev: _Revolution, angles: np.ndarray, scan_time_s: float, complete: bool
     ) -> Scan:
         params = self.params
-        bins = params.bins
+        bins = params.bins or angles.shape[0]
+        increment = TWO_PI / bins
         ranges = np.concatenate(rev.ranges)
         intensities = np.concatenate(rev.intensities).astype(np.float32)
         laser = np.mod(TWO_PI - angles, TWO_PI) if params.clockwise else angles
@@ -236,7 +242,7 @@ class Assembler:
             width = (sector.end_rad - sector.start_rad) % TWO_PI
             inside = np.mod(laser - sector.start_rad, TWO_PI) <= width
             ranges[inside] = np.inf
-        index = np.floor(laser / self._increment + 0.5).astype(np.int64) % bins
+        index = np.floor(laser / increment + 0.5).astype(np.int64) % bins
         order = np.lexsort((ranges, index))
         ordered = index[order]
         first = np.flatnonzero(np.r_[True, ordered[1:] != ordered[:-1]])
@@ -249,7 +255,7 @@ class Assembler:
         return Scan(
             stamp_ns=rev.stamp_ns,
             angle_min_rad=0.0,
-            angle_increment_rad=self._increment,
+            angle_increment_rad=increment,
             time_increment_s=turn * scan_time_s / bins if finite_time else 0.0,
             scan_time_s=scan_time_s if finite_time else 0.0,
             range_min_m=self._floor_m,

@@ -18,7 +18,7 @@ class SampleBlock:
         increasing in the device's direction of rotation.
     ranges_m : float64 array, metres; ``inf`` where the device flagged no return.
     intensities : float32 array, the device's quality / intensity value.
-    stamp_ns : estimated host time of the first sample's byte.
+    stamp_ns : estimated host time the first sample was measured.
     speed_rev_s : rotation speed the device reported, ``nan`` if it reports none.
     """
 

@@ -226,12 +226,20 @@ def _sample_offsets_rad(count: int) -> np.ndarray:
 def to_blocks(frames: list[Delta2aFrame]) -> list[SampleBlock]:
     """The measurement frames as one sample block (speed frames carry no samples).
 
-    Frames from one read are merged so the assembler works once per read; the
-    block's stamp is the first frame's.
+    Frames from one read are merged so the assembler works once per read. The
+    head sends a frame once it has measured its last sample, so the block's
+    stamp, its first sample's time, is the first frame's arrival less a
+    frame's sweep (1/16 of a turn at the reported speed: 9 ms at 7 rev/s).
     """
     measured = [f for f in frames if isinstance(f, MeasurementFrame)]
     if not measured:
         return []
+    first = measured[0]
+    sweep_ns = (
+        round(1e9 / (FRAMES_PER_REVOLUTION * first.speed_rev_s))
+        if first.speed_rev_s > 0
+        else 0
+    )
     return [
         SampleBlock(
             angles_rad=np.concatenate([f.angles_rad for f in measured]),
@@ -239,7 +247,7 @@ def to_blocks(frames: list[Delta2aFrame]) -> list[SampleBlock]:
             intensities=np.concatenate([f.qualities for f in measured]).astype(
                 np.float32
             ),
-            stamp_ns=measured[0].stamp_ns,
+            stamp_ns=first.stamp_ns - sweep_ns,
             speed_rev_s=sum(f.speed_rev_s for f in measured) / len(measured),
         )
     ]
