@@ -113,6 +113,7 @@ class Keys:
         self.scan = Topic(f"{r}/scan", LaserScan)
         # Estimation.
         self.odom = Topic(f"{r}/odom", Odometry)
+        self.odom_laser = Topic(f"{r}/odom/laser", PoseWithCovarianceStamped)
         self.map = Topic(f"{r}/map", OccupancyGrid, latched=True)
         self.map_updates = Topic(f"{r}/map/updates", OccupancyGridUpdate)
         self.slam_pose = Topic(f"{r}/slam/pose", PoseWithCovarianceStamped)

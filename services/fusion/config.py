@@ -96,6 +96,9 @@ class _Input(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=Tr
     # Ours: the twist is a mean since the previous message, applied at the
     # interval's middle (core.prepare); robot_localization applies it at the end.
     interval_twist: bool = False
+    # Ours: this input's own timeout [s] for its diagnostics (robot_localization
+    # has one for the filter); unset, the filter's ``sensor_timeout``.
+    sensor_timeout: Positive | None = None
 
 
 class OdomInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -124,6 +127,88 @@ class PoseInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """A ``poseN`` input: geometry_msgs/PoseWithCovarianceStamped."""
 
     pose_rejection_threshold: Threshold = math.inf
+
+
+# Scan odometry's default: the base's planar pose (x, y, yaw).
+_SCAN_CONFIG = [
+    True, True, False,
+    False, False, True,
+    False, False, False,
+    False, False, False,
+    False, False, False,
+]  # fmt: skip
+
+
+class ScanMatcherConfig(
+    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
+):
+    """Tunables of the sweep-to-keyframe matcher (:mod:`.core.scan_odometry`).
+
+    Keyframe normals come from the ``normal_neighbours`` nearest keyframe
+    points within ``normal_radius_m`` whose spread across the fitted line is
+    at most ``max_line_spread`` of the spread along it. Point-to-line ICP
+    pairs each point with its nearest keyframe point within
+    ``max_correspondence_m``, weighs residuals with a Huber kernel of width
+    ``huber_m``, and stops after ``max_iterations`` or when a step is below
+    ``converged_m`` / ``converged_rad``. No match: fewer than ``min_points``
+    points, an inlier share below ``min_inlier_fraction``, or an RMS residual
+    above ``max_rms_m``. A direction of the match's information matrix below
+    ``degenerate_eigenvalue`` per point is degenerate (a corridor's axis): it
+    keeps the prior and gets ``degenerate_variance_m2``. The keyframe is
+    replaced after ``keyframe_distance_m`` / ``keyframe_angle_rad`` of motion
+    from it or when the inlier share falls below ``keyframe_min_overlap``.
+    A match's covariance is the Hessian's, the residual variance floored at
+    ``range_sigma_m``², times ``covariance_scale``. Sweep times follow a
+    steady timeline that moves ``stamp_gain`` of the way to each stamp.
+    """
+
+    min_points: Annotated[int, Meta(ge=10)] = 60
+    normal_neighbours: Annotated[int, Meta(ge=3)] = 6
+    normal_radius_m: Positive = 0.2
+    max_line_spread: Positive = 0.15
+    max_correspondence_m: Positive = 0.25
+    huber_m: Positive = 0.02
+    max_iterations: Annotated[int, Meta(ge=1)] = 50
+    converged_m: Positive = 2e-4
+    converged_rad: Positive = 2e-4
+    min_inlier_fraction: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.3
+    max_rms_m: Positive = 0.05
+    degenerate_eigenvalue: Positive = 0.02
+    degenerate_variance_m2: Positive = 1.0
+    keyframe_distance_m: Positive = 0.8
+    keyframe_angle_rad: Positive = math.radians(35.0)
+    keyframe_min_overlap: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.6
+    range_sigma_m: Positive = 0.01
+    covariance_scale: Positive = 1.0
+    stamp_gain: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.02
+
+
+class ScanOdometryConfig(
+    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
+):
+    """``[fusion.scan_odometry]``: the lidar's scans matched into pose measurements.
+
+    Off by default (Appendix D has no such input). On, each scan on ``key``
+    is de-skewed with the filter's twist (``deskew``), its returns between
+    ``min_range_m`` and ``max_range_m`` are matched against a keyframe on a
+    worker thread (:mod:`services.fusion.scan_input`), and the base's pose
+    goes out on ``odom/laser`` and is fused as one more pose input
+    (``poseN`` after the configured ones) with ``config`` (x, y, yaw by
+    default), ``pose_rejection_threshold`` and its own ``sensor_timeout``
+    [s] (a revolution takes ~140 ms, longer than the filter's 0.1 s). Scans
+    arriving while ``queue_size`` wait are dropped and counted.
+    """
+
+    enabled: bool = False
+    key: str = "scan"
+    config: ConfigVector = msgspec.field(default_factory=lambda: list(_SCAN_CONFIG))
+    pose_rejection_threshold: Threshold = math.inf
+    sensor_timeout: Positive = 0.5
+    queue_size: QueueSize = 2
+    deskew: bool = True
+    min_range_m: NonNegative = 0.15
+    max_range_m: Positive = 8.0
+    matcher: ScanMatcherConfig = msgspec.field(default_factory=ScanMatcherConfig)
 
 
 class FusionConfig(
@@ -183,6 +268,9 @@ class FusionConfig(
     )
     twist: list[TwistInput] = msgspec.field(default_factory=list)
     pose: list[PoseInput] = msgspec.field(default_factory=list)
+    scan_odometry: ScanOdometryConfig = msgspec.field(
+        default_factory=ScanOdometryConfig
+    )
 
     def __post_init__(self) -> None:
         _check_covariance("process_noise_covariance", self.process_noise_covariance)

@@ -19,6 +19,14 @@ is rotated into ``base_link`` as robot_localization does with the
 base_link → sensor transform (lever arms ignored, as there); other data is
 taken as already in ``base_link`` (twists) and the world frame (poses).
 
+With ``[fusion.scan_odometry] enabled``, scans on its ``key`` are matched
+against a keyframe on a worker thread (:mod:`.scan_input`); each match's
+pose in the world frame goes out on ``odom/laser`` and is fused as the pose
+input after the configured ones (``poseN``), at its own stamp. Its counters
+(received, dropped, matched, degenerate, chain starts and no-match reasons)
+join the diagnostics as ``scan.*``; its rate, last stamp and rejections are
+those of ``poseN``. A set pose starts a new chain there.
+
 ``fusion/set_pose`` (``SetPoseRequest``) restarts the filter at the given
 pose, robot_localization's ``set_pose`` service: the pose must be in the
 world frame (or name no frame); a zero stamp means now. Refusals answer
@@ -38,6 +46,7 @@ from mecanav.runtime import Call, Node, Sample, Tick
 from schemas import (
     Diagnostics,
     Imu,
+    LaserScan,
     Odometry,
     Pose,
     PoseWithCovariance,
@@ -74,6 +83,7 @@ from .core.rotation import (
     rpy_to_matrix,
     rpy_to_quaternion,
 )
+from .scan_input import ScanInput, with_scan_input
 
 log = logging.getLogger(__name__)
 
@@ -125,16 +135,29 @@ def set_pose(
 
 def run(config: MecanavConfig, node: Node) -> None:
     cfg: FusionConfig = config.fusion
-    ekf = Ekf(cfg)
-    mounts = mount_rotations(config.robot)
     inputs = _input_topics(cfg, node)
     sensor_of = {topic.expr: name for name, topic in inputs.items()}
+    sources: list[Topic] = [*inputs.values(), node.keys.fusion_set_pose]
+    scans: ScanInput | None = None
+    scan_key = ""
+    if cfg.scan_odometry.enabled:
+        # The worker posts its poses into this loop; they are not subscribed.
+        laser = node.keys.odom_laser
+        sensor_of[laser.expr] = f"pose{len(cfg.pose)}"
+        cfg = with_scan_input(cfg, laser.expr.removeprefix(f"{node.keys.robot}/"))
+        scan_key = f"{node.keys.robot}/{cfg.scan_odometry.key}"
+        sources.append(Topic(scan_key, LaserScan))
+        scans = ScanInput(cfg.scan_odometry, config.robot.laser, cfg.world_frame, node)
+    ekf = Ekf(cfg)
+    mounts = mount_rotations(config.robot)
     diagnostics_period_ns = 1_000_000_000  # robot_localization's 1 Hz updater
     next_diagnostics_ns = 0
     log.info("fusing %s at %.0f Hz", ", ".join(sensor_of), cfg.frequency)
-    sources = (*inputs.values(), node.keys.fusion_set_pose)
     for event in node.inputs(*sources, tick_s=1.0 / cfg.frequency):
         match event:
+            case Sample(key=key, message=LaserScan() as scan) if key == scan_key:
+                assert scans is not None
+                scans.offer(scan, ekf.state())
             case Sample(key=key, message=message):
                 try:
                     measurement = to_measurement(sensor_of[key], message, mounts)
@@ -143,7 +166,10 @@ def run(config: MecanavConfig, node: Node) -> None:
                     continue
                 ekf.process(measurement)
             case Call(request=SetPoseRequest() as request) as call:
-                call.reply(set_pose(ekf, request, cfg, node.clock.now_ns()))
+                reply = set_pose(ekf, request, cfg, node.clock.now_ns())
+                if reply.ok and scans is not None:
+                    scans.restart()
+                call.reply(reply)
             case Tick(now_ns=now):
                 state = ekf.update(now)
                 if state.initialized:
@@ -157,9 +183,10 @@ def run(config: MecanavConfig, node: Node) -> None:
                         )
                 if cfg.print_diagnostics and now >= next_diagnostics_ns:
                     next_diagnostics_ns = now + diagnostics_period_ns
+                    extra = scans.diagnostics() if scans is not None else {}
                     node.publish(
                         node.keys.status("fusion"),
-                        to_diagnostics(now, ekf.sensor_status(now), ekf),
+                        to_diagnostics(now, ekf.sensor_status(now), ekf, extra),
                     )
 
 
@@ -306,8 +333,14 @@ def to_odometry(state: FilterState, cfg: FusionConfig) -> Odometry:
     )
 
 
-def to_diagnostics(now_ns: int, sensors: list[SensorStatus], ekf: Ekf) -> Diagnostics:
-    """robot_localization's diagnostics: one level, and figures per input."""
+def to_diagnostics(
+    now_ns: int,
+    sensors: list[SensorStatus],
+    ekf: Ekf,
+    extra: dict[str, float] | None = None,
+) -> Diagnostics:
+    """robot_localization's diagnostics: one level, and figures per input,
+    then the ``extra`` ones (the scan matcher's ``scan.*`` counters)."""
     quiet = [s.sensor for s in sensors if s.timed_out]
     if not ekf.initialized:
         level, message = "stale", "waiting for the first measurement"
@@ -328,6 +361,7 @@ def to_diagnostics(now_ns: int, sensors: list[SensorStatus], ekf: Ekf) -> Diagno
         ):  # fmt: skip
             values[f"{s.sensor}.{field}"] = float(getattr(s, field))
         values[f"{s.sensor}.timed_out"] = float(s.timed_out)
+    values.update(extra or {})
     return Diagnostics(
         stamp_ns=now_ns, service="fusion", level=level, message=message, values=values
     )

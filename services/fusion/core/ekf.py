@@ -391,6 +391,8 @@ class Ekf:
         now = self._t_ns if now_ns is None else now_ns
         out = []
         for s in self._sensors.values():
+            own = s.spec.sensor_timeout
+            timeout_ns = self._timeout_ns if own is None else round(own * 1e9)
             stamps = s.stamps
             span_s = (stamps[-1] - stamps[0]) * 1e-9 if len(stamps) >= 2 else 0.0
             out.append(
@@ -400,8 +402,7 @@ class Ekf:
                     last_stamp_ns=s.last_stamp_ns,
                     rate_hz=(len(stamps) - 1) / span_s if span_s > 0.0 else 0.0,
                     timed_out=(
-                        s.last_stamp_ns is None
-                        or now - s.last_stamp_ns > self._timeout_ns
+                        s.last_stamp_ns is None or now - s.last_stamp_ns > timeout_ns
                     ),
                     received=s.received,
                     applied=s.applied,

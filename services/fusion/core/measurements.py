@@ -122,8 +122,8 @@ class SensorStatus(msgspec.Struct, frozen=True, kw_only=True):
     acceleration parts: ``applied``; ``outliers`` (refused by the
     Mahalanobis gate); ``invalid`` (NaN/inf values or a covariance that
     cannot be used). ``timed_out`` is true when nothing came for longer
-    than ``sensor_timeout``; ``rate_hz`` is over the last ``queue_size``
-    messages.
+    than the input's own ``sensor_timeout``, else the filter's; ``rate_hz``
+    is over the last ``queue_size`` messages.
     """
 
     sensor: str
