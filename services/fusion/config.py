@@ -144,10 +144,10 @@ class ScanMatcherConfig(
 ):
     """Tunables of the sweep-to-keyframe matcher (:mod:`.core.scan_odometry`).
 
-    Keyframe normals come from the ``normal_neighbours`` nearest keyframe
-    points within ``normal_radius_m`` whose spread across the fitted line is
-    at most ``max_line_spread`` of the spread along it. Point-to-line ICP
-    pairs each point with its nearest keyframe point within
+    Keyframe lines are fitted through the ``normal_neighbours`` nearest
+    keyframe points within ``normal_radius_m`` whose spread across the line
+    is at most ``max_line_spread`` of the spread along it. Point-to-line ICP
+    pairs each point with the line whose centroid is nearest, within
     ``max_correspondence_m``, weighs residuals with a Huber kernel of width
     ``huber_m``, and stops after ``max_iterations`` or when a step is below
     ``converged_m`` / ``converged_rad``. No match: fewer than ``min_points``
@@ -163,10 +163,10 @@ class ScanMatcherConfig(
     """
 
     min_points: Annotated[int, Meta(ge=10)] = 60
-    normal_neighbours: Annotated[int, Meta(ge=3)] = 6
-    normal_radius_m: Positive = 0.2
+    normal_neighbours: Annotated[int, Meta(ge=3)] = 12
+    normal_radius_m: Positive = 0.3
     max_line_spread: Positive = 0.15
-    max_correspondence_m: Positive = 0.25
+    max_correspondence_m: Positive = 0.15
     huber_m: Positive = 0.02
     max_iterations: Annotated[int, Meta(ge=1)] = 50
     converged_m: Positive = 2e-4
