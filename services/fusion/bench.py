@@ -3,9 +3,15 @@
 The contract's lab-loop metrics (BENCHMARKS.md) come from the real stack:
 :func:`services.fusion.lab.run_loop` drives the simulated robot (firmware in
 the loop, default slip) three times round the lab's central table and back
-to its start, and scores the fused ``odom`` and the wheel odometry
-(``odom/wheel``, wheels + MPU yaw) of that same run against ``sim/truth``,
-both frames put on the truth's at the start. The loop runs once per
+to its start, and scores the fused ``odom`` (the stack's config: Appendix D
+and the lidar's scan odometry) and the wheel odometry (``odom/wheel``,
+wheels + MPU yaw) of that same run against ``sim/truth``, both frames put on
+the truth's at the start. ``*_without_lidar_*`` is Appendix D alone: the
+run's wheel odometry and phone samples replayed through the same filter
+with no scan odometry (:func:`~services.fusion.lab.replay_without_lidar`).
+``scan_no_match_max`` counts the sweeps the matcher could not align in the
+worst run (each restarts its chain at the filter's estimate) and
+``scan_match_ms_mean`` is the matcher's time per sweep. The loop runs once per
 simulator seed of ``LOOP_SEEDS`` (another slip, noise and MPU drift each);
 figures are medians over them, ``return_error_ratio`` the median of each
 run's fused / wheel, and each run's figures are printed (run to run).
@@ -174,12 +180,23 @@ def _sim_loop_run(seed: int, progress: Progress) -> _LoopRun:
         f"lab loop seed {seed}: {score.path_m:.1f} m in {result.sim_s:.0f} s sim "
         f"time ({result.wall_s:.0f} s wall, load average {run.load_start:.2f} → "
         f"{run.load_end:.2f}); back at the start fused {fused.return_error_m:.3f} m"
-        f" ({fused.return_heading_error_rad * 1e3:+.1f} mrad), wheel "
+        f" ({fused.return_heading_error_rad * 1e3:+.1f} mrad), without the lidar "
+        f"{score.without_lidar.return_error_m:.3f} m, wheel "
         f"{wheel.return_error_m:.3f} m ({wheel.return_heading_error_rad * 1e3:+.1f}"
         f" mrad), wheel velocities with the true heading "
-        f"{score.true_heading_return_m:.3f} m"
+        f"{score.true_heading_return_m:.3f} m; scans matched "
+        f"{score.scan.get('scan.matched', 0):.0f}, not {_no_match(run):.0f}"
     )
     return run
+
+
+def _no_match(run: _LoopRun) -> float:
+    """Sweeps the matcher could not align (chain starts are not failures)."""
+    counts = run.result.score.scan
+    return sum(
+        counts.get(f"scan.{name}", 0.0)
+        for name in ("too_few_points", "bad_interval", "not_converged", "poor_fit")
+    )
 
 
 def _ratio(run: _LoopRun) -> float:
@@ -197,6 +214,7 @@ def _sim_loop(progress: Progress) -> dict[str, Metric]:
 
     for name, value in (
         ("fused", lambda r: r.result.score.fused.return_error_m),
+        ("without the lidar", lambda r: r.result.score.without_lidar.return_error_m),
         ("wheel", lambda r: r.result.score.wheel.return_error_m),
         ("ratio", _ratio),
     ):
@@ -227,6 +245,34 @@ def _sim_loop(progress: Progress) -> dict[str, Metric]:
         "return_error_fused_max_m": Metric(
             value=max(r.result.score.fused.return_error_m for r in runs),
             unit="m",
+            better="lower",
+        ),
+        "return_error_without_lidar_m": Metric(
+            value=median(lambda r: r.result.score.without_lidar.return_error_m),
+            unit="m",
+            better="lower",
+        ),
+        "return_error_ratio_without_lidar": Metric(
+            value=median(
+                lambda r: (
+                    r.result.score.without_lidar.return_error_m
+                    / r.result.score.wheel.return_error_m
+                )
+            ),
+            unit="",
+            better="lower",
+        ),
+        "path_rmse_without_lidar_m": Metric(
+            value=median(lambda r: r.result.score.without_lidar.path_rmse_m),
+            unit="m",
+            better="lower",
+        ),
+        "scan_no_match_max": Metric(
+            value=max(_no_match(r) for r in runs), unit="", better="lower"
+        ),
+        "scan_match_ms_mean": Metric(
+            value=median(lambda r: r.result.score.scan.get("scan.match_ms_mean", 0.0)),
+            unit="ms",
             better="lower",
         ),
         "return_error_true_heading_m": Metric(

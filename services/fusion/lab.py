@@ -1,17 +1,23 @@
 """The lab loop in the simulator: the real stack driven round the central table.
 
-sim (lab map, firmware in the loop) + base_driver + imu_bridge + fusion, each
-``mecanav run <service>`` on a private router (:class:`mecanav.stack.Stack`),
-all on the simulator's clock. This process drives: every 50 ms of simulated
-time it reads ``sim/truth`` and sends the ``cmd_vel`` that steers the robot
-along the plan — a waypoint chase with the heading blended along each leg, so
-the robot strafes and turns while it drives, as a mecanum base does. It
-records ``odom`` (fused), ``odom/wheel`` (wheels + MPU yaw) and ``sim/truth``
-and scores both estimates with
+sim (lab map, firmware in the loop) + base_driver + imu_bridge + lidar +
+fusion, each ``mecanav run <service>`` with the stack's simulation config
+(``config/sim.toml``: Appendix D and the lidar's scan odometry) on a private
+router (:class:`mecanav.stack.Stack`), all on the simulator's clock. This
+process drives: every 50 ms of simulated time it reads ``sim/truth`` and
+sends the ``cmd_vel`` that steers the robot along the plan — a waypoint chase
+with the heading blended along each leg, so the robot strafes and turns while
+it drives, as a mecanum base does. It records ``odom`` (fused),
+``odom/wheel`` (wheels + MPU yaw), the phone's ``imu/phone`` and
+``sim/truth`` and scores each estimate with
 :func:`~services.fusion.core.evaluation.start_aligned_errors` from the moment
-the robot sets off, and the wheel odometry's velocities with the true
-heading (:func:`~services.fusion.core.evaluation.true_heading_return_error`):
-the return error slip leaves with a perfect heading.
+the robot sets off: the fused ``odom``; Appendix D alone (wheel odometry and
+the phone, no lidar), the same run's inputs replayed in their arrival order
+through the same filter (:func:`replay_without_lidar`; replaying a run's own
+inputs reproduces its fused path to a tenth of a millimetre); the wheel
+odometry; and the wheel odometry's velocities with the true heading
+(:func:`~services.fusion.core.evaluation.true_heading_return_error`): the
+return error slip leaves with a perfect heading.
 
 The plan (:class:`LoopPlan`): from the world's start at (1, 1) to the
 table's south-west corner, ``laps`` times anticlockwise round the lab's
@@ -33,13 +39,17 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import msgspec
 import numpy as np
 
 from mecanav.benchmark import Progress
+from mecanav.config import load_config
+from mecanav.robot import RobotDescription
 from mecanav.runtime import Node
 from mecanav.stack import Part, Stack, free_port
 from schemas import (
     Diagnostics,
+    Imu,
     Odometry,
     ResetOdometryRequest,
     Twist,
@@ -49,6 +59,8 @@ from schemas import (
 from services.sim.run_config import run_config
 from services.sim.worlds import HERE
 
+from .config import FusionConfig, ScanOdometryConfig
+from .core import Ekf
 from .core.evaluation import (
     PathErrors,
     PlanarPath,
@@ -56,8 +68,9 @@ from .core.evaluation import (
     start_aligned_errors,
     true_heading_return_error,
 )
+from .node import mount_rotations, to_measurement
 
-SERVICES = ("sim", "base_driver", "imu_bridge", "fusion")
+SERVICES = ("sim", "base_driver", "imu_bridge", "lidar", "fusion")
 CMD_PERIOD_NS = 50_000_000
 STARTUP_TIMEOUT_S = 60.0
 
@@ -127,28 +140,36 @@ class LoopPlan:
 
 @dataclass
 class Recording:
-    """What came over Zenoh during the loop, in arrival order."""
+    """What came over Zenoh during the loop, in arrival order.
 
+    ``inputs`` holds the wheel odometry and the phone's samples together, in
+    the order they arrived, as the fusion node took them.
+    """
+
+    config: FusionConfig = field(default_factory=FusionConfig)
     truth: list[Odometry] = field(default_factory=list)
     wheel: list[Odometry] = field(default_factory=list)
     fused: list[Odometry] = field(default_factory=list)
+    inputs: list[Odometry | Imu] = field(default_factory=list)
     status: list[Diagnostics] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
     start_ns: int = 0
     end_ns: int = 0
 
     def listen(self, node: Node) -> None:
-        for topic, store in (
-            (node.keys.sim_truth, self.truth),
-            (node.keys.odom_wheel, self.wheel),
-            (node.keys.odom, self.fused),
-            (node.keys.status("fusion"), self.status),
+        for topic, stores in (
+            (node.keys.sim_truth, (self.truth,)),
+            (node.keys.odom_wheel, (self.wheel, self.inputs)),
+            (node.keys.imu_phone, (self.inputs,)),
+            (node.keys.odom, (self.fused,)),
+            (node.keys.status("fusion"), (self.status,)),
         ):
-            node.subscribe(topic, lambda m, store=store: self._add(store, m))
+            node.subscribe(topic, lambda m, stores=stores: self._add(stores, m))
 
-    def _add(self, store: list, message: Odometry | Diagnostics) -> None:
+    def _add(self, stores: tuple[list, ...], message: Odometry | Imu | Diagnostics):
         with self.lock:
-            store.append(message)
+            for store in stores:
+                store.append(message)
 
     def latest(self, store: list[Odometry]) -> Odometry | None:
         with self.lock:
@@ -157,12 +178,18 @@ class Recording:
 
 @dataclass(frozen=True)
 class LoopScore:
-    """Both estimates scored, the slip-only return error and the path length."""
+    """The estimates scored, the slip-only return error and the path length.
+
+    ``scan`` holds the scan matcher's last ``scan.*`` counters (empty when
+    the config has no scan odometry).
+    """
 
     fused: PathErrors
+    without_lidar: PathErrors
     wheel: PathErrors
     true_heading_return_m: float
     path_m: float
+    scan: dict[str, float]
 
 
 @dataclass(frozen=True)
@@ -185,12 +212,41 @@ def _path(messages: list[Odometry]) -> PlanarPath:
     )
 
 
-def score(recording: Recording) -> LoopScore:
-    """Fused and wheel errors from the start, slip's share, the true path."""
+def replay_without_lidar(
+    inputs: list[Odometry | Imu], config: FusionConfig, robot: RobotDescription
+) -> PlanarPath:
+    """The filter's path on ``inputs`` (in arrival order) with no scan odometry.
+
+    The fusion node applies each sample as it arrives; so does this, through
+    the same core, and keeps the estimate after each.
+    """
+    cfg = msgspec.structs.replace(config, scan_odometry=ScanOdometryConfig())
+    ekf = Ekf(cfg)
+    sensor_of = {Odometry: "odom0", Imu: "imu0"}
+    mounts = mount_rotations(robot)
+    stamps, poses = [], []
+    for message in inputs:
+        ekf.process(to_measurement(sensor_of[type(message)], message, mounts))
+        state = ekf.state()
+        if state.initialized:
+            stamps.append(state.stamp_ns)
+            poses.append((*state.position[:2], state.orientation_rpy[2]))
+    stamp_ns, keep = np.unique(np.array(stamps, dtype=float), return_index=True)
+    xyyaw = np.array(poses)[keep]
+    return PlanarPath(
+        stamp_ns=stamp_ns, x_m=xyyaw[:, 0], y_m=xyyaw[:, 1], yaw_rad=xyyaw[:, 2]
+    )
+
+
+def score(recording: Recording, robot: RobotDescription) -> LoopScore:
+    """Each estimate's errors from the start, slip's share, the true path."""
     with recording.lock:
         truth_msgs = [m for m in recording.truth if m.stamp_ns <= recording.end_ns]
         wheel = [m for m in recording.wheel if m.stamp_ns <= recording.end_ns]
         fused = [m for m in recording.fused if m.stamp_ns <= recording.end_ns]
+        inputs = [m for m in recording.inputs if m.stamp_ns <= recording.end_ns]
+        scan = [s.values for s in recording.status if "scan.received" in s.values]
+    without_lidar = replay_without_lidar(inputs, recording.config, robot)
     t = _path(truth_msgs)
     truth = TruthPath(stamp_ns=t.stamp_ns, x_m=t.x_m, y_m=t.y_m, yaw_rad=t.yaw_rad)
     moving = t.stamp_ns >= recording.start_ns
@@ -198,6 +254,7 @@ def score(recording: Recording) -> LoopScore:
     wheel = sorted(wheel, key=lambda m: m.stamp_ns)
     return LoopScore(
         fused=start_aligned_errors(_path(fused), truth, recording.start_ns),
+        without_lidar=start_aligned_errors(without_lidar, truth, recording.start_ns),
         wheel=start_aligned_errors(_path(wheel), truth, recording.start_ns),
         true_heading_return_m=true_heading_return_error(
             np.array([m.stamp_ns for m in wheel], dtype=float),
@@ -207,6 +264,9 @@ def score(recording: Recording) -> LoopScore:
             recording.start_ns,
         ),
         path_m=float(steps.sum()),
+        scan={
+            k: v for k, v in (scan[-1] if scan else {}).items() if k.startswith("scan.")
+        },
     )
 
 
@@ -292,12 +352,13 @@ def run_loop(
         speed=sim_speed,
         seed=seed,
     )
+    loaded = load_config(config)
     parts = [Part(service) for service in SERVICES]
     with Stack(
         parts, log_dir=run_dir, config=config, sim_time=True, own_router=True
     ) as stack:
         node = stack.node
-        recording = Recording()
+        recording = Recording(config=loaded.fusion)
         recording.listen(node)
         node.publisher(node.keys.cmd_vel)
         _wait(
@@ -319,7 +380,7 @@ def run_loop(
         wall_s = time.monotonic() - wall0
         stack.check()
     return LoopResult(
-        score=score(recording),
+        score=score(recording, loaded.robot),
         sim_s=(recording.end_ns - recording.start_ns) / 1e9,
         wall_s=wall_s,
     )
