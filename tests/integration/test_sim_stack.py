@@ -20,6 +20,7 @@ import pytest
 
 from mecanav import firmware_host
 from mecanav.config import MecanavConfig, load_config
+from mecanav.device_clock import ClockParams
 from mecanav.runtime import Node
 from mecanav.stack import Part, Stack
 from schemas import ResetOdometryRequest, Twist, TwistStamped, Vector3
@@ -318,9 +319,13 @@ def test_each_scan_matches_ray_casting_from_the_true_pose(run):
 def test_phone_yaw_matches_the_truth_within_its_noise(run):
     """Rotation-vector noise 5 mrad per axis (σ); stamps mapped from the
     phone's clock lie within a few 10 ms clock ticks of the truth's, worth
-    |wz|·30 ms."""
+    |wz|·30 ms, once the clock estimate spans its 10 s. Before, its offset
+    is the smallest seen, which one late step of a loaded machine's
+    simulated clock (README: up to ~70 ms behind) sets: |wz|·70 ms then."""
     truth: Truth = run["truth"]
     noise = run["config"].sim.phone.rotation_noise_rad
+    span_ns = round(ClockParams().min_span_s * 1e9)
+    fitted_ns = run["phone"][0].stamp_ns + span_ns
     errors = []
     for imu in run["phone"]:
         if not truth.t[0] <= imu.stamp_ns <= truth.t[-1]:
@@ -328,7 +333,8 @@ def test_phone_yaw_matches_the_truth_within_its_noise(run):
         _, _, yaw = truth.at(imu.stamp_ns)
         _, wz = truth.speed_near(imu.stamp_ns, 0.05e9)
         error = abs(wrap_angle(imu.orientation.yaw - float(yaw)))
-        assert error < 6 * noise + wz * 0.03, (imu.stamp_ns, error)
+        late_s = 0.03 if imu.stamp_ns >= fitted_ns else 0.07
+        assert error < 6 * noise + wz * late_s, (imu.stamp_ns, error)
         errors.append(error)
     assert len(errors) > 500  # 50 Hz over ~20 s of simulated time
     assert np.sqrt(np.mean(np.square(errors))) < 2 * noise
