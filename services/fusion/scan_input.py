@@ -2,7 +2,8 @@
 
 Matching takes milliseconds, so it runs on a worker thread beside the
 filter's loop: :meth:`ScanInput.offer` hands it a scan with a snapshot of
-the filter's state (a full queue drops the scan and counts it). The worker
+the filter's state (a full queue drops the scan and counts it; so does a set
+pose, for the scans still queued with the old estimate). The worker
 de-skews the scan to the middle of its revolution with the filter's twist
 (:func:`to_sweep`, :mod:`mecanav.deskew`), matches it
 (:class:`~.core.scan_odometry.ScanOdometry`, a new chain anchored at the
@@ -142,13 +143,17 @@ class ScanInput:
         self._frame = world_frame
         self._node = node
         self._matcher = ScanOdometry(cfg.matcher)
-        self._queue: queue.Queue[tuple[LaserScan, FilterState]] = queue.Queue(
+        self._queue: queue.Queue[tuple[LaserScan, FilterState, int]] = queue.Queue(
             maxsize=cfg.queue_size
         )
-        self._restart = threading.Event()
+        # Bumped by restart() on the node's loop; the worker's chain belongs
+        # to the generation it last matched in.
+        self._generation = 0
+        self._chain_generation = 0
         self.received = 0
         self.before_filter = 0
         self.dropped = 0
+        self.stale = 0
         self.matched = 0
         self.degenerate = 0
         self.new_keyframes = 0
@@ -166,23 +171,30 @@ class ScanInput:
             self.before_filter += 1  # nothing to anchor a chain to yet
             return
         try:
-            self._queue.put_nowait((scan, state))
+            self._queue.put_nowait((scan, state, self._generation))
         except queue.Full:
             self.dropped += 1
 
     def restart(self) -> None:
-        """End the chain (the filter's pose was set): the next scan starts one."""
-        self._restart.set()
+        """End the chain (the filter's pose was set): the next scan starts one.
+
+        Scans still queued came with the old estimate, which would anchor
+        the new chain where the robot no longer is: they are dropped.
+        """
+        self._generation += 1
 
     def _work(self) -> None:
         topic = self._node.keys.odom_laser
         while not self._node.stopping:
             try:
-                scan, state = self._queue.get(timeout=0.25)
+                scan, state, generation = self._queue.get(timeout=0.25)
             except queue.Empty:
                 continue
-            if self._restart.is_set():
-                self._restart.clear()
+            if generation != self._generation:
+                self.stale += 1  # offered before the filter's pose was set
+                continue
+            if generation != self._chain_generation:
+                self._chain_generation = generation
                 self._matcher.reset()
             started = time.process_time()
             match = self._match(scan, state)
@@ -216,6 +228,7 @@ class ScanInput:
             "scan.received": float(self.received),
             "scan.before_filter": float(self.before_filter),
             "scan.dropped": float(self.dropped),
+            "scan.stale": float(self.stale),
             "scan.matched": float(self.matched),
             "scan.degenerate": float(self.degenerate),
             "scan.new_keyframes": float(self.new_keyframes),
