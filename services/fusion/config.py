@@ -23,7 +23,7 @@ A config vector lists 15 booleans in the order
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from typing import Annotated, Literal
 
 import msgspec
 from msgspec import Meta
@@ -97,8 +97,8 @@ class _Input(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=Tr
     # interval's middle (core.prepare); robot_localization applies it at the end.
     interval_twist: bool = False
     # Ours: this input's own timeout [s] for its diagnostics (robot_localization
-    # has one for the filter); unset, the filter's ``sensor_timeout``.
-    sensor_timeout: Positive | None = None
+    # has one for the filter); "filter": the filter's ``sensor_timeout``.
+    sensor_timeout: Positive | Literal["filter"] = "filter"
 
 
 class OdomInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):

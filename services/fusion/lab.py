@@ -13,8 +13,10 @@ it drives, as a mecanum base does. It records ``odom`` (fused),
 :func:`~services.fusion.core.evaluation.start_aligned_errors` from the moment
 the robot sets off: the fused ``odom``; Appendix D alone (wheel odometry and
 the phone, no lidar), the same run's inputs replayed in their arrival order
-through the same filter (:func:`replay_without_lidar`; replaying a run's own
-inputs reproduces its fused path to a tenth of a millimetre); the wheel
+through the same filter (:func:`replay_without_lidar`; replayed with its
+own config, a recorded run came back 0.1063 m from the start, as it had
+live, and within 1.5 mm of its path RMSE, the node publishing at its ticks
+and the replay after each sample); the wheel
 odometry; and the wheel odometry's velocities with the true heading
 (:func:`~services.fusion.core.evaluation.true_heading_return_error`): the
 return error slip leaves with a perfect heading.

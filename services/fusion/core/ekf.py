@@ -392,7 +392,7 @@ class Ekf:
         out = []
         for s in self._sensors.values():
             own = s.spec.sensor_timeout
-            timeout_ns = self._timeout_ns if own is None else round(own * 1e9)
+            timeout_ns = self._timeout_ns if own == "filter" else round(own * 1e9)
             stamps = s.stamps
             span_s = (stamps[-1] - stamps[0]) * 1e-9 if len(stamps) >= 2 else 0.0
             out.append(
