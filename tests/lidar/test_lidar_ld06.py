@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from services.lidar.core import ld06
@@ -111,6 +111,9 @@ def _packets(rng: np.random.Generator, count: int) -> list[bytes]:
     garbage=st.lists(st.binary(max_size=30), min_size=6, max_size=6),
     cuts=st.lists(st.integers(0, 1000), max_size=30),
 )
+# Found by a CI-like run: the first 18 bytes of a packet, then the packet,
+# make a false header whose CRC-8 matches; it spans 95°, which no packet does.
+@example(seed=664551, garbage=[b""] * 6, cuts=[])
 def test_random_chunking_and_garbage_never_lose_a_valid_packet(
     seed: int, garbage: list[bytes], cuts: list[int]
 ) -> None:

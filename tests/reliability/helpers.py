@@ -210,6 +210,15 @@ def wall_clock_config(path: Path) -> Path:
     return path
 
 
+def without_scan_odometry(path: Path) -> Path:
+    """The run's config with fusion on Appendix D alone, for stacks with no
+    lidar (fusion reports a configured input that never comes as quiet)."""
+    data = msgspec.toml.decode(path.read_bytes())
+    data.setdefault("fusion", {}).setdefault("scan_odometry", {})["enabled"] = False
+    path.write_bytes(msgspec.toml.encode(data))
+    return path
+
+
 class Commander(threading.Thread):
     """The laptop side: ``cmd_vel`` at 20 Hz (wall clock) while ``on`` is set."""
 

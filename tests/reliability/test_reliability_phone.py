@@ -24,7 +24,12 @@ from schemas import Odometry, PoseWithCovariance, TwistWithCovariance
 from services.sim.core import ImuSample, hyperimu_line
 from services.sim.run_config import run_config
 from tests.conftest import free_port
-from tests.reliability.helpers import Topics, wait_for, wall_clock_config
+from tests.reliability.helpers import (
+    Topics,
+    wait_for,
+    wall_clock_config,
+    without_scan_odometry,
+)
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(90)]
 
@@ -98,7 +103,7 @@ def _yaw_var(odom: Odometry) -> float:
 
 def test_a_silent_phone_is_reported_and_fusion_predicts_on_until_it_returns(tmp_path):
     phone_port = free_port()
-    config = wall_clock_config(run_config(tmp_path, phone_port))
+    config = without_scan_odometry(wall_clock_config(run_config(tmp_path, phone_port)))
     with Stack(
         [Part("imu_bridge"), Part("fusion")],
         log_dir=tmp_path,

@@ -62,8 +62,9 @@ class Packet:
 class Ld06Decoder:
     """Turns any chunking of the LD06 byte stream into packets; never raises.
 
-    A candidate ``54 2C`` is decided once 47 bytes are in; a CRC failure costs
-    one skipped byte so a packet behind a false header is still found.
+    A candidate ``54 2C`` is decided once 47 bytes are in; a CRC failure (or
+    angles no packet has, see :func:`_plausible`) costs one skipped byte so a
+    packet behind a false header is still found.
     """
 
     def __init__(self, byte_period_ns: float = 0.0) -> None:
@@ -91,7 +92,7 @@ class Ld06Decoder:
             if n - pos < PACKET_SIZE:
                 break
             raw = bytes(buf[pos : pos + PACKET_SIZE])
-            if crc8(raw[:-1]) != raw[-1]:
+            if crc8(raw[:-1]) != raw[-1] or not _plausible(raw):
                 self.stats.checksum_failures += 1
                 self._skips.skip(1)
                 pos += 1
@@ -102,6 +103,20 @@ class Ld06Decoder:
             pos += PACKET_SIZE
         self._buf.consume(pos)
         return packets
+
+
+# Twelve points span ~9° at 10 rev/s (4500 points/s) and ~13° at 15 rev/s.
+_MAX_SPAN_CENTIDEG = 3000
+
+
+def _plausible(raw: bytes) -> bool:
+    """Angles below 360° and twelve points within 30°: a CRC-8 lets one false
+    header in 256 through, and one that swallows the start of the packet
+    behind it would lose that packet."""
+    start = int.from_bytes(raw[4:6], "little")
+    end = int.from_bytes(raw[42:44], "little")
+    span = (end - start + _CENTIDEG) % _CENTIDEG
+    return start < _CENTIDEG and end < _CENTIDEG and span <= _MAX_SPAN_CENTIDEG
 
 
 def parse_packet(raw: bytes, stamp_ns: int = 0) -> Packet:
