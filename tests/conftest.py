@@ -6,6 +6,7 @@ import os
 import socket
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -15,6 +16,17 @@ from mecanav.runtime import ZenohSettings
 
 REPO = Path(__file__).resolve().parent.parent
 SHARED = REPO.parent / "shared"
+
+
+def wait_until(what: str, ready, timeout_s: float, poll_s: float = 0.01):
+    """Poll ``ready`` until it returns something truthy (that value), failing
+    the test after ``timeout_s``: a wait on a condition, not a fixed sleep."""
+    deadline = time.monotonic() + timeout_s
+    while not (value := ready()):
+        if time.monotonic() > deadline:
+            pytest.fail(f"{what} within {timeout_s} s")
+        time.sleep(poll_s)
+    return value
 
 
 def free_port() -> int:

@@ -43,7 +43,7 @@ from schemas import (
 )
 from services.base_driver.core.protocol import BodyCommand
 from services.base_driver.core.stream import StreamDecoder
-from tests.conftest import loopback
+from tests.conftest import loopback, wait_until
 
 pytestmark = [
     pytest.mark.slow,
@@ -366,12 +366,18 @@ def test_square_and_circle_match_closed_form_and_survive_garbage(driver, robot):
 def test_driver_commands_zero_when_cmd_vel_stops(driver, robot):
     node, odom, state, _ = driver
     _drive(node, lambda t: (0.3, 0.0), 1.0)
-    time.sleep(1.0)  # > cmd_vel_timeout_s: the driver itself commands zero
-    assert np.all(np.abs(robot.v) < 0.01)
-    s = state.get(timeout=2)
-    while not state.empty():
-        s = state.get_nowait()
-    assert s.targets_mps == (0.0, 0.0, 0.0, 0.0)
+    # Within 1 s (> cmd_vel_timeout_s) the driver itself commands zero and
+    # the wheels stop.
+    s = wait_until(
+        "zero targets and still wheels",
+        lambda: (
+            (s := _latest_state(state, timeout_s=0.2)).targets_mps
+            == (0.0, 0.0, 0.0, 0.0)
+            and np.all(np.abs(robot.v) < 0.01)
+            and s
+        ),
+        timeout_s=1.0,
+    )
     assert not s.watchdog_tripped  # zero came from the driver, not the watchdog
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
+import threading
 
 import pytest
 
-from tests.conftest import REPO
+from tests.conftest import REPO, wait_until
 
 pytestmark = pytest.mark.slow
 
@@ -32,9 +32,21 @@ def test_a_crashed_child_is_restarted_and_ctrl_c_stops_everything():
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(4.5)  # crash at 0 s, restart at 1 s, crash, restart at 3 s
+    # Crash at 0 s, restart at 1 s, crash, restart at 3 s: wait for the
+    # second restart's line, then the child it starts.
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(up.stderr), daemon=True)
+    reader.start()
+    wait_until(
+        "the second restart",
+        lambda: any("restarting in 2 s (restart 2)" in line for line in lines),
+        timeout_s=15.0,
+    )
     up.send_signal(signal.SIGINT)
-    out, err = up.communicate(timeout=15)
+    up.wait(timeout=15)
+    out = up.stdout.read()  # a few lines: the pipe never filled
+    reader.join(5)
+    err = "".join(lines)
     assert up.returncode == 0, err
     assert out.count("[crasher] boom") >= 2
     assert "[sleeper] up" in out
