@@ -14,11 +14,11 @@ import msgspec
 import numpy as np
 import pytest
 from scan_builders import ROOM, ranges_from
-from test_fusion_node import PERIOD_NS, _first, _pose_request, _serving
+from test_fusion_node import PERIOD_NS, _first, _odom, _pose_request, _serving
 
 from mecanav.config import MecanavConfig
 from mecanav.robot import Mount
-from schemas import LaserScan, Odometry, Twist, TwistWithCovariance, Vector3
+from schemas import LaserScan, Odometry
 from services.fusion.config import FusionConfig, ScanOdometryConfig
 from services.fusion.core import Ekf, PoseMeasurement
 from services.fusion.core.scan_keyframe import compose
@@ -47,17 +47,6 @@ def _scan(stamp_ns: int, base: np.ndarray, laser: Mount) -> LaserScan:
     )
 
 
-def _wheel(stamp_ns: int) -> Odometry:
-    return Odometry(
-        stamp_ns=stamp_ns,
-        frame_id="odom",
-        twist=TwistWithCovariance(
-            twist=Twist(linear=Vector3(x=WHEEL_VX)),
-            covariance=tuple((1e-4 if i % 7 == 0 else 0.0) for i in range(36)),
-        ),
-    )
-
-
 def _drive(clock, client, config: MecanavConfig, odom: queue.Queue, seconds: float):
     """Wheels every 20 ms, a scan every 0.1 s of the base at TRUE_VX; the
     last odom out."""
@@ -66,7 +55,7 @@ def _drive(clock, client, config: MecanavConfig, odom: queue.Queue, seconds: flo
     last = None
     for _ in range(round(seconds * 1e9 / PERIOD_NS)):
         now = clock.now_ns() + PERIOD_NS
-        wheel.put(_wheel(now))
+        wheel.put(_odom(now, WHEEL_VX))
         if (now - START_NS) % 100_000_000 == 0:
             x = 1.0 + TRUE_VX * (now - START_NS) / 1e9
             scans.put(_scan(now, np.array([x, 1.4, 0.0]), config.robot.laser))
@@ -81,7 +70,7 @@ def _started(clock, client, odom: queue.Queue) -> Odometry:
 
     def step() -> None:
         now = clock.now_ns() + PERIOD_NS
-        wheel.put(_wheel(now))
+        wheel.put(_odom(now, WHEEL_VX))
         clock.set(now)
 
     return _first(odom, step)
