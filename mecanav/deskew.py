@@ -75,6 +75,12 @@ def beam_stamps_ns(scan: LaserScan) -> np.ndarray:
     return scan.stamp_ns + np.round(offsets_s * 1e9).astype(np.int64)
 
 
+def knot_stamps_ns(scan: LaserScan) -> np.ndarray:
+    """``KNOTS`` instants from the scan's first beam to its last (int64, unique)."""
+    end_ns = int(beam_stamps_ns(scan).max(initial=scan.stamp_ns))
+    return np.unique(np.linspace(scan.stamp_ns, end_ns, KNOTS).round().astype(np.int64))
+
+
 def scan_motion(
     tf: TransformBuffer, scan: LaserScan, odom_frame: str, base_frame: str
 ) -> ScanMotion:
@@ -86,10 +92,7 @@ def scan_motion(
     :class:`~mecanav.runtime.tf.TransformError` when there is no odometry at
     the scan's start.
     """
-    end_ns = int(beam_stamps_ns(scan).max(initial=scan.stamp_ns))
-    times = np.unique(
-        np.linspace(scan.stamp_ns, end_ns, KNOTS).round().astype(np.int64)
-    )
+    times = knot_stamps_ns(scan)
     newest_ns = tf.newest_stamp_ns(base_frame)
     if newest_ns is not None:
         held = times[times <= newest_ns]

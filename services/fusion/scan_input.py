@@ -24,10 +24,9 @@ import msgspec
 import numpy as np
 
 from mecanav.deskew import (
-    KNOTS,
     ScanMotion,
-    beam_stamps_ns,
     deskew,
+    knot_stamps_ns,
     mid_revolution_ns,
     scan_beams,
 )
@@ -77,10 +76,7 @@ def planar_pose(state: FilterState) -> np.ndarray:
 def constant_motion(scan: LaserScan, twist: BodyTwist, reference_ns: int) -> ScanMotion:
     """The base over ``scan``'s revolution at a constant ``twist``, in the
     frame of its pose at ``reference_ns``."""
-    end_ns = int(beam_stamps_ns(scan).max(initial=scan.stamp_ns))
-    stamps = np.unique(
-        np.linspace(scan.stamp_ns, end_ns, KNOTS).round().astype(np.int64)
-    )
+    stamps = knot_stamps_ns(scan)
     poses = np.array(
         [twist_motion(twist, (int(t) - reference_ns) * 1e-9) for t in stamps]
     )
