@@ -57,6 +57,7 @@ from mecanav.benchmark import Metric, Progress
 from .config import FusionConfig
 from .core import Ekf, Measurement
 from .core.evaluation import lab_loop_errors
+from .core.scan_odometry import MatchStatus
 from .lab import LoopPlan, LoopResult, run_loop
 from .synthetic import LoopSpec, lab_loop
 
@@ -194,8 +195,9 @@ def _no_match(run: _LoopRun) -> float:
     """Sweeps the matcher could not align (chain starts are not failures)."""
     counts = run.result.score.scan
     return sum(
-        counts.get(f"scan.{name}", 0.0)
-        for name in ("too_few_points", "bad_interval", "not_converged", "poor_fit")
+        counts.get(f"scan.{status.name.lower()}", 0.0)
+        for status in MatchStatus
+        if status not in (MatchStatus.MATCHED, MatchStatus.CHAIN_START)
     )
 
 
