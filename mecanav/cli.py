@@ -9,8 +9,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import math
 import sys
 import threading
+from inspect import signature
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -34,9 +36,10 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("mecanav")
 
-BENCHES = ("transport", *SERVICES, "missions", "soak")
+BENCHES = ("transport", *SERVICES, "missions", "soak", "budget")
 BENCH_MODULES = {
     "transport": "mecanav.bench_transport",
+    "budget": "mecanav.demo.budget",
     "missions": "services.planner.missions",
     "soak": "services.sim.soak",
 }
@@ -78,17 +81,25 @@ def _progress(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def run_bench(name: str, sim_hours: float | None = None) -> int:
+def run_bench(name: str, **flags: float | None) -> int:
+    """Run bench ``name`` with the flags given (``sim_hours``, ``speed``), each
+    refused with a clear error where that bench has no such option."""
     module_name = BENCH_MODULES.get(name, f"services.{name}.bench")
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError:
         log.error("there is no benchmark %r in this build", name)
         return 2
-    options = {} if sim_hours is None else {"sim_hours": sim_hours}
-    if options and name != "soak":
-        log.error("--sim-hours is a flag of `bench soak` only")
-        return 2
+    options = {k: v for k, v in flags.items() if v is not None}
+    accepted = signature(module.run).parameters
+    for option, value in options.items():
+        flag = "--" + option.replace("_", "-")
+        if option not in accepted:
+            log.error("`bench %s` has no %s flag", name, flag)
+            return 2
+        if not math.isfinite(value) or value <= 0:
+            log.error("%s must be a number above 0, got %g", flag, value)
+            return 2
     exit_on_sigterm()  # a bench's stack of processes goes down with it
     metrics = module.run(_progress, **options)
     sys.stdout.write(report(name, metrics).decode() + "\n")
@@ -283,6 +294,11 @@ def _parser() -> argparse.ArgumentParser:
         "--sim-hours",
         type=float,
         help="soak only: simulated hours of missions (default 1)",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        help="budget, missions, amcl: simulated seconds per second (default 1)",
     )
 
     p = sub.add_parser("certs", help="make a CA and per-machine TLS certificates")
@@ -494,7 +510,7 @@ def _dispatch(args: argparse.Namespace) -> int:
                 sys.stdout.write(text)
             return 0
         case "bench":
-            return run_bench(args.name, args.sim_hours)
+            return run_bench(args.name, sim_hours=args.sim_hours, speed=args.speed)
         case "certs":
             return make_certs_command(args.dir, args.machines, args.hosts, args.days)
     from mecanav.tools import inspect

@@ -206,6 +206,10 @@ class Stack:
                 )
             time.sleep(0.2)
 
+    def children(self) -> dict[str, subprocess.Popen]:
+        """The child processes by service name (the router as ``router``)."""
+        return dict(self._children)
+
     def log(self, service: str, lines: int = 30) -> str:
         """The end of ``service``'s log."""
         return tail(self.log_dir / f"{service}.log", lines)

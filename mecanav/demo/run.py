@@ -19,6 +19,7 @@ from mecanav.stack import free_port
 from services.sim.worlds import load_world
 
 from . import phases, report
+from .cpu import cpu_metrics
 from .errors import DemoError
 from .frames import MapFrame, Planar
 from .recorder import Recorder
@@ -116,6 +117,8 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
         with recorder.lock:
             amcl = np.array(recorder.amcl, dtype=float).reshape(-1, 4)
             collisions = list(recorder.collisions)
+        stack.meter.sample()
+        usage = stack.meter.usage()
         if not options.headless and sys.stdin.isatty():
             progress(f"done; the console stays up at {console}: press Enter to stop")
             sys.stdin.readline()
@@ -186,6 +189,7 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
         "wall_s": Metric(
             value=time.monotonic() - wall_started, unit="s", better="lower"
         ),
+        **cpu_metrics(usage),
     }
     report.write(
         out,

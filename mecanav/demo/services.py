@@ -13,6 +13,7 @@ import msgspec
 from mecanav.stack import Part, Stack, StackError, tail
 from services.sim.run_config import DRIVERS, run_config
 
+from .cpu import HARNESS, CpuMeter
 from .errors import DemoError
 
 # Up for the whole demo; slam and amcl take turns as the localizer.
@@ -61,8 +62,10 @@ class DemoStack:
         )
         self._extra: dict[str, subprocess.Popen] = {}
         self._logs: dict[str, object] = {}
+        self.meter = CpuMeter(self.pids)
 
     def __enter__(self) -> DemoStack:
+        self.meter.__enter__()
         self.stack.__enter__()
         return self
 
@@ -70,8 +73,17 @@ class DemoStack:
         try:
             for name in list(self._extra):
                 self.stop(name)
+            self.meter.sample()
         finally:
+            self.meter.__exit__(*exc_info)
             self.stack.__exit__(*exc_info)
+
+    def pids(self) -> dict[str, int]:
+        """Every live child by service name, and this process as ``demo``."""
+        children = {**self.stack.children(), **self._extra}
+        out = {name: c.pid for name, c in children.items() if c.poll() is None}
+        out[HARNESS] = os.getpid()
+        return out
 
     @property
     def node(self):
@@ -124,6 +136,7 @@ class DemoStack:
 
     def stop(self, service: str, grace_s: float = 10.0) -> None:
         """SIGTERM ``service`` (started with :meth:`start`), then SIGKILL."""
+        self.meter.sample()  # its last seconds count
         child = self._extra.pop(service)
         if child.poll() is None:
             child.terminate()

@@ -318,7 +318,10 @@ def combined(
     return metrics
 
 
-def run(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
+def run(
+    progress: Progress, plan: Plan = Plan(), speed: float = 1.0
+) -> dict[str, Metric]:
+    """Update timing, the stack in the simulator at ``speed``, synthetic trials."""
     cfg = AmclConfig()
     grid, mount = _setup(cfg)
     progress("amcl: timing updates (2000 particles x 60 beams)")
@@ -326,6 +329,7 @@ def run(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
     metrics = {
         "update_ms_median": Metric(value=ms, unit="ms", target=5.0, better="lower")
     }
-    metrics.update(in_simulator(progress))
+    metrics.update(in_simulator(progress, simbench.SimPlan(speed=speed)))
     metrics.update(synthetic(progress, plan))
+    metrics["speed"] = Metric(value=speed, unit="x")
     return metrics

@@ -499,8 +499,8 @@ def metrics(outcomes: list[Outcome], max_speed: float) -> dict[str, Metric]:
     }
 
 
-def run(progress: Progress) -> dict[str, Metric]:
-    """Every world's missions in turn, one stack per world."""
+def run(progress: Progress, speed: float = SPEED) -> dict[str, Metric]:
+    """Every world's missions in turn, one stack per world, at ``speed``."""
     from mecanav.robot import RobotDescription
 
     outcomes: list[Outcome] = []
@@ -510,10 +510,13 @@ def run(progress: Progress) -> dict[str, Metric]:
     for world, goals in MISSIONS.items():
         run_dir = logs / world
         run_dir.mkdir()
-        progress(f"{world}: starting the stack at {SPEED:g}× real time")
-        outcomes += run_world(world, goals, run_dir, progress)
+        progress(f"{world}: starting the stack at {speed:g}× real time")
+        outcomes += run_world(world, goals, run_dir, progress, speed=speed)
     progress(
         f"{len(outcomes)} missions in {time.monotonic() - t0:.0f} s wall time; "
         f"the services' logs are in {logs}"
     )
-    return metrics(outcomes, RobotDescription().limits.max_vel_x)
+    return {
+        **metrics(outcomes, RobotDescription().limits.max_vel_x),
+        "speed": Metric(value=speed, unit="x"),
+    }

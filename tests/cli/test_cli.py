@@ -151,3 +151,18 @@ def test_goal_needs_three_numbers_or_a_waypoints_file(tmp_path):
     done = mecanav("goal", "--waypoints", str(broken))
     assert done.returncode == 2
     assert "route.toml" in done.stderr and "`y`" in done.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (("bench", "lidar", "--speed", "3"), "`bench lidar` has no --speed flag"),
+        (("bench", "missions", "--speed", "nan"), "--speed must be a number above 0"),
+        (("bench", "budget", "--speed", "0"), "--speed must be a number above 0"),
+        (("bench", "amcl", "--sim-hours", "1"), "`bench amcl` has no --sim-hours"),
+    ],
+)
+def test_a_bench_flag_it_does_not_take_is_refused_before_it_starts(args, says):
+    out = mecanav(*args)
+    assert out.returncode == 2
+    assert says in out.stderr
