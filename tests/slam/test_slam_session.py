@@ -88,6 +88,20 @@ def test_resumed_session_maps_on_exactly_as_the_uninterrupted_one(tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
+def test_a_map_rendered_as_it_grows_equals_one_rendered_afresh():
+    """Finished submaps' splats are kept between renders: kept ones must be
+    dropped when an optimisation moves their anchors."""
+    live = Slam(CFG)
+    for k in range(0, 70, 5):
+        _feed(live, range(k, k + 5))
+        live.grid()  # a node publishing the map as it goes
+    live.optimize()
+    stats = live.stats()
+    assert stats.submaps > 4 and stats.optimizations > 1
+    afresh = Slam.restore(CFG, live.state())
+    np.testing.assert_array_equal(live.grid().cells, afresh.grid().cells)
+
+
 def test_an_empty_session_round_trips(tmp_path):
     path = tmp_path / "empty.session"
     save_session(path, Slam(CFG), CFG, newest_scan_ns=0)

@@ -14,7 +14,7 @@ from services.slam.core.graph import PoseGraph
 from services.slam.core.grid import GridUpdate, OccupancyGrid
 from services.slam.core.matcher import correlative, refine
 from services.slam.core.pose import Pose2D, between, compose, wrap_angle
-from services.slam.core.render import render
+from services.slam.core.render import Splat, render, splat
 from services.slam.core.scan import endpoints, subsample, within
 from services.slam.core.search import branch_and_bound, depth_for_window
 from services.slam.core.state import SlamState, check_state
@@ -64,6 +64,8 @@ class Slam:
         self._est = np.zeros((0, 3))
         self._travel_m: list[float] = []
         self._submaps: list[Submap] = []
+        # Finished submap index -> (anchor pose, splat) of its last render.
+        self._splats: dict[int, tuple[np.ndarray, Splat]] = {}
         self._active: list[Submap] = []
         self._cached: deque[Submap] = deque()
         lc = cfg.loop_closure
@@ -147,19 +149,37 @@ class Slam:
         """The map re-rendered from the submaps at their anchors' optimised poses.
 
         Every keyframe sits in two consecutive submaps, so the even-numbered
-        ones hold each keyframe exactly once.
+        ones hold each keyframe exactly once. A finished submap whose anchor
+        has not moved since the last render is not splatted again.
         """
         cfg = self.cfg
         size = cfg.map_size
         origin = (
             -np.array([cfg.map_start_x, cfg.map_start_y]) * size * cfg.map_resolution
         )
-        grids = [
-            (s.grid.logodds, s.grid.origin, s.grid.resolution_m, self._est[s.anchor])
-            for s in self._submaps
-            if s.index % 2 == 0
-        ]
-        return render(grids, (size, size), cfg.map_resolution, origin, self._update)
+        splats = []
+        for s in self._submaps:
+            if s.index % 2:
+                continue
+            anchor = self._est[s.anchor]
+            kept = self._splats.get(s.index)
+            if kept is not None and np.array_equal(kept[0], anchor):
+                splats.append(kept[1])
+                continue
+            g = s.grid
+            placed = splat(
+                g.logodds,
+                g.origin,
+                g.resolution_m,
+                anchor,
+                (size, size),
+                cfg.map_resolution,
+                origin,
+            )
+            if s.finished:  # an active submap's grid changes with each keyframe
+                self._splats[s.index] = (anchor.copy(), placed)
+            splats.append(placed)
+        return render(splats, (size, size), cfg.map_resolution, origin, self._update)
 
     def state(self) -> SlamState:
         """A copy of everything this Slam holds (:meth:`restore` takes it back)."""
