@@ -46,6 +46,7 @@ from services.planner.core import (
     NavStep,
     Pose2D,
     SafetyAction,
+    Scan,
     Velocity,
     inflation_for,
 )
@@ -146,6 +147,7 @@ class Planner:
         # commands against scans from before someone walked up (soak contacts).
         self.newest_scan = node.latest(self.keys.scan)
         self.monitored_ns = -1
+        self._observed: tuple[int, Scan] | None = None
         self.goal_id = ""
         self.was_active = False
         self.last_status = None
@@ -211,7 +213,7 @@ class Planner:
         if robot is None:
             return
         laser = self.laser_pose(robot)
-        observation = wire.scan(scan, self.beams(scan, taken_ns))
+        observation = self.observation(scan)
         self.local.update_pose(robot)
         self.local.update_scan(observation, laser)
         if self.global_costmap is not None:
@@ -316,12 +318,11 @@ class Planner:
         if scan is None or scan.stamp_ns == self.monitored_ns:
             return
         self.monitored_ns = scan.stamp_ns
-        taken_ns = mid_revolution_ns(scan)
         m = self.robot.laser
         self.monitor.update(
-            wire.scan(scan, self.beams(scan, taken_ns)),
+            self.observation(scan),
             Pose2D(m.x, m.y, m.yaw),
-            self.odom_pose(taken_ns),
+            self.odom_pose(mid_revolution_ns(scan)),
         )
 
     def command(self, velocity: Velocity, now_ns: int) -> None:
@@ -447,6 +448,15 @@ class Planner:
         except TransformError:
             return None
         return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
+
+    def observation(self, scan: LaserScan) -> Scan:
+        """``scan`` as the costmaps and the collision monitor take it, de-skewed
+        to mid-revolution once (both read the same scan, one from the inbox
+        and one from the newest-scan holder)."""
+        if self._observed is None or self._observed[0] != scan.stamp_ns:
+            beams = self.beams(scan, mid_revolution_ns(scan))
+            self._observed = (scan.stamp_ns, wire.scan(scan, beams))
+        return self._observed[1]
 
     def beams(self, scan: LaserScan, taken_ns: int) -> Beams:
         """The scan's beams, de-skewed to ``taken_ns`` when on."""

@@ -29,7 +29,12 @@ from services.planner.core import (
 from services.planner.core.geometry import wrap_angle
 from services.planner.core.inflation import Inflation
 from services.planner.core.path import densify, with_headings
-from services.planner.core.rollout import footprint_costs, rollout
+from services.planner.core.rollout import (
+    clear_rollouts,
+    collides,
+    footprint_costs,
+    rollout,
+)
 
 ROBOT = RobotDescription()
 LIMITS = ROBOT.limits
@@ -315,3 +320,25 @@ def test_the_way_out_of_the_margin_never_presses_the_body_further_in():
     assert not controller.collides(Pose2D(*start), back, cm)[0]
     poses, _, _ = drive(controller, start, lambda p: cm, cycles=40)
     assert (poses[:, 0] <= start[0] + 1e-9).all()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_pruned_rollout_check_gives_the_full_checks_verdicts(seed):
+    """clear_rollouts skips outline checks of rollouts already out; its
+    verdicts must be exactly those of checking every pose."""
+    rng = np.random.default_rng(seed)
+    geo = GridGeometry(0.05, -3.0, -3.0, 120, 120)
+    base = np.zeros(geo.shape, dtype=np.uint8)
+    for r, c in rng.integers(0, 120, size=(25, 2)):
+        base[r : r + rng.integers(1, 6), c : c + rng.integers(1, 6)] = LETHAL
+    base[rng.random(geo.shape) < 0.002] = 255  # scattered unknown cells
+    base[45:75, 45:75] = 0  # room to start in
+    cm = Costmap(cost=inflate(base, 0.05, SEED), geometry=geo)
+    outline = FOOTPRINT.perimeter(spacing_m=0.025)
+    commands = rng.uniform([-0.7, -0.7, -2.0], [0.7, 0.7, 2.0], size=(300, 3))
+    start = Pose2D(*rng.uniform([-0.2, -0.2, -math.pi], [0.2, 0.2, math.pi]))
+    poses = rollout(start, commands, np.linspace(0.05, 1.5, 30))
+    full = ~collides(cm, poses, outline, clear_below=80).any(axis=1)
+    pruned = clear_rollouts(cm, poses, outline, clear_below=80)
+    assert 0 < full.sum() < len(full)  # both verdicts occur
+    np.testing.assert_array_equal(pruned, full)

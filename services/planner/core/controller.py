@@ -35,7 +35,7 @@ from .errors import InvalidInput
 from .footprint import Footprint
 from .geometry import Pose2D, Velocity, wrap_angle
 from .inflation import Inflation, inflation_cost
-from .rollout import collides, footprint_costs, rollout
+from .rollout import clear_rollouts, collides, footprint_costs, rollout
 from .search import GridGraph
 
 
@@ -76,11 +76,8 @@ class _Outline:
         self._points: dict[float, np.ndarray] = {}
         self._clear_below: dict[float, int] = {}
 
-    def hits(
-        self, costmap: Costmap, poses: np.ndarray, centre: np.ndarray | None = None
-    ) -> np.ndarray:
-        """Per pose (..., 3): does the footprint there meet a lethal/unknown cell?"""
-        res = costmap.geometry.resolution_m
+    def _at(self, res: float) -> tuple[np.ndarray, int]:
+        """The outline points and the clear-below centre cost at ``res``."""
         if res not in self._points:
             # Outline points half a cell apart: no lethal cell fits between two.
             self._points[res] = self._footprint.perimeter(spacing_m=0.5 * res)
@@ -92,17 +89,26 @@ class _Outline:
             self._clear_below[res] = int(
                 inflation_cost(np.array(reach), self._inflation)
             )
-        return collides(
-            costmap, poses, self._points[res], self._clear_below[res], centre
-        )
+        return self._points[res], self._clear_below[res]
+
+    def hits(
+        self, costmap: Costmap, poses: np.ndarray, centre: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Per pose (..., 3): does the footprint there meet a lethal/unknown cell?"""
+        points, clear_below = self._at(costmap.geometry.resolution_m)
+        return collides(costmap, poses, points, clear_below, centre)
+
+    def clear(
+        self, costmap: Costmap, poses: np.ndarray, centre: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Per rollout (S, T, 3): does the footprint stay off lethal/unknown cells?"""
+        points, clear_below = self._at(costmap.geometry.resolution_m)
+        return clear_rollouts(costmap, poses, points, clear_below, centre)
 
     def overlap(self, costmap: Costmap, poses: np.ndarray) -> np.ndarray:
         """Per pose (..., 3): how many outline points lie on lethal/unknown cells."""
-        self.hits(costmap, poses[:0])  # the outline at this resolution
-        costs = footprint_costs(
-            costmap, poses, self._points[costmap.geometry.resolution_m]
-        )
-        edge = costs[..., :-1]
+        points, _ = self._at(costmap.geometry.resolution_m)
+        edge = footprint_costs(costmap, poses, points)[..., :-1]
         return ((edge == LETHAL) | (edge == NO_INFORMATION)).sum(axis=-1)
 
 
@@ -290,10 +296,10 @@ class Controller:
         centre: np.ndarray | None = None,
     ) -> np.ndarray:
         """Per rollout (S, T, 3) from ``pose``: may the robot take it?"""
-        margin = self._clearance.hits(costmap, poses, centre)
         here = np.array([[[pose.x, pose.y, pose.yaw]]])
         if self._body is None or not self._clearance.hits(costmap, here)[0, 0]:
-            return ~margin.any(axis=1)
+            return self._clearance.clear(costmap, poses, centre)
+        margin = self._clearance.hits(costmap, poses, centre)
         # Inside the margin already: leave it within the horizon, never come
         # back, and on the way out never press the body further in.
         out = np.logical_or.accumulate(~margin, axis=1)

@@ -46,6 +46,25 @@ def footprint_costs(
     return costmap.cost_at(px, py)
 
 
+def _centre_verdicts(
+    costmap: Costmap, poses: np.ndarray, clear_below: int, centre: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per pose: hit on its centre cost alone, and unsure (outline to check).
+
+    A centre on an unknown cell is a hit: the outline check would find the
+    unknown centre point among its own.
+    """
+    if centre is None:
+        centre = costmap.cost_at(poses[..., 0], poses[..., 1])
+    hit = centre >= INSCRIBED  # inscribed, lethal or unknown
+    return hit, (centre >= clear_below) & ~hit
+
+
+def _outline_hits(costmap: Costmap, poses: np.ndarray, outline: np.ndarray):
+    edge = footprint_costs(costmap, poses, outline)
+    return ((edge == LETHAL) | (edge == NO_INFORMATION)).any(axis=-1)
+
+
 def collides(
     costmap: Costmap,
     poses: np.ndarray,
@@ -61,11 +80,32 @@ def collides(
     a cell diagonal) cannot; only the poses between are checked along the outline.
     ``centre`` may pass the centre costs when the caller has them.
     """
-    if centre is None:
-        centre = costmap.cost_at(poses[..., 0], poses[..., 1])
-    hit = (centre >= INSCRIBED) & (centre != NO_INFORMATION)
-    unsure = ((centre >= clear_below) & ~hit) | (centre == NO_INFORMATION)
+    hit, unsure = _centre_verdicts(costmap, poses, clear_below, centre)
     if unsure.any():
-        edge = footprint_costs(costmap, poses[unsure], outline)
-        hit[unsure] = ((edge == LETHAL) | (edge == NO_INFORMATION)).any(axis=-1)
+        hit[unsure] = _outline_hits(costmap, poses[unsure], outline)
     return hit
+
+
+def clear_rollouts(
+    costmap: Costmap,
+    poses: np.ndarray,
+    outline: np.ndarray,
+    clear_below: int,
+    centre: np.ndarray | None = None,
+    steps_per_pass: int = 5,
+) -> np.ndarray:
+    """Per rollout (S, T, 3): does no pose of it collide? (``~collides().any(1)``)
+
+    The same verdicts for less work: a rollout whose centre costs already hit
+    is out without an outline check, and the outline is checked a few steps
+    at a time from the start, so a rollout is dropped at its first contact.
+    """
+    hit, unsure = _centre_verdicts(costmap, poses, clear_below, centre)
+    clear = ~hit.any(axis=1)
+    for t0 in range(0, poses.shape[1], steps_per_pass):
+        block = unsure[:, t0 : t0 + steps_per_pass] & clear[:, None]
+        rollouts, steps = np.nonzero(block)
+        if rollouts.size:
+            contact = _outline_hits(costmap, poses[rollouts, t0 + steps], outline)
+            clear[rollouts[contact]] = False
+    return clear
