@@ -181,6 +181,9 @@ class AmclConfig(_Config):
     ``scan_wait_s`` (ours; amcl's tf message filter): a scan newer than the
     odometry waits for it until a scan this much newer has come, then it is
     dropped; waiting scans are retried every ``scan_retry_s``.
+    ``max_lag_s`` (ours): a scan updated more than this after its stamp (by
+    the node's clock) makes ``status/amcl`` say "behind" (warn) with a
+    logged warning: on a starved machine the pose is then that old.
     ``deskew`` (ours, on): each beam is moved to the pose at the middle of the
     revolution with the odometry across it (:mod:`mecanav.deskew`).
 
@@ -197,6 +200,7 @@ class AmclConfig(_Config):
     scan_wait_s: NonNegative = 1.0
     deskew: bool = True
     scan_retry_s: Positive = 0.05
+    max_lag_s: Positive = 0.5
     base_frame_id: str = "base_link"
     odom_frame_id: str = "odom"
     global_frame_id: str = "map"

@@ -18,8 +18,6 @@ be read or used stops the node with exit code 2 and the file and field.
 from __future__ import annotations
 
 import logging
-from collections import deque
-from collections.abc import Iterator
 
 import numpy as np
 
@@ -34,8 +32,8 @@ from mecanav.runtime import (
     Sample,
     Tick,
     TransformBuffer,
-    TransformError,
 )
+from mecanav.runtime.waiting import WaitingScans
 from schemas import (
     Diagnostics,
     GlobalLocalizationRequest,
@@ -103,6 +101,8 @@ class Localizer:
         self.mount = Pose2(x=laser.x, y=laser.y, yaw=laser.yaw)
         self.rng = np.random.default_rng(cfg.random_seed)
         self.amcl: Amcl | None = None
+        self.dropped = 0  # scans in a row without odometry at their stamp
+        self.behind = False  # the last update came max_lag_s after its scan
 
     def set_map(self, grid: OccupancyGrid) -> None:
         """Start on a new map, around the old estimate if it had converged."""
@@ -186,7 +186,7 @@ def run(config: MecanavConfig, node: Node) -> None:
     # No extrapolation: a scan newer than the odometry waits for it instead.
     tf = node.transforms(tolerance_s=0.0)
     loc = Localizer(cfg, config.robot.laser)
-    waiting = Waiting(cfg.scan_wait_s)
+    waiting = WaitingScans(cfg.scan_wait_s)
     requests = (keys.initialpose, keys.set_pose, keys.global_localization)
     tick_s = cfg.scan_retry_s
     if cfg.map_path:
@@ -209,7 +209,7 @@ def run(config: MecanavConfig, node: Node) -> None:
                 except MapError as err:
                     log.error("map refused: %s", err)
             case Sample(message=LaserScan() as scan) if loc.amcl is not None:
-                waiting.scans.append(scan)
+                waiting.add(scan)
                 localize(node, loc, waiting, tf)
             case Tick() if waiting.scans:
                 localize(node, loc, waiting, tf)
@@ -242,56 +242,39 @@ def run(config: MecanavConfig, node: Node) -> None:
                     )
 
 
-class Waiting:
-    """Scans waiting for the odometry at their stamps, oldest first.
+def localize(
+    node: Node, loc: Localizer, waiting: WaitingScans, tf: TransformBuffer
+) -> None:
+    """Update the filter with every scan whose odometry is there; publish.
 
-    What tf2's message filter does in front of amcl's laser callback: on a
-    busy machine the odometry can arrive after the scan it belongs to, and
-    a scan matched with stale odometry puts the estimate behind the robot.
-    A scan waits until a scan ``wait_s`` newer than it has come, and is then
-    dropped (measured between scans, so a node that is itself behind the
-    clock does not drop scans whose odometry is merely in flight).
+    A scan whose odometry did not come in time is dropped: matched with the
+    odometry of another instant it would put the estimate behind the robot.
     """
-
-    def __init__(self, wait_s: float) -> None:
-        self.wait_ns = round(wait_s * 1e9)
-        self.scans: deque[LaserScan] = deque(maxlen=100)
-        self.dropped = 0
-
-    def ready(
-        self, tf: TransformBuffer, cfg: AmclConfig
-    ) -> Iterator[tuple[LaserScan, Pose2]]:
-        """Each scan whose odometry has come, with it; drops the expired ones."""
-        while self.scans:
-            scan = self.scans[0]
-            try:
-                odom = odom_at(tf, cfg, mid_revolution_ns(scan))
-            except TransformError as err:
-                if self.scans[-1].stamp_ns - scan.stamp_ns <= self.wait_ns:
-                    return
-                self.scans.popleft()
-                if self.dropped == 0:
-                    log.warning("scan dropped, no odometry at its stamp: %s", err)
-                self.dropped += 1
-                continue
-            self.scans.popleft()
-            if self.dropped:
-                log.info("odometry back after %d dropped scans", self.dropped)
-                self.dropped = 0
-            yield scan, odom
-
-
-def localize(node: Node, loc: Localizer, waiting: Waiting, tf: TransformBuffer) -> None:
-    """Update the filter with every scan whose odometry is there; publish."""
     cfg = loc.cfg
     assert loc.amcl is not None
-    for scan, odom in waiting.ready(tf, cfg):
+    for scan, odom in waiting.ready(lambda s: odom_at(tf, cfg, mid_revolution_ns(s))):
+        if odom is None:
+            loc.dropped += 1
+            if loc.dropped == 1:
+                log.warning("scan dropped: no odometry at its stamp")
+            continue
+        if loc.dropped:
+            log.info("odometry back after %d dropped scans", loc.dropped)
+            loc.dropped = 0
         try:
             estimate = loc.amcl.update(odom, to_scan(scan, beams(scan, loc, tf)))
         except ScanError as err:
             log.warning("scan refused: %s", err)
             continue
-        publish(node, cfg, loc.amcl, estimate, mid_revolution_ns(scan))
+        stamp_ns = mid_revolution_ns(scan)
+        lag_s = (node.clock.now_ns() - stamp_ns) / 1e9
+        behind = lag_s > cfg.max_lag_s
+        if behind and not loc.behind:
+            log.warning("behind: a scan updated %.2f s after its stamp", lag_s)
+        elif loc.behind and not behind:
+            log.info("caught up (%.2f s)", lag_s)
+        loc.behind = behind
+        publish(node, cfg, loc.amcl, estimate, stamp_ns, lag_s)
 
 
 def odom_at(tf: TransformBuffer, cfg: AmclConfig, stamp_ns: int) -> Pose2:
@@ -319,9 +302,15 @@ def to_scan(msg: LaserScan, beams: Beams) -> Scan:
 
 
 def publish(
-    node: Node, cfg: AmclConfig, amcl: Amcl, estimate: Estimate | None, stamp_ns: int
+    node: Node,
+    cfg: AmclConfig,
+    amcl: Amcl,
+    estimate: Estimate | None,
+    stamp_ns: int,
+    lag_s: float = 0.0,
 ) -> None:
-    """tf map→odom with every scan; pose, particles and status after an update."""
+    """tf map→odom with every scan; pose, particles and status after an update
+    (``lag_s``: how long after its scan's stamp the update came)."""
     current = amcl.estimate
     if current is None:
         return
@@ -361,14 +350,17 @@ def publish(
                 frame_id=cfg.global_frame_id,
             ),
         )
+    behind = lag_s > cfg.max_lag_s
+    state = "converged" if estimate.converged else "localizing"
     node.publish(
         keys.status("amcl"),
         Diagnostics(
             stamp_ns=stamp_ns,
             service="amcl",
-            level="ok" if estimate.converged else "warn",
-            message="converged" if estimate.converged else "localizing",
+            level="ok" if estimate.converged and not behind else "warn",
+            message=f"{state}, behind by {lag_s:.2f} s" if behind else state,
             values={
+                "behind_s": lag_s,
                 "converged": float(estimate.converged),
                 "particles": float(estimate.particle_count),
                 "effective_particles": estimate.effective_count,

@@ -11,6 +11,14 @@ are ours, chosen on the Intel and MIT CSAIL logs (``bench.py``).
 ``deskew`` (ours, on): a live scan's beams are moved to the pose at its stamp
 with the odometry over the revolution (:mod:`mecanav.deskew`); the logs'
 scans carry no beam timing and are taken as they are.
+``odometry_wait_s``, ``scan_retry_s`` and ``max_scan_lag_s`` (ours): a live
+scan is matched with the odometry at its own stamp, never the newest one
+held; it waits for that odometry (retried every ``scan_retry_s``) until a
+scan ``odometry_wait_s`` newer has come, then goes on without odometry. A
+scan that reaches the node more than ``max_scan_lag_s`` behind its clock is
+dropped whole, and ``status/slam`` says "behind". These and
+``map_pub_period``/``deskew`` are the node's: a saved session resumes under
+other values of them.
 """
 
 from __future__ import annotations
@@ -159,6 +167,9 @@ class SlamConfig(_Config):
     map_update_angle_thresh: NonNegative = 0.025
     laser: LaserMount = LaserMount()
     deskew: bool = True
+    odometry_wait_s: NonNegative = 0.5
+    scan_retry_s: Positive = 0.05
+    max_scan_lag_s: Positive = 0.5
     front_end: FrontEndConfig = FrontEndConfig()
     submaps: SubmapConfig = SubmapConfig()
     loop_closure: LoopClosureConfig = LoopClosureConfig()

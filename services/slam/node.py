@@ -23,8 +23,11 @@ from mecanav.deskew import deskewed
 from mecanav.geometry import Transform
 from mecanav.mapfile import GridMap, MapFileError, MapOrigin, save_map, to_message
 from mecanav.robot import Mount
-from mecanav.runtime import Call, Node, Sample, Tick, TransformError
+from mecanav.runtime import Call, Node, Sample, Tick
+from mecanav.runtime.tf import UnknownFrame
+from mecanav.runtime.waiting import WaitingScans
 from schemas import (
+    Diagnostics,
     LaserScan,
     Pose,
     PoseWithCovariance,
@@ -47,9 +50,6 @@ from services.slam.core.slam import Slam
 from services.slam.session import SessionError, load_session, save_session
 
 log = logging.getLogger(__name__)
-
-# Scans older than this behind the newest are skipped, not queued up.
-MAX_SCAN_LAG_S = 0.5
 
 
 def slam_config(config: MecanavConfig) -> SlamConfig:
@@ -74,30 +74,51 @@ def run(config: MecanavConfig, node: Node) -> None:
     """Map until stopped."""
     cfg = slam_config(config)
     keys = node.keys
-    transforms = node.transforms()
+    # The odometry at each scan's own stamp, never the newest one held: a
+    # scan placed with odometry from another instant puts its walls off.
+    transforms = node.transforms(tolerance_s=0.0)
     mapping = Mapping(Slam(cfg), cfg, config.robot.laser)
+    waiting = WaitingScans(cfg.odometry_wait_s)
+    next_map_ns = 0
+
+    def odometry(scan: LaserScan) -> Transform | None:
+        try:
+            return transforms.lookup(ODOM, BASE_LINK, scan.stamp_ns)
+        except UnknownFrame:
+            return None  # no odometry at all (yet): nothing to wait for
+
     for event in node.inputs(
         keys.scan,
         keys.save_map,
         keys.slam_reset,
         keys.slam_serialize,
         keys.slam_resume,
-        tick_s=cfg.map_pub_period,
+        tick_s=cfg.scan_retry_s,
     ):
         match event:
             case Sample(message=LaserScan() as scan):
-                mapping.add(node, transforms, scan)
+                if mapping.arrived(node.clock.now_ns(), scan):
+                    waiting.add(scan)
+                for ready, odom in waiting.ready(odometry):
+                    mapping.add(node, transforms, ready, odom)
             case Tick(now_ns=now_ns):
-                grid = mapping.grid(now_ns)
-                if grid is not None:
-                    node.publish(keys.map, grid)
+                for ready, odom in waiting.ready(odometry):
+                    mapping.add(node, transforms, ready, odom)
+                if now_ns >= next_map_ns:
+                    next_map_ns = now_ns + round(cfg.map_pub_period * 1e9)
+                    grid = mapping.grid(now_ns)
+                    if grid is not None:
+                        node.publish(keys.map, grid)
+                    node.publish(keys.status("slam"), mapping.status(now_ns, waiting))
             case Call(request=SaveMapRequest() as request):
                 event.reply(mapping.save(Path(request.path)))
             case Call(request=ResetSlamRequest()):
+                waiting.scans.clear()
                 event.reply(mapping.reset())
             case Call(request=SerializeSlamRequest() as request):
                 event.reply(mapping.serialize(Path(request.path)))
             case Call(request=ResumeSlamRequest() as request):
+                waiting.scans.clear()
                 event.reply(mapping.resume(Path(request.path), request.keep_odometry))
                 grid = mapping.grid(node.clock.now_ns())
                 if grid is not None:
@@ -116,6 +137,8 @@ class Mapping:
         self.skipped = 0
         self.without_odometry = 0
         self.scans = 0
+        self.lag_s = 0.0
+        self._reported = (0, 0)  # skipped, without_odometry at the last status
 
     def reset(self) -> ResetSlamResponse:
         """Drop the graph and the map: the next scan starts a new map."""
@@ -168,20 +191,28 @@ class Mapping:
         )
         return ResumeSlamResponse(scans=stats.scans, keyframes=stats.keyframes)
 
-    def add(self, node: Node, transforms, scan: LaserScan) -> None:
-        behind_s = (node.clock.now_ns() - scan.stamp_ns) / 1e9
-        if scan.stamp_ns <= self.newest_scan_ns or behind_s > MAX_SCAN_LAG_S:
-            # Out of order, or the loop fell behind: skip to fresher scans.
-            self.skipped += 1
-            if self.skipped in (1, 10) or self.skipped % 100 == 0:
-                log.warning(
-                    "%d scans skipped (this one %.2f s old)", self.skipped, behind_s
-                )
-            return
-        self.newest_scan_ns = scan.stamp_ns
+    def arrived(self, now_ns: int, scan: LaserScan) -> bool:
+        """Whether ``scan`` is to be mapped: not out of order, and not so far
+        behind the clock that the node should skip to fresher scans."""
+        behind_s = (now_ns - scan.stamp_ns) / 1e9
+        if scan.stamp_ns > self.newest_scan_ns and behind_s <= self.cfg.max_scan_lag_s:
+            self.newest_scan_ns = scan.stamp_ns
+            return True
+        self.skipped += 1
+        if self.skipped in (1, 10) or self.skipped % 100 == 0:
+            log.warning(
+                "%d scans skipped (this one %.2f s old)", self.skipped, behind_s
+            )
+        return False
+
+    def add(
+        self, node: Node, transforms, scan: LaserScan, odom_t: Transform | None
+    ) -> None:
+        """Map ``scan`` with ``odom_t``, the odometry at its stamp (None: none)."""
+        self.lag_s = (node.clock.now_ns() - scan.stamp_ns) / 1e9
         ranges, angles = scan.ranges_m, scan.angles_rad
-        try:
-            odom_t = transforms.lookup(ODOM, BASE_LINK, scan.stamp_ns)
+        odom = None
+        if odom_t is not None:
             odom = Pose2D(
                 float(odom_t.translation[0]), float(odom_t.translation[1]), odom_t.yaw
             )
@@ -190,12 +221,12 @@ class Mapping:
                     scan, transforms, self.laser, scan.stamp_ns, ODOM, BASE_LINK
                 )
                 ranges, angles = beams.ranges_m, beams.angles_rad
-        except TransformError as err:
-            odom_t, odom = None, None
+        else:
             self.without_odometry += 1
             if self.without_odometry in (1, 100) or self.without_odometry % 1000 == 0:
                 log.warning(
-                    "scan without odometry (%d so far): %s", self.without_odometry, err
+                    "scan without odometry at its stamp (%d so far)",
+                    self.without_odometry,
                 )
         try:
             pose = self.slam.add_scan(scan.stamp_ns, ranges, angles, odom)
@@ -216,6 +247,33 @@ class Mapping:
             node.publish_transform(
                 MAP, ODOM, map_base @ odom_t.inverse(), scan.stamp_ns
             )
+
+    def status(self, now_ns: int, waiting: WaitingScans) -> Diagnostics:
+        """``status/slam``: "behind" while scans are skipped, "no odometry"
+        while scans are mapped without it, since the last status."""
+        skipped = self.skipped - self._reported[0]
+        blind = self.without_odometry - self._reported[1]
+        self._reported = (self.skipped, self.without_odometry)
+        if skipped:
+            message = f"behind: {skipped} scans skipped (last {self.lag_s:.2f} s late)"
+        elif blind:
+            message = f"{blind} scans mapped without odometry at their stamp"
+        else:
+            message = "mapping" if self.scans else "waiting for scans"
+        return Diagnostics(
+            stamp_ns=now_ns,
+            service="slam",
+            level="warn" if skipped or blind else "ok",
+            message=message,
+            values={
+                "scans": float(self.scans),
+                "skipped": float(self.skipped),
+                "without_odometry": float(self.without_odometry),
+                "odometry_expired": float(waiting.expired),
+                "waiting": float(len(waiting.scans)),
+                "lag_s": self.lag_s,
+            },
+        )
 
     def grid(self, now_ns: int):
         """The map so far as a message, cropped to the seen area; None before any."""

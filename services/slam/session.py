@@ -50,9 +50,22 @@ class SessionFile(msgspec.Struct, frozen=True, kw_only=True):
     state: SlamState
 
 
+# How the node feeds and publishes the map, not what the map is made with: a
+# session resumes under other values of these.
+NODE_SETTINGS = frozenset(
+    {"map_pub_period", "deskew", "odometry_wait_s", "scan_retry_s", "max_scan_lag_s"}
+)
+
+
+def _mapping_settings(config: dict) -> dict:
+    return {k: v for k, v in config.items() if k not in NODE_SETTINGS}
+
+
 def config_fingerprint(cfg: SlamConfig) -> str:
-    """SHA-256 of the config's canonical JSON (fields in declaration order)."""
-    return hashlib.sha256(msgspec.json.encode(cfg)).hexdigest()
+    """SHA-256 of the canonical JSON (fields in declaration order) of the
+    config's mapping settings."""
+    settings = _mapping_settings(msgspec.json.decode(msgspec.json.encode(cfg)))
+    return hashlib.sha256(msgspec.json.encode(settings)).hexdigest()
 
 
 def _enc_hook(obj: object) -> object:
@@ -147,16 +160,22 @@ def _differences(saved: object, current: object, prefix: str = "") -> list[str]:
 def restore(session: SessionFile, cfg: SlamConfig, where: str) -> Slam:
     """The Slam of a decoded session; ``cfg`` must be the one it was made with."""
     if session.config_sha256 != config_fingerprint(cfg):
+        # Files written before NODE_SETTINGS were left out of the hash.
         try:
             saved = msgspec.json.decode(session.config_json)
         except msgspec.DecodeError:
-            saved = {}
+            saved = None
         current = msgspec.json.decode(msgspec.json.encode(cfg))
-        fields = _differences(saved, current) or ["(unreadable)"]
-        raise SessionError(
-            f"{where}: made with another [slam] config; differs in "
-            + ", ".join(f"slam.{f}" for f in fields[:6])
+        fields = (
+            _differences(_mapping_settings(saved), _mapping_settings(current))
+            if isinstance(saved, dict)
+            else ["(unreadable)"]
         )
+        if fields:
+            raise SessionError(
+                f"{where}: made with another [slam] config; differs in "
+                + ", ".join(f"slam.{f}" for f in fields[:6])
+            )
     try:
         return Slam.restore(cfg, session.state)
     except (SlamError, ValueError, IndexError) as err:

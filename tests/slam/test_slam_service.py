@@ -175,3 +175,62 @@ def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
         assert math.hypot(got.x - rel[0], got.y - rel[1]) < 0.05
         assert abs(math.remainder(got.yaw - rel[2], math.tau)) < math.radians(1.0)
         stack.check()
+
+
+def _scan_message(pose: np.ndarray, stamp_ns: int) -> LaserScan:
+    return LaserScan.from_arrays(
+        cast(room(), pose, ANGLES, 8.0).astype(np.float32),
+        stamp_ns=stamp_ns,
+        frame_id="laser",
+        angle_min=float(ANGLES[0]),
+        angle_increment=float(ANGLES[1] - ANGLES[0]),
+        range_min=0.13,
+        range_max=8.0,
+    )
+
+
+def test_a_scan_waits_for_its_own_odometry_and_a_late_one_is_reported(tmp_path):
+    """On a busy machine the odometry at a scan's stamp comes after the scan:
+    SLAM must map it with that odometry, not the newest one it holds (the
+    previous scan's, 0.15 m and 5° away), and say "behind" when scans come
+    too late to map."""
+    config = tmp_path / "robot.toml"
+    config.write_text(CONFIG.replace("map_pub_period = 8.0", "map_pub_period = 0.5"))
+    with Stack(
+        [Part("slam")], log_dir=tmp_path, config=config, own_router=True
+    ) as stack:
+        node = stack.node
+        corrections: queue.Queue = queue.Queue()
+        statuses: queue.Queue = queue.Queue()
+        node.subscribe(node.keys.tf("map", "odom"), corrections.put)
+        node.subscribe(node.keys.status("slam"), statuses.put)
+        node.wait(0.5)
+        # The odometry is running: SLAM knows there is odometry to wait for.
+        start = Transform.planar(-1.5, -0.5, 0.0)
+        node.publish_transform("odom", "base_link", start, node.clock.now_ns())
+        for k in range(8):
+            pose = np.array([-1.5 + 0.15 * k, -0.5, math.radians(5.0 * k)])
+            stamp_ns = node.clock.now_ns()
+            node.publish(node.keys.scan, _scan_message(pose, stamp_ns))
+            time.sleep(0.15)  # the odometry is late
+            for dt_ns in (-5_000_000, 5_000_000):
+                node.publish_transform(
+                    "odom", "base_link", Transform.planar(*pose), stamp_ns + dt_ns
+                )
+            time.sleep(0.1)
+        # The odometry is exact: map->odom stays what the first scan set.
+        first = _get(corrections, "map->odom for each scan", stack).translation
+        for _ in range(7):
+            t = _get(corrections, "map->odom for each scan", stack).translation
+            assert math.hypot(t.x - first.x, t.y - first.y) < 0.03
+        stale = node.clock.now_ns() - 2_000_000_000
+        node.publish(node.keys.scan, _scan_message(np.zeros(3), stale))
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            status = _get(statuses, "status/slam", stack)
+            if status.message.startswith("behind"):
+                break
+        else:
+            pytest.fail(f"status/slam never said behind\n{stack.logs()}")
+        assert status.level == "warn" and status.values["skipped"] == 1.0
+        stack.check()

@@ -162,6 +162,16 @@ def test_a_session_made_with_another_config_names_the_differing_fields(tmp_path)
     assert "slam.loop_closure.min_score" in str(err.value)
 
 
+def test_a_session_resumes_under_other_node_settings(tmp_path):
+    """How the node feeds and publishes the map is not what the map is."""
+    first, path = _saved(tmp_path, scans=8)
+    node_side = msgspec.structs.replace(
+        CFG, map_pub_period=10.0, deskew=False, odometry_wait_s=0.1, max_scan_lag_s=2.0
+    )
+    resumed = load_session(path, node_side).slam
+    assert resumed.stats() == first.stats()
+
+
 def _forge(payload: bytes) -> bytes:
     """A file with a valid header and checksum around ``payload`` (msgpack)."""
     body = zlib.compress(payload)
