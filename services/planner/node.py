@@ -147,6 +147,7 @@ class Planner:
         # commands against scans from before someone walked up (soak contacts).
         self.newest_scan = node.latest(self.keys.scan)
         self.monitored_ns = -1
+        self.poseless_ticks = 0
         self._observed: tuple[int, Scan] | None = None
         self.goal_id = ""
         self.was_active = False
@@ -276,6 +277,7 @@ class Planner:
     def on_tick(self, now_ns: int) -> None:
         robot = self.pose(now_ns)
         active = self.navigator.state not in TERMINAL
+        self.note_pose(robot is not None, active, now_ns)
         if robot is None or self.global_costmap is None:
             if active:
                 self.command(Velocity(), now_ns)
@@ -292,6 +294,25 @@ class Planner:
             )
             self.apply(step, now_ns)
         self.publish_periodic(now_ns, local)
+
+    def note_pose(self, have_pose: bool, active: bool, now_ns: int) -> None:
+        """Count ticks without a pose at their time while driving: odometry or
+        the localizer is behind, and the robot holds still until it is back."""
+        if have_pose:
+            if self.poseless_ticks:
+                log.info("robot pose back after %d ticks", self.poseless_ticks)
+                self.poseless_ticks = 0
+                self.publish_status(now_ns)
+            return
+        if not active:
+            return
+        self.poseless_ticks += 1
+        if self.poseless_ticks == 1:
+            log.warning(
+                "behind: no robot pose at the clock's time (odometry or "
+                "localization late); holding still"
+            )
+            self.publish_status(now_ns)
 
     # -- outputs ------------------------------------------------------------
 
@@ -375,15 +396,21 @@ class Planner:
             ),
         )
         # The service's health (and the runtime's drop counters) for operators.
+        if self.global_costmap is None:
+            level, message = "warn", "no map yet"
+        elif self.poseless_ticks:
+            level = "warn"
+            message = f"behind: no robot pose for {self.poseless_ticks} ticks"
+        else:
+            level, message = "ok", status.state.value
         self.node.publish(
             self.keys.status("planner"),
             Diagnostics(
                 stamp_ns=now_ns,
                 service="planner",
-                level="ok" if self.global_costmap is not None else "warn",
-                message=status.state.value
-                if self.global_costmap is not None
-                else "no map yet",
+                level=level,
+                message=message,
+                values={"poseless_ticks": float(self.poseless_ticks)},
             ),
         )
 

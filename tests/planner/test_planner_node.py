@@ -124,6 +124,7 @@ class FakeBase:
         self.node = node
         self.pose = np.array([x, y, yaw])
         self.command = np.zeros(3)
+        self.silent = threading.Event()  # set: odometry stops (a stalled Pi)
         node.subscribe(node.keys.cmd_vel, self._on_cmd)
         self.thread = threading.Thread(target=self._loop, daemon=True)
 
@@ -134,6 +135,8 @@ class FakeBase:
     def _loop(self) -> None:
         clock, dt = WallClock(), 0.02
         while not self.node.wait(dt):
+            if self.silent.is_set():
+                continue
             u = self.command.copy()
             self.pose = rollout(CorePose(*self.pose), u[None, :], np.array([dt]))[0, 0]
             now = clock.now_ns()
@@ -172,6 +175,33 @@ def test_drives_a_fake_base_to_the_goal_pose(planner_and_client):
     assert result.state == "succeeded", result.message
     assert result.final_error_m <= 0.05
     assert abs(result.final_yaw_error_rad) <= np.radians(3)
+
+
+def test_without_a_pose_at_its_time_the_planner_holds_still_and_says_behind(
+    planner_and_client,
+):
+    client = planner_and_client
+    keys = client.keys
+    events = client.inputs(keys.nav_result, keys.status("planner"), keys.cmd_vel)
+    base = start_base_on_the_room(client)
+    deadline = time.monotonic() + 10
+    while True:
+        try:
+            navigate(client, 4.5, 1.0)
+            break
+        except ServiceError as err:
+            assert "NoMap" in str(err) and time.monotonic() < deadline
+            client.wait(0.2)
+    until(events, lambda m: isinstance(m, TwistStamped) and m.twist.linear.x > 0.05)
+    base.silent.set()
+    status = until(events, lambda m: getattr(m, "service", "") == "planner"
+                   and m.message.startswith("behind"))  # fmt: skip
+    assert status.level == "warn" and status.values["poseless_ticks"] >= 1
+    command = until(events, lambda m: isinstance(m, TwistStamped))
+    assert (command.twist.linear.x, command.twist.linear.y) == (0.0, 0.0)
+    base.silent.clear()
+    result = until(events, lambda m: isinstance(m, NavResult), timeout_s=40)
+    assert result.state == "succeeded", result.message
 
 
 def mecanav_goal(port: int, *args: str) -> subprocess.CompletedProcess:
