@@ -11,11 +11,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# Transforms are composed per lookup, per beam knot and per message: these
+# work on Python floats, as numpy's per-call overhead on 3- and 4-vectors
+# (np.cross above all) cost 160 µs a composition.
+
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a ⊗ b of (x, y, z, w) quaternions."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
+    ax, ay, az, aw = np.asarray(a, dtype=float).tolist()
+    bx, by, bz, bw = np.asarray(b, dtype=float).tolist()
     return np.array(
         [
             aw * bx + ax * bw + ay * bz - az * by,
@@ -27,10 +31,23 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate the vector ``v`` by the unit quaternion ``q``."""
-    u = q[:3]
-    w = q[3]
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+    """Rotate the vector ``v`` by the unit quaternion ``q``.
+
+    v' = v + w·t + u × t with t = 2 u × v (u, w: the vector and scalar parts),
+    which is v + 2 u × (u × v + w v) expanded.
+    """
+    x, y, z, w = np.asarray(q, dtype=float).tolist()
+    vx, vy, vz = np.asarray(v, dtype=float).tolist()
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return np.array(
+        [
+            vx + w * tx + (y * tz - z * ty),
+            vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx),
+        ]
+    )
 
 
 def quat_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -93,7 +110,8 @@ class Transform:
         )
 
     def inverse(self) -> Transform:
-        conj = self.rotation * np.array([-1.0, -1.0, -1.0, 1.0])
+        x, y, z, w = self.rotation.tolist()
+        conj = np.array([-x, -y, -z, w])
         return Transform(-quat_rotate(conj, self.translation), conj)
 
     def matrix(self) -> np.ndarray:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mecanav.geometry import Transform
+from mecanav.geometry import Transform, quat_rotate
 from mecanav.runtime import (
     ExtrapolationError,
     NotConnected,
@@ -115,3 +115,15 @@ def test_newest_stamp_is_the_latest_dynamic_sample_of_a_frame():
     assert buffer.newest_stamp_ns("base_link") == 2 * S
     assert buffer.newest_stamp_ns("laser") is None
     assert buffer.newest_stamp_ns("map") is None
+
+
+def test_quaternion_rotation_matches_the_cross_product_form():
+    """The scalar rotation against its textbook form v + 2u×(u×v + w·v)."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        v = rng.normal(size=3)
+        u, w = q[:3], q[3]
+        expected = v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+        np.testing.assert_allclose(quat_rotate(q, v), expected, atol=1e-12)
