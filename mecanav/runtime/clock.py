@@ -79,3 +79,71 @@ class SettableClock:
                 # Wake now and then to notice ``stop`` (set from another thread).
                 self._changed.wait(0.05)
         return not stop.is_set()
+
+
+class FollowedClock(SettableClock):
+    """The simulator's clock as a follower sees it.
+
+    ``clock`` messages set it (:meth:`follow`); between two it runs on at the
+    messages' speed by the monotonic clock, so the simulator need not send
+    its time at the rate of every timer that waits on it (each message costs
+    every follower a wake-up). It never runs past the newest message by more
+    than the last interval between two, where the next one is due (a stalled
+    simulator stops time there), and never backwards. At speed 0 (as
+    fast as possible) it moves only with the messages.
+    """
+
+    def __init__(self, start_ns: int = 0) -> None:
+        super().__init__(start_ns)
+        self._base_ns = start_ns
+        self._base_mono = time.monotonic()
+        self._speed = 0.0
+        self._lead_ns = 0
+        self._followed = False  # a message came since the start or a reset
+
+    def follow(self, stamp_ns: int, speed: float) -> None:
+        """A ``clock`` message: simulated time ``stamp_ns`` at ``speed``."""
+        with self._changed:
+            if self._followed and stamp_ns > self._base_ns:
+                self._lead_ns = stamp_ns - self._base_ns
+            self._followed = True
+            self._base_ns = stamp_ns
+            self._base_mono = time.monotonic()
+            self._speed = speed
+        self.set(stamp_ns)
+
+    def reset(self, stamp_ns: int) -> None:
+        with self._changed:
+            self._base_ns = stamp_ns
+            self._base_mono = time.monotonic()
+            self._lead_ns = 0
+            self._followed = False
+        super().reset(stamp_ns)
+
+    def now_ns(self) -> int:
+        with self._changed:
+            return self._carried_on()
+
+    def _carried_on(self) -> int:
+        """Now, the lock held: the newest message carried on at its speed."""
+        if self._speed > 0.0:
+            ran_ns = (time.monotonic() - self._base_mono) * self._speed * 1e9
+            now = self._base_ns + min(int(ran_ns), self._lead_ns)
+            if now > self._now_ns:
+                self._now_ns = now
+        return self._now_ns
+
+    def sleep_until(self, stamp_ns: int, stop: threading.Event) -> bool:
+        """Wait until ``stamp_ns`` or a ``reset``; False if ``stop`` came first."""
+        with self._changed:
+            epoch = self._epoch
+            while self._epoch == epoch:
+                left_ns = stamp_ns - self._carried_on()
+                if left_ns <= 0 or stop.is_set():
+                    break
+                wait_s = 0.05  # for the next message, or to notice ``stop``
+                if self._speed > 0.0 and stamp_ns <= self._base_ns + self._lead_ns:
+                    # Due before the next message: the monotonic clock gets there.
+                    wait_s = min(wait_s, max(left_ns / self._speed / 1e9, 1e-4))
+                self._changed.wait(wait_s)
+        return not stop.is_set()

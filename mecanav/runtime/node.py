@@ -24,7 +24,7 @@ import zenoh
 import zenoh.ext
 
 from mecanav.geometry import Transform
-from mecanav.runtime.clock import Clock, SettableClock, WallClock
+from mecanav.runtime.clock import Clock, FollowedClock, SettableClock, WallClock
 from mecanav.runtime.codec import decoder, encode
 from mecanav.runtime.events import Call, Sample, Tick
 from mecanav.runtime.inbox import Inbox
@@ -129,7 +129,7 @@ class Node:
         self.keys.alive(service)
         self._settings = settings
         self._sim_time = sim_time
-        self.clock: Clock = clock or (SettableClock() if sim_time else WallClock())
+        self.clock: Clock = clock or (FollowedClock() if sim_time else WallClock())
         self._inbox = Inbox(queue_size)
         self._stop = threading.Event()
         self._session: zenoh.Session | None = None
@@ -165,7 +165,10 @@ class Node:
                 )
                 self.clock.reset(message.stamp_ns)
             self._sim_run_id = message.run_id
-        self.clock.set(message.stamp_ns)
+        if isinstance(self.clock, FollowedClock):
+            self.clock.follow(message.stamp_ns, message.speed)
+        else:  # a test's clock, moved by the messages alone
+            self.clock.set(message.stamp_ns)
 
     def __exit__(self, *exc_info) -> None:
         self.stop()

@@ -141,7 +141,10 @@ class WireConfig(_Config):
     sensorserver_host: str = "127.0.0.1"
     sensorserver_port: Annotated[int, Meta(ge=0, le=65535)] = 8080
     truth_rate_hz: Positive = 50.0
-    clock_rate_hz: Positive = 100.0
+    # Followers carry the time on between two messages at its speed
+    # (mecanav.runtime.clock.FollowedClock); each message wakes all of them.
+    # At speed 0 time moves only with the messages: in steps of 1/rate.
+    clock_rate_hz: Positive = 20.0
     # Warn when the simulation falls this far behind the requested speed.
     lag_warning_s: Positive = 0.5
 
