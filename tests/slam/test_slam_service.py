@@ -195,7 +195,13 @@ def test_a_scan_waits_for_its_own_odometry_and_a_late_one_is_reported(tmp_path):
     previous scan's, 0.15 m and 5° away), and say "behind" when scans come
     too late to map."""
     config = tmp_path / "robot.toml"
-    config.write_text(CONFIG.replace("map_pub_period = 8.0", "map_pub_period = 0.5"))
+    # Scans are skipped past 2 s late: a loaded machine's slow first scans
+    # are not, the stale one below is.
+    config.write_text(
+        CONFIG.replace(
+            "map_pub_period = 8.0", "map_pub_period = 0.5\nmax_scan_lag_s = 2.0"
+        )
+    )
     with Stack(
         [Part("slam")], log_dir=tmp_path, config=config, own_router=True
     ) as stack:
@@ -204,7 +210,8 @@ def test_a_scan_waits_for_its_own_odometry_and_a_late_one_is_reported(tmp_path):
         statuses: queue.Queue = queue.Queue()
         node.subscribe(node.keys.tf("map", "odom"), corrections.put)
         node.subscribe(node.keys.status("slam"), statuses.put)
-        node.wait(0.5)
+        # Its first status: slam's loop runs, its subscriptions are declared.
+        _get(statuses, "status/slam", stack)
         # The odometry is running: SLAM knows there is odometry to wait for.
         start = Transform.planar(-1.5, -0.5, 0.0)
         node.publish_transform("odom", "base_link", start, node.clock.now_ns())
@@ -223,7 +230,7 @@ def test_a_scan_waits_for_its_own_odometry_and_a_late_one_is_reported(tmp_path):
         for _ in range(7):
             t = _get(corrections, "map->odom for each scan", stack).translation
             assert math.hypot(t.x - first.x, t.y - first.y) < 0.03
-        stale = node.clock.now_ns() - 2_000_000_000
+        stale = node.clock.now_ns() - 5_000_000_000
         node.publish(node.keys.scan, _scan_message(np.zeros(3), stale))
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
