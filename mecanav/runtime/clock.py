@@ -110,7 +110,10 @@ class FollowedClock(SettableClock):
             self._base_ns = stamp_ns
             self._base_mono = time.monotonic()
             self._speed = speed
-        self.set(stamp_ns)
+            self._now_ns = max(self._now_ns, stamp_ns)
+            # Also when the time shown had already run up to this message's:
+            # timers waiting for the next message must look again now.
+            self._changed.notify_all()
 
     def reset(self, stamp_ns: int) -> None:
         with self._changed:

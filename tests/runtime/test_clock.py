@@ -97,6 +97,7 @@ def test_a_timer_due_past_the_next_message_waits_for_it_without_spinning():
     assert woke == []
     # Waiting for the message, not polling the lead every 0.1 ms.
     assert time.process_time() - cpu0 < 0.01
-    clock.follow(150_000_000, speed=1.0)
+    # The next message, where the time shown already stands, carries it on.
+    clock.follow(100_000_000, speed=1.0)
     thread.join(1.0)
     assert woke == [True]
