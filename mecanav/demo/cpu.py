@@ -136,7 +136,9 @@ def cpu_metrics(usage: Mapping[str, Usage]) -> dict[str, Metric]:
 
     A side's total is the sum of its services' shares, as if all ran at
     once (slam and amcl take turns in the demo; on a robot one of them runs);
-    the stack's is every service's and the router's, not the demo's own.
+    the stack's is every service's (and a router process's, where the stack
+    runs one: the demo's router is its own node, so it counts under ``demo``,
+    the harness, which the stack total leaves out).
     """
 
     def percent(name: str, value: float) -> Metric:
@@ -155,7 +157,7 @@ def cpu_metrics(usage: Mapping[str, Usage]) -> dict[str, Metric]:
     metrics["cpu_percent_pi"] = percent("pi", side(PI_SIDE))
     metrics["cpu_percent_laptop"] = percent("laptop", side(LAPTOP_SIDE))
     metrics["cpu_percent_sim"] = percent("sim", side(("sim",)))
-    # Every service's, the router's too; the demo's own process is the harness.
+    # Every child's; the demo's own process (harness and router) is not.
     stack = sum(u.cpu_percent for name, u in usage.items() if name != HARNESS)
     metrics["cpu_percent_stack"] = percent("stack", stack)
     return metrics

@@ -60,7 +60,7 @@ def test_sides_and_stack_totals():
     assert m["cpu_percent_pi"].value == pytest.approx(5.0)
     assert m["cpu_percent_laptop"].value == pytest.approx(14.0)
     assert m["cpu_percent_sim"].value == pytest.approx(12.0)
-    # The router counts, the demo harness does not.
+    # A router process counts; the demo's own process (harness) does not.
     assert m["cpu_percent_stack"].value == pytest.approx(33.0)
     assert m["cpu_percent_planner"].target == 10.0
     assert m["rss_mib_slam"].value == 50.0
