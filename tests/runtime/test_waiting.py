@@ -27,14 +27,20 @@ def odom(tf: TransformBuffer, stamp_ns: int, x: float) -> None:
     )
 
 
-def test_scans_wait_for_odometry_at_their_stamps_and_leave_in_order():
-    tf = TransformBuffer(tolerance_s=0.0)
-    odom(tf, 0, 0.0)
-    waiting = WaitingScans(wait_s=0.5)
+def odometry_in(tf: TransformBuffer):
+    """The lookup a node gives the queue: odom -> base_link at the scan's stamp."""
 
     def lookup(s: LaserScan) -> Transform:
         return tf.lookup("odom", "base_link", s.stamp_ns)
 
+    return lookup
+
+
+def test_scans_wait_for_odometry_at_their_stamps_and_leave_in_order():
+    tf = TransformBuffer(tolerance_s=0.0)
+    odom(tf, 0, 0.0)
+    waiting = WaitingScans(wait_s=0.5)
+    lookup = odometry_in(tf)
     for stamp in (100 * MS, 200 * MS):
         waiting.add(scan(stamp))
     assert list(waiting.ready(lookup)) == []  # no odometry after 0 ms yet
@@ -48,10 +54,7 @@ def test_a_scan_whose_odometry_never_comes_goes_on_without_it():
     tf = TransformBuffer(tolerance_s=0.0)
     odom(tf, 0, 0.0)
     waiting = WaitingScans(wait_s=0.5)
-
-    def lookup(s: LaserScan) -> Transform:
-        return tf.lookup("odom", "base_link", s.stamp_ns)
-
+    lookup = odometry_in(tf)
     waiting.add(scan(100 * MS))
     waiting.add(scan(500 * MS))
     assert list(waiting.ready(lookup)) == []  # 0.4 s newer: still in flight
@@ -64,9 +67,7 @@ def test_a_scan_whose_odometry_never_comes_goes_on_without_it():
 def test_at_most_max_scans_wait():
     waiting = WaitingScans(wait_s=10.0, max_scans=3)
 
-    def never(s: LaserScan):
-        return TransformBuffer().lookup("odom", "base_link", s.stamp_ns)
-
+    never = odometry_in(TransformBuffer())
     for k in range(5):
         waiting.add(scan(k * MS))
     out = [s.stamp_ns for s, t in waiting.ready(never)]

@@ -54,6 +54,18 @@ def _pose(k: int) -> np.ndarray:
     return np.array([-2.0 + 0.05 * k, -1.0 + 0.02 * k, math.radians(2.0 * k)])
 
 
+def _scan_message(pose: np.ndarray, stamp_ns: int) -> LaserScan:
+    return LaserScan.from_arrays(
+        cast(room(), pose, ANGLES, 8.0).astype(np.float32),
+        stamp_ns=stamp_ns,
+        frame_id="laser",
+        angle_min=float(ANGLES[0]),
+        angle_increment=float(ANGLES[1] - ANGLES[0]),
+        range_min=0.13,
+        range_max=8.0,
+    )
+
+
 def _drive(node: Node, scans: range, odom_frame: Transform | None = None) -> None:
     """Scans at 10 Hz across the room, each after its odometry (the true pose
     seen from ``odom_frame``, default the map's origin)."""
@@ -64,19 +76,7 @@ def _drive(node: Node, scans: range, odom_frame: Transform | None = None) -> Non
         odom = odom_frame.inverse() @ Transform.planar(*pose)
         node.publish_transform("odom", "base_link", odom, stamp_ns)
         time.sleep(0.01)
-        ranges = cast(room(), pose, ANGLES, 8.0).astype(np.float32)
-        node.publish(
-            node.keys.scan,
-            LaserScan.from_arrays(
-                ranges,
-                stamp_ns=stamp_ns,
-                frame_id="laser",
-                angle_min=float(ANGLES[0]),
-                angle_increment=float(ANGLES[1] - ANGLES[0]),
-                range_min=0.13,
-                range_max=8.0,
-            ),
-        )
+        node.publish(node.keys.scan, _scan_message(pose, stamp_ns))
         time.sleep(0.09)
 
 
@@ -175,18 +175,6 @@ def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
         assert math.hypot(got.x - rel[0], got.y - rel[1]) < 0.05
         assert abs(math.remainder(got.yaw - rel[2], math.tau)) < math.radians(1.0)
         stack.check()
-
-
-def _scan_message(pose: np.ndarray, stamp_ns: int) -> LaserScan:
-    return LaserScan.from_arrays(
-        cast(room(), pose, ANGLES, 8.0).astype(np.float32),
-        stamp_ns=stamp_ns,
-        frame_id="laser",
-        angle_min=float(ANGLES[0]),
-        angle_increment=float(ANGLES[1] - ANGLES[0]),
-        range_min=0.13,
-        range_max=8.0,
-    )
 
 
 def test_a_scan_waits_for_its_own_odometry_and_a_late_one_is_reported(tmp_path):
