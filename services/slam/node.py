@@ -87,6 +87,11 @@ def run(config: MecanavConfig, node: Node) -> None:
         except UnknownFrame:
             return None  # no odometry at all (yet): nothing to wait for
 
+    def map_ready() -> None:
+        """Map, in order, every waiting scan whose odometry came or expired."""
+        for ready, odom in waiting.ready(odometry):
+            mapping.add(node, transforms, ready, odom)
+
     for event in node.inputs(
         keys.scan,
         keys.save_map,
@@ -99,11 +104,9 @@ def run(config: MecanavConfig, node: Node) -> None:
             case Sample(message=LaserScan() as scan):
                 if mapping.arrived(node.clock.now_ns(), scan):
                     waiting.add(scan)
-                for ready, odom in waiting.ready(odometry):
-                    mapping.add(node, transforms, ready, odom)
+                map_ready()
             case Tick(now_ns=now_ns):
-                for ready, odom in waiting.ready(odometry):
-                    mapping.add(node, transforms, ready, odom)
+                map_ready()
                 if now_ns >= next_map_ns:
                     next_map_ns = now_ns + round(cfg.map_pub_period * 1e9)
                     grid = mapping.grid(now_ns)
