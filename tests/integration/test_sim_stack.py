@@ -321,20 +321,25 @@ def test_phone_yaw_matches_the_truth_within_its_noise(run):
     phone's clock lie within a few 10 ms clock ticks of the truth's, worth
     |wz|·30 ms, once the clock estimate spans its 10 s. Before, its offset
     is the smallest seen, which one late step of a loaded machine's
-    simulated clock (README: up to ~70 ms behind) sets: |wz|·70 ms then."""
+    simulated clock (README: up to ~70 ms behind) sets: |wz|·70 ms then.
+    While the robot does not turn, a late stamp costs nothing, so there the
+    errors are the noise alone: their RMS is within twice its σ."""
     truth: Truth = run["truth"]
     noise = run["config"].sim.phone.rotation_noise_rad
     span_ns = round(ClockParams().min_span_s * 1e9)
     fitted_ns = run["phone"][0].stamp_ns + span_ns
-    errors = []
+    checked, unturning = 0, []
     for imu in run["phone"]:
         if not truth.t[0] <= imu.stamp_ns <= truth.t[-1]:
             continue
         _, _, yaw = truth.at(imu.stamp_ns)
-        _, wz = truth.speed_near(imu.stamp_ns, 0.05e9)
+        _, wz = truth.speed_near(imu.stamp_ns, 0.1e9)
         error = abs(wrap_angle(imu.orientation.yaw - float(yaw)))
         late_s = 0.03 if imu.stamp_ns >= fitted_ns else 0.07
         assert error < 6 * noise + wz * late_s, (imu.stamp_ns, error)
-        errors.append(error)
-    assert len(errors) > 500  # 50 Hz over ~20 s of simulated time
-    assert np.sqrt(np.mean(np.square(errors))) < 2 * noise
+        checked += 1
+        if wz < 0.01:  # a 70 ms late stamp costs under 1 mrad
+            unturning.append(error)
+    assert checked > 500  # 50 Hz over ~20 s of simulated time
+    assert len(unturning) > 300, len(unturning)  # it turns for 2 s of ~20
+    assert np.sqrt(np.mean(np.square(unturning))) < 2 * noise
