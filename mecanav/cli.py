@@ -81,9 +81,10 @@ def _progress(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def run_bench(name: str, **flags: float | None) -> int:
-    """Run bench ``name`` with the flags given (``sim_hours``, ``speed``), each
-    refused with a clear error where that bench has no such option."""
+def run_bench(name: str, **flags: float | Path | None) -> int:
+    """Run bench ``name`` with the flags given (``sim_hours``, ``speed``,
+    ``datasets``), each refused with a clear error where that bench has no
+    such option."""
     module_name = BENCH_MODULES.get(name, f"services.{name}.bench")
     try:
         module = importlib.import_module(module_name)
@@ -97,7 +98,11 @@ def run_bench(name: str, **flags: float | None) -> int:
         if option not in accepted:
             log.error("`bench %s` has no %s flag", name, flag)
             return 2
-        if not math.isfinite(value) or value <= 0:
+        if isinstance(value, Path):
+            if not value.is_dir():
+                log.error("%s: expected a folder, got %s", flag, value)
+                return 2
+        elif not math.isfinite(value) or value <= 0:
             log.error("%s must be a number above 0, got %g", flag, value)
             return 2
     exit_on_sigterm()  # a bench's stack of processes goes down with it
@@ -151,7 +156,10 @@ def _parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=Path("out/slam"), help="map + trajectory here"
     )
     p.add_argument(
-        "--config", type=Path, help="robot config: laser mount (.mcap), [slam] (bags)"
+        "--config",
+        type=Path,
+        help="robot config: laser mount (.mcap), [slam] (bags, CARMEN logs; "
+        "default: what the log says, the rest defaulted)",
     )
     p.add_argument("--robot", help="robot name of the recording's keys")
     p.add_argument("--scan-topic", help="bags: the LaserScan topic (default: the only)")
@@ -299,6 +307,11 @@ def _parser() -> argparse.ArgumentParser:
         "--speed",
         type=float,
         help="budget, missions, amcl: simulated seconds per second (default 1)",
+    )
+    p.add_argument(
+        "--datasets",
+        type=Path,
+        help="slam only: the folder of logs to score (default ../shared/datasets)",
     )
 
     p = sub.add_parser("certs", help="make a CA and per-machine TLS certificates")
@@ -510,7 +523,12 @@ def _dispatch(args: argparse.Namespace) -> int:
                 sys.stdout.write(text)
             return 0
         case "bench":
-            return run_bench(args.name, sim_hours=args.sim_hours, speed=args.speed)
+            return run_bench(
+                args.name,
+                sim_hours=args.sim_hours,
+                speed=args.speed,
+                datasets=args.datasets,
+            )
         case "certs":
             return make_certs_command(args.dir, args.machines, args.hosts, args.days)
     from mecanav.tools import inspect
@@ -543,6 +561,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 def _slam_replay(args: argparse.Namespace) -> int:
     """``mecanav slam replay``: a recording, a bag or a CARMEN log."""
     from services.slam.bags import BagError, is_bag
+    from services.slam.datasets import DatasetError
 
     try:
         if args.log.suffix == ".mcap":
@@ -550,33 +569,44 @@ def _slam_replay(args: argparse.Namespace) -> int:
 
             config = load_config(args.config, robot=args.robot)
             result = replay_recording(args.log, config, args.out)
-        elif is_bag(args.log):
-            from services.slam.bags import replay_bag
-
-            cfg = load_config(args.config, robot=args.robot).slam
-            result = replay_bag(
-                args.log,
-                cfg,
-                args.out,
-                args.scan_topic,
-                args.odom_topic,
-                progress=_progress,
-            )
         else:
-            from services.slam.bench import replay
+            # A log's scanner is not the robot's: without --config the
+            # replay reads what the log says and defaults the rest.
+            cfg = None
+            if args.config is not None:
+                cfg = load_config(args.config, robot=args.robot).slam
+            if is_bag(args.log):
+                from services.slam.bags import replay_bag
 
-            result = replay(args.log, args.out, progress=_progress)
-    except (BagError, OSError) as err:
+                result = replay_bag(
+                    args.log,
+                    cfg,
+                    args.out,
+                    args.scan_topic,
+                    args.odom_topic,
+                    progress=_progress,
+                )
+            else:
+                from services.slam.replay import replay_carmen
+
+                result = replay_carmen(args.log, cfg, args.out, progress=_progress)
+    except (BagError, DatasetError, OSError, ValueError) as err:
         log.error("%s", err)
         return 1
+    stats = result.stats
+    delay = result.odometry_delay_s
     log.info(
-        "%s: %d scans mapped in %.1f s (%.0fx real time), %d loop closures; "
-        "map and trajectory in %s",
+        "%s: %d scans mapped in %.1f s (%.0fx real time); loop closures %d "
+        "accepted, %d switched off; odometry %s, overruled by the scans on %d "
+        "scans; map and trajectories in %s",
         args.log,
-        result.stats.scans,
+        stats.scans,
         result.wall_s,
         result.realtime_factor,
-        result.stats.loop_closures_active,
+        stats.loop_closures_active,
+        stats.loop_closures - stats.loop_closures_active,
+        "delay not fitted" if delay is None else f"{delay * 1e3:+.0f} ms late",
+        stats.odometry_overruled,
         args.out,
     )
     return 0

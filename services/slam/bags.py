@@ -6,25 +6,31 @@
 without). A ROS 1 bag is a ``.bag`` file, a ROS 2 bag its folder (or a file in
 it). Beams outside the message's ``[range_min, range_max]`` are no returns, as
 ROS defines them.
+
+What the bag says wins over the config: the laser's mounting on the base
+from ``/tf_static`` (or ``/tf``) when the bag has it, and, when no config is
+given, the mapped range from the scans' own ``range_min`` / ``range_max``
+(at most ``MAPPING_RANGE_M``).
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
+import msgspec
 import numpy as np
 
 from mecanav.benchmark import Progress
-from services.slam.bench import ReplayResult, finish
-from services.slam.config import SlamConfig
-from services.slam.core import Pose2D, Slam
+from services.slam.config import LaserMount, SlamConfig
+from services.slam.core import Slam
+from services.slam.datasets import Odometry
+from services.slam.replay import MAPPING_RANGE_M, ReplayResult, Scan, map_log
 
 SCAN_TYPE = "sensor_msgs/msg/LaserScan"
 ODOM_TYPE = "nav_msgs/msg/Odometry"
+TF_TYPE = "tf2_msgs/msg/TFMessage"
 NO_ODOMETRY = "none"
 
 
@@ -45,31 +51,6 @@ def bag_root(path: Path) -> Path:
     if path.suffix == ".bag" or path.is_dir():
         return path
     return path.parent
-
-
-@dataclass(frozen=True, slots=True)
-class Odometry:
-    """Odometry poses ``xyyaw`` (M, 3), yaw unwrapped, at ``stamps_ns`` (M,) sorted."""
-
-    stamps_ns: np.ndarray
-    xyyaw: np.ndarray
-
-    def at(self, stamp_ns: int) -> Pose2D | None:
-        """The pose interpolated at ``stamp_ns``; None outside the stamps."""
-        t = self.stamps_ns
-        if len(t) == 0 or stamp_ns < t[0] or stamp_ns > t[-1]:
-            return None
-        x, y, yaw = (float(np.interp(stamp_ns, t, self.xyyaw[:, k])) for k in range(3))
-        return Pose2D(x, y, math.remainder(yaw, math.tau))
-
-
-@dataclass(frozen=True, slots=True)
-class BagScan:
-    """One scan: stamp, ranges (``inf`` = no return) and beam angles."""
-
-    stamp_ns: int
-    ranges_m: np.ndarray
-    angles_rad: np.ndarray
 
 
 def _stamp_ns(header, bag_ns: int) -> int:
@@ -102,7 +83,7 @@ def _pick(connections, msgtype: str, topic: str | None, option: str, where: Path
     return chosen
 
 
-def _scans(reader, connections) -> Iterator[BagScan]:
+def _scans(reader, connections) -> Iterator[Scan]:
     for connection, bag_ns, raw in reader.messages(connections=connections):
         msg = reader.deserialize(raw, connection.msgtype)
         ranges = np.asarray(msg.ranges, dtype=np.float64)
@@ -110,10 +91,10 @@ def _scans(reader, connections) -> Iterator[BagScan]:
             bad = ~((ranges >= msg.range_min) & (ranges <= msg.range_max))
         ranges = np.where(bad, np.inf, ranges)
         angles = msg.angle_min + np.arange(len(ranges)) * msg.angle_increment
-        yield BagScan(_stamp_ns(msg.header, bag_ns), ranges, angles)
+        yield Scan(_stamp_ns(msg.header, bag_ns), ranges, angles)
 
 
-def bag_scans(path: Path, scan_topic: str | None = None) -> Iterator[BagScan]:
+def bag_scans(path: Path, scan_topic: str | None = None) -> Iterator[Scan]:
     """The scans of a bag in file order (``scan_topic``: default the only one)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
@@ -155,45 +136,17 @@ def _odometry_connections(connections, odom_topic: str | None, where: Path):
     return _pick(connections, ODOM_TYPE, odom_topic, "--odom-topic", where)
 
 
-@dataclass(frozen=True, slots=True)
-class Span:
-    """First and last stamp mapped, ns (None when nothing was)."""
-
-    first_ns: int | None
-    last_ns: int | None
-
-
-def _map(reader, slam: Slam, scans, odom: Odometry, progress, name: str) -> Span:
-    """Feed every scan with an increasing stamp to ``slam``."""
-    first_ns = last_ns = None
-    count = skipped = 0
-    for scan in _scans(reader, scans):
-        if last_ns is not None and scan.stamp_ns <= last_ns:
-            skipped += 1
-            continue
-        slam.add_scan(
-            scan.stamp_ns, scan.ranges_m, scan.angles_rad, odom.at(scan.stamp_ns)
-        )
-        first_ns = scan.stamp_ns if first_ns is None else first_ns
-        last_ns = scan.stamp_ns
-        count += 1
-        if progress is not None and count % 1000 == 0:
-            progress(f"{name}: {count} scans")
-    if progress is not None and skipped:
-        progress(f"{name}: {skipped} scans skipped (stamp not increasing)")
-    return Span(first_ns, last_ns)
-
-
 def replay_bag(
     path: Path,
-    cfg: SlamConfig,
+    cfg: SlamConfig | None = None,
     out_dir: Path | None = None,
     scan_topic: str | None = None,
     odom_topic: str | None = None,
     progress: Progress | None = None,
 ) -> ReplayResult:
-    """Map a bag's scans; with ``out_dir`` write the map and trajectory there.
+    """Map a bag's scans; with ``out_dir`` write the map and trajectories there.
 
+    ``cfg`` None: the defaults, with the range the scans say they have.
     ``scan_topic`` defaults to the bag's only LaserScan topic; ``odom_topic``
     to its only Odometry topic if it has exactly one, else none;
     ``NO_ODOMETRY`` maps without odometry. Scans whose stamp does not
@@ -203,23 +156,103 @@ def replay_bag(
     from rosbags.typesys import Stores, get_typestore
 
     root = bag_root(Path(path))
-    slam = Slam(cfg)
-    started = time.perf_counter()
+    say = progress or (lambda line: None)
     try:
         with AnyReader(
             [root], default_typestore=get_typestore(Stores.ROS2_HUMBLE)
         ) as reader:
             conns = reader.connections
             scans = _pick(conns, SCAN_TYPE, scan_topic, "--scan-topic", root)
-            odom = Odometry(np.zeros(0, np.int64), np.zeros((0, 3)))
+            odom = Odometry.none()
             chosen = _odometry_connections(conns, odom_topic, root)
             if chosen:
                 odom = _odometry(reader, chosen)
-            span = _map(reader, slam, scans, odom, progress, root.name)
+            first = next(_messages(reader, scans), None)
+            if first is None:
+                raise BagError(f"{root}: the scan topic holds no message")
+            base = _base_frame(reader, chosen)
+            mount = _mount(reader, first.header.frame_id, base)
+            cfg = _log_config(cfg, first, mount, base, root.name, say)
+            return map_log(
+                Slam(cfg), _scans(reader, scans), odom, out_dir, progress, root.name
+            )
     except AnyReaderError as err:
         raise BagError(f"{root}: {err}") from err
-    if span.first_ns is None:
-        raise BagError(f"{root}: the scan topic holds no message")
-    slam.optimize()
-    duration_s = (span.last_ns - span.first_ns) / 1e9
-    return finish(slam, time.perf_counter() - started, duration_s, out_dir)
+
+
+def _messages(reader, connections):
+    """The messages of ``connections`` (none for none: rosbags reads every
+    connection when given an empty list)."""
+    if not connections:
+        return
+    for connection, _, raw in reader.messages(connections=connections):
+        yield reader.deserialize(raw, connection.msgtype)
+
+
+def _base_frame(reader, odom_connections) -> str:
+    """The odometry's child frame (the base), or ``base_link`` without one."""
+    for msg in _messages(reader, odom_connections):
+        return msg.child_frame_id or "base_link"
+    return "base_link"
+
+
+def _mount(reader, laser_frame: str, base_frame: str) -> LaserMount | None:
+    """The laser's planar pose in the base from the bag's transforms (static
+    first, then the first ``/tf`` that names a link), None if they do not
+    link the two frames."""
+    parents: dict[str, tuple[str, float, float, float]] = {}
+    tf = [c for c in reader.connections if c.msgtype == TF_TYPE]
+    static = [c for c in tf if c.topic == "/tf_static"]
+    dynamic = [c for c in tf if c.topic != "/tf_static"]
+    for connections in (static, dynamic):
+        for msg in _messages(reader, connections):
+            for t in msg.transforms:
+                child = t.child_frame_id.lstrip("/")
+                if child not in parents:
+                    p = t.transform.translation
+                    parents[child] = (
+                        t.header.frame_id.lstrip("/"),
+                        float(p.x),
+                        float(p.y),
+                        _yaw(t.transform.rotation),
+                    )
+            if laser_frame.lstrip("/") in parents:
+                break
+    x = y = yaw = 0.0
+    frame = laser_frame.lstrip("/")
+    base = base_frame.lstrip("/")
+    for _ in range(len(parents) + 1):
+        if frame == base:
+            return LaserMount(x_m=x, y_m=y, yaw_rad=math.remainder(yaw, math.tau))
+        if frame not in parents:
+            return None
+        parent, px, py, pyaw = parents[frame]
+        # laser-in-parent composed onto parent-in-its-parent
+        c, s = math.cos(pyaw), math.sin(pyaw)
+        x, y, yaw = px + c * x - s * y, py + s * x + c * y, pyaw + yaw
+        frame = parent
+    return None
+
+
+def _log_config(
+    cfg: SlamConfig | None, first, mount: LaserMount | None, base: str, name: str, say
+) -> SlamConfig:
+    """The config, with what the bag says where it says it."""
+    if cfg is None:
+        low = max(float(first.range_min), 0.0)
+        high = min(float(first.range_max), MAPPING_RANGE_M)
+        cfg = SlamConfig(laser_min_dist=low, laser_max_dist=max(high, low + 0.1))
+        say(f"{name}: beams mapped from {low:g} m to {high:g} m (the scans' range)")
+    if mount is None:
+        say(
+            f"{name}: no transform from {first.header.frame_id!r} to {base!r} in "
+            f"the bag; the laser's mount is the config's {cfg.laser}"
+        )
+        return cfg
+    if mount != cfg.laser:
+        say(
+            f"{name}: laser mounted at x {mount.x_m:g} m, y {mount.y_m:g} m, "
+            f"yaw {math.degrees(mount.yaw_rad):g}° on {base!r} (the bag's "
+            "transforms)"
+        )
+    return msgspec.structs.replace(cfg, laser=mount)

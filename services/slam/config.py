@@ -129,6 +129,40 @@ class LoopClosureConfig(_Config):
     cached_submaps: PositiveInt = 24
 
 
+class OdometryConfig(_Config):
+    """How far the odometry is trusted, and when: :mod:`services.slam.core.delay`.
+
+    With ``estimate_delay`` the odometry's delay against the scans is fitted
+    from the turns over the last ``delay_window_scans`` scans (refitted
+    every ``delay_fit_every_scans``) and the odometry is looked up that much
+    later, once the fit has ``delay_min_samples`` samples and a standard
+    error within ``delay_max_std_s``; never more than ``max_delay_s``
+    either way. Steps whose heading disagrees by more than
+    ``delay_max_residual_rad`` (a slip, a failed match) and chains broken by
+    gaps over ``delay_max_gap_s`` are left out.
+
+    Each step is also judged: when the match around the odometry's
+    prediction scores below ``doubt_score_ratio`` times the typical score
+    (an average over recent scans with weight ``score_smoothing``), the scan
+    is matched again around the constant-velocity guess, without the
+    odometry's pull, and that match is taken if it scores ``prefer_scans_by``
+    better: odometry that stuck, jumped or slipped for a step does not carry
+    the map with it.
+    """
+
+    estimate_delay: bool = True
+    max_delay_s: Positive = 0.5
+    delay_window_scans: PositiveInt = 3000
+    delay_fit_every_scans: PositiveInt = 100
+    delay_min_samples: PositiveInt = 200
+    delay_max_std_s: Positive = 0.01
+    delay_max_residual_rad: Positive = math.radians(10.0)
+    delay_max_gap_s: Positive = 2.0
+    doubt_score_ratio: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.9
+    prefer_scans_by: NonNegative = 0.02
+    score_smoothing: Probability = 0.05
+
+
 class OptimizerConfig(_Config):
     """Pose graph: sigmas of each constraint kind and the robust kernel.
 
@@ -171,6 +205,7 @@ class SlamConfig(_Config):
     scan_retry_s: Positive = 0.05
     max_scan_lag_s: Positive = 0.5
     front_end: FrontEndConfig = FrontEndConfig()
+    odometry: OdometryConfig = OdometryConfig()
     submaps: SubmapConfig = SubmapConfig()
     loop_closure: LoopClosureConfig = LoopClosureConfig()
     optimizer: OptimizerConfig = OptimizerConfig()

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from services.slam.core.pose import between, compose, inverse, wrap_angle
+from services.slam.core.pose import Pose2D, between, compose, inverse, wrap_angle
 
 NO_RETURN_M = 80.0
 
@@ -44,6 +44,32 @@ class LaserLog:
     @property
     def duration_s(self) -> float:
         return float(self.stamps_ns[-1] - self.stamps_ns[0]) * 1e-9
+
+    def odometry(self) -> Odometry:
+        """The odometry the scans carry, as a track to look up between them."""
+        xyyaw = self.odom_xyyaw.copy()
+        xyyaw[:, 2] = np.unwrap(xyyaw[:, 2])
+        return Odometry(self.stamps_ns, xyyaw)
+
+
+@dataclass(frozen=True, slots=True)
+class Odometry:
+    """Odometry poses ``xyyaw`` (M, 3), yaw unwrapped, at ``stamps_ns`` (M,) sorted."""
+
+    stamps_ns: np.ndarray
+    xyyaw: np.ndarray
+
+    @staticmethod
+    def none() -> Odometry:
+        return Odometry(np.zeros(0, np.int64), np.zeros((0, 3)))
+
+    def at(self, stamp_ns: int) -> Pose2D | None:
+        """The pose interpolated at ``stamp_ns``; None outside the stamps."""
+        t = self.stamps_ns
+        if len(t) == 0 or stamp_ns < t[0] or stamp_ns > t[-1]:
+            return None
+        x, y, yaw = (float(np.interp(stamp_ns, t, self.xyyaw[:, k])) for k in range(3))
+        return Pose2D(x, y, math.remainder(yaw, math.tau))
 
 
 @dataclass(frozen=True, slots=True)
@@ -230,18 +256,19 @@ def _lookup(stamps_ns: np.ndarray, query_ns: np.ndarray, tolerance_ns: int):
     return np.where(ok, pick, -1)
 
 
-def relations_error(
+def relation_errors(
     stamps_ns: np.ndarray,
     xyyaw: np.ndarray,
     relations: Relations,
     tolerance_ns: int = 10_000,
-) -> RelationsError:
-    """The relations metric of a trajectory (scan stamps, sorted, and poses).
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """``|E.translation|`` (m) and ``|E.angle|`` (deg) of each relation with
+    both stamps in the trajectory, and how many were skipped.
 
     Poses are looked up by scan stamp; ``tolerance_ns`` absorbs the MIT CSAIL
     relations' stamps, printed to 10 µs while its log has 1 µs (Intel's match
-    exactly). Relations with a stamp outside the trajectory are skipped and
-    counted, so a prefix of a log is scored on the relations inside it.
+    exactly). Relations with a stamp outside the trajectory are skipped, so a
+    prefix of a log is scored on the relations inside it.
     """
     if len(stamps_ns) < 2:
         raise DatasetError(f"expected a trajectory of 2+ poses, got {len(stamps_ns)}")
@@ -254,6 +281,18 @@ def relations_error(
     err = compose(est, inverse(relations.rel_xyyaw[ok]))
     trans = np.hypot(err[:, 0], err[:, 1])
     rot = np.degrees(np.abs(wrap_angle(err[:, 2])))
+    return trans, rot, int((~ok).sum())
+
+
+def relations_error(
+    stamps_ns: np.ndarray,
+    xyyaw: np.ndarray,
+    relations: Relations,
+    tolerance_ns: int = 10_000,
+) -> RelationsError:
+    """The relations metric of a trajectory (scan stamps, sorted, and poses):
+    :func:`relation_errors` summed up."""
+    trans, rot, skipped = relation_errors(stamps_ns, xyyaw, relations, tolerance_ns)
     ddof = 1 if len(trans) > 1 else 0
     return RelationsError(
         trans_mean_m=float(trans.mean()),
@@ -264,6 +303,6 @@ def relations_error(
         trans_sq_std_m2=float((trans**2).std(ddof=ddof)),
         rot_sq_mean_deg2=float((rot**2).mean()),
         rot_sq_std_deg2=float((rot**2).std(ddof=ddof)),
-        count=int(ok.sum()),
-        skipped=int((~ok).sum()),
+        count=len(trans),
+        skipped=skipped,
     )

@@ -1,7 +1,8 @@
 """SLAM: map from each scan and the odometry, publish the map and map→odom.
 
 Inputs: ``scan`` and the odometry as the transform odom→base_link at each
-scan's stamp (fusion publishes it), also across the revolution to de-skew the
+scan's stamp (fusion publishes it; looked up later by the odometry's delay
+once the SLAM has fitted it), also across the revolution to de-skew the
 scan (``deskew``). Outputs: ``slam/pose``, tf map→odom, the
 latched ``map`` (cropped to what has been seen, every ``map_pub_period``
 seconds). Queryables: ``slam/save_map`` (ROS map_server files),
@@ -82,8 +83,10 @@ def run(config: MecanavConfig, node: Node) -> None:
     next_map_ns = 0
 
     def odometry(scan: LaserScan) -> Transform | None:
+        # At the scan's stamp on the odometry's clock: the fitted delay added.
+        at_ns = scan.stamp_ns + mapping.slam.odometry_offset_ns
         try:
-            return transforms.lookup(ODOM, BASE_LINK, scan.stamp_ns)
+            return transforms.lookup(ODOM, BASE_LINK, at_ns)
         except UnknownFrame:
             return None  # no odometry at all (yet): nothing to wait for
 
@@ -256,6 +259,7 @@ class Mapping:
         while scans are mapped without it, since the last status."""
         skipped = self.skipped - self._reported[0]
         blind = self.without_odometry - self._reported[1]
+        stats = self.slam.stats()
         self._reported = (self.skipped, self.without_odometry)
         if skipped:
             message = f"behind: {skipped} scans skipped (last {self.lag_s:.2f} s late)"
@@ -275,6 +279,12 @@ class Mapping:
                 "odometry_expired": float(waiting.expired),
                 "waiting": float(len(waiting.scans)),
                 "lag_s": self.lag_s,
+                "odometry_delay_s": self.slam.odometry_offset_ns / 1e9,
+                "odometry_overruled": float(stats.odometry_overruled),
+                "loop_closures": float(stats.loop_closures_active),
+                "loop_closures_off": float(
+                    stats.loop_closures - stats.loop_closures_active
+                ),
             },
         )
 

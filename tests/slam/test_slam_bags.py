@@ -11,10 +11,10 @@ import pytest
 from slam_synthetic import cast, room
 
 from mecanav.cli import main
-from services.slam.bags import BagError, Odometry, bag_scans, is_bag, replay_bag
+from services.slam.bags import BagError, bag_scans, is_bag, replay_bag
 from services.slam.config import SlamConfig
-from services.slam.core.pose import between
-from services.slam.datasets import find_datasets, read_carmen, read_tum
+from services.slam.core.pose import between, compose
+from services.slam.datasets import Odometry, find_datasets, read_carmen, read_tum
 
 rosbags = pytest.importorskip("rosbags")
 from rosbags.rosbag1 import Writer as Writer1  # noqa: E402
@@ -47,8 +47,8 @@ def _header(ts, ns: int, frame: str, ros1: bool):
     return header(stamp=_time(ts, ns), frame_id=frame, **extra)
 
 
-def _scan(ts, k: int, ros1: bool):
-    ranges = cast(room(), truth(k), ANGLES, 8.0)
+def _scan(ts, k: int, ros1: bool, mount=(0.0, 0.0, 0.0)):
+    ranges = cast(room(), compose(truth(k), np.array(mount)), ANGLES, 8.0)
     # ROS marks a missing return with a value outside [range_min, range_max].
     ranges = np.where(np.isfinite(ranges), ranges, 0.0).astype(np.float32)
     return ts.types["sensor_msgs/msg/LaserScan"](
@@ -88,9 +88,33 @@ def _odom(ts, ns: int, pose: np.ndarray, ros1: bool):
     )
 
 
-def _write(writer, ts, serialize, ros1: bool, with_odom: bool) -> None:
+def _tf_static(writer, ts, serialize, ros1: bool, mount) -> None:
+    """``/tf_static``: the laser at ``mount`` (x, y, yaw) on ``base_link``."""
+    t = ts.types
+    tf_type = "tf2_msgs/msg/TFMessage"
+    x, y, yaw = mount
+    transform = t["geometry_msgs/msg/TransformStamped"](
+        header=_header(ts, START_NS, "base_link", ros1),
+        child_frame_id="laser",
+        transform=t["geometry_msgs/msg/Transform"](
+            translation=t["geometry_msgs/msg/Vector3"](x=x, y=y, z=0.1),
+            rotation=t["geometry_msgs/msg/Quaternion"](
+                x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)
+            ),
+        ),
+    )
+    connection = writer.add_connection("/tf_static", tf_type, typestore=ts)
+    message = t[tf_type](transforms=[transform])
+    writer.write(connection, START_NS, serialize(message, tf_type))
+
+
+def _write(
+    writer, ts, serialize, ros1: bool, with_odom: bool, mount=(0.0, 0.0, 0.0)
+) -> None:
     scan_type = "sensor_msgs/msg/LaserScan"
     odom_type = "nav_msgs/msg/Odometry"
+    if mount != (0.0, 0.0, 0.0):
+        _tf_static(writer, ts, serialize, ros1, mount)
     scan = writer.add_connection("/scan", scan_type, typestore=ts)
     odom = (
         writer.add_connection("/odom", odom_type, typestore=ts) if with_odom else None
@@ -106,14 +130,16 @@ def _write(writer, ts, serialize, ros1: bool, with_odom: bool) -> None:
                 pose[:2] *= 1.02
                 msg = _odom(ts, t_ns, pose, ros1)
                 writer.write(odom, t_ns, serialize(msg, odom_type))
-        writer.write(scan, ns, serialize(_scan(ts, k, ros1), scan_type))
+        writer.write(scan, ns, serialize(_scan(ts, k, ros1, mount), scan_type))
 
 
-def _check(out) -> None:
-    stamps, est = read_tum(out / "trajectory.tum")
+def _check(out, trajectory: str = "trajectory.tum", mount=(0.0, 0.0, 0.0)) -> None:
+    """The trajectory in ``out`` is the true one of the frame at ``mount``."""
+    stamps, est = read_tum(out / trajectory)
+    frame = np.array([compose(truth(k), np.array(mount)) for k in range(SCANS)])
     assert len(stamps) == SCANS
     assert stamps[0] == START_NS and stamps[-1] == START_NS + (SCANS - 1) * PERIOD_NS
-    rel_true = between(truth(0), np.array([truth(k) for k in range(SCANS)]))
+    rel_true = between(frame[0], frame)
     rel_est = between(est[0], est)
     assert np.hypot(*(rel_est[:, :2] - rel_true[:, :2]).T).max() < 0.05
     assert np.degrees(np.abs(rel_est[:, 2] - rel_true[:, 2])).max() < 1.0
@@ -145,6 +171,24 @@ def test_ros2_bag_without_odometry_replays_to_the_true_trajectory(tmp_path):
     result = replay_bag(next(bag.glob("*.db3")), CFG, tmp_path / "out")
     assert result.stats.scans == SCANS
     _check(tmp_path / "out")
+
+
+def test_the_laser_mount_is_read_from_the_bags_tf_static(tmp_path):
+    """A laser 0.3 m ahead of the base and turned 10°, said only in
+    ``/tf_static``: replayed with no config, the base's trajectory and the
+    laser's are both the true ones (range limits from the scans)."""
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    bag = tmp_path / "mounted"
+    mount = (0.3, 0.05, math.radians(10.0))
+    with Writer2(bag, version=8) as writer:
+        _write(writer, ts, ts.serialize_cdr, ros1=False, with_odom=True, mount=mount)
+    lines = []
+    result = replay_bag(bag, None, tmp_path / "out", progress=lines.append)
+    assert result.stats.scans == SCANS
+    assert any("laser mounted at x 0.3 m" in line for line in lines), lines
+    assert any("from 0.13 m to 8 m" in line for line in lines), lines
+    _check(tmp_path / "out")
+    _check(tmp_path / "out", "trajectory_laser.tum", mount)
 
 
 def test_a_bag_without_the_named_topic_says_which_topics_it_has(tmp_path):

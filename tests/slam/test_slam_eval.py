@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from mecanav.cli import main
-from services.slam.bench import write_tum
 from services.slam.core import Trajectory
 from services.slam.core.pose import compose
 from services.slam.datasets import find_datasets, read_carmen
+from services.slam.replay import write_tum
 
 DATASETS = find_datasets()
 STEP_TRUE = np.array([1.0, 0.0, 0.0])

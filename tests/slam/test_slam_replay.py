@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from slam_synthetic import cast, room
 
+from mecanav.cli import main
 from mecanav.mapfile import load_map
-from services.slam.bench import replay, write_tum
 from services.slam.config import SlamConfig
 from services.slam.core import Trajectory
 from services.slam.datasets import read_tum
+from services.slam.replay import replay_carmen, write_tum
 
 
 def _write_log(path, n: int) -> list[str]:
@@ -41,7 +42,7 @@ def test_replay_writes_one_tum_line_per_scan_and_a_map_server_map(tmp_path):
     stamps = _write_log(log, 25)
     out = tmp_path / "out"
     cfg = SlamConfig(laser_min_dist=0.1, laser_max_dist=8.0, map_size=256)
-    result = replay(log, out, cfg)
+    result = replay_carmen(log, cfg, out)
 
     tum = (out / "trajectory.tum").read_text().splitlines()
     assert [line.split()[0] for line in tum] == stamps
@@ -72,3 +73,22 @@ def test_tum_written_and_read_back_keeps_stamps_to_the_microsecond_and_yaw(tmp_p
     back_stamps, back = read_tum(tmp_path / "t.tum")
     assert back_stamps.tolist() == sorted(stamps.tolist())
     np.testing.assert_allclose(back, xyyaw[::-1], atol=1e-6)
+
+
+def test_the_config_is_honoured_for_a_carmen_log(tmp_path):
+    """``--config`` reaches a CARMEN replay as it does a bag's: the map comes
+    out at the config's resolution, not the default 5 cm."""
+    log = tmp_path / "room.clf"
+    _write_log(log, 10)
+    config = tmp_path / "slam.toml"
+    config.write_text(
+        "[slam]\nlaser_min_dist = 0.1\nlaser_max_dist = 8.0\n"
+        "map_size = 128\nmap_resolution = 0.1\n"
+    )
+    out = tmp_path / "out"
+    assert main(["slam", "replay", str(log), "--out", str(out)]) == 0
+    assert load_map(out / "map.yaml").resolution_m == 0.05
+    argv = ["slam", "replay", str(log), "--out", str(out), "--config", str(config)]
+    assert main(argv) == 0
+    assert load_map(out / "map.yaml").resolution_m == 0.1
+    assert (out / "trajectory_laser.tum").exists()

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.slam.config import SlamConfig
+from services.slam.core.delay import DelayEstimate, OdometryDelay
 from services.slam.core.errors import ScanError
 from services.slam.core.graph import PoseGraph
 from services.slam.core.grid import GridUpdate, OccupancyGrid
@@ -40,6 +41,7 @@ class SlamStats:
     loop_closures_active: int
     loop_searches: int
     optimizations: int
+    odometry_overruled: int
 
 
 class Slam:
@@ -77,6 +79,9 @@ class Slam:
         self._pose = np.zeros(3)
         self._last_odom: np.ndarray | None = None
         self._last_delta = np.zeros(3)
+        self._delay = OdometryDelay(cfg.odometry)
+        self._typical_score: float | None = None
+        self._odometry_overruled = 0
         self._closures_pending = 0
         self._loop_searches = 0
         self._optimizations = 0
@@ -97,7 +102,8 @@ class Slam:
         stamp_ns : scan stamp, ns; must increase from scan to scan.
         ranges_m, angles_rad : (N,) beam ranges (m, non-finite = no return) and
             angles (rad) in the laser frame.
-        odom_pose : the odometry pose at the scan stamp (odom frame), if any.
+        odom_pose : the odometry pose (odom frame) at ``stamp_ns +
+            odometry_offset_ns``, if any.
         """
         if self._stamps and stamp_ns <= self._stamps[-1]:
             raise ScanError(
@@ -112,11 +118,15 @@ class Slam:
         if not self._stamps:
             pose = np.zeros(3)
         else:
-            pose = self._track(self._predict(odom), points, odom is not None)
+            pose = self._track(odom, points)
         if odom is not None:
             self._last_odom = odom
         if self._stamps:
             self._last_delta = between(self._pose, pose)
+        if odom is not None and self.cfg.odometry.estimate_delay:
+            self._delay.add(stamp_ns, float(odom[2]), float(self._last_delta[2]))
+        else:
+            self._delay.forget_chain()
         self._pose = pose
         if self._needs_keyframe(pose) and len(points) > 0:
             self._add_keyframe(pose, points)
@@ -125,6 +135,17 @@ class Slam:
         self._anchor.append(kf)
         self._rel.append(between(self._est[kf], self._pose) if kf >= 0 else pose)
         return Pose2D.from_array(self._pose)
+
+    @property
+    def odometry_offset_ns(self) -> int:
+        """Where the odometry for the next scan is to be looked up, relative
+        to its stamp: the fitted delay of the odometry (0 until fitted)."""
+        return self._delay.offset_ns
+
+    @property
+    def odometry_delay(self) -> DelayEstimate | None:
+        """The latest fit of the odometry's delay, None before one."""
+        return self._delay.estimate
 
     def optimize(self) -> None:
         """Optimise the pose graph now (a replay calls this once at the end)."""
@@ -244,6 +265,7 @@ class Slam:
             loop_closures_active=self._graph.active_loops,
             loop_searches=self._loop_searches,
             optimizations=self._optimizations,
+            odometry_overruled=self._odometry_overruled,
         )
 
     # ---- front end --------------------------------------------------------
@@ -255,19 +277,50 @@ class Slam:
             return compose(self._pose, self._last_delta)
         return self._pose.copy()
 
-    def _track(
-        self, predicted: np.ndarray, points: np.ndarray, has_odom: bool
-    ) -> np.ndarray:
+    def _track(self, odom: np.ndarray | None, points: np.ndarray) -> np.ndarray:
+        """The scan's pose: matched around the odometry's prediction and, when
+        that match is poor, also around the scans' own constant-velocity guess
+        (odometry that stuck, jumped or slipped); the better match wins."""
+        predicted = self._predict(odom)
         if not self._active or len(points) == 0:
             return predicted
+        pts = subsample(points, self.cfg.front_end.max_points)
+        has_odom = odom is not None
+        match = self._match(predicted, pts, has_odom, between(self._pose, predicted))
+        oc = self.cfg.odometry
+        typical = self._typical_score
+        if (
+            has_odom
+            and self._last_odom is not None
+            and typical is not None
+            and match.score < oc.doubt_score_ratio * typical
+        ):
+            guess = compose(self._pose, self._last_delta)
+            widest = np.maximum(
+                np.abs(self._last_delta), np.abs(between(self._pose, predicted))
+            )
+            scans_own = self._match(guess, pts, False, widest)
+            if scans_own.score > match.score + oc.prefer_scans_by:
+                match = scans_own
+                self._odometry_overruled += 1
+        self._typical_score = (
+            match.score
+            if typical is None
+            else typical + oc.score_smoothing * (match.score - typical)
+        )
+        return compose(self._est[self._active[0].anchor], match.pose)
+
+    def _match(
+        self, predicted: np.ndarray, pts: np.ndarray, has_odom: bool, motion: np.ndarray
+    ):
+        """Correlative search around ``predicted`` (a window that widens with
+        ``motion``), then Gauss-Newton; the match in the first active
+        submap's frame."""
         fe = self.cfg.front_end
         submap = self._active[0]
-        anchor = self._est[submap.anchor]
-        predicted_local = between(anchor, predicted)
+        predicted_local = between(self._est[submap.anchor], predicted)
         local = predicted_local
-        pts = subsample(points, fe.max_points)
         if fe.correlative_search:
-            motion = between(self._pose, predicted)
             local = correlative(
                 submap.grid,
                 pts,
@@ -284,7 +337,7 @@ class Slam:
                 fe.translation_cost,
                 fe.rotation_cost,
             ).pose
-        match = refine(
+        return refine(
             submap.grid,
             pts,
             local,
@@ -295,7 +348,6 @@ class Slam:
             fe.rotation_weight if has_odom else fe.rotation_weight_without_odometry,
             predicted_local,
         )
-        return compose(anchor, match.pose)
 
     def _needs_keyframe(self, pose: np.ndarray) -> bool:
         if self._est.shape[0] == 0:
