@@ -140,14 +140,6 @@ class OdometryConfig(_Config):
     either way. Steps whose heading disagrees by more than
     ``delay_max_residual_rad`` (a slip, a failed match) and chains broken by
     gaps over ``delay_max_gap_s`` are left out.
-
-    Each step is also judged: when the match around the odometry's
-    prediction scores below ``doubt_score_ratio`` times the typical score
-    (an average over recent scans with weight ``score_smoothing``), the scan
-    is matched again around the constant-velocity guess, without the
-    odometry's pull, and that match is taken if it scores ``prefer_scans_by``
-    better: odometry that stuck, jumped or slipped for a step does not carry
-    the map with it.
     """
 
     estimate_delay: bool = True
@@ -158,9 +150,6 @@ class OdometryConfig(_Config):
     delay_max_std_s: Positive = 0.01
     delay_max_residual_rad: Positive = math.radians(10.0)
     delay_max_gap_s: Positive = 2.0
-    doubt_score_ratio: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.9
-    prefer_scans_by: NonNegative = 0.02
-    score_smoothing: Probability = 0.05
 
 
 class OptimizerConfig(_Config):
