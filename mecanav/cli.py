@@ -597,7 +597,8 @@ def _slam_replay(args: argparse.Namespace) -> int:
     delay = result.odometry_delay_s
     log.info(
         "%s: %d scans mapped in %.1f s (%.0fx real time); loop closures %d "
-        "accepted, %d switched off; odometry %s; map and trajectories in %s",
+        "accepted, %d switched off; odometry %s, overruled by the scans on %d "
+        "scans; map and trajectories in %s",
         args.log,
         stats.scans,
         result.wall_s,
@@ -605,6 +606,7 @@ def _slam_replay(args: argparse.Namespace) -> int:
         stats.loop_closures_active,
         stats.loop_closures - stats.loop_closures_active,
         "delay not fitted" if delay is None else f"{delay * 1e3:+.0f} ms late",
+        stats.odometry_overruled,
         args.out,
     )
     return 0

@@ -133,6 +133,9 @@ def score(log: Log, progress: Progress) -> dict[str, Metric]:
         f"{n}_scan_ms_max": Metric(
             value=float(ms.max()), unit="ms", target=200.0, better="lower"
         ),
+        f"{n}_odometry_overruled": Metric(
+            value=float(result.stats.odometry_overruled), unit="scans"
+        ),
     }
     if delay is not None:
         metrics[f"{n}_odometry_delay_s"] = Metric(value=delay, unit="s")

@@ -140,6 +140,14 @@ class OdometryConfig(_Config):
     either way. Steps whose heading disagrees by more than
     ``delay_max_residual_rad`` (a slip, a failed match) and chains broken by
     gaps over ``delay_max_gap_s`` are left out.
+
+    With ``check_steps`` each step is judged: when the match around the
+    odometry's prediction scores below ``doubt_score_ratio`` times the
+    typical score (an average over recent scans, weight ``score_smoothing``)
+    the scan is matched again around the scans' own constant-velocity
+    guess, without the odometry's pull, and that match is taken if its mean
+    probability is ``prefer_scans_by`` higher: odometry that froze, jumped
+    or slipped for a step does not carry the map with it.
     """
 
     estimate_delay: bool = True
@@ -150,6 +158,10 @@ class OdometryConfig(_Config):
     delay_max_std_s: Positive = 0.01
     delay_max_residual_rad: Positive = math.radians(10.0)
     delay_max_gap_s: Positive = 2.0
+    check_steps: bool = True
+    doubt_score_ratio: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.7
+    prefer_scans_by: NonNegative = 0.05
+    score_smoothing: Probability = 0.05
 
 
 class OptimizerConfig(_Config):

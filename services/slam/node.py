@@ -280,6 +280,7 @@ class Mapping:
                 "waiting": float(len(waiting.scans)),
                 "lag_s": self.lag_s,
                 "odometry_delay_s": self.slam.odometry_offset_ns / 1e9,
+                "odometry_overruled": float(stats.odometry_overruled),
                 "loop_closures": float(stats.loop_closures_active),
                 "loop_closures_off": float(
                     stats.loop_closures - stats.loop_closures_active

@@ -1,14 +1,18 @@
-"""The SLAM judges its odometry's timing: a delay fitted from the turns."""
+"""The SLAM judges its odometry: a delay fitted from the turns, steps the
+scans contradict overruled."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
+import msgspec
 import numpy as np
 import pytest
+from slam_synthetic import cast, room
 
-from services.slam.config import OdometryConfig
-from services.slam.core import Slam
+from services.slam.config import OdometryConfig, SlamConfig
+from services.slam.core import Pose2D, Slam
 from services.slam.core.delay import OdometryDelay
 from services.slam.datasets import Odometry, find_datasets, read_carmen
 from services.slam.replay import Scan, feed, sick_config
@@ -68,3 +72,35 @@ def test_an_odometry_delay_of_0_15_s_in_a_real_log_is_recovered():
     feed(slam, scans, late)
     assert slam.odometry_delay is not None
     assert slam.odometry_offset_ns * 1e-9 == pytest.approx(0.15, abs=0.02)
+
+
+def _room_run(cfg: SlamConfig, stuck: range) -> float:
+    """The robot crosses the room turning 3° a scan; its odometry freezes
+    for the scans in ``stuck`` and then jumps to the truth. Returns the
+    largest heading error of the tracked poses, degrees."""
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    slam = Slam(cfg)
+    worst = 0.0
+    frozen = None
+    for k in range(50):
+        pose = np.array([-2.013 + 0.04 * k, -0.987 + 0.02 * k, math.radians(3.0 * k)])
+        odom = pose - np.array([-2.013, -0.987, 0.0])
+        if k in stuck:
+            frozen = odom if frozen is None else frozen
+            odom = frozen
+        got = slam.add_scan(
+            k * 140_000_000, cast(room(), pose, angles, 8.0), angles, Pose2D(*odom)
+        )
+        error = math.remainder(got.yaw - (pose[2]), math.tau)
+        worst = max(worst, abs(math.degrees(error)))
+    return worst
+
+
+def test_odometry_that_sticks_for_a_while_is_overruled_by_the_scans():
+    """Frozen for 8 scans (24° of turn it does not report): judged, the
+    scans carry the heading within a degree; trusted, it is lost."""
+    cfg = SlamConfig(laser_min_dist=0.13, laser_max_dist=8.0, map_size=256)
+    stuck = range(20, 28)
+    assert _room_run(cfg, stuck) < 1.0
+    trusting = msgspec.structs.replace(cfg, odometry=OdometryConfig(check_steps=False))
+    assert _room_run(trusting, stuck) > 5.0

@@ -13,7 +13,7 @@ from services.slam.core.delay import DelayEstimate, OdometryDelay
 from services.slam.core.errors import ScanError
 from services.slam.core.graph import PoseGraph
 from services.slam.core.grid import GridUpdate, OccupancyGrid
-from services.slam.core.matcher import correlative, refine
+from services.slam.core.matcher import Match, correlative, refine
 from services.slam.core.pose import Pose2D, between, compose, wrap_angle
 from services.slam.core.render import Splat, render, splat
 from services.slam.core.scan import endpoints, subsample, within
@@ -41,6 +41,7 @@ class SlamStats:
     loop_closures_active: int
     loop_searches: int
     optimizations: int
+    odometry_overruled: int
 
 
 class Slam:
@@ -79,6 +80,8 @@ class Slam:
         self._last_odom: np.ndarray | None = None
         self._last_delta = np.zeros(3)
         self._delay = OdometryDelay(cfg.odometry)
+        self._typical_score: float | None = None
+        self._odometry_overruled = 0
         self._closures_pending = 0
         self._loop_searches = 0
         self._optimizations = 0
@@ -115,7 +118,7 @@ class Slam:
         if not self._stamps:
             pose = np.zeros(3)
         else:
-            pose = self._track(self._predict(odom), points, odom is not None)
+            pose = self._track(odom, points)
         if odom is not None:
             self._last_odom = odom
         if self._stamps:
@@ -262,6 +265,7 @@ class Slam:
             loop_closures_active=self._graph.active_loops,
             loop_searches=self._loop_searches,
             optimizations=self._optimizations,
+            odometry_overruled=self._odometry_overruled,
         )
 
     # ---- front end --------------------------------------------------------
@@ -273,19 +277,48 @@ class Slam:
             return compose(self._pose, self._last_delta)
         return self._pose.copy()
 
-    def _track(
-        self, predicted: np.ndarray, points: np.ndarray, has_odom: bool
-    ) -> np.ndarray:
+    def _track(self, odom: np.ndarray | None, points: np.ndarray) -> np.ndarray:
+        """The scan's pose: matched around the odometry's prediction; when
+        that match scores far below the typical score, also around the scans'
+        own constant-velocity guess (odometry that froze, jumped or slipped
+        for a step), and the clearly better match wins."""
+        predicted = self._predict(odom)
         if not self._active or len(points) == 0:
             return predicted
+        pts = subsample(points, self.cfg.front_end.max_points)
+        has_odom = odom is not None
+        match = self._match(predicted, pts, has_odom, between(self._pose, predicted))
+        oc = self.cfg.odometry
+        typical = self._typical_score
+        if (
+            has_odom
+            and oc.check_steps
+            and typical is not None
+            and match.score < oc.doubt_score_ratio * typical
+        ):
+            guess = compose(self._pose, self._last_delta)
+            own = self._match(guess, pts, False, self._last_delta)
+            if own.score > match.score + oc.prefer_scans_by:
+                match = own
+                self._odometry_overruled += 1
+        self._typical_score = (
+            match.score
+            if typical is None
+            else typical + oc.score_smoothing * (match.score - typical)
+        )
+        return compose(self._est[self._active[0].anchor], match.pose)
+
+    def _match(
+        self, predicted: np.ndarray, pts: np.ndarray, has_odom: bool, motion: np.ndarray
+    ) -> Match:
+        """Correlative search around ``predicted`` in a window that widens
+        with the predicted ``motion``, then Gauss-Newton pulled towards it;
+        the match in the first active submap's frame."""
         fe = self.cfg.front_end
         submap = self._active[0]
-        anchor = self._est[submap.anchor]
-        predicted_local = between(anchor, predicted)
+        predicted_local = between(self._est[submap.anchor], predicted)
         local = predicted_local
-        pts = subsample(points, fe.max_points)
         if fe.correlative_search:
-            motion = between(self._pose, predicted)
             local = correlative(
                 submap.grid,
                 pts,
@@ -302,7 +335,7 @@ class Slam:
                 fe.translation_cost,
                 fe.rotation_cost,
             ).pose
-        match = refine(
+        return refine(
             submap.grid,
             pts,
             local,
@@ -313,7 +346,6 @@ class Slam:
             fe.rotation_weight if has_odom else fe.rotation_weight_without_odometry,
             predicted_local,
         )
-        return compose(anchor, match.pose)
 
     def _needs_keyframe(self, pose: np.ndarray) -> bool:
         if self._est.shape[0] == 0:
