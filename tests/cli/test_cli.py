@@ -160,6 +160,11 @@ def test_goal_needs_three_numbers_or_a_waypoints_file(tmp_path):
         (("bench", "missions", "--speed", "nan"), "--speed must be a number above 0"),
         (("bench", "budget", "--speed", "0"), "--speed must be a number above 0"),
         (("bench", "amcl", "--sim-hours", "1"), "`bench amcl` has no --sim-hours"),
+        (("bench", "amcl", "--datasets", "."), "`bench amcl` has no --datasets"),
+        (
+            ("bench", "slam", "--datasets", "no/such/folder"),
+            "--datasets: expected a folder, got no/such/folder",
+        ),
     ],
 )
 def test_a_bench_flag_it_does_not_take_is_refused_before_it_starts(args, says):

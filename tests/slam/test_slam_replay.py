@@ -10,6 +10,7 @@ from slam_synthetic import cast, room
 
 from mecanav.cli import main
 from mecanav.mapfile import load_map
+from services.slam.bench import find_logs
 from services.slam.config import SlamConfig
 from services.slam.core import Trajectory
 from services.slam.datasets import read_tum
@@ -92,3 +93,19 @@ def test_the_config_is_honoured_for_a_carmen_log(tmp_path):
     assert main(argv) == 0
     assert load_map(out / "map.yaml").resolution_m == 0.1
     assert (out / "trajectory_laser.tum").exists()
+
+
+def test_bench_slam_finds_every_log_of_a_datasets_folder(tmp_path):
+    """One folder per log, its relations beside a bag or a CARMEN log;
+    folders without both are not logs."""
+    for name, log in (("a-lab", "a-lab.clf"), ("b", "b.clf.orig.bag")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / log).write_text("")
+        (tmp_path / name / f"{name}.relations").write_text("")
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "c.relations").write_text("")  # no log beside it
+    logs = find_logs(tmp_path)
+    assert [(log.name, log.path.name) for log in logs] == [
+        ("a_lab", "a-lab.clf"),
+        ("b", "b.clf.orig.bag"),
+    ]
