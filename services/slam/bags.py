@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
@@ -136,22 +138,25 @@ def _odometry_connections(connections, odom_topic: str | None, where: Path):
     return _pick(connections, ODOM_TYPE, odom_topic, "--odom-topic", where)
 
 
-def replay_bag(
+@dataclass(frozen=True, slots=True)
+class BagLog:
+    """An opened bag: the config with what it says, its scans (read as they
+    are iterated, inside :func:`open_bag`'s block) and its odometry."""
+
+    cfg: SlamConfig
+    scans: Iterator[Scan]
+    odometry: Odometry
+
+
+@contextmanager
+def open_bag(
     path: Path,
     cfg: SlamConfig | None = None,
-    out_dir: Path | None = None,
     scan_topic: str | None = None,
     odom_topic: str | None = None,
     progress: Progress | None = None,
-) -> ReplayResult:
-    """Map a bag's scans; with ``out_dir`` write the map and trajectories there.
-
-    ``cfg`` None: the defaults, with the range the scans say they have.
-    ``scan_topic`` defaults to the bag's only LaserScan topic; ``odom_topic``
-    to its only Odometry topic if it has exactly one, else none;
-    ``NO_ODOMETRY`` maps without odometry. Scans whose stamp does not
-    increase are skipped.
-    """
+) -> Iterator[BagLog]:
+    """Open a bag for mapping; see :func:`replay_bag` for the arguments."""
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
@@ -173,11 +178,30 @@ def replay_bag(
             base = _base_frame(reader, chosen)
             mount = _mount(reader, first.header.frame_id, base)
             cfg = _log_config(cfg, first, mount, base, root.name, say)
-            return map_log(
-                Slam(cfg), _scans(reader, scans), odom, out_dir, progress, root.name
-            )
+            yield BagLog(cfg, _scans(reader, scans), odom)
     except AnyReaderError as err:
         raise BagError(f"{root}: {err}") from err
+
+
+def replay_bag(
+    path: Path,
+    cfg: SlamConfig | None = None,
+    out_dir: Path | None = None,
+    scan_topic: str | None = None,
+    odom_topic: str | None = None,
+    progress: Progress | None = None,
+) -> ReplayResult:
+    """Map a bag's scans; with ``out_dir`` write the map and trajectories there.
+
+    ``cfg`` None: the defaults, with the range the scans say they have.
+    ``scan_topic`` defaults to the bag's only LaserScan topic; ``odom_topic``
+    to its only Odometry topic if it has exactly one, else none;
+    ``NO_ODOMETRY`` maps without odometry. Scans whose stamp does not
+    increase are skipped.
+    """
+    name = bag_root(Path(path)).name
+    with open_bag(path, cfg, scan_topic, odom_topic, progress) as log:
+        return map_log(Slam(log.cfg), log.scans, log.odometry, out_dir, progress, name)
 
 
 def _messages(reader, connections):

@@ -8,10 +8,17 @@ would with no config, and scored with the relations metric (Kümmerle et al.
 log (``.clf`` / ``.clf.gz``). Metric names are ``<name>_…`` with the name's
 dashes as underscores, except the two logs the first benchmark named
 ``intel`` and ``csail``.
+
+Then the first ``PERTURBED_SCANS`` scans of each log are mapped as they are
+and under each perturbation of :mod:`services.slam.perturb`, scored on the
+relations inside them: ``<log>_<perturbation>_trans_error_m``, and over all
+logs ``perturbed_worst_trans_error_m`` and ``perturbed_worst_ratio`` (the
+largest perturbed error over its log's unperturbed one; the target is 2).
 """
 
 from __future__ import annotations
 
+import itertools
 import resource
 import time
 from dataclasses import dataclass
@@ -20,19 +27,23 @@ from pathlib import Path
 import numpy as np
 
 from mecanav.benchmark import Metric, Progress
-from services.slam.bags import replay_bag
+from services.slam.bags import open_bag, replay_bag
+from services.slam.core import Slam
 from services.slam.datasets import (
     DatasetError,
     find_datasets,
+    read_carmen,
     read_relations,
     relation_errors,
     relations_error,
 )
-from services.slam.replay import ReplayResult, replay_carmen
+from services.slam.perturb import PERTURBATIONS, LogData
+from services.slam.replay import ReplayResult, Scan, map_log, replay_carmen, sick_config
 
 SHORT_NAMES = {"mit-csail": "csail"}
 # Targets of the issue that set them (#23): Intel and CSAIL at 2 cm.
 TARGETS_M = {"intel": 0.020, "csail": 0.020}
+PERTURBED_SCANS = 2000
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,6 +90,7 @@ def run(progress: Progress, datasets: Path | None = None) -> dict[str, Metric]:
     metrics: dict[str, Metric] = {}
     for log in logs:
         metrics.update(score(log, progress))
+    metrics.update(perturbed(logs, progress))
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     metrics["peak_rss_mb"] = Metric(
         value=rss_mb, unit="MB", target=1000.0, better="lower"
@@ -140,3 +152,45 @@ def score(log: Log, progress: Progress) -> dict[str, Metric]:
     if delay is not None:
         metrics[f"{n}_odometry_delay_s"] = Metric(value=delay, unit="s")
     return metrics
+
+
+def load(log: Log, n: int, progress: Progress) -> LogData:
+    """The first ``n`` scans of a log in memory, with its odometry and the
+    config its replay would use."""
+    if log.path.suffix == ".bag":
+        with open_bag(log.path, progress=progress) as bag:
+            return LogData(list(itertools.islice(bag.scans, n)), bag.odometry, bag.cfg)
+    carmen = read_carmen(log.path)
+    scans = [
+        Scan(int(t), r, carmen.angles_rad)
+        for t, r in zip(carmen.stamps_ns[:n].tolist(), carmen.ranges_m[:n], strict=True)
+    ]
+    return LogData(scans, carmen.odometry(), sick_config())
+
+
+def perturbed(logs: list[Log], progress: Progress) -> dict[str, Metric]:
+    """Each log's first ``PERTURBED_SCANS`` scans, as they are and perturbed."""
+    metrics: dict[str, Metric] = {}
+    worst_m = worst_ratio = 0.0
+    for log in logs:
+        data = load(log, PERTURBED_SCANS, progress)
+        relations = read_relations(log.relations)
+        base = _prefix_error(data, relations)
+        metrics[f"{log.name}_prefix_trans_error_m"] = Metric(value=base, unit="m")
+        for name, perturb in PERTURBATIONS.items():
+            error = _prefix_error(perturb(data, np.random.default_rng(1)), relations)
+            progress(f"{log.name} first {len(data.scans)} scans, {name}: {error:.4f} m")
+            metrics[f"{log.name}_{name}_trans_error_m"] = Metric(value=error, unit="m")
+            worst_m = max(worst_m, error)
+            worst_ratio = max(worst_ratio, error / base)
+    metrics["perturbed_worst_trans_error_m"] = Metric(value=worst_m, unit="m")
+    metrics["perturbed_worst_ratio"] = Metric(
+        value=worst_ratio, unit="x", target=2.0, better="lower"
+    )
+    return metrics
+
+
+def _prefix_error(data: LogData, relations) -> float:
+    result = map_log(Slam(data.cfg), data.scans, data.odometry, None, None, "prefix")
+    traj = result.trajectory
+    return relations_error(traj.stamps_ns, traj.xyyaw, relations).trans_mean_m
