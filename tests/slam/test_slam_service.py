@@ -228,4 +228,9 @@ def test_a_scan_waits_for_its_own_odometry_and_a_late_one_is_reported(tmp_path):
         else:
             pytest.fail(f"status/slam never said behind\n{stack.logs()}")
         assert status.level == "warn" and status.values["skipped"] == 1.0
+        # How far the odometry is trusted, said beside: no delay fitted from
+        # a robot that has not turned, no step overruled, no loop closed.
+        assert status.values["odometry_delay_s"] == 0.0
+        assert status.values["odometry_overruled"] == 0.0
+        assert status.values["loop_closures"] == status.values["loop_closures_off"] == 0
         stack.check()
