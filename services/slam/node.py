@@ -117,19 +117,38 @@ def run(config: MecanavConfig, node: Node) -> None:
                         node.publish(keys.map, grid)
                     node.publish(keys.status("slam"), mapping.status(now_ns, waiting))
             case Call(request=SaveMapRequest() as request):
-                event.reply(mapping.save(Path(request.path)))
+                event.reply(_on_path(request.path, mapping.save, SaveMapResponse))
             case Call(request=ResetSlamRequest()):
                 waiting.scans.clear()
                 event.reply(mapping.reset())
             case Call(request=SerializeSlamRequest() as request):
-                event.reply(mapping.serialize(Path(request.path)))
+                event.reply(
+                    _on_path(request.path, mapping.serialize, SerializeSlamResponse)
+                )
             case Call(request=ResumeSlamRequest() as request):
                 waiting.scans.clear()
-                event.reply(mapping.resume(Path(request.path), request.keep_odometry))
+                event.reply(
+                    _on_path(
+                        request.path,
+                        lambda path: mapping.resume(path, request.keep_odometry),
+                        ResumeSlamResponse,
+                    )
+                )
                 grid = mapping.grid(node.clock.now_ns())
                 if grid is not None:
                     node.publish(keys.map, grid)
     log.info("stopped after %s", mapping.slam.stats())
+
+
+def _on_path(text: str, act, response):
+    """``act`` on the request's file path, or ``response`` refusing a path
+    that names no file (``""``, ``"."``, a NUL byte): the service goes on."""
+    path = Path(text)
+    if not text or "\0" in text or path.name in ("", "..") or text.endswith("/"):
+        return response(
+            ok=False, error_code="BadPath", error=f"expected a file path, got {text!r}"
+        )
+    return act(path)
 
 
 class Mapping:

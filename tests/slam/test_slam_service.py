@@ -142,6 +142,18 @@ def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
         assert reply["path"] == str((tmp_path / "cli.session").resolve())
         assert reply["scans"] == SCANS
 
+        # A path that names no file is refused with the reason, and the map
+        # being built is not lost.
+        for bad in ("", ".", str(tmp_path) + "/", "a\0b"):
+            for key, request in (
+                (node.keys.save_map, SaveMapRequest(path=bad)),
+                (node.keys.slam_serialize, SerializeSlamRequest(path=bad)),
+                (node.keys.slam_resume, ResumeSlamRequest(path=bad)),
+            ):
+                with pytest.raises(ServiceError, match="BadPath.*expected a file path"):
+                    node.call(key, request, 20)
+        stack.check()
+
         reset = node.call(node.keys.slam_reset, ResetSlamRequest(), 20)
         assert reset.scans_dropped == SCANS
         with pytest.raises(ServiceError, match="NoMap"):
