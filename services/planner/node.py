@@ -74,7 +74,11 @@ def run(config, node: Node) -> None:
             case Sample(message=LaserScan() as scan):
                 planner.on_scan(scan)
             case Sample(message=PoseStamped() as goal):
-                planner.start(goal.pose.to_2d(), node.clock.now_ns())
+                problem = goal_problem(goal)
+                if problem is None:
+                    planner.start(goal.pose.to_2d(), node.clock.now_ns())
+                else:
+                    log.warning("goal refused: %s", problem)
             case Call(request=NavigateToPoseRequest() as request):
                 event.reply(planner.on_navigate(request, node.clock.now_ns()))
             case Call(request=CancelRequest() as request):
@@ -84,6 +88,30 @@ def run(config, node: Node) -> None:
                 # must not steer by where the robot was when the tick was due.
                 planner.on_tick(node.clock.now_ns())
     planner.background.close()
+
+
+def goal_problem(
+    goal: PoseStamped, xy_tolerance_m: float = 0.0, yaw_tolerance_rad: float = 0.0
+) -> str | None:
+    """Why a goal must not be driven to, or None: a position or orientation
+    that is not a finite number, an orientation that is no rotation, a
+    tolerance that is negative or not finite (0 means the configured one)."""
+    p, q = goal.pose.position, goal.pose.orientation
+    if not all(math.isfinite(v) for v in (p.x, p.y, p.z)):
+        return f"expected a finite goal position, got ({p.x}, {p.y}, {p.z})"
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    if not math.isfinite(norm) or norm < 1e-6:
+        return (
+            "expected a goal orientation that is a rotation (a finite, non-zero "
+            f"quaternion), got ({q.x}, {q.y}, {q.z}, {q.w})"
+        )
+    for name, value in (
+        ("xy_tolerance_m", xy_tolerance_m),
+        ("yaw_tolerance_rad", yaw_tolerance_rad),
+    ):
+        if not math.isfinite(value) or value < 0.0:
+            return f"expected {name} >= 0 (0: the configured one), got {value}"
+    return None
 
 
 class Planner:
@@ -221,6 +249,11 @@ class Planner:
             self.global_costmap.update_scan(observation, laser)
 
     def on_navigate(self, request: NavigateToPoseRequest, now_ns: int):
+        problem = goal_problem(
+            request.goal, request.xy_tolerance_m, request.yaw_tolerance_rad
+        )
+        if problem is not None:
+            return NavigateToPoseResponse(ok=False, error_code="BadGoal", error=problem)
         if self.global_costmap is None:
             return NavigateToPoseResponse(
                 ok=False, error_code="NoMap", error="no map received yet on map"

@@ -26,7 +26,7 @@ from schemas import (
     PoseStamped,
     TwistStamped,
 )
-from schemas.geometry import Twist, TwistWithCovariance, Vector3
+from schemas.geometry import Quaternion, Twist, TwistWithCovariance, Vector3
 from services.planner.core import Pose2D as CorePose
 from services.planner.core.rollout import rollout
 from services.planner.node import run
@@ -95,6 +95,32 @@ def test_navigate_plans_drives_and_cancels(planner_and_client):
             client.wait(0.2)
     with pytest.raises(ServiceError, match="GoalOccupied"):
         navigate(client, 4.1, 2.5)  # inside the box
+    # Requests that would drive aimlessly or crash are refused with the reason.
+    nan = float("nan")
+    for goal, tolerances, says in (
+        (Pose.planar(nan, 2.5, 0.0), {}, "finite goal position"),
+        (
+            Pose(position=Vector3(x=5.0, y=2.5), orientation=Quaternion(w=0.0)),
+            {},
+            "orientation that is a rotation",
+        ),
+        (
+            Pose(position=Vector3(x=5.0, y=2.5), orientation=Quaternion(z=nan, w=1)),
+            {},
+            "orientation that is a rotation",
+        ),
+        (Pose.planar(5.0, 2.5, 0.0), {"xy_tolerance_m": -1.0}, "xy_tolerance_m >= 0"),
+        (
+            Pose.planar(5.0, 2.5, 0.0),
+            {"yaw_tolerance_rad": float("inf")},
+            "yaw_tolerance_rad >= 0",
+        ),
+    ):
+        request = NavigateToPoseRequest(
+            goal=PoseStamped(frame_id="map", pose=goal), **tolerances
+        )
+        with pytest.raises(ServiceError, match=f"BadGoal.*{says}"):
+            client.call(keys.navigate, request, timeout_s=5)
 
     plan = until(events, lambda m: isinstance(m, Path))
     poses = plan.poses_array
