@@ -27,6 +27,7 @@ import numpy as np
 from mecanav.benchmark import Progress
 from services.slam.config import LaserMount, SlamConfig
 from services.slam.core import Slam
+from services.slam.core.pose import compose
 from services.slam.datasets import Odometry
 from services.slam.replay import MAPPING_RANGE_M, ReplayResult, Scan, map_log
 
@@ -224,7 +225,7 @@ def _mount(reader, laser_frame: str, base_frame: str) -> LaserMount | None:
     """The laser's planar pose in the base from the bag's transforms (static
     first, then the first ``/tf`` that names a link), None if they do not
     link the two frames."""
-    parents: dict[str, tuple[str, float, float, float]] = {}
+    parents: dict[str, tuple[str, np.ndarray]] = {}
     tf = [c for c in reader.connections if c.msgtype == TF_TYPE]
     static = [c for c in tf if c.topic == "/tf_static"]
     dynamic = [c for c in tf if c.topic != "/tf_static"]
@@ -236,25 +237,21 @@ def _mount(reader, laser_frame: str, base_frame: str) -> LaserMount | None:
                     p = t.transform.translation
                     parents[child] = (
                         t.header.frame_id.lstrip("/"),
-                        float(p.x),
-                        float(p.y),
-                        _yaw(t.transform.rotation),
+                        np.array([p.x, p.y, _yaw(t.transform.rotation)], float),
                     )
             if laser_frame.lstrip("/") in parents:
                 break
-    x = y = yaw = 0.0
+    laser = np.zeros(3)  # the laser in ``frame``
     frame = laser_frame.lstrip("/")
     base = base_frame.lstrip("/")
     for _ in range(len(parents) + 1):
         if frame == base:
-            return LaserMount(x_m=x, y_m=y, yaw_rad=math.remainder(yaw, math.tau))
+            x, y, yaw = map(float, laser)
+            return LaserMount(x_m=x, y_m=y, yaw_rad=yaw)
         if frame not in parents:
             return None
-        parent, px, py, pyaw = parents[frame]
-        # laser-in-parent composed onto parent-in-its-parent
-        c, s = math.cos(pyaw), math.sin(pyaw)
-        x, y, yaw = px + c * x - s * y, py + s * x + c * y, pyaw + yaw
-        frame = parent
+        frame, in_parent = parents[frame]
+        laser = compose(in_parent, laser)
     return None
 
 
