@@ -16,15 +16,16 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from io import BytesIO
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from mecanav.benchmark import Progress
 from mecanav.mapfile import GridMap, MapOrigin, save_map, write_atomic
 from services.slam.config import SlamConfig
-from services.slam.core import OccupancyGrid, Slam, SlamStats, Trajectory
+from services.slam.core import OccupancyGrid, Pose2D, Slam, SlamStats, Trajectory
 from services.slam.core.pose import compose
-from services.slam.datasets import Odometry, read_carmen
+from services.slam.datasets import read_carmen
 
 # A log's scanner may see 80 m; beyond this the beams of a 1° scanner are
 # over 0.35 m apart and their angle error is worth more than a cell, so a
@@ -64,10 +65,16 @@ class ReplayResult:
         return self.log_duration_s / self.wall_s
 
 
+class OdometryTrack(Protocol):
+    """Odometry to look up at any stamp: a log's series, a recording's tf."""
+
+    def at(self, stamp_ns: int) -> Pose2D | None: ...
+
+
 def feed(
     slam: Slam,
     scans: Iterable[Scan],
-    odometry: Odometry,
+    odometry: OdometryTrack,
     progress: Progress | None = None,
     name: str = "log",
 ) -> tuple[float, np.ndarray]:
@@ -124,7 +131,7 @@ def replay_carmen(
 def map_log(
     slam: Slam,
     scans: Iterable[Scan],
-    odometry: Odometry,
+    odometry: OdometryTrack,
     out_dir: str | Path | None,
     progress: Progress | None,
     name: str,
