@@ -143,6 +143,13 @@ def _drive(node: Node, vx: float, vy: float, wz: float, seconds: float) -> None:
         now = node.clock.now_ns()
 
 
+def _phone_clock_fitted_ns(first_phone_ns: int) -> int:
+    """When imu_bridge's phone clock fit spans its window, surely: the first
+    bucket's minimum lies within one bucket of the first sample."""
+    params = ClockParams()
+    return first_phone_ns + round((params.min_span_s + params.bucket_s) * 1e9)
+
+
 def _relative(origin, x, y, yaw):
     """A world pose in the frame of ``origin`` (x, y, yaw)."""
     ox, oy, oyaw = origin
@@ -177,7 +184,13 @@ def run(tmp_path_factory):
             stack,
         )
         node.call(node.keys.reset_odometry, ResetOdometryRequest(), timeout_s=5.0)
-        _drive(node, 0.0, 0.0, 0.0, REST_S)
+        # At rest until the phone's clock is fitted, so that every turn is
+        # stamped by the fit and not by the smallest offset seen before it,
+        # which one late step of a starved machine's followed clock sets.
+        fitted_ns = _phone_clock_fitted_ns(rec.phone[0].stamp_ns)
+        _drive(
+            node, 0.0, 0.0, 0.0, max(REST_S, (fitted_ns - node.clock.now_ns()) / 1e9)
+        )
         origin = rec.latest(rec.truth).pose.pose.to_2d()
         legs = []
         for vx, vy, wz, seconds in SCRIPT:
@@ -319,27 +332,30 @@ def test_each_scan_matches_ray_casting_from_the_true_pose(run):
 def test_phone_yaw_matches_the_truth_within_its_noise(run):
     """Rotation-vector noise 5 mrad per axis (σ); stamps mapped from the
     phone's clock lie within a few 10 ms clock ticks of the truth's, worth
-    |wz|·30 ms, once the clock estimate spans its 10 s. Before, its offset
-    is the smallest seen, which one late step of a loaded machine's
-    simulated clock (README: up to ~70 ms behind) sets: |wz|·70 ms then.
-    While the robot does not turn, a late stamp costs nothing, so there the
-    errors are the noise alone: their RMS is within twice its σ."""
+    |wz|·30 ms, once the clock estimate spans its 10 s — the script starts
+    only then. Before, its offset is the smallest seen, which one late step
+    of a loaded machine's simulated clock (README: up to ~70 ms behind)
+    sets, but the robot stands still and a late stamp costs nothing. Where
+    the robot does not turn the errors are the noise alone: their RMS is
+    within twice its σ."""
     truth: Truth = run["truth"]
     noise = run["config"].sim.phone.rotation_noise_rad
-    span_ns = round(ClockParams().min_span_s * 1e9)
-    fitted_ns = run["phone"][0].stamp_ns + span_ns
-    checked, unturning = 0, []
+    fitted_ns = _phone_clock_fitted_ns(run["phone"][0].stamp_ns)
+    checked, turning_before_fit, unturning = 0, 0, []
     for imu in run["phone"]:
         if not truth.t[0] <= imu.stamp_ns <= truth.t[-1]:
             continue
         _, _, yaw = truth.at(imu.stamp_ns)
         _, wz = truth.speed_near(imu.stamp_ns, 0.1e9)
         error = abs(wrap_angle(imu.orientation.yaw - float(yaw)))
-        late_s = 0.03 if imu.stamp_ns >= fitted_ns else 0.07
+        before_fit = imu.stamp_ns < fitted_ns
+        turning_before_fit += before_fit and wz >= 0.01
+        late_s = 0.07 if before_fit else 0.03
         assert error < 6 * noise + wz * late_s, (imu.stamp_ns, error)
         checked += 1
         if wz < 0.01:  # a 70 ms late stamp costs under 1 mrad
             unturning.append(error)
+    assert turning_before_fit == 0
     assert checked > 500  # 50 Hz over ~20 s of simulated time
     assert len(unturning) > 300, len(unturning)  # it turns for 2 s of ~20
     assert np.sqrt(np.mean(np.square(unturning))) < 2 * noise
