@@ -25,7 +25,7 @@ from mecanav.robot import RobotDescription
 from services.amcl import scenario as sc
 from services.amcl import simbench
 from services.amcl.config import AmclConfig, InitialPose
-from services.amcl.core import Amcl, GridMap, Pose2, build_grid
+from services.amcl.core import Amcl, GridMap, Pose2
 
 
 @dataclass(frozen=True)
@@ -43,20 +43,9 @@ class Plan:
     timed_updates: int = 200
 
 
-def _grid(cfg: AmclConfig, world: sc.SyntheticMap) -> GridMap:
-    return build_grid(
-        world.occupancy,
-        world.resolution_m,
-        world.origin,
-        occupied_min=cfg.map.occupied_min,
-        free_max=cfg.map.free_max,
-        max_dist_m=cfg.laser.likelihood_max_dist,
-    )
-
-
 def _setup(cfg: AmclConfig) -> tuple[GridMap, Pose2]:
     m = RobotDescription().laser
-    return _grid(cfg, sc.lab_map()), Pose2(x=m.x, y=m.y, yaw=m.yaw)
+    return sc.lab_map().grid(cfg), Pose2(x=m.x, y=m.y, yaw=m.yaw)
 
 
 def _with_pose(
@@ -184,7 +173,7 @@ def synthetic(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
     progress("amcl synthetic: kidnap")
     kid = kidnap_runs(cfg, grid, mount, plan, progress)
     progress("amcl synthetic: global localization in the corridor")
-    corridor = _grid(cfg, sc.corridor_map())
+    corridor = sc.corridor_map().grid(cfg)
     glob_c = global_runs(cfg, corridor, mount, plan, progress, sc.CORRIDOR_LOOP)
     success = np.isfinite(glob) & (glob <= plan.global_budget_m)
     success_c = np.isfinite(glob_c) & (glob_c <= plan.global_budget_m)

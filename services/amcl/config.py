@@ -89,6 +89,10 @@ class FilterConfig(_Config):
     ``global_random_fraction`` (ours) keeps injecting that share of random
     particles until then, so that a look-alike place that won the first scans
     keeps meeting challengers (a corridor seen from either end).
+    ``search_effective_fraction`` (ours): during a global search the
+    likelihood is tempered further, as far as needed for the weights to keep
+    this share of the particles effective (``1/Σw²``), so that places which
+    fit alike all keep particles instead of the luckiest draw taking all.
     ``lost_random_fraction`` (ours): when augmented MCL asks for more than
     this share of random particles while the convergence guard fails, the
     filter counts as lost and searches globally again (budget, challengers,
@@ -103,6 +107,7 @@ class FilterConfig(_Config):
     kld_bin_xy_m: Positive = 0.5
     kld_bin_yaw_rad: Positive = math.radians(10.0)
     global_random_fraction: Fraction = 0.05
+    search_effective_fraction: Fraction = 0.1
     lost_random_fraction: Fraction = 0.1
     resample_interval: Count = 1
     recovery_alpha_slow: Fraction = 0.001
@@ -134,6 +139,23 @@ class ConvergenceConfig(_Config):
     more often than three independent ones: in the synthetic corridor 1 of
     20 global runs was confidently wrong with one replay, none with two; in
     the office loop's twin halves three (see ``LaserConfig``).
+
+    ``rivals``: after the replays, the best other place is searched for
+    directly and scored on the stored scans (:mod:`services.amcl.core.rivals`);
+    unless the estimate explains them better by ``rival_margin`` (tempered
+    log-likelihood, nats) the state is "ambiguous" and particles are put at
+    the rival so both compete. A symmetric room's twin scores within 1 nat;
+    the synthetic lab's best rival 64-163 nats worse, the look-alike
+    corridor's 9-90.
+
+    ``hypothesis_weight``: a cluster holding at least this share of the
+    weight is a hypothesis, published with the estimate; two or more, or a
+    replay that ended elsewhere, make the state "ambiguous". A tracked pose
+    (given by ``initialpose``, or converged) is "lost" when the median fit
+    of its last ``lost_updates`` updates (about a metre of travel at the
+    update gating) is below ``lost_hit_fraction``: the scans contradict it,
+    and a global search starts by itself. Unmapped clutter lowers a right
+    pose's fit to 0.8-0.9, not to one half.
     """
 
     min_cluster_weight: Fraction = 0.9
@@ -146,6 +168,11 @@ class ConvergenceConfig(_Config):
     replay_updates: Count = 15
     replay_agree_m: Positive = 0.5
     replay_agree_rad: Positive = math.radians(20.0)
+    rivals: bool = True
+    rival_margin: Positive = 10.0
+    hypothesis_weight: Fraction = 0.1
+    lost_hit_fraction: Fraction = 0.5
+    lost_updates: Count = 5
 
 
 class MapConfig(_Config):

@@ -16,7 +16,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.amcl.core import Amcl, GridMap, Pose2, Scan, cast_rays, wrap_angle
+from services.amcl.config import AmclConfig
+from services.amcl.core import (
+    Amcl,
+    GridMap,
+    Pose2,
+    Scan,
+    build_grid,
+    cast_rays,
+    wrap_angle,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -26,6 +35,18 @@ class SyntheticMap:
     occupancy: np.ndarray
     resolution_m: float
     origin: Pose2
+
+    def grid(self, cfg: AmclConfig | None = None) -> GridMap:
+        """The map as the filter sees it under ``cfg``'s thresholds."""
+        cfg = cfg or AmclConfig()
+        return build_grid(
+            self.occupancy,
+            self.resolution_m,
+            self.origin,
+            occupied_min=cfg.map.occupied_min,
+            free_max=cfg.map.free_max,
+            max_dist_m=cfg.laser.likelihood_max_dist,
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,26 +87,48 @@ class Tour:
         )
 
 
+class _Canvas:
+    """An unknown grid with a ``margin`` round the map frame's origin,
+    painted with boxes given in metres."""
+
+    def __init__(self, rows: int, cols: int, margin: float, resolution_m: float):
+        self.occupancy = np.full((rows, cols), -1, np.int8)
+        self.margin = margin
+        self.resolution_m = resolution_m
+
+    @classmethod
+    def room(cls, width: float, height: float, resolution_m: float) -> _Canvas:
+        """A ``width`` × ``height`` m room, walls 0.1 m thick, 0.2 m unknown
+        round them."""
+        margin = 0.2
+        canvas = cls(
+            round((height + 2 * margin) / resolution_m),
+            round((width + 2 * margin) / resolution_m),
+            margin,
+            resolution_m,
+        )
+        canvas.box(0.0, 0.0, width, height, 100)
+        canvas.box(0.1, 0.1, width - 0.1, height - 0.1, 0)
+        return canvas
+
+    def box(self, x0: float, y0: float, x1: float, y1: float, value: int) -> None:
+        def cell(v: float) -> int:
+            return round((v + self.margin) / self.resolution_m)
+
+        self.occupancy[cell(y0) : cell(y1), cell(x0) : cell(x1)] = value
+
+    def map(self) -> SyntheticMap:
+        return SyntheticMap(
+            occupancy=self.occupancy,
+            resolution_m=self.resolution_m,
+            origin=Pose2(x=-self.margin, y=-self.margin),
+        )
+
+
 def lab_map(resolution_m: float = 0.05) -> SyntheticMap:
     """The 8 × 6 m lab: walls 0.1 m thick, 0.2 m unknown margin around them."""
-    margin = 0.2
-    width, height = 8.0 + 2 * margin, 6.0 + 2 * margin
-    cols, rows = round(width / resolution_m), round(height / resolution_m)
-    occ = np.full((rows, cols), -1, np.int8)
-
-    def box(x0: float, y0: float, x1: float, y1: float, value: int) -> None:
-        c0, c1 = (
-            round((x0 + margin) / resolution_m),
-            round((x1 + margin) / resolution_m),
-        )
-        r0, r1 = (
-            round((y0 + margin) / resolution_m),
-            round((y1 + margin) / resolution_m),
-        )
-        occ[r0:r1, c0:c1] = value
-
-    box(0.0, 0.0, 8.0, 6.0, 100)
-    box(0.1, 0.1, 7.9, 5.9, 0)
+    canvas = _Canvas.room(8.0, 6.0, resolution_m)
+    box = canvas.box
     box(5.0, 0.1, 5.1, 2.4, 100)  # half wall from the south side
     box(0.1, 4.6, 1.6, 5.9, 100)  # cabinet block in the north-west corner
     box(2.6, 3.9, 2.9, 4.2, 100)  # pillar
@@ -95,9 +138,7 @@ def lab_map(resolution_m: float = 0.05) -> SyntheticMap:
         box(tx, ty, tx + 0.05, ty + 0.05, 100)
     for tx, ty in ((5.8, 2.8), (6.6, 2.8), (5.8, 3.2), (6.6, 3.2)):
         box(tx, ty, tx + 0.05, ty + 0.05, 100)
-    return SyntheticMap(
-        occupancy=occ, resolution_m=resolution_m, origin=Pose2(x=-margin, y=-margin)
-    )
+    return canvas.map()
 
 
 def corridor_map(resolution_m: float = 0.05) -> SyntheticMap:
@@ -107,21 +148,9 @@ def corridor_map(resolution_m: float = 0.05) -> SyntheticMap:
     are offset by about a door's width against the 180° turn, which is all
     that tells the two ends apart.
     """
-    margin = 0.2
     width, height = 20.0, 2.4
-    cols = round((width + 2 * margin) / resolution_m)
-    rows = round((height + 2 * margin) / resolution_m)
-    occ = np.full((rows, cols), -1, np.int8)
-
-    def box(x0: float, y0: float, x1: float, y1: float, value: int) -> None:
-        c0 = round((x0 + margin) / resolution_m)
-        c1 = round((x1 + margin) / resolution_m)
-        r0 = round((y0 + margin) / resolution_m)
-        r1 = round((y1 + margin) / resolution_m)
-        occ[r0:r1, c0:c1] = value
-
-    box(0.0, 0.0, width, height, 100)
-    box(0.1, 0.1, width - 0.1, height - 0.1, 0)
+    canvas = _Canvas.room(width, height, resolution_m)
+    box = canvas.box
     for x in (3.0, 8.0, 14.5):  # doorways on the north side, closed behind
         box(x, height - 0.1, x + 0.9, height, 0)
         box(x - 0.1, height, x + 1.0, height + 0.2, 100)
@@ -129,9 +158,28 @@ def corridor_map(resolution_m: float = 0.05) -> SyntheticMap:
         box(x, 0.0, x + 0.9, 0.1, 0)
         box(x - 0.1, -0.2, x + 1.0, 0.0, 100)
     box(11.0, 0.1, 11.4, 0.5, 100)  # a bin
-    return SyntheticMap(
-        occupancy=occ, resolution_m=resolution_m, origin=Pose2(x=-margin, y=-margin)
-    )
+    return canvas.map()
+
+
+def symmetric_map(resolution_m: float = 0.05) -> SyntheticMap:
+    """An 8 × 5 m room with two pillars, the same turned by 180° about its
+    centre (4, 2.5): a pose and its twin (8 − x, 5 − y, yaw + π) see
+    identical scans, so no scan can tell them apart."""
+    width, height = 8.0, 5.0
+    canvas = _Canvas.room(width, height, resolution_m)
+    box = canvas.box
+    box(2.0, 1.5, 2.4, 1.9, 100)
+    box(width - 2.4, height - 1.9, width - 2.0, height - 1.5, 100)
+    return canvas.map()
+
+
+def symmetric_twin(pose: np.ndarray) -> np.ndarray:
+    """The pose (N×3 or 3) in :func:`symmetric_map` that sees the same scans."""
+    p = np.array(pose, dtype=float)
+    p[..., 0] = 8.0 - p[..., 0]
+    p[..., 1] = 5.0 - p[..., 1]
+    p[..., 2] = wrap_angle(p[..., 2] + np.pi)
+    return p
 
 
 def cluttered(world: SyntheticMap, boxes: np.ndarray) -> SyntheticMap:
@@ -162,6 +210,10 @@ LAB_CHAIRS = np.array(
         )
     ]
 )
+
+
+# Round the symmetric room, 0.5 m clear of its pillars.
+SYMMETRIC_LOOP = np.array([[1.0, 1.0], [7.0, 1.0], [7.0, 4.0], [1.0, 4.0]])
 
 
 # Up and down the corridor's centre line.
@@ -296,15 +348,21 @@ class Track:
     """What the filter reported at every scan of a tour (map frame)."""
 
     pose: np.ndarray
-    converged: np.ndarray
+    state: np.ndarray
+    hypotheses: np.ndarray
     particle_count: np.ndarray
+
+    @property
+    def converged(self) -> np.ndarray:
+        return self.state == "converged"
 
 
 def run(amcl: Amcl, tour: Tour) -> Track:
     """Feed a tour to the filter; the pose at each scan is map→odom ⊕ odom."""
     n = len(tour.truth)
     pose = np.full((n, 3), np.nan)
-    converged = np.zeros(n, bool)
+    state = np.full(n, "", dtype=object)
+    hypotheses = np.zeros(n, np.int64)
     count = np.zeros(n, np.int64)
     for i in range(n):
         odom = Pose2.from_array(tour.odom[i])
@@ -313,9 +371,10 @@ def run(amcl: Amcl, tour: Tour) -> Track:
         if est is None:
             continue
         pose[i] = est.map_to_odom().compose(odom).as_array()
-        converged[i] = est.converged
+        state[i] = est.state
+        hypotheses[i] = len(est.hypotheses)
         count[i] = est.particle_count
-    return Track(pose=pose, converged=converged, particle_count=count)
+    return Track(pose=pose, state=state, hypotheses=hypotheses, particle_count=count)
 
 
 @dataclass(frozen=True, eq=False)

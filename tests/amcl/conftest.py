@@ -7,21 +7,12 @@ import pytest
 
 from mecanav.robot import RobotDescription
 from services.amcl import scenario as sc
-from services.amcl.config import AmclConfig
-from services.amcl.core import GridMap, Pose2, build_grid
+from services.amcl.core import GridMap, Pose2
 
 
 @pytest.fixture(scope="session")
 def lab() -> GridMap:
-    m = sc.lab_map()
-    return build_grid(
-        m.occupancy,
-        m.resolution_m,
-        m.origin,
-        occupied_min=65,
-        free_max=19,
-        max_dist_m=AmclConfig().laser.likelihood_max_dist,
-    )
+    return sc.lab_map().grid()
 
 
 @pytest.fixture(scope="session")

@@ -13,7 +13,7 @@ import pytest
 
 from services.amcl import scenario as sc
 from services.amcl.config import AmclConfig, InitialPose
-from services.amcl.core import Amcl, Pose2, PoseError, build_grid
+from services.amcl.core import Amcl, Pose2, PoseError
 
 
 def with_pose(pose, std_m=0.1, std_rad=0.05, **filter_kw) -> AmclConfig:
@@ -198,15 +198,7 @@ def test_map_to_odom_maps_the_odometry_pose_onto_the_estimate(lab, mount):
 
 def corridor_global_run(mount, **convergence_kw):
     """A global start in the look-alike corridor, from x = 19 m facing west."""
-    world = sc.corridor_map()
-    grid = build_grid(
-        world.occupancy,
-        world.resolution_m,
-        world.origin,
-        occupied_min=65,
-        free_max=19,
-        max_dist_m=2.0,
-    )
+    grid = sc.corridor_map().grid()
     rng = np.random.default_rng(1010)
     truth = sc.drive(sc.CORRIDOR_LOOP, 8.0, start_m=18.0)
     tour = sc.simulate(grid, truth, mount, rng)
@@ -220,10 +212,17 @@ def corridor_global_run(mount, **convergence_kw):
 
 
 def test_in_a_look_alike_corridor_one_search_can_be_confidently_wrong(mount):
-    # Without the replay check this run converges on the corridor's other
-    # end, rotated by 180°, and says so: what the check is for.
-    track, err = corridor_global_run(mount, replays=0)
+    # Without the replay and rival checks this run converges on the
+    # corridor's other end, rotated by 180°, and says so: what they are for.
+    track, err = corridor_global_run(mount, replays=0, rivals=False)
     assert (track.converged & (err.xy_m > 0.5)).any()
+
+
+def test_the_rival_check_alone_keeps_the_look_alike_corridor_from_fooling_it(mount):
+    track, err = corridor_global_run(mount, replays=0)
+    assert not (track.converged & (err.xy_m > 0.5)).any()
+    assert (track.state == "ambiguous").any()  # the other end was seen
+    assert track.converged.any() and err.xy_m[-1] < 0.1
 
 
 def test_replay_check_keeps_the_look_alike_corridor_from_fooling_the_filter(mount):
@@ -234,14 +233,7 @@ def test_replay_check_keeps_the_look_alike_corridor_from_fooling_the_filter(moun
 
 def test_unmapped_chairs_neither_break_tracking_nor_the_convergence_flag(lab, mount):
     world = sc.cluttered(sc.lab_map(), sc.LAB_CHAIRS)
-    truth_grid = build_grid(
-        world.occupancy,
-        world.resolution_m,
-        world.origin,
-        occupied_min=65,
-        free_max=19,
-        max_dist_m=2.0,
-    )
+    truth_grid = world.grid()
     rng = np.random.default_rng(12)
     truth = sc.drive(sc.LAB_LOOP, 15.0)
     tour = sc.simulate(truth_grid, truth, mount, rng)  # the filter keeps `lab`
@@ -249,3 +241,83 @@ def test_unmapped_chairs_neither_break_tracking_nor_the_convergence_flag(lab, mo
     err = sc.errors(track, tour)
     assert err.xy_m.mean() < 0.05
     assert track.converged.mean() > 0.7
+
+
+def test_a_wrong_initial_pose_is_noticed_as_lost_and_a_global_search_recovers(
+    lab, mount
+):
+    # An operator's misplaced click: 2 m to the robot's left and 90° off.
+    rng = np.random.default_rng(21)
+    truth = sc.drive(sc.LAB_LOOP, 20.0)
+    tour = sc.simulate(lab, truth, mount, rng)
+    side = truth[0, 2] + math.pi / 2
+    click = truth[0] + [2 * math.cos(side), 2 * math.sin(side), math.pi / 2]
+    track = sc.run(Amcl(with_pose(click, 0.25, 0.15), lab, mount, rng), tour)
+    err = sc.errors(track, tour)
+    assert not (track.converged & (err.xy_m > 0.5)).any()
+    lost = np.flatnonzero(track.state == "lost")
+    assert lost.size and tour.travel_m[lost[0]] < 3.0
+    back = np.flatnonzero(track.converged & (err.xy_m < 0.1))
+    assert back.size and back[0] > lost[0]
+    assert tour.travel_m[back[0]] < 12.0
+    # "lost" holds from the moment it is noticed until the search converges.
+    assert (track.state[lost[0] : back[0]] != "converged").all()
+    assert track.converged[back[0] :].mean() > 0.95
+
+
+def symmetric_global_run(mount, seed: int, **filter_kw):
+    grid = sc.symmetric_map().grid()
+    rng = np.random.default_rng(seed)
+    truth = sc.drive(sc.SYMMETRIC_LOOP, 12.0, start_m=2.3 * seed)
+    tour = sc.simulate(grid, truth, mount, rng)
+    cfg = with_pose(truth[0], **filter_kw)
+    cfg = msgspec.structs.replace(cfg, use_initial_pose=False)
+    amcl = Amcl(cfg, grid, mount, rng)
+    return amcl, sc.run(amcl, tour), tour
+
+
+@pytest.mark.parametrize("seed", [1, 5, 7])
+def test_in_a_symmetric_room_a_global_search_says_ambiguous_and_never_converges(
+    mount, seed
+):
+    amcl, track, tour = symmetric_global_run(mount, seed)
+    assert not track.converged.any()
+    assert (track.state[-20:] == "ambiguous").all()
+    hypotheses = amcl.estimate.hypotheses
+    assert len(hypotheses) == 2
+    assert sum(h.weight for h in hypotheses) > 0.9
+    truth, twin = tour.truth[-1], sc.symmetric_twin(tour.truth[-1])
+    for place in (truth, twin):  # one hypothesis on each
+        assert (
+            min(np.hypot(h.mean.x - place[0], h.mean.y - place[1]) for h in hypotheses)
+            < 0.2
+        )
+
+
+def test_a_global_search_keeps_a_tenth_of_its_particles_effective(mount):
+    # Adaptive tempering: from a sparse uniform set the full likelihood
+    # would leave one or two particles with all the weight.
+    amcl, _, tour = symmetric_global_run(mount, 1)
+    amcl.initialise_global()
+    est = amcl.update(Pose2.from_array(tour.odom[0]), tour.scan(0))
+    n = AmclConfig().filter.global_particles
+    assert est.effective_count >= 0.1 * n
+    amcl, _, tour = symmetric_global_run(mount, 1, search_effective_fraction=0.0)
+    amcl.initialise_global()
+    est = amcl.update(Pose2.from_array(tour.odom[0]), tour.scan(0))
+    assert est.effective_count < 0.01 * n
+
+
+def test_in_a_symmetric_room_an_initial_pose_says_which_half(mount):
+    # What the scans cannot tell, the operator's pose can: tracking from a
+    # given pose checks it against the map, not against its twin.
+    grid = sc.symmetric_map().grid()
+    rng = np.random.default_rng(3)
+    truth = sc.drive(sc.SYMMETRIC_LOOP, 8.0)
+    tour = sc.simulate(grid, truth, mount, rng)
+    start = truth[0] + [0.2, -0.15, 0.1]
+    track = sc.run(Amcl(with_pose(start, 0.25, 0.15), grid, mount, rng), tour)
+    err = sc.errors(track, tour)
+    first = int(np.argmax(track.converged))
+    assert track.converged.any() and tour.travel_m[first] < 2.0
+    assert err.xy_m[first:].max() < 0.1

@@ -8,9 +8,9 @@ Exceptions::
     └── PoseError    an initial pose or covariance is unusable
 """
 
-from .cluster import Cluster, best_cluster, cluster_labels
+from .cluster import Cluster, cluster_labels, clusters
 from .errors import AmclError, MapError, PoseError, ScanError
-from .filter import Amcl, Estimate, ParticleCloud
+from .filter import STATES, Amcl, Estimate, ParticleCloud
 from .gridmap import GridMap, build_grid
 from .motion import MOTION_MODELS, sample_diff, sample_omni, sample_omni_corrected
 from .pose import Pose2, wrap_angle
@@ -20,6 +20,7 @@ from .scan import Beams, Scan, select_beams
 from .sensor import BeamModel, LikelihoodField, hit_fraction
 
 __all__ = [
+    "STATES",
     "MOTION_MODELS",
     "Amcl",
     "AmclError",
@@ -35,10 +36,10 @@ __all__ = [
     "Pose2",
     "Scan",
     "ScanError",
-    "best_cluster",
     "build_grid",
     "cast_rays",
     "cluster_labels",
+    "clusters",
     "hit_fraction",
     "kld_count",
     "kld_limit",

@@ -80,6 +80,15 @@ class Cluster:
     covariance: np.ndarray
     count: int
 
+    @property
+    def xy_std_m(self) -> float:
+        """The position spread along its widest direction."""
+        return float(np.sqrt(max(np.linalg.eigvalsh(self.covariance[:2, :2]).max(), 0)))
+
+    @property
+    def yaw_std_rad(self) -> float:
+        return float(np.sqrt(max(self.covariance[2, 2], 0.0)))
+
 
 def weighted_stats(particles: np.ndarray, weights: np.ndarray) -> Cluster:
     """Weighted mean (circular for yaw) and covariance of particles (N×3)."""
@@ -103,18 +112,30 @@ def weighted_stats(particles: np.ndarray, weights: np.ndarray) -> Cluster:
     )
 
 
-def best_cluster(
-    particles: np.ndarray, weights: np.ndarray, bin_xy_m: float, bin_yaw_rad: float
-) -> Cluster:
-    """The heaviest cluster of normalised weights: amcl's pose estimate."""
+def clusters(
+    particles: np.ndarray,
+    weights: np.ndarray,
+    bin_xy_m: float,
+    bin_yaw_rad: float,
+    min_weight: float = 1.0,
+) -> list[Cluster]:
+    """The pose hypotheses, heaviest first: the heaviest cluster always, and
+    every other holding at least ``min_weight`` of the (normalised) weight."""
     labels = cluster_labels(particles, bin_xy_m, bin_yaw_rad)
     totals = np.bincount(labels, weights=weights)
-    best = int(np.argmax(totals))
-    members = labels == best
-    stats = weighted_stats(particles[members], weights[members])
-    return Cluster(
-        weight=float(totals[best] / totals.sum()),
-        mean=stats.mean,
-        covariance=stats.covariance,
-        count=stats.count,
-    )
+    shares = totals / totals.sum()
+    order = np.argsort(-shares, kind="stable")
+    keep = [int(order[0])] + [int(k) for k in order[1:] if shares[k] >= min_weight]
+    found = []
+    for k in keep:
+        members = labels == k
+        stats = weighted_stats(particles[members], weights[members])
+        found.append(
+            Cluster(
+                weight=float(shares[k]),
+                mean=stats.mean,
+                covariance=stats.covariance,
+                count=stats.count,
+            )
+        )
+    return found

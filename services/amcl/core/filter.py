@@ -8,17 +8,25 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .cluster import Cluster, best_cluster, bin_indices, bin_keys
+from .cluster import Cluster, bin_indices, bin_keys, clusters
 from .errors import PoseError
 from .gridmap import GridMap
 from .motion import MOTION_MODELS
 from .pose import Pose2, wrap_angle
 from .resample import kld_count, low_variance_resample
+from .rivals import best_rival
 from .scan import Beams, Scan, select_beams
 from .sensor import BeamModel, LikelihoodField, hit_fraction
 
 if TYPE_CHECKING:
     from services.amcl.config import AmclConfig
+
+
+LOCALIZING = "localizing"
+AMBIGUOUS = "ambiguous"
+CONVERGED = "converged"
+LOST = "lost"
+STATES = (LOCALIZING, AMBIGUOUS, CONVERGED, LOST)
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,7 +37,15 @@ class Estimate:
     ----------
     pose : ``base_link`` in the map frame (best cluster's weighted mean).
     covariance : 3×3 over (x, y, yaw), m² and rad², of the best cluster.
-    converged : the convergence guard held (see ``ConvergenceConfig``).
+    state : what the filter knows, one of :data:`STATES`: ``converged`` when
+        the convergence guard held (see ``ConvergenceConfig``); ``lost``
+        from the moment the scans contradicted a tracked pose until a global
+        search converges again; ``ambiguous`` when the weight is split over
+        several hypotheses, or an independent search (the replay check)
+        found another place that explains the scans as well; else
+        ``localizing``.
+    hypotheses : the clusters holding ``hypothesis_weight`` or more of the
+        weight, heaviest (the estimate's) first.
     particle_count : particles after this update's resampling.
     effective_count : ``1/Σw²`` of the weights before resampling.
     cluster_weight : share of the weight in the best cluster.
@@ -39,12 +55,17 @@ class Estimate:
 
     pose: Pose2
     covariance: np.ndarray
-    converged: bool
+    state: str
+    hypotheses: tuple[Cluster, ...]
     particle_count: int
     effective_count: float
     cluster_weight: float
     hit_fraction: float
     odom: Pose2
+
+    @property
+    def converged(self) -> bool:
+        return self.state == CONVERGED
 
     def map_to_odom(self) -> Pose2:
         """The map→odom transform: ``pose ⊕ odom⁻¹``."""
@@ -151,6 +172,9 @@ class Amcl:
         self._w_fast = 0.0
         self._streak = 0
         self._was_converged = False
+        self._lost = False
+        self._challenged = False
+        self._fits: deque[float] = deque(maxlen=self._cfg.convergence.lost_updates)
         self._updates = 0
         self._force = True
         self._last_odom: Pose2 | None = None
@@ -191,14 +215,18 @@ class Amcl:
         w_avg = self._weigh(beams)
         effective = float(1.0 / np.sum(self._weights**2))
 
-        cluster = best_cluster(
-            self._particles, self._weights, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad
+        cc = self._cfg.convergence
+        found = clusters(
+            self._particles,
+            self._weights,
+            fc.kld_bin_xy_m,
+            fc.kld_bin_yaw_rad,
+            cc.hypothesis_weight,
         )
-        fit = hit_fraction(
-            self._grid, cluster.mean, beams, self._cfg.convergence.hit_dist_m
-        )
-        converged = self._judge(
-            cluster, fit, w_avg, HistoryEntry(odom=odom, beams=beams)
+        cluster = found[0]
+        fit = hit_fraction(self._grid, cluster.mean, beams, cc.hit_dist_m)
+        state = self._judge(
+            cluster, len(found), fit, w_avg, HistoryEntry(odom=odom, beams=beams)
         )
 
         self._updates += 1
@@ -207,7 +235,8 @@ class Amcl:
         self._estimate = Estimate(
             pose=cluster.mean,
             covariance=cluster.covariance,
-            converged=converged,
+            state=state,
+            hypotheses=tuple(found),
             particle_count=len(self._particles),
             effective_count=effective,
             cluster_weight=cluster.weight,
@@ -217,54 +246,79 @@ class Amcl:
         return self._estimate
 
     def _judge(
-        self, cluster: Cluster, fit: float, w_avg: float, entry: HistoryEntry
-    ) -> bool:
-        """The convergence flag, and the switches between tracking and searching.
+        self,
+        cluster: Cluster,
+        hypotheses: int,
+        fit: float,
+        w_avg: float,
+        entry: HistoryEntry,
+    ) -> str:
+        """The state (see :class:`Estimate`), and the switches between
+        tracking and searching.
 
         Converged: the guard of ``ConvergenceConfig`` held ``min_updates`` in
         a row and, after a global search, the replay check agrees; the search
-        then ends. Lost: a filter that had converged fails the guard while
-        augmented MCL asks for more than ``lost_random_fraction`` random
-        particles; the search starts again, as after a kidnap.
+        then ends. Lost: a tracked pose — given, or converged — that the
+        scans contradict (the median fit of the last ``lost_updates`` updates
+        below ``lost_hit_fraction``: a wrong initial pose, a kidnap, a slip),
+        or a converged filter failing the guard while augmented MCL asks for
+        more than ``lost_random_fraction`` random particles; the search
+        starts again, as after a kidnap.
         """
         cc = self._cfg.convergence
         fc = self._cfg.filter
-        xy_std = float(np.sqrt(np.linalg.eigvalsh(cluster.covariance[:2, :2]).max()))
-        yaw_std = float(np.sqrt(cluster.covariance[2, 2]))
         good = (
             cluster.weight >= cc.min_cluster_weight
-            and xy_std <= cc.max_xy_std_m
-            and yaw_std <= cc.max_yaw_std_rad
+            and cluster.xy_std_m <= cc.max_xy_std_m
+            and cluster.yaw_std_rad <= cc.max_yaw_std_rad
             and fit >= cc.min_hit_fraction
         )
         self._streak = self._streak + 1 if good else 0
         converged = self._streak >= cc.min_updates
         if not self._tracking:
             self._history.append(entry)
-            if converged and not all(
-                self._replay_agrees(cluster) for _ in range(cc.replays)
+            if converged and not (
+                all(self._replay_agrees(cluster) for _ in range(cc.replays))
+                and self._unrivalled(cluster)
             ):
                 converged = False
                 self._streak = 0
+                self._challenged = True
+        if self._tracking:
+            self._fits.append(fit)
         if converged:
             self._was_converged = True
+            self._lost = self._challenged = False
             if not self._tracking and np.isfinite(w_avg):
                 # The search is over: cap the set and restart the long-term
                 # average from the converged filter's fit, so that a later
                 # kidnap shows up as w_fast falling below w_slow.
                 self._tracking = True
                 self._w_slow = self._w_fast = w_avg
-        elif (
-            self._tracking
-            and self._was_converged
-            and self._streak == 0
-            and self._p_random() > fc.lost_random_fraction
+            return CONVERGED
+        contradicted = (
+            len(self._fits) == cc.lost_updates
+            and float(np.median(self._fits)) < cc.lost_hit_fraction
+        )
+        if self._tracking and (
+            contradicted
+            or (
+                self._was_converged
+                and self._streak == 0
+                and self._p_random() > fc.lost_random_fraction
+            )
         ):
             self._tracking = False
             self._was_converged = False
+            self._lost = True
+            self._fits.clear()
             self._history.clear()
             self._history.append(entry)
-        return converged
+        if self._lost:
+            return LOST
+        if hypotheses > 1 or self._challenged:
+            return AMBIGUOUS
+        return LOCALIZING
 
     def _replay_agrees(self, cluster: Cluster) -> bool:
         """Does an independent global search over the same scans end up here too?
@@ -276,7 +330,8 @@ class Amcl:
         weighting, resampling); if its best cluster is elsewhere the claim is
         refused and the replayed particles join the set, so both hypotheses
         compete on the next scans. Two independent searches rarely make the
-        same mistake.
+        same mistake. A replay that keeps a hypothesis elsewhere
+        (``hypothesis_weight`` or more), as in a symmetric room, disagrees too.
         """
         fc = self._cfg.filter
         cc = self._cfg.convergence
@@ -294,19 +349,60 @@ class Amcl:
             loglik = self._in_free_space(
                 particles, self._sensor.log_likelihood(particles, entry.beams)
             )
-            weights = _normalised_exp(self._temper(loglik))
-        other = best_cluster(particles, weights, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad)
-        d_xy = float(
-            np.hypot(other.mean.x - cluster.mean.x, other.mean.y - cluster.mean.y)
+            weights = self._posterior(np.zeros(n), loglik, searching=True)
+        found = clusters(
+            particles,
+            weights,
+            fc.kld_bin_xy_m,
+            fc.kld_bin_yaw_rad,
+            cc.hypothesis_weight,
         )
-        d_yaw = abs(float(wrap_angle(other.mean.yaw - cluster.mean.yaw)))
-        if d_xy <= cc.replay_agree_m and d_yaw <= cc.replay_agree_rad:
+
+        def here(other: Cluster) -> bool:
+            d_xy = np.hypot(
+                other.mean.x - cluster.mean.x, other.mean.y - cluster.mean.y
+            )
+            d_yaw = abs(float(wrap_angle(other.mean.yaw - cluster.mean.yaw)))
+            return d_xy <= cc.replay_agree_m and d_yaw <= cc.replay_agree_rad
+
+        if all(here(other) for other in found):
             return True
         keep = low_variance_resample(weights, len(self._particles), self._rng)
         self._particles = np.vstack([self._particles, particles[keep]])
         self._weights = np.concatenate(
             [self._weights, weights[keep] / weights[keep].sum()]
         )
+        self._weights /= self._weights.sum()
+        return False
+
+    def _unrivalled(self, cluster: Cluster) -> bool:
+        """No other place explains the stored scans nearly as well
+        (:mod:`.rivals`); else particles are put there to compete."""
+        cc = self._cfg.convergence
+        fc = self._cfg.filter
+        if not cc.rivals:
+            return True
+        rival = best_rival(
+            self._grid,
+            self._sensor,
+            list(self._history),
+            cluster.mean,
+            self._rng,
+            temper=self._temper,
+            candidates=fc.global_particles,
+            apart_m=cc.replay_agree_m,
+            apart_rad=cc.replay_agree_rad,
+            bin_xy_m=fc.kld_bin_xy_m,
+            bin_yaw_rad=fc.kld_bin_yaw_rad,
+        )
+        if rival is None or rival.margin < -cc.rival_margin:
+            return True
+        n = max(len(self._particles) // 4, 1)
+        spread = np.array([fc.kld_bin_xy_m, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad]) / 4
+        near = rival.pose.as_array() + self._rng.normal(0.0, 1.0, (n, 3)) * spread
+        near[:, 2] = wrap_angle(near[:, 2])
+        self._particles = np.vstack([self._particles, near])
+        self._weights = np.concatenate([self._weights, np.full(n, self._weights.max())])
         self._weights /= self._weights.sum()
         return False
 
@@ -319,7 +415,7 @@ class Amcl:
         cc = self._cfg.convergence
         if hit_fraction(self._grid, pose, beams, cc.hit_dist_m) < cc.min_hit_fraction:
             self._streak = 0
-            self._estimate = replace(est, converged=False)
+            self._estimate = replace(est, state=LOCALIZING)
 
     def _weigh(self, beams: Beams) -> float:
         """Multiply the weights by the scan's likelihood; return the scan's average.
@@ -336,7 +432,7 @@ class Amcl:
         )
         with np.errstate(divide="ignore"):
             log_prior = np.log(self._weights)
-        self._weights = _normalised_exp(log_prior + self._temper(raw))
+        self._weights = self._posterior(log_prior, raw, searching=not self._tracking)
         n_beams = self._sensor.beam_count(beams)
         if n_beams == 0:
             return float("nan")
@@ -361,6 +457,33 @@ class Amcl:
         if not free.any():
             return loglik
         return np.where(free, loglik, -np.inf)
+
+    def _posterior(
+        self, log_prior: np.ndarray, loglik: np.ndarray, *, searching: bool
+    ) -> np.ndarray:
+        """Normalised weights ``prior · likelihood^β``, β the tempering.
+
+        During a global search β is lowered, as far as needed, until the
+        weights keep ``search_effective_fraction`` of the particles in play
+        (adaptive tempering): from a sparse uniform set the full likelihood
+        gives all the weight to the few particles that happen to lie closest
+        to any place that fits, so of two places that fit alike (a symmetric
+        room, a corridor's two ends) one dies by the luck of the draw. The
+        scans' evidence still adds up over the updates.
+        """
+        weights = _normalised_exp(log_prior + self._temper(loglik))
+        floor = self._cfg.filter.search_effective_fraction * len(weights)
+        if not searching or 1.0 / np.sum(weights**2) >= floor:
+            return weights
+        lo, hi = 0.0, 1.0  # shares of the configured tempering
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            trial = _normalised_exp(log_prior + mid * self._temper(loglik))
+            if 1.0 / np.sum(trial**2) >= floor:
+                lo, weights = mid, trial
+            else:
+                hi = mid
+        return weights
 
     def _temper(self, loglik: np.ndarray) -> np.ndarray:
         if self._cfg.laser.combine == "log_sum":
