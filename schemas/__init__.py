@@ -26,6 +26,8 @@ from schemas.geometry import (
 from schemas.keys import KeyNameError, Keys, Service, Topic
 from schemas.message import Message, Stamped
 from schemas.navigation import (
+    Hypothesis,
+    Localization,
     NavResult,
     NavState,
     NavStatus,
@@ -105,6 +107,8 @@ __all__ = [
     "OccupancyGrid",
     "OccupancyGridUpdate",
     "Odometry",
+    "Hypothesis",
+    "Localization",
     "ParticleCloud",
     "Path",
     "Pose",

@@ -23,6 +23,7 @@ from schemas.geometry import (
 )
 from schemas.message import Message
 from schemas.navigation import (
+    Localization,
     NavResult,
     NavStatus,
     OccupancyGrid,
@@ -119,6 +120,7 @@ class Keys:
         self.slam_pose = Topic(f"{r}/slam/pose", PoseWithCovarianceStamped)
         self.amcl_pose = Topic(f"{r}/amcl/pose", PoseWithCovarianceStamped)
         self.amcl_particles = Topic(f"{r}/amcl/particles", ParticleCloud)
+        self.localization = Topic(f"{r}/localization", Localization)
         self.initialpose = Topic(f"{r}/initialpose", PoseWithCovarianceStamped)
         # Navigation.
         self.goal = Topic(f"{r}/goal", PoseStamped)

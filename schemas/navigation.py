@@ -133,6 +133,37 @@ NavState = Literal[
 ]
 
 
+LocalizationState = Literal["localizing", "ambiguous", "converged", "lost"]
+
+
+class Hypothesis(msgspec.Struct, frozen=True, kw_only=True):
+    """One place the robot may be: a cluster of the localizer's belief."""
+
+    pose: Pose2D = Pose2D()
+    weight: float = 0.0
+    xy_std_m: float = 0.0
+    yaw_std_rad: float = 0.0
+
+
+class Localization(Stamped, frozen=True, kw_only=True):
+    """What a localizer knows of the robot's pose in ``frame_id``.
+
+    ``state``: ``converged`` — one place, and the scans agree with it: the
+    only state anything may act on; ``localizing`` — searching, or the
+    scans fit it too poorly for now; ``ambiguous`` — several places explain
+    the scans (``hypotheses``, heaviest first); ``lost`` — the scans
+    contradicted the pose it tracked, and a global search is on. ``fit`` is
+    the share of the scan's returns the map explains from the estimate.
+    Published with every scan the localizer takes.
+    """
+
+    source: str = ""
+    state: LocalizationState = "localizing"
+    hypotheses: list[Hypothesis] = []
+    fit: float = 0.0
+    message: str = ""
+
+
 class NavStatus(Stamped, frozen=True, kw_only=True):
     """Where navigation stands, published whenever it changes and at 1 Hz."""
 

@@ -1,7 +1,9 @@
 """AMCL: localizes the robot on the ``map`` from ``scan`` and odometry.
 
-Publishes ``amcl/pose``, ``amcl/particles`` (downsampled), tf map→odom and
-``status/amcl`` (convergence flag, particle counts). Odometry is read from tf
+Publishes ``amcl/pose``, ``amcl/particles`` (downsampled), tf map→odom,
+``localization`` (what it knows: converged, localizing, ambiguous with its
+hypotheses, or lost; with every scan) and ``status/amcl`` (the same as a
+sentence, particle counts). Odometry is read from tf
 ``odom``→``base_link`` at each scan's stamp, so the correction does not jump
 when odometry and scans arrive at different rates (a scan newer than the
 odometry waits for it, up to ``scan_wait_s`` of later scans); the map→odom transform is
@@ -38,7 +40,9 @@ from schemas import (
     Diagnostics,
     GlobalLocalizationRequest,
     GlobalLocalizationResponse,
+    Hypothesis,
     LaserScan,
+    Localization,
     OccupancyGrid,
     ParticleCloud,
     Pose,
@@ -48,9 +52,11 @@ from schemas import (
     SetPoseResponse,
 )
 from schemas.arrays import FLOAT32, pack
-from schemas.geometry import covariance_matrix
+from schemas.geometry import Pose2D, covariance_matrix
 from services.amcl.config import AmclConfig
 from services.amcl.core import (
+    AMBIGUOUS,
+    LOST,
     Amcl,
     AmclError,
     Estimate,
@@ -103,6 +109,7 @@ class Localizer:
         self.amcl: Amcl | None = None
         self.dropped = 0  # scans in a row without odometry at their stamp
         self.behind = False  # the last update came max_lag_s after its scan
+        self.state = ""  # the state last published, to log its changes
 
     def set_map(self, grid: OccupancyGrid) -> None:
         """Start on a new map, around the old estimate if it had converged."""
@@ -274,7 +281,7 @@ def localize(
         elif loc.behind and not behind:
             log.info("caught up (%.2f s)", lag_s)
         loc.behind = behind
-        publish(node, cfg, loc.amcl, estimate, stamp_ns, lag_s)
+        publish(node, loc, estimate, stamp_ns, lag_s)
 
 
 def odom_at(tf: TransformBuffer, cfg: AmclConfig, stamp_ns: int) -> Pose2:
@@ -303,15 +310,17 @@ def to_scan(msg: LaserScan, beams: Beams) -> Scan:
 
 def publish(
     node: Node,
-    cfg: AmclConfig,
-    amcl: Amcl,
+    loc: Localizer,
     estimate: Estimate | None,
     stamp_ns: int,
     lag_s: float = 0.0,
 ) -> None:
-    """tf map→odom with every scan; pose, particles and status after an update
-    (``lag_s``: how long after its scan's stamp the update came)."""
-    current = amcl.estimate
+    """tf map→odom and ``localization`` with every scan; pose, particles and
+    status after an update (``lag_s``: how long after its scan's stamp the
+    update came)."""
+    cfg = loc.cfg
+    amcl = loc.amcl
+    current = amcl.estimate if amcl is not None else None
     if current is None:
         return
     m2o = current.map_to_odom()
@@ -321,9 +330,34 @@ def publish(
         Transform.planar(m2o.x, m2o.y, m2o.yaw),
         stamp_ns=stamp_ns + int(cfg.transform_tolerance_s * 1e9),
     )
+    keys = node.keys
+    told = describe(current)
+    node.publish(
+        keys.localization,
+        Localization(
+            stamp_ns=stamp_ns,
+            frame_id=cfg.global_frame_id,
+            source="amcl",
+            state=current.state,
+            hypotheses=[
+                Hypothesis(
+                    pose=Pose2D(x=h.mean.x, y=h.mean.y, yaw=h.mean.yaw),
+                    weight=h.weight,
+                    xy_std_m=h.xy_std_m,
+                    yaw_std_rad=h.yaw_std_rad,
+                )
+                for h in current.hypotheses
+            ],
+            fit=current.hit_fraction,
+            message=told,
+        ),
+    )
+    if current.state != loc.state:
+        level = logging.WARNING if current.state == LOST else logging.INFO
+        log.log(level, "%s", told)
+        loc.state = current.state
     if estimate is None:
         return
-    keys = node.keys
     cov6 = np.zeros((6, 6))
     cov6[np.ix_(PLANAR, PLANAR)] = estimate.covariance
     node.publish(
@@ -351,17 +385,23 @@ def publish(
             ),
         )
     behind = lag_s > cfg.max_lag_s
-    state = "converged" if estimate.converged else "localizing"
+    told = describe(estimate)
+    if estimate.converged:
+        level = "warn" if behind else "ok"
+    else:
+        level = "error" if estimate.state == LOST else "warn"
     node.publish(
         keys.status("amcl"),
         Diagnostics(
             stamp_ns=stamp_ns,
             service="amcl",
-            level="ok" if estimate.converged and not behind else "warn",
-            message=f"{state}, behind by {lag_s:.2f} s" if behind else state,
+            level=level,
+            message=f"{told}, behind by {lag_s:.2f} s" if behind else told,
             values={
                 "behind_s": lag_s,
                 "converged": float(estimate.converged),
+                "lost": float(estimate.state == LOST),
+                "hypotheses": float(len(estimate.hypotheses)),
                 "particles": float(estimate.particle_count),
                 "effective_particles": estimate.effective_count,
                 "cluster_weight": estimate.cluster_weight,
@@ -369,3 +409,15 @@ def publish(
             },
         ),
     )
+
+
+def describe(estimate: Estimate) -> str:
+    """The state as a sentence: what an operator should know."""
+    if estimate.state == AMBIGUOUS:
+        n = len(estimate.hypotheses)
+        if n > 1:
+            return f"ambiguous ({n} hypotheses)"
+        return "ambiguous (another place fits the scans as well)"
+    if estimate.state == LOST:
+        return "lost: the scans contradict the pose; searching the whole map"
+    return estimate.state

@@ -24,7 +24,7 @@ from schemas import (
 )
 from services.amcl import node as amcl_node
 from services.amcl import scenario as sc
-from services.amcl.core import Pose2, build_grid
+from services.amcl.core import Pose2
 from tests.conftest import loopback
 
 SCAN_PERIOD_NS = 142_857_143  # 7 Hz
@@ -71,22 +71,16 @@ def test_node_finds_the_robot_on_its_own_and_publishes_pose_and_tf(amcl_running)
     poses: queue.Queue = queue.Queue()
     transforms: queue.Queue = queue.Queue()
     statuses: queue.Queue = queue.Queue()
+    states: queue.Queue = queue.Queue()
     robot.subscribe(keys.amcl_pose, poses.put)
     robot.subscribe(keys.tf("map", "odom"), transforms.put)
     robot.subscribe(keys.status("amcl"), statuses.put)
+    robot.subscribe(keys.localization, states.put)
     robot.publish(keys.map, lab_grid())
     robot.wait(0.5)
 
     mount = MecanavConfig().robot.laser
-    lab = sc.lab_map()
-    grid = build_grid(
-        lab.occupancy,
-        lab.resolution_m,
-        lab.origin,
-        occupied_min=65,
-        free_max=19,
-        max_dist_m=2.0,
-    )
+    grid = sc.lab_map().grid()
     truth = sc.drive(sc.LAB_LOOP, 4.0)
     tour = sc.simulate(
         grid,
@@ -140,6 +134,18 @@ def test_node_finds_the_robot_on_its_own_and_publishes_pose_and_tf(amcl_running)
     while not statuses.empty():
         status = statuses.get_nowait()
     assert status is not None and status.values["converged"] == 1.0
+    assert status.message.startswith("converged")  # (behind: stamps from 1 s)
+
+    seen = []
+    while not states.empty():
+        seen.append(states.get_nowait())
+    assert len(seen) >= len(truth) - 5  # one with every scan
+    assert seen[0].state != "converged"  # a global search starts unsure
+    last_state = seen[-1]
+    assert last_state.source == "amcl" and last_state.state == "converged"
+    (only,) = last_state.hypotheses
+    assert np.hypot(only.pose.x - truth[-1, 0], only.pose.y - truth[-1, 1]) < 0.1
+    assert only.weight > 0.9 and last_state.fit > 0.9
 
     tf = None
     while not transforms.empty():
@@ -152,7 +158,9 @@ def test_node_finds_the_robot_on_its_own_and_publishes_pose_and_tf(amcl_running)
     assert reply.particles == MecanavConfig().amcl.filter.global_particles
 
 
-def test_node_refuses_a_pose_in_another_frame_and_accepts_one_in_map(amcl_running):
+def test_node_refuses_a_pose_in_another_frame_or_off_the_map_and_accepts_one_in_map(
+    amcl_running,
+):
     robot = amcl_running
     robot.publish(robot.keys.map, lab_grid())
     robot.wait(0.5)
@@ -163,6 +171,13 @@ def test_node_refuses_a_pose_in_another_frame_and_accepts_one_in_map(amcl_runnin
             SetPoseRequest(pose=PoseWithCovarianceStamped(frame_id="odom", pose=pose)),
         )
     assert err.value.code == "BadFrame"
+    far = PoseWithCovariance(pose=Pose.planar(1e6, 1e6, 0.0))
+    with pytest.raises(ServiceError, match="expected a place on the map") as err:
+        robot.call(
+            robot.keys.set_pose,
+            SetPoseRequest(pose=PoseWithCovarianceStamped(frame_id="map", pose=far)),
+        )
+    assert err.value.code == "BadPose"
     ok = robot.call(
         robot.keys.set_pose,
         SetPoseRequest(pose=PoseWithCovarianceStamped(frame_id="map", pose=pose)),

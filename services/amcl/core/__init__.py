@@ -10,7 +10,16 @@ Exceptions::
 
 from .cluster import Cluster, cluster_labels, clusters
 from .errors import AmclError, MapError, PoseError, ScanError
-from .filter import STATES, Amcl, Estimate, ParticleCloud
+from .filter import (
+    AMBIGUOUS,
+    CONVERGED,
+    LOCALIZING,
+    LOST,
+    STATES,
+    Amcl,
+    Estimate,
+    ParticleCloud,
+)
 from .gridmap import GridMap, build_grid
 from .motion import MOTION_MODELS, sample_diff, sample_omni, sample_omni_corrected
 from .pose import Pose2, wrap_angle
@@ -20,6 +29,10 @@ from .scan import Beams, Scan, select_beams
 from .sensor import BeamModel, LikelihoodField, hit_fraction
 
 __all__ = [
+    "AMBIGUOUS",
+    "CONVERGED",
+    "LOCALIZING",
+    "LOST",
     "STATES",
     "MOTION_MODELS",
     "Amcl",

@@ -141,12 +141,23 @@ class Amcl:
 
         Raises
         ------
-        PoseError : a non-finite pose or a covariance that is not 3×3 PSD.
+        PoseError : a non-finite pose, one off the map, or a covariance that
+            is not 3×3 PSD.
         """
         cov = np.asarray(covariance, dtype=np.float64)
         mean = pose.as_array()
         if not np.isfinite(mean).all():
             raise PoseError(f"initial pose: expected finite values, got {pose}")
+        u, v = self._grid.to_grid(np.array(pose.x), np.array(pose.y))
+        rows, cols = self._grid.shape
+        if not (0.0 <= u < cols and 0.0 <= v < rows):
+            x0, y0 = self._grid.from_grid(np.array(0.0), np.array(0.0))
+            x1, y1 = self._grid.from_grid(np.array(float(cols)), np.array(float(rows)))
+            raise PoseError(
+                f"initial pose: expected a place on the map (x {float(x0):.2f} to "
+                f"{float(x1):.2f} m, y {float(y0):.2f} to {float(y1):.2f} m), "
+                f"got ({pose.x:.6g}, {pose.y:.6g})"
+            )
         if cov.shape != (3, 3) or not np.isfinite(cov).all():
             raise PoseError(f"initial covariance: expected finite 3×3, got {cov.shape}")
         if not np.allclose(cov, cov.T) or np.linalg.eigvalsh(cov).min() < -1e-12:
