@@ -153,7 +153,8 @@ class Localization(Stamped, frozen=True, kw_only=True):
     scans fit it too poorly for now; ``ambiguous`` — several places explain
     the scans (``hypotheses``, heaviest first); ``lost`` — the scans
     contradicted the pose it tracked, and a global search is on. ``fit`` is
-    the share of the scan's returns the map explains from the estimate.
+    the share of the scan's returns the map explains from the estimate (NaN
+    where the localizer does not measure it: SLAM, whose map the scans make).
     Published with every scan the localizer takes.
     """
 

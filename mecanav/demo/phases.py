@@ -248,6 +248,15 @@ def _go(
 ) -> GoalOutcome:  # fmt: skip
     node = stack.node
     target = frame.to_map(Planar(goal.x, goal.y, goal.yaw))
+    # The planner drives only on a converged pose: after a dip in amcl's fit
+    # at the last goal, wait for it as an operator would (bounded).
+    trusted_by = sim_s(node) + 10.0
+    while sim_s(node) < trusted_by:
+        with recorder.lock:
+            if recorder.amcl_converged:
+                break
+        stack.check()
+        time.sleep(0.1)
     started = sim_s(node)
     request = NavigateToPoseRequest(
         goal=PoseStamped(

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mecanav.runtime import Node
-from schemas import Collision, Diagnostics, NavResult, Odometry
+from schemas import Collision, Localization, NavResult, Odometry
 from schemas import PoseWithCovarianceStamped as PoseCov
 
 from .frames import Planar
@@ -30,7 +30,7 @@ class Recorder:
         node.subscribe(keys.sim_truth, self._truth)
         node.subscribe(keys.sim_collisions, self._collision)
         node.subscribe(keys.amcl_pose, self._amcl)
-        node.subscribe(keys.status("amcl"), self._amcl_status)
+        node.subscribe(keys.localization, self._localization)
         node.subscribe(keys.nav_result, self._result)
 
     def _truth(self, m: Odometry) -> None:
@@ -47,9 +47,10 @@ class Recorder:
         with self.lock:
             self.amcl.append((m.stamp_ns, p.x, p.y, p.yaw))
 
-    def _amcl_status(self, m: Diagnostics) -> None:
-        with self.lock:
-            self.amcl_converged = bool(m.values.get("converged", 0.0))
+    def _localization(self, m: Localization) -> None:
+        if m.source == "amcl":
+            with self.lock:
+                self.amcl_converged = m.state == "converged"
 
     def _result(self, m: NavResult) -> None:
         with self.lock:

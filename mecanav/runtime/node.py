@@ -135,6 +135,9 @@ class Node:
         self._session: zenoh.Session | None = None
         self._declared: list = []
         self._publishers: dict[str, Publisher] = {}
+        # Threads of one process (a test's fake base and localizer) may
+        # publish a key for the first time at once: one declares at a time.
+        self._declaring = threading.Lock()
         self._inputs_declared: set[str] = set()
         self._tick_pending = threading.Event()
         self._sim_run_id: str | None = None
@@ -215,6 +218,11 @@ class Node:
         existing = self._publishers.get(topic.expr)
         if existing is not None:
             return existing
+        with self._declaring:
+            existing = self._publishers.get(topic.expr)
+            return existing or self._declare_publisher(topic)
+
+    def _declare_publisher(self, topic: Topic[M]) -> Publisher[M]:
         if topic.latched:
             zpub = zenoh.ext.declare_advanced_publisher(
                 self.session,

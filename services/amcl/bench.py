@@ -41,6 +41,10 @@ class Plan:
     recovered_m: float = 0.3
     recovered_rad: float = math.radians(10.0)
     timed_updates: int = 200
+    symmetric_seeds: int = 10
+    symmetric_tour_m: float = 12.0
+    wrong_pose_seeds: int = 10
+    wrong_pose_tour_m: float = 20.0
 
 
 def _setup(cfg: AmclConfig) -> tuple[GridMap, Pose2]:
@@ -162,6 +166,97 @@ def kidnap_runs(
     return np.array(travel)
 
 
+@dataclass(frozen=True)
+class SymmetricFigures:
+    """Global searches in a room the same turned by 180°: how many converged
+    at all (no scan can justify it), how many of those were wrong, and how
+    many ended saying "ambiguous" with a hypothesis on each half."""
+
+    converged: int
+    confidently_wrong: int
+    ambiguous_both: int
+
+
+def _spread_tour(
+    grid: GridMap,
+    mount: Pose2,
+    waypoints: np.ndarray,
+    distance_m: float,
+    seed: int,
+    index: int,
+    count: int,
+) -> tuple[np.ndarray, sc.Tour, np.random.Generator]:
+    """Trial ``index`` of ``count``: a drive starting that far round the
+    loop, its scans and odometry, and the trial's random generator."""
+    rng = np.random.default_rng(seed)
+    loop = _loop_length(waypoints)
+    truth = sc.drive(waypoints, distance_m, start_m=loop * index / count)
+    return truth, sc.simulate(grid, truth, mount, rng), rng
+
+
+def symmetric_runs(
+    cfg: AmclConfig, mount: Pose2, plan: Plan, progress: Progress
+) -> SymmetricFigures:
+    grid = sc.symmetric_map().grid(cfg)
+    converged = wrong = both = 0
+    for seed in range(plan.symmetric_seeds):
+        truth, tour, rng = _spread_tour(
+            grid,
+            mount,
+            sc.SYMMETRIC_LOOP,
+            plan.symmetric_tour_m,
+            3000 + seed,
+            seed,
+            plan.symmetric_seeds,
+        )
+        amcl = Amcl(cfg, grid, mount, rng)
+        track = sc.run(amcl, tour)
+        err = sc.errors(track, tour)
+        converged += bool(track.converged.any())
+        wrong += bool((track.converged & (err.xy_m > plan.wrong_m)).any())
+        places = (truth[-1], sc.symmetric_twin(truth[-1]))
+        hyps = amcl.estimate.hypotheses
+        both += amcl.estimate.state == "ambiguous" and all(
+            min(np.hypot(h.mean.x - p[0], h.mean.y - p[1]) for h in hyps) < plan.wrong_m
+            for p in places
+        )
+        progress(f"amcl symmetric seed {seed}: ended {amcl.estimate.state}")
+    return SymmetricFigures(converged, wrong, both)
+
+
+def wrong_pose_runs(
+    cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan, progress: Progress
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """An initial pose 2 m to the robot's side and 90° off, per seed: travel
+    until "lost" is said, until converged near the truth again (inf if
+    never), and how many runs said "converged" while wrong."""
+    noticed, recovered, wrong = [], [], 0
+    for seed in range(plan.wrong_pose_seeds):
+        truth, tour, rng = _spread_tour(
+            grid,
+            mount,
+            sc.LAB_LOOP,
+            plan.wrong_pose_tour_m,
+            4000 + seed,
+            seed,
+            plan.wrong_pose_seeds,
+        )
+        side = truth[0, 2] + math.pi / 2
+        click = truth[0] + [2 * math.cos(side), 2 * math.sin(side), math.pi / 2]
+        track = sc.run(Amcl(_with_pose(cfg, click, 0.25, 0.15), grid, mount, rng), tour)
+        err = sc.errors(track, tour)
+        wrong += bool((track.converged & (err.xy_m > plan.wrong_m)).any())
+        lost = np.flatnonzero(track.state == "lost")
+        back = np.flatnonzero(track.converged & (err.xy_m < plan.recovered_m))
+        noticed.append(float(tour.travel_m[lost[0]]) if lost.size else math.inf)
+        recovered.append(float(tour.travel_m[back[0]]) if back.size else math.inf)
+        progress(
+            f"amcl wrong initial pose seed {seed}: lost after {noticed[-1]:.1f} m, "
+            f"converged again after {recovered[-1]:.1f} m"
+        )
+    return np.array(noticed), np.array(recovered), wrong
+
+
 def synthetic(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
     """The synthetic-lab figures (no processes), named ``synthetic_*``."""
     cfg = AmclConfig()
@@ -175,6 +270,10 @@ def synthetic(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
     progress("amcl synthetic: global localization in the corridor")
     corridor = sc.corridor_map().grid(cfg)
     glob_c = global_runs(cfg, corridor, mount, plan, progress, sc.CORRIDOR_LOOP)
+    progress("amcl synthetic: global localization in a symmetric room")
+    sym = symmetric_runs(cfg, mount, plan, progress)
+    progress("amcl synthetic: a wrong initial pose")
+    noticed, recovered, wrong_pose = wrong_pose_runs(cfg, grid, mount, plan, progress)
     success = np.isfinite(glob) & (glob <= plan.global_budget_m)
     success_c = np.isfinite(glob_c) & (glob_c <= plan.global_budget_m)
     return {
@@ -201,6 +300,33 @@ def synthetic(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
         ),
         "synthetic_kidnap_recovery_m": Metric(
             value=float(np.median(kid)), unit="m", target=15.0, better="lower"
+        ),
+        "synthetic_symmetric_converged": Metric(
+            value=float(sym.converged), unit="", target=0.0, better="lower"
+        ),
+        "synthetic_symmetric_confidently_wrong": Metric(
+            value=float(sym.confidently_wrong), unit="", target=0.0, better="lower"
+        ),
+        "synthetic_symmetric_ambiguous_rate": Metric(
+            value=sym.ambiguous_both / plan.symmetric_seeds,
+            unit="",
+            target=0.9,
+            better="higher",
+        ),
+        "synthetic_wrong_pose_noticed_m_median": Metric(
+            value=float(np.median(noticed)), unit="m", target=3.0, better="lower"
+        ),
+        "synthetic_wrong_pose_recovered_rate": Metric(
+            value=float(np.isfinite(recovered).mean()),
+            unit="",
+            target=1.0,
+            better="higher",
+        ),
+        "synthetic_wrong_pose_recovered_m_median": Metric(
+            value=float(np.median(recovered)), unit="m", better="lower"
+        ),
+        "synthetic_wrong_pose_confidently_wrong": Metric(
+            value=float(wrong_pose), unit="", target=0.0, better="lower"
         ),
     }
 

@@ -93,6 +93,11 @@ class FilterConfig(_Config):
     likelihood is tempered further, as far as needed for the weights to keep
     this share of the particles effective (``1/Σw²``), so that places which
     fit alike all keep particles instead of the luckiest draw taking all.
+    ``rest_update_scans`` (ours; 0 = off): while not converged and at rest
+    (below the update gating), every so many scans update the filter anyway,
+    the particles jittered by ``rest_jitter_m`` / ``rest_jitter_rad`` (σ)
+    so the repeated view does not collapse the set: a robot given its pose
+    converges without driving, and a wrong pose is noticed standing still.
     ``lost_random_fraction`` (ours): when augmented MCL asks for more than
     this share of random particles while the convergence guard fails, the
     filter counts as lost and searches globally again (budget, challengers,
@@ -114,6 +119,9 @@ class FilterConfig(_Config):
     recovery_alpha_fast: Fraction = 0.1
     update_min_d: NonNegative = 0.2
     update_min_a: NonNegative = 0.2
+    rest_update_scans: Annotated[int, Meta(ge=0)] = 3
+    rest_jitter_m: NonNegative = 0.02
+    rest_jitter_rad: NonNegative = math.radians(1.0)
 
 
 class ConvergenceConfig(_Config):

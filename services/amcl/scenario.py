@@ -239,6 +239,62 @@ LAB_LOOP = np.array(
 )
 
 
+def random_tour(
+    grid: GridMap,
+    rng: np.random.Generator,
+    length_m: float,
+    *,
+    clearance_m: float = 0.4,
+    hop_m: tuple[float, float] = (1.0, 4.0),
+    tries: int = 400,
+) -> np.ndarray:
+    """Waypoints of a drive through any map's free space, out and back.
+
+    From a random free place at least ``clearance_m`` from anything the map
+    marks (occupied or unknown), hops of ``hop_m`` in random directions along
+    straight lines that keep that clearance, until the way out is
+    ``length_m`` long (or no hop is found); the way back retraces it, so as
+    a loop for :func:`drive` every segment is clear.
+    """
+    res = grid.resolution_m
+
+    def clear(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        ok = grid.is_free(x, y)
+        for a in np.linspace(0.0, 2 * np.pi, 12, endpoint=False):
+            ok &= grid.is_free(x + clearance_m * np.cos(a), y + clearance_m * np.sin(a))
+        return ok
+
+    for _ in range(tries):
+        start = grid.sample_free(1, rng)[0, :2]
+        if clear(start[:1], start[1:])[0]:
+            break
+    else:
+        raise ValueError(f"no free place {clearance_m} m clear of the map's walls")
+    points, travelled = [start], 0.0
+    while travelled < length_m:
+        here = points[-1]
+        for _ in range(tries):
+            step = rng.uniform(*hop_m)
+            a = rng.uniform(-np.pi, np.pi)
+            there = here + step * np.array([np.cos(a), np.sin(a)])
+            n = max(int(step / res), 2)
+            t = np.linspace(0.0, 1.0, n)
+            if clear(
+                here[0] + t * (there[0] - here[0]), here[1] + t * (there[1] - here[1])
+            ).all():
+                points.append(there)
+                travelled += step
+                break
+        else:
+            break
+    if len(points) < 2:
+        raise ValueError(
+            "no clear hop from the start: the map's free space is too tight"
+        )
+    out = np.array(points)
+    return np.vstack([out, out[-2:0:-1]])
+
+
 def drive(
     waypoints: np.ndarray,
     distance_m: float,

@@ -151,6 +151,19 @@ class SafetyConfig(_Section):
     horizon_steps: Count = 5
 
 
+class LocalizationGateConfig(_Section):
+    """When the planner acts on the robot's pose (ours; move_base trusts any
+    tf). With ``required``, goals start and succeed only while the newest
+    ``localization`` message, at most ``max_age_s`` old, says converged;
+    "lost" or "ambiguous" end a running goal (``NotLocalized``), anything
+    else holds the robot still for up to ``grace_s``. Off only where no
+    localizer runs and map→odom is fixed (a bench on a perfect model)."""
+
+    required: bool = True
+    max_age_s: Positive = 2.0
+    grace_s: Positive = 3.0
+
+
 class PlannerConfig(_Section):
     """Everything the planner service reads from the ``[planner]`` TOML section."""
 
@@ -161,6 +174,7 @@ class PlannerConfig(_Section):
     controller: ControllerConfig = ControllerConfig()
     recovery: RecoveryConfig = RecoveryConfig()
     safety: SafetyConfig = SafetyConfig()
+    localization: LocalizationGateConfig = LocalizationGateConfig()
     # Seed global_frame /map and robot_base_frame /base_link.
     global_frame: str = "map"
     odom_frame: str = "odom"

@@ -255,6 +255,7 @@ class MissionStack:
             node = self.stack.node
             self.record = _Record(node)
             self.tf = node.transforms(tolerance_s=0.5)
+            self.localization = node.latest(node.keys.localization)
             node.publish(node.keys.map, to_message(self.loaded.grid))
             self._wait_localized(timeout_s=60.0)
         except BaseException:
@@ -273,8 +274,13 @@ class MissionStack:
             return None
         return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
 
+    def converged(self) -> bool:
+        """amcl says converged, as the planner needs before it drives."""
+        msg = self.localization.value
+        return msg is not None and msg.state == "converged"
+
     def _wait_localized(self, timeout_s: float) -> None:
-        """Until the robot's pose in the map is known and near the truth."""
+        """Until amcl says converged, on a pose near the truth."""
         node = self.stack.node
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
@@ -282,7 +288,7 @@ class MissionStack:
             now = node.clock.now_ns()
             truth = self.record.truth_at(now)
             belief = self.believed(now)
-            if truth is not None and belief is not None:
+            if truth is not None and belief is not None and self.converged():
                 if math.hypot(truth.x - belief.x, truth.y - belief.y) < 0.15:
                     return
             time.sleep(0.2)
@@ -291,9 +297,18 @@ class MissionStack:
         )
 
     def navigate(self, goal: Goal, shortest_m: float, limit_s: float) -> Outcome:
-        """Send ``goal``, wait (up to ``limit_s`` of sim time) for its result."""
+        """Send ``goal``, wait (up to ``limit_s`` of sim time) for its result.
+
+        As an operator would, it waits up to 20 s for amcl to say converged
+        (a dip in the fit after the last goal); then sends anyway, and a
+        ``NotLocalized`` refusal counts as one.
+        """
         node = self.stack.node
         clock = node.clock
+        trusted_by = time.monotonic() + 20.0
+        while not self.converged() and time.monotonic() < trusted_by:
+            self.stack.check()
+            time.sleep(0.2)
         sent_ns = clock.now_ns()
         target = goal.pose
         request = NavigateToPoseRequest(

@@ -51,6 +51,7 @@ from services.planner.core import (
     inflation_for,
 )
 from services.planner.core.navigator import TERMINAL
+from services.planner.core.trust import LocalizationGate, Trust
 
 log = logging.getLogger(__name__)
 
@@ -74,11 +75,7 @@ def run(config, node: Node) -> None:
             case Sample(message=LaserScan() as scan):
                 planner.on_scan(scan)
             case Sample(message=PoseStamped() as goal):
-                problem = goal_problem(goal)
-                if problem is None:
-                    planner.start(goal.pose.to_2d(), node.clock.now_ns())
-                else:
-                    log.warning("goal refused: %s", problem)
+                planner.on_goal(goal, node.clock.now_ns())
             case Call(request=NavigateToPoseRequest() as request):
                 event.reply(planner.on_navigate(request, node.clock.now_ns()))
             case Call(request=CancelRequest() as request):
@@ -174,6 +171,9 @@ class Planner:
         # (a new goal's first plan, a busy core) checked its burst of catch-up
         # commands against scans from before someone walked up (soak contacts).
         self.newest_scan = node.latest(self.keys.scan)
+        self.localization = node.latest(self.keys.localization)
+        self.gate = LocalizationGate(self.cfg.localization)
+        self.holding = ""  # why a running goal holds still, or ""
         self.monitored_ns = -1
         self.poseless_ticks = 0
         self._observed: tuple[int, Scan] | None = None
@@ -248,6 +248,20 @@ class Planner:
         if self.global_costmap is not None:
             self.global_costmap.update_scan(observation, laser)
 
+    def on_goal(self, goal: PoseStamped, now_ns: int) -> None:
+        """A goal on the ``goal`` topic: the checks of ``nav/navigate``, with
+        a refusal logged, as there is no one to reply to."""
+        reply = self.on_navigate(NavigateToPoseRequest(goal=goal), now_ns)
+        if not reply.ok:
+            log.warning("goal refused (%s): %s", reply.error_code, reply.error)
+
+    def untrusted(self) -> str | None:
+        """Why the robot's pose must not be acted on now, or None."""
+        msg = self.localization.value
+        if msg is None:
+            return self.gate.refusal(None, "", math.inf)
+        return self.gate.refusal(msg.state, msg.message, self.localization.age_s())
+
     def on_navigate(self, request: NavigateToPoseRequest, now_ns: int):
         problem = goal_problem(
             request.goal, request.xy_tolerance_m, request.yaw_tolerance_rad
@@ -257,6 +271,11 @@ class Planner:
         if self.global_costmap is None:
             return NavigateToPoseResponse(
                 ok=False, error_code="NoMap", error="no map received yet on map"
+            )
+        problem = self.untrusted()
+        if problem is not None:
+            return NavigateToPoseResponse(
+                ok=False, error_code="NotLocalized", error=problem
             )
         goal = request.goal.pose.to_2d()
         costmap = self.global_costmap.costmap()
@@ -297,6 +316,7 @@ class Planner:
             Pose2D(goal.x, goal.y, goal.yaw), now_ns / 1e9, xy_tol, yaw_tol
         )
         self.was_active = True
+        self.gate.started(now_ns / 1e9)
         log.info(
             "goal %s: (%.2f, %.2f, %.1f°)",
             self.goal_id,
@@ -317,6 +337,8 @@ class Planner:
             return
         self.local.update_pose(robot)
         local = self.local.costmap()
+        if active and not self.trusted(now_ns):
+            active = False
         if active:
             step = self.navigator.tick(
                 now_s=now_ns / 1e9,
@@ -327,6 +349,35 @@ class Planner:
             )
             self.apply(step, now_ns)
         self.publish_periodic(now_ns, local)
+
+    def trusted(self, now_ns: int) -> bool:
+        """The localization gate for a running goal: True to drive on; else
+        the robot holds still, or the goal ends as ``NotLocalized``."""
+        msg = self.localization.value
+        verdict = self.gate.verdict(
+            msg.state if msg else None,
+            msg.message if msg else "",
+            self.localization.age_s(),
+            now_ns / 1e9,
+        )
+        if verdict.trust is Trust.GO:
+            if self.holding:
+                log.info("localization converged again: driving on")
+                self.holding = ""
+                self.publish_status(now_ns)
+            return True
+        if verdict.trust is Trust.ABORT:
+            self.holding = ""
+            self.navigator.abort("NotLocalized", verdict.reason)
+            self.command(Velocity(), now_ns)
+            self.finish(now_ns)
+            return False
+        if not self.holding:
+            log.warning("holding still: %s", verdict.reason)
+            self.holding = verdict.reason
+            self.publish_status(now_ns)
+        self.command(Velocity(), now_ns)
+        return False
 
     def note_pose(self, have_pose: bool, active: bool, now_ns: int) -> None:
         """Count ticks without a pose at their time while driving: odometry or
@@ -400,6 +451,7 @@ class Planner:
         if not self.was_active:
             return
         self.was_active = False
+        self.holding = ""
         status = self.navigator.status()
         if status.state is NavState.CANCELLED:
             self.command(Velocity(), now_ns)
@@ -434,6 +486,8 @@ class Planner:
         elif self.poseless_ticks:
             level = "warn"
             message = f"behind: no robot pose for {self.poseless_ticks} ticks"
+        elif self.holding:
+            level, message = "warn", f"holding still: {self.holding}"
         else:
             level, message = "ok", status.state.value
         self.node.publish(

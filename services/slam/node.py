@@ -29,7 +29,9 @@ from mecanav.runtime.tf import UnknownFrame
 from mecanav.runtime.waiting import WaitingScans
 from schemas import (
     Diagnostics,
+    Hypothesis,
     LaserScan,
+    Localization,
     Pose,
     PoseWithCovariance,
     PoseWithCovarianceStamped,
@@ -43,6 +45,7 @@ from schemas import (
     SerializeSlamResponse,
 )
 from schemas.frames import BASE_LINK, MAP, ODOM
+from schemas.geometry import Pose2D as WirePose2D
 from services.slam.config import LaserMount, SlamConfig
 from services.slam.core.crop import known_window
 from services.slam.core.errors import SlamError
@@ -271,6 +274,25 @@ class Mapping:
         if odom_t is not None:
             node.publish_transform(
                 MAP, ODOM, map_base @ odom_t.inverse(), scan.stamp_ns
+            )
+            # The map is built from these scans: the pose on it is the
+            # mapping's own, converged by construction.
+            node.publish(
+                node.keys.localization,
+                Localization(
+                    stamp_ns=scan.stamp_ns,
+                    frame_id=MAP,
+                    source="slam",
+                    state="converged",
+                    hypotheses=[
+                        Hypothesis(
+                            pose=WirePose2D(x=pose.x, y=pose.y, yaw=pose.yaw),
+                            weight=1.0,
+                        )
+                    ],
+                    fit=math.nan,
+                    message="mapping",
+                ),
             )
 
     def status(self, now_ns: int, waiting: WaitingScans) -> Diagnostics:

@@ -321,3 +321,48 @@ def test_in_a_symmetric_room_an_initial_pose_says_which_half(mount):
     first = int(np.argmax(track.converged))
     assert track.converged.any() and tour.travel_m[first] < 2.0
     assert err.xy_m[first:].max() < 0.1
+
+
+def test_at_rest_a_scan_that_stops_fitting_drops_converged_and_a_fit_restores_it(
+    lab, mount
+):
+    # One scan that sees through the walls (a door left open, a glitch):
+    # then the room again, and nothing else changed.
+    rng = np.random.default_rng(31)
+    truth = sc.drive(sc.LAB_LOOP, 3.0)
+    tour = sc.simulate(lab, truth, mount, rng)
+    amcl = Amcl(with_pose(truth[0], 0.1, 0.05), lab, mount, rng)
+    sc.run(amcl, tour)
+    assert amcl.estimate.converged
+    odom, scan = Pose2.from_array(tour.odom[-1]), tour.scan(len(truth) - 1)
+    through = sc.Scan(
+        ranges_m=scan.ranges_m + 1.0,
+        angles_rad=scan.angles_rad,
+        range_min_m=scan.range_min_m,
+        range_max_m=scan.range_max_m,
+    )
+    assert amcl.update(odom, through) is None  # at rest: no filter update
+    assert amcl.estimate.state == "localizing" and amcl.estimate.hit_fraction < 0.5
+    assert amcl.update(odom, scan) is None
+    assert amcl.estimate.converged and amcl.estimate.hit_fraction > 0.9
+
+
+def test_at_rest_a_given_pose_converges_and_a_wrong_one_never_does(lab, mount):
+    # No-motion updates: 40 scans (about 6 s) of a robot that does not move.
+    rng = np.random.default_rng(41)
+    truth = np.repeat(sc.drive(sc.LAB_LOOP, 0.1)[:1], 40, axis=0)
+    tour = sc.simulate(lab, truth, mount, rng)
+    start = truth[0] + [0.2, -0.15, 0.1]
+    track = sc.run(Amcl(with_pose(start, 0.25, 0.15), lab, mount, rng), tour)
+    err = sc.errors(track, tour)
+    assert track.converged[-10:].all() and err.xy_m[-1] < 0.05
+    side = truth[0, 2] + math.pi / 2
+    click = truth[0] + [2 * math.cos(side), 2 * math.sin(side), math.pi / 2]
+    track = sc.run(Amcl(with_pose(click, 0.25, 0.15), lab, mount, rng), tour)
+    # Two thirds of its returns fit there: not converged, not yet "lost"
+    # either (driving, the fit falls: see the wrong initial pose above).
+    assert not track.converged.any()
+    at_rest = msgspec.structs.replace(AmclConfig().filter, rest_update_scans=0)
+    cfg = msgspec.structs.replace(with_pose(start, 0.25, 0.15), filter=at_rest)
+    track = sc.run(Amcl(cfg, lab, mount, rng), tour)
+    assert not track.converged.any()  # without them it would wait to be driven

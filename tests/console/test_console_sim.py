@@ -259,6 +259,14 @@ def test_a_goal_drag_makes_the_robot_drive_towards_it(session):
     from selenium.webdriver.common.by import By
 
     driver, watch, node = session.driver, session.watch, session.stack.node
+    # The planner drives only on a pose amcl calls converged (NotLocalized
+    # otherwise, which the page shows): after the pose estimate, it settles
+    # at rest within a few scans.
+    localization = node.latest(node.keys.localization)
+    session.wait(
+        "amcl converged",
+        lambda: localization.value and localization.value.state == "converged",
+    )
     truth = session.truth_pose()
     goal = (truth.x + 1.5, truth.y)
     before_m = math.hypot(goal[0] - truth.x, goal[1] - truth.y)

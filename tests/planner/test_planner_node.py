@@ -16,6 +16,7 @@ from mecanav.runtime import Node, Sample, ServiceError, WallClock
 from schemas import (
     CancelRequest,
     LaserScan,
+    Localization,
     NavigateToPoseRequest,
     NavResult,
     NavStatus,
@@ -33,20 +34,60 @@ from services.planner.node import run
 from tests.conftest import REPO, loopback
 
 
+class FakeLocalizer:
+    """Says what a localizer knows on ``localization`` at 10 Hz: converged
+    unless told otherwise (``state``), silent once ``silent`` is set."""
+
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self.state = "converged"
+        self.silent = threading.Event()
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+
+    def close(self) -> None:
+        """Stop publishing before the node's session closes."""
+        self.done.set()
+        self.thread.join(5)
+
+    def _loop(self) -> None:
+        while not self.done.wait(0.1):
+            if not self.silent.is_set():
+                self.node.publish(
+                    self.node.keys.localization,
+                    Localization(
+                        stamp_ns=time.time_ns(),
+                        frame_id="map",
+                        source="test",
+                        state=self.state,
+                        message=self.state,
+                    ),
+                )
+
+
 @pytest.fixture
-def planner_and_client(port):
+def rig(port):
+    """The planner node, and a client that is the robot's base and localizer."""
     with (
         Node("planner", loopback(listen_port=port)) as server,
         Node("client", loopback(connect_port=port)) as client,
     ):
         thread = threading.Thread(target=run, args=(MecanavConfig(), server))
         thread.start()
+        localizer = FakeLocalizer(client)
         client.wait(0.5)
         try:
-            yield client
+            yield client, localizer
         finally:
+            localizer.close()
             server.stop()
             thread.join(10)
+
+
+@pytest.fixture
+def planner_and_client(rig):
+    return rig[0]
 
 
 def room_map() -> OccupancyGrid:
@@ -228,6 +269,75 @@ def test_without_a_pose_at_its_time_the_planner_holds_still_and_says_behind(
     base.silent.clear()
     result = until(events, lambda m: isinstance(m, NavResult), timeout_s=40)
     assert result.state == "succeeded", result.message
+
+
+def navigate_once_the_map_is_in(client, x, y, yaw=0.0):
+    deadline = time.monotonic() + 10
+    while True:
+        try:
+            return navigate(client, x, y, yaw)
+        except ServiceError as err:
+            if "NoMap" not in str(err) or time.monotonic() > deadline:
+                raise
+            client.wait(0.2)
+
+
+def test_a_goal_waits_for_a_converged_localization_and_ends_when_it_is_lost(rig):
+    client, localizer = rig
+    keys = client.keys
+    events = client.inputs(keys.nav_result, keys.status("planner"), keys.cmd_vel)
+    base = start_base_on_the_room(client)
+    localizer.state = "ambiguous"
+    client.wait(0.3)
+    with pytest.raises(ServiceError, match="NotLocalized.*localization is ambiguous"):
+        navigate_once_the_map_is_in(client, 4.5, 1.0)
+    # The goal topic makes the same checks, and drives nothing.
+    client.publish(keys.goal, PoseStamped(frame_id="map", pose=Pose.planar(4.5, 1, 0)))
+    client.wait(0.5)
+    assert base.command.tolist() == [0.0, 0.0, 0.0]
+    localizer.silent.set()
+    client.wait(2.5)
+    with pytest.raises(ServiceError, match="NotLocalized.*silent for"):
+        navigate(client, 4.5, 1.0)
+    localizer.silent.clear()
+    localizer.state = "converged"
+    client.wait(0.3)
+    navigate(client, 4.5, 1.0)
+    until(events, lambda m: isinstance(m, TwistStamped) and m.twist.linear.x > 0.05)
+
+    # A dip (the fit fell as someone walked past): hold still, then drive on.
+    localizer.state = "localizing"
+    status = until(events, lambda m: getattr(m, "service", "") == "planner"
+                   and m.message.startswith("holding still"))  # fmt: skip
+    assert status.level == "warn"
+    command = until(events, lambda m: isinstance(m, TwistStamped))
+    assert (command.twist.linear.x, command.twist.linear.y) == (0.0, 0.0)
+    localizer.state = "converged"
+    until(events, lambda m: isinstance(m, TwistStamped) and m.twist.linear.x > 0.05)
+
+    # Lost: the goal ends at once, the base is stopped.
+    localizer.state = "lost"
+    result = until(events, lambda m: isinstance(m, NavResult))
+    assert result.state == "failed" and result.error_code == "NotLocalized"
+    assert "lost" in result.message
+    client.wait(0.3)
+    assert base.command.tolist() == [0.0, 0.0, 0.0]  # stopped, and left so
+    assert base.pose[0] < 4.0  # it did not get there
+
+
+def test_a_goal_ends_when_localization_stays_unsure_past_its_grace(rig):
+    client, localizer = rig
+    keys = client.keys
+    events = client.inputs(keys.nav_result, keys.cmd_vel)
+    start_base_on_the_room(client)
+    navigate_once_the_map_is_in(client, 4.5, 1.0)
+    until(events, lambda m: isinstance(m, TwistStamped) and m.twist.linear.x > 0.05)
+    localizer.state = "localizing"
+    began = time.monotonic()
+    result = until(events, lambda m: isinstance(m, NavResult), timeout_s=10)
+    grace = MecanavConfig().planner.localization.grace_s
+    assert time.monotonic() - began >= grace - 0.5
+    assert result.error_code == "NotLocalized" and "more than" in result.message
 
 
 def mecanav_goal(port: int, *args: str) -> subprocess.CompletedProcess:

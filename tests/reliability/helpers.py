@@ -21,6 +21,7 @@ from mecanav.mapfile import load_map, to_message
 from mecanav.runtime import Node, ServiceError
 from mecanav.stack import Stack
 from schemas import (
+    Localization,
     NavigateToPoseRequest,
     Pose,
     PoseStamped,
@@ -135,7 +136,8 @@ def publish_lab_map(node: Node) -> None:
 
 class MapToOdom(threading.Thread):
     """Plays the localizer: publishes ``map -> odom`` at 10 Hz (sim time) as
-    measured once from ``sim/truth`` and fusion's ``odom`` at rest."""
+    measured once from ``sim/truth`` and fusion's ``odom`` at rest, and says
+    it is converged on ``localization``."""
 
     def __init__(self, node: Node, transform: Transform) -> None:
         super().__init__(daemon=True)
@@ -153,7 +155,14 @@ class MapToOdom(threading.Thread):
     def run(self) -> None:
         clock = self.node.clock
         while not self.stop_event.is_set():
-            self.node.publish_transform("map", "odom", self.transform, clock.now_ns())
+            now_ns = clock.now_ns()
+            self.node.publish_transform("map", "odom", self.transform, now_ns)
+            self.node.publish(
+                self.node.keys.localization,
+                Localization(
+                    stamp_ns=now_ns, frame_id="map", source="test", state="converged"
+                ),
+            )
             if not clock.sleep_until(clock.now_ns() + 100_000_000, self.stop_event):
                 return
 

@@ -185,6 +185,8 @@ class Amcl:
         self._was_converged = False
         self._lost = False
         self._challenged = False
+        self._dipped_streak: int | None = None  # converged until a dip at rest
+        self._rest_scans = 0  # scans at rest since the last update
         self._fits: deque[float] = deque(maxlen=self._cfg.convergence.lost_updates)
         self._updates = 0
         self._force = True
@@ -214,14 +216,19 @@ class Amcl:
                 or abs(odom.y - last.y) > fc.update_min_d
                 or abs(float(wrap_angle(odom.yaw - last.yaw))) > fc.update_min_a
             )
-            if not (moved or self._force):
+            rest_update = not (moved or self._force) and self._rest_update_due()
+            if not (moved or self._force or rest_update):
                 self._recheck(odom, beams)
                 return None
             self._particles = self._motion(
                 self._particles, last, odom, self._cfg.odom, self._rng
             )
+            if rest_update:
+                self._roughen()
+        self._rest_scans = 0
         self._last_odom = odom
         self._force = False
+        self._dipped_streak = None
 
         w_avg = self._weigh(beams)
         effective = float(1.0 / np.sum(self._weights**2))
@@ -417,16 +424,48 @@ class Amcl:
         self._weights /= self._weights.sum()
         return False
 
-    def _recheck(self, odom: Pose2, beams: Beams) -> None:
-        """Between updates, drop "converged" if the scan stops fitting the map."""
+    def _rest_update_due(self) -> bool:
+        """At rest and not converged, every ``rest_update_scans``-th scan
+        updates the filter anyway (Nav2's no-motion update): after an
+        initial pose the robot need not drive before it may be trusted."""
         est = self._estimate
-        if est is None or not est.converged:
+        every = self._cfg.filter.rest_update_scans
+        if every == 0 or est is None or est.converged:
+            return False
+        self._rest_scans += 1
+        return self._rest_scans >= every
+
+    def _roughen(self) -> None:
+        """Jitter the particles by ``rest_jitter_m`` / ``rest_jitter_rad``
+        (σ): without motion noise, updates on the same view would resample
+        the set down onto a few particles (roughening, Gordon et al. 1993)."""
+        fc = self._cfg.filter
+        sigma = np.array([fc.rest_jitter_m, fc.rest_jitter_m, fc.rest_jitter_rad])
+        self._particles = (
+            self._particles + self._rng.normal(0.0, 1.0, self._particles.shape) * sigma
+        )
+        self._particles[:, 2] = wrap_angle(self._particles[:, 2])
+
+    def _recheck(self, odom: Pose2, beams: Beams) -> None:
+        """Between updates (the robot at rest), "converged" follows the scan's
+        fit from the estimate carried by odometry: it drops when the scan
+        stops fitting the map (a kidnap clears it at once) and comes back
+        when the scan fits again (someone walked past): the particles did not
+        change in between."""
+        est = self._estimate
+        if est is None:
             return
         pose = est.map_to_odom().compose(odom)
         cc = self._cfg.convergence
-        if hit_fraction(self._grid, pose, beams, cc.hit_dist_m) < cc.min_hit_fraction:
+        fit = hit_fraction(self._grid, pose, beams, cc.hit_dist_m)
+        if est.converged and fit < cc.min_hit_fraction:
+            self._dipped_streak = self._streak
             self._streak = 0
-            self._estimate = replace(est, state=LOCALIZING)
+            self._estimate = replace(est, state=LOCALIZING, hit_fraction=fit)
+        elif self._dipped_streak is not None and fit >= cc.min_hit_fraction:
+            self._streak = self._dipped_streak
+            self._dipped_streak = None
+            self._estimate = replace(est, state=CONVERGED, hit_fraction=fit)
 
     def _weigh(self, beams: Beams) -> float:
         """Multiply the weights by the scan's likelihood; return the scan's average.

@@ -6,7 +6,7 @@ States::
                   │  ↑ replan at replan_frequency_hz or when the path is blocked
                   └→ recovering (clear local costmap → rotate in place → back off
                      at escape_vel) ─→ following, or failed after max_retries
-    any active state ─cancel→ cancelled
+    any active state ─cancel→ cancelled, ─abort→ failed
 
 The navigator reads no clock: every call carries ``now_s`` from the caller's
 clock (wall or simulated), so it runs faster than real time in simulation.
@@ -161,6 +161,15 @@ class Navigator:
         if self._state not in TERMINAL:
             self._state = NavState.CANCELLED
             self._reason = "cancelled by request"
+        return self.status()
+
+    def abort(self, error_code: str, reason: str) -> NavStatus:
+        """End the goal as failed for a reason found outside (the robot's
+        pose cannot be trusted); the robot is commanded to stop."""
+        if self._state not in TERMINAL:
+            self._state = NavState.FAILED
+            self._error_code = error_code
+            self._reason = reason
         return self.status()
 
     def tick(
