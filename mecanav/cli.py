@@ -83,7 +83,7 @@ def _progress(line: str) -> None:
 
 def run_bench(name: str, **flags: float | Path | None) -> int:
     """Run bench ``name`` with the flags given (``sim_hours``, ``speed``,
-    ``datasets``), each refused with a clear error where that bench has no
+    ``datasets``, ``maps``), each refused with a clear error where that bench has no
     such option."""
     module_name = BENCH_MODULES.get(name, f"services.{name}.bench")
     try:
@@ -313,6 +313,12 @@ def _parser() -> argparse.ArgumentParser:
         type=Path,
         help="slam only: the folder of logs to score (default ../shared/datasets)",
     )
+    p.add_argument(
+        "--maps",
+        type=Path,
+        help="amcl only: a folder of map_server maps to localize on "
+        "(default ../shared/maps)",
+    )
 
     p = sub.add_parser("certs", help="make a CA and per-machine TLS certificates")
     p.add_argument("dir", type=Path, help="where the PEM files go, e.g. certs")
@@ -528,6 +534,7 @@ def _dispatch(args: argparse.Namespace) -> int:
                 sim_hours=args.sim_hours,
                 speed=args.speed,
                 datasets=args.datasets,
+                maps=args.maps,
             )
         case "certs":
             return make_certs_command(args.dir, args.machines, args.hosts, args.days)

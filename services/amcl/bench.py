@@ -16,16 +16,19 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import msgspec
 import numpy as np
 
 from mecanav.benchmark import Metric, Progress
+from mecanav.mapfile import load_map
 from mecanav.robot import RobotDescription
+from mecanav.shared_data import find_shared
 from services.amcl import scenario as sc
 from services.amcl import simbench
 from services.amcl.config import AmclConfig, InitialPose
-from services.amcl.core import Amcl, GridMap, Pose2
+from services.amcl.core import Amcl, GridMap, Pose2, build_grid
 
 
 @dataclass(frozen=True)
@@ -45,6 +48,7 @@ class Plan:
     symmetric_tour_m: float = 12.0
     wrong_pose_seeds: int = 10
     wrong_pose_tour_m: float = 20.0
+    map_seeds: int = 20
 
 
 def _setup(cfg: AmclConfig) -> tuple[GridMap, Pose2]:
@@ -257,6 +261,84 @@ def wrong_pose_runs(
     return np.array(noticed), np.array(recovered), wrong
 
 
+@dataclass(frozen=True)
+class MapFigures:
+    """Global searches on a map file: per trial the travel until converged
+    near the truth (inf if not within the budget or wrong first), how many
+    said converged while wrong, how many ended saying ambiguous."""
+
+    converge_m: np.ndarray
+    confidently_wrong: int
+    ambiguous: int
+
+
+def map_runs(
+    cfg: AmclConfig, path: Path, mount: Pose2, plan: Plan, progress: Progress
+) -> MapFigures:
+    """Global localization on any map_server map, from ray-cast scans.
+
+    Each trial drives a random tour of the map's free space (out and back,
+    0.4 m clear of walls and unknown cells) with the synthetic robot's
+    noise, from no pose, for the budget and 2 m more.
+    """
+    loaded = load_map(path)
+    o = loaded.origin
+    grid = build_grid(
+        loaded.cells,
+        loaded.resolution_m,
+        Pose2(x=o.x, y=o.y, yaw=o.yaw),
+        occupied_min=cfg.map.occupied_min,
+        free_max=cfg.map.free_max,
+        max_dist_m=cfg.laser.likelihood_max_dist,
+    )
+    travel, wrong, ambiguous = [], 0, 0
+    for seed in range(plan.map_seeds):
+        rng = np.random.default_rng(5000 + seed)
+        waypoints = sc.random_tour(grid, rng, plan.global_budget_m + 4.0)
+        truth = sc.drive(waypoints, plan.global_budget_m + 2.0)
+        tour = sc.simulate(grid, truth, mount, rng)
+        amcl = Amcl(cfg, grid, mount, rng)
+        track = sc.run(amcl, tour)
+        err = sc.errors(track, tour)
+        flagged = np.flatnonzero(track.converged)
+        bad = bool(flagged.size) and err.xy_m[flagged[0]] > plan.wrong_m
+        wrong += bool((track.converged & (err.xy_m > plan.wrong_m)).any())
+        ambiguous += amcl.estimate.state == "ambiguous"
+        t = float(tour.travel_m[flagged[0]]) if flagged.size and not bad else math.inf
+        travel.append(t)
+        progress(f"amcl {path.stem} seed {seed}: converged after {t:.1f} m")
+    return MapFigures(np.array(travel), wrong, ambiguous)
+
+
+def on_maps(progress: Progress, folder: Path, plan: Plan) -> dict[str, Metric]:
+    """Every map of ``folder`` (each ``*.yaml`` below it) as ``<map>_*``."""
+    cfg = AmclConfig()
+    m = RobotDescription().laser
+    mount = Pose2(x=m.x, y=m.y, yaw=m.yaw)
+    metrics: dict[str, Metric] = {}
+    for path in sorted(folder.rglob("*.yaml")):
+        progress(f"amcl: global localization on {path}")
+        fig = map_runs(cfg, path, mount, plan, progress)
+        done = fig.converge_m[np.isfinite(fig.converge_m)]
+        success = fig.converge_m <= plan.global_budget_m
+        name = path.stem
+        metrics |= {
+            f"{name}_global_success_rate": Metric(
+                value=float(success.mean()), unit="", target=0.9, better="higher"
+            ),
+            f"{name}_confidently_wrong": Metric(
+                value=float(fig.confidently_wrong), unit="", target=0, better="lower"
+            ),
+            f"{name}_ambiguous": Metric(value=float(fig.ambiguous), unit=""),
+            f"{name}_converge_travel_m_median": Metric(
+                value=float(np.median(done)) if done.size else math.inf,
+                unit="m",
+                better="lower",
+            ),
+        }
+    return metrics
+
+
 def synthetic(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
     """The synthetic-lab figures (no processes), named ``synthetic_*``."""
     cfg = AmclConfig()
@@ -434,9 +516,14 @@ def combined(
 
 
 def run(
-    progress: Progress, plan: Plan = Plan(), speed: float = 1.0
+    progress: Progress,
+    plan: Plan = Plan(),
+    speed: float = 1.0,
+    maps: Path | None = None,
 ) -> dict[str, Metric]:
-    """Update timing, the stack in the simulator at ``speed``, synthetic trials."""
+    """Update timing, the stack in the simulator at ``speed``, synthetic
+    trials, and global localization on every map of ``maps`` (default
+    ``../shared/maps`` beside the checkout, when there is one)."""
     cfg = AmclConfig()
     grid, mount = _setup(cfg)
     progress("amcl: timing updates (2000 particles x 60 beams)")
@@ -446,5 +533,10 @@ def run(
     }
     metrics.update(in_simulator(progress, simbench.SimPlan(speed=speed)))
     metrics.update(synthetic(progress, plan))
+    folder = maps if maps is not None else find_shared("maps")
+    if folder.is_dir():
+        metrics.update(on_maps(progress, folder, plan))
+    else:
+        progress(f"amcl: no maps at {folder} (give --maps DIR)")
     metrics["speed"] = Metric(value=speed, unit="x")
     return metrics

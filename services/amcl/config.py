@@ -107,6 +107,7 @@ class FilterConfig(_Config):
     min_particles: Count = 500
     max_particles: Count = 2000
     global_particles: Count = 20_000
+    search_min_particles: Count = 5_000
     kld_err: Positive = 0.05
     kld_z: Positive = 0.99
     kld_bin_xy_m: Positive = 0.5
@@ -154,7 +155,11 @@ class ConvergenceConfig(_Config):
     log-likelihood, nats) the state is "ambiguous" and particles are put at
     the rival so both compete. A symmetric room's twin scores within 1 nat;
     the synthetic lab's best rival 64-163 nats worse, the look-alike
-    corridor's 9-90.
+    corridor's 9-90. ``reseed_updates`` (0 = off): every so many updates of
+    a search that has not converged, the same search puts particles where
+    the stored scans fit better than at its best cluster (sensor
+    resetting): in a large map the uniform set is too sparse to hold a
+    particle near the robot.
 
     ``hypothesis_weight``: a cluster holding at least this share of the
     weight is a hypothesis, published with the estimate; two or more, or a
@@ -173,11 +178,12 @@ class ConvergenceConfig(_Config):
     min_hit_fraction: Fraction = 0.9
     min_updates: Count = 3
     replays: Annotated[int, Meta(ge=0)] = 3
-    replay_updates: Count = 15
+    replay_updates: Count = 30
     replay_agree_m: Positive = 0.5
     replay_agree_rad: Positive = math.radians(20.0)
     rivals: bool = True
     rival_margin: Positive = 10.0
+    reseed_updates: Annotated[int, Meta(ge=0)] = 5
     hypothesis_weight: Fraction = 0.1
     lost_hit_fraction: Fraction = 0.5
     lost_updates: Count = 5

@@ -70,6 +70,10 @@ from services.amcl.core import (
 
 log = logging.getLogger(__name__)
 
+# Above this share of unknown cells beside free space, a map's walls read
+# unknown (a greyscale map under its own thresholds): said at load.
+UNKNOWN_WALLS = 0.5
+
 # Rows/columns of (x, y, yaw) in a 6 × 6 (x, y, z, roll, pitch, yaw) covariance.
 PLANAR = np.array([0, 1, 5])
 
@@ -122,6 +126,14 @@ class Localizer:
             free_max=cfg.map.free_max,
             max_dist_m=cfg.laser.likelihood_max_dist,
         )
+        if prepared.unknown_edge_share > UNKNOWN_WALLS:
+            log.warning(
+                "%.0f %% of the cells beside free space read unknown, not "
+                "occupied: the map's walls are mostly unknown under its "
+                "thresholds and amcl can match little (lower the map's "
+                "occupied_thresh, or [amcl.map] occupied_min)",
+                100 * prepared.unknown_edge_share,
+            )
         before = self.amcl.estimate if self.amcl is not None else None
         self.amcl = Amcl(cfg, prepared, self.mount, self.rng)
         if before is not None and before.converged:

@@ -256,7 +256,6 @@ def random_tour(
     ``length_m`` long (or no hop is found); the way back retraces it, so as
     a loop for :func:`drive` every segment is clear.
     """
-    res = grid.resolution_m
 
     def clear(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         ok = grid.is_free(x, y)
@@ -266,10 +265,21 @@ def random_tour(
 
     for _ in range(tries):
         start = grid.sample_free(1, rng)[0, :2]
-        if clear(start[:1], start[1:])[0]:
+        if not clear(start[:1], start[1:])[0]:
+            continue
+        points = _hops(grid, rng, start, length_m, hop_m, tries, clear)
+        if len(points) > 1:
             break
     else:
-        raise ValueError(f"no free place {clearance_m} m clear of the map's walls")
+        raise ValueError(
+            f"no place {clearance_m} m clear of the map's walls to drive from"
+        )
+    out = np.array(points)
+    return np.vstack([out, out[-2:0:-1]])
+
+
+def _hops(grid, rng, start, length_m, hop_m, tries, clear) -> list[np.ndarray]:
+    """Clear straight hops from ``start`` until ``length_m`` or stuck."""
     points, travelled = [start], 0.0
     while travelled < length_m:
         here = points[-1]
@@ -277,22 +287,16 @@ def random_tour(
             step = rng.uniform(*hop_m)
             a = rng.uniform(-np.pi, np.pi)
             there = here + step * np.array([np.cos(a), np.sin(a)])
-            n = max(int(step / res), 2)
-            t = np.linspace(0.0, 1.0, n)
-            if clear(
-                here[0] + t * (there[0] - here[0]), here[1] + t * (there[1] - here[1])
-            ).all():
+            t = np.linspace(0.0, 1.0, max(int(step / grid.resolution_m), 2))
+            line_x = here[0] + t * (there[0] - here[0])
+            line_y = here[1] + t * (there[1] - here[1])
+            if clear(line_x, line_y).all():
                 points.append(there)
                 travelled += step
                 break
         else:
             break
-    if len(points) < 2:
-        raise ValueError(
-            "no clear hop from the start: the map's free space is too tight"
-        )
-    out = np.array(points)
-    return np.vstack([out, out[-2:0:-1]])
+    return points
 
 
 def drive(

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mecanav.shared_data import find_shared
 from services.slam.core.pose import Pose2D, between, compose, inverse, wrap_angle
 
 NO_RETURN_M = 80.0
@@ -99,14 +100,8 @@ class RelationsError:
 
 
 def find_datasets(start: str | Path | None = None) -> Path:
-    """``shared/datasets`` beside the repository: the nearest ancestor of
-    ``start`` (default this file) that has one. The returned path may not exist."""
-    here = Path(start or __file__).resolve()
-    for parent in here.parents:
-        candidate = parent / "shared" / "datasets"
-        if candidate.is_dir():
-            return candidate
-    return Path(__file__).resolve().parents[3] / "shared" / "datasets"
+    """``shared/datasets`` beside the repository (:func:`find_shared`)."""
+    return find_shared("datasets", start or __file__)
 
 
 def stamp_ns(text: str) -> int:

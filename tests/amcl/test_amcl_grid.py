@@ -93,3 +93,14 @@ def test_is_free_tells_free_cells_from_walls_unknown_and_off_the_map():
     x = np.array([1.75, 1.25, 2.25, 2.25, 0.5, 4.2])
     y = np.array([0.25, 0.25, 1.25, 1.75, 0.25, 0.25])
     assert grid.is_free(x, y).tolist() == [True, False, True, False, False, False]
+
+
+def test_walls_that_read_unknown_are_told_apart_from_walls():
+    # A greyscale map under its own thresholds: its walls read unknown.
+    occ = np.zeros((20, 20), np.int8)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 100
+    assert grid_of(occ).unknown_edge_share == 0.0
+    occ[occ == 100] = -1
+    assert grid_of(occ).unknown_edge_share == 1.0
+    occ[0, :] = 100  # one wall of four
+    assert grid_of(occ).unknown_edge_share == pytest.approx(0.75, abs=0.05)

@@ -161,6 +161,8 @@ def test_goal_needs_three_numbers_or_a_waypoints_file(tmp_path):
         (("bench", "budget", "--speed", "0"), "--speed must be a number above 0"),
         (("bench", "amcl", "--sim-hours", "1"), "`bench amcl` has no --sim-hours"),
         (("bench", "amcl", "--datasets", "."), "`bench amcl` has no --datasets"),
+        (("bench", "slam", "--maps", "."), "`bench slam` has no --maps"),
+        (("bench", "amcl", "--maps", "no/maps"), "--maps: expected a folder"),
         (
             ("bench", "slam", "--datasets", "no/such/folder"),
             "--datasets: expected a folder, got no/such/folder",

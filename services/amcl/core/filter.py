@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
+import msgspec
 import numpy as np
 
 from .cluster import Cluster, bin_indices, bin_keys, clusters
@@ -14,13 +16,20 @@ from .gridmap import GridMap
 from .motion import MOTION_MODELS
 from .pose import Pose2, wrap_angle
 from .resample import kld_count, low_variance_resample
-from .rivals import best_rival
+from .rivals import Rival, best_rival
 from .scan import Beams, Scan, select_beams
 from .sensor import BeamModel, LikelihoodField, hit_fraction
 
 if TYPE_CHECKING:
     from services.amcl.config import AmclConfig
 
+
+# The filter's own clusters offered to the rival search: the heaviest few
+# holding at least this share.
+OWN_CANDIDATES = 16
+OWN_CANDIDATE_WEIGHT = 1e-4
+# The rival search screens its uniform draws with a field this smooth.
+SCREEN_SIGMA_M = 0.3
 
 LOCALIZING = "localizing"
 AMBIGUOUS = "ambiguous"
@@ -122,6 +131,7 @@ class Amcl:
         else:
             self._sensor = LikelihoodField(grid, cfg.laser)
         self._estimate: Estimate | None = None
+        self._screening: LikelihoodField | None = None
         if not cfg.use_initial_pose:
             self.initialise_global()
         else:
@@ -185,6 +195,8 @@ class Amcl:
         self._was_converged = False
         self._lost = False
         self._challenged = False
+        # The place a tracked estimate jumped away from, and the odometry then.
+        self._left: tuple[Pose2, Pose2] | None = None
         self._dipped_streak: int | None = None  # converged until a dip at rest
         self._rest_scans = 0  # scans at rest since the last update
         self._fits: deque[float] = deque(maxlen=self._cfg.convergence.lost_updates)
@@ -281,10 +293,21 @@ class Amcl:
         below ``lost_hit_fraction``: a wrong initial pose, a kidnap, a slip),
         or a converged filter failing the guard while augmented MCL asks for
         more than ``lost_random_fraction`` random particles; the search
-        starts again, as after a kidnap.
+        starts again, as after a kidnap. A tracked estimate that jumps to
+        another place (random particles found a look-alike that fits this
+        scan better) is a claim to confirm like a search's: the place left
+        is a candidate rival.
         """
         cc = self._cfg.convergence
         fc = self._cfg.filter
+        before = self._estimate
+        if self._tracking and before is not None and before.converged:
+            carried = before.map_to_odom().compose(entry.odom)
+            if not _near(cluster.mean, carried, cc):
+                # The scans stored while tracking are the old place's case.
+                self._search(entry, keep_history=True)
+                self._left = (carried, entry.odom)
+                self._challenged = True
         good = (
             cluster.weight >= cc.min_cluster_weight
             and cluster.xy_std_m <= cc.max_xy_std_m
@@ -293,20 +316,20 @@ class Amcl:
         )
         self._streak = self._streak + 1 if good else 0
         converged = self._streak >= cc.min_updates
+        self._history.append(entry)
         if not self._tracking:
-            self._history.append(entry)
-            if converged and not (
-                all(self._replay_agrees(cluster) for _ in range(cc.replays))
-                and self._unrivalled(cluster)
-            ):
+            if converged and not self._confirmed(cluster):
                 converged = False
                 self._streak = 0
                 self._challenged = True
+            elif not converged and self._reseed_due():
+                self._reseed(cluster)
         if self._tracking:
             self._fits.append(fit)
         if converged:
             self._was_converged = True
             self._lost = self._challenged = False
+            self._left = None
             if not self._tracking and np.isfinite(w_avg):
                 # The search is over: cap the set and restart the long-term
                 # average from the converged filter's fit, so that a later
@@ -326,33 +349,128 @@ class Amcl:
                 and self._p_random() > fc.lost_random_fraction
             )
         ):
-            self._tracking = False
-            self._was_converged = False
+            self._search(entry)
             self._lost = True
-            self._fits.clear()
-            self._history.clear()
-            self._history.append(entry)
         if self._lost:
             return LOST
         if hypotheses > 1 or self._challenged:
             return AMBIGUOUS
         return LOCALIZING
 
-    def _replay_agrees(self, cluster: Cluster) -> bool:
-        """Does an independent global search over the same scans end up here too?
+    def _search(self, entry: HistoryEntry, *, keep_history: bool = False) -> None:
+        """Track no more: search, and confirm before converging again. The
+        stored scans go unless kept (after a kidnap they were seen elsewhere)."""
+        self._tracking = False
+        self._was_converged = False
+        self._streak = 0
+        self._fits.clear()
+        if not keep_history:
+            self._history.clear()
+            self._history.append(entry)
+
+    def _confirmed(self, cluster: Cluster) -> bool:
+        """May a global search's winner be called converged?
 
         A global search can lose the right hypothesis to a look-alike place
-        (a corridor seen from the other end) by chance, and afterwards nothing
-        challenges the winner. Before the first "converged", a fresh uniform
-        set of ``global_particles`` replays the stored updates (motion,
-        weighting, resampling); if its best cluster is elsewhere the claim is
-        refused and the replayed particles join the set, so both hypotheses
-        compete on the next scans. Two independent searches rarely make the
-        same mistake. A replay that keeps a hypothesis elsewhere
-        (``hypothesis_weight`` or more), as in a symmetric room, disagrees too.
+        (a corridor seen from the other end) by chance, and afterwards
+        nothing challenges the winner. So ``replays`` independent searches
+        replay the stored updates (:meth:`_replay`), and the best other place
+        is looked for directly (:mod:`.rivals`): every place a replay ended
+        on away from the estimate is a candidate too, and each is scored on
+        the stored scans. Unless the estimate explains them better by
+        ``rival_margin``, the claim is refused and particles are put at the
+        rival, so both compete on the next scans. A replay that merely failed
+        to find the robot (a large map, a few metres of scans) scores poorly
+        and refuses nothing. Without ``rivals`` a replay ending elsewhere
+        refuses the claim by its place alone.
         """
-        fc = self._cfg.filter
         cc = self._cfg.convergence
+        elsewhere: list[Pose2] = []
+        for _ in range(cc.replays):
+            found, particles, weights = self._replay()
+            away = [c.mean for c in found if not _near(c.mean, cluster.mean, cc)]
+            if away and not cc.rivals:
+                self._join(particles, weights)
+                return False
+            elsewhere.extend(away)
+        if not cc.rivals:
+            return True
+        rival = self._rival(cluster, elsewhere)
+        if rival is None or rival.margin < -cc.rival_margin:
+            return True
+        self._seed_at(rival.pose)
+        return False
+
+    def _reseed_due(self) -> bool:
+        every = self._cfg.convergence.reseed_updates
+        return every > 0 and len(self._history) >= 3 and self._updates % every == 0
+
+    def _reseed(self, cluster: Cluster) -> None:
+        """During a search, put particles where the stored scans fit better
+        than at the search's best cluster, if such a place is found (sensor
+        resetting, Lenser & Veloso 2000): in a large map a uniform set is
+        too sparse to have a particle near the robot, and random injection
+        seldom lands one there."""
+        rival = self._rival(cluster)
+        if rival is not None and rival.margin > 0.0:
+            self._seed_at(rival.pose)
+
+    def _rival(self, cluster: Cluster, also: Sequence[Pose2] = ()) -> Rival | None:
+        """The best other place (:func:`.rivals.best_rival`); the filter's
+        own lighter clusters are candidates too."""
+        cc = self._cfg.convergence
+        fc = self._cfg.filter
+        own = clusters(
+            self._particles,
+            self._weights,
+            fc.kld_bin_xy_m,
+            fc.kld_bin_yaw_rad,
+            OWN_CANDIDATE_WEIGHT,
+        )[1 : 1 + OWN_CANDIDATES]
+        left = []
+        if self._left is not None:
+            pose, odom = self._left
+            now = self._history[-1].odom
+            left.append(pose.compose(odom.inverse().compose(now)))
+        return best_rival(
+            self._grid,
+            self._sensor,
+            list(self._history),
+            cluster.mean,
+            self._rng,
+            temper=self._temper,
+            candidates=5 * fc.global_particles,
+            apart_m=cc.replay_agree_m,
+            apart_rad=cc.replay_agree_rad,
+            bin_xy_m=fc.kld_bin_xy_m,
+            bin_yaw_rad=fc.kld_bin_yaw_rad,
+            screen=self._screen(),
+            also=[*also, *left, *(c.mean for c in own)],
+        )
+
+    def _screen(self) -> LikelihoodField:
+        """The likelihood field at ``SCREEN_SIGMA_M``, for the rival search's
+        draws (made when first needed)."""
+        if self._screening is None:
+            laser = msgspec.structs.replace(self._cfg.laser, sigma_hit=SCREEN_SIGMA_M)
+            self._screening = LikelihoodField(self._grid, laser)
+        return self._screening
+
+    def _seed_at(self, pose: Pose2) -> None:
+        """A quarter as many particles again, tight round ``pose``, holding
+        half the weight: the place competes on the next scans."""
+        fc = self._cfg.filter
+        n = max(len(self._particles) // 4, 1)
+        spread = np.array([fc.kld_bin_xy_m, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad]) / 4
+        near = pose.as_array() + self._rng.normal(0.0, 1.0, (n, 3)) * spread
+        near[:, 2] = wrap_angle(near[:, 2])
+        self._join(near, np.full(n, 1.0 / n))
+
+    def _replay(self) -> tuple[list[Cluster], np.ndarray, np.ndarray]:
+        """A fresh uniform set of ``global_particles`` through the stored
+        updates (motion, weighting, resampling): its hypotheses, particles
+        and weights."""
+        fc = self._cfg.filter
         n = fc.global_particles
         particles = self._grid.sample_free(n, self._rng)
         weights = np.full(n, 1.0 / n)
@@ -373,56 +491,18 @@ class Amcl:
             weights,
             fc.kld_bin_xy_m,
             fc.kld_bin_yaw_rad,
-            cc.hypothesis_weight,
+            self._cfg.convergence.hypothesis_weight,
         )
+        return found, particles, weights
 
-        def here(other: Cluster) -> bool:
-            d_xy = np.hypot(
-                other.mean.x - cluster.mean.x, other.mean.y - cluster.mean.y
-            )
-            d_yaw = abs(float(wrap_angle(other.mean.yaw - cluster.mean.yaw)))
-            return d_xy <= cc.replay_agree_m and d_yaw <= cc.replay_agree_rad
-
-        if all(here(other) for other in found):
-            return True
-        keep = low_variance_resample(weights, len(self._particles), self._rng)
+    def _join(self, particles: np.ndarray, weights: np.ndarray) -> None:
+        """Add as many particles, drawn from a weighted set, to the filter's:
+        the two hold half the weight each."""
+        n = len(self._particles)
+        keep = low_variance_resample(weights, n, self._rng)
         self._particles = np.vstack([self._particles, particles[keep]])
-        self._weights = np.concatenate(
-            [self._weights, weights[keep] / weights[keep].sum()]
-        )
+        self._weights = np.concatenate([self._weights, np.full(n, 1.0 / n)])
         self._weights /= self._weights.sum()
-        return False
-
-    def _unrivalled(self, cluster: Cluster) -> bool:
-        """No other place explains the stored scans nearly as well
-        (:mod:`.rivals`); else particles are put there to compete."""
-        cc = self._cfg.convergence
-        fc = self._cfg.filter
-        if not cc.rivals:
-            return True
-        rival = best_rival(
-            self._grid,
-            self._sensor,
-            list(self._history),
-            cluster.mean,
-            self._rng,
-            temper=self._temper,
-            candidates=fc.global_particles,
-            apart_m=cc.replay_agree_m,
-            apart_rad=cc.replay_agree_rad,
-            bin_xy_m=fc.kld_bin_xy_m,
-            bin_yaw_rad=fc.kld_bin_yaw_rad,
-        )
-        if rival is None or rival.margin < -cc.rival_margin:
-            return True
-        n = max(len(self._particles) // 4, 1)
-        spread = np.array([fc.kld_bin_xy_m, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad]) / 4
-        near = rival.pose.as_array() + self._rng.normal(0.0, 1.0, (n, 3)) * spread
-        near[:, 2] = wrap_angle(near[:, 2])
-        self._particles = np.vstack([self._particles, near])
-        self._weights = np.concatenate([self._weights, np.full(n, self._weights.max())])
-        self._weights /= self._weights.sum()
-        return False
 
     def _rest_update_due(self) -> bool:
         """At rest and not converged, every ``rest_update_scans``-th scan
@@ -585,7 +665,8 @@ class Amcl:
             inject = self._rng.random(cap) < p_random
             draws[inject] = self._grid.sample_free(int(inject.sum()), self._rng)
         keys = bin_keys(bin_indices(draws, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad))
-        n = kld_count(keys, fc.kld_err, fc.kld_z, min(fc.min_particles, cap), cap)
+        floor = fc.min_particles if self._tracking else fc.search_min_particles
+        n = kld_count(keys, fc.kld_err, fc.kld_z, min(floor, cap), cap)
         self._particles = draws[:n]
         self._weights = np.full(n, 1.0 / n)
 
@@ -599,6 +680,15 @@ class Amcl:
     def particles(self) -> ParticleCloud:
         """A copy of the particle set, for display or inspection."""
         return ParticleCloud(poses=self._particles.copy(), weights=self._weights.copy())
+
+
+def _near(a: Pose2, b: Pose2, cc) -> bool:
+    """Within the replay check's agreement distance and angle."""
+    d_yaw = abs(float(wrap_angle(a.yaw - b.yaw)))
+    return bool(
+        np.hypot(a.x - b.x, a.y - b.y) <= cc.replay_agree_m
+        and d_yaw <= cc.replay_agree_rad
+    )
 
 
 def _normalised_exp(log_w: np.ndarray) -> np.ndarray:

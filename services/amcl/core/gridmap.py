@@ -33,6 +33,9 @@ class GridMap:
     ray_dist_cells : float32 (rows×cols), distance in cells to the nearest
         blocked cell, the step bound for sphere-traced ray casting.
     free_cells : int (K×2) (row, col) of every free cell.
+    unknown_edge_share : of the cells next to free space, the share that are
+        unknown rather than obstacles: near 1, the map's walls read unknown
+        under its thresholds and the likelihood field has little to match.
     """
 
     resolution_m: float
@@ -43,6 +46,7 @@ class GridMap:
     ray_dist_cells: np.ndarray
     free_cells: np.ndarray
     max_dist_m: float
+    unknown_edge_share: float = 0.0
     _cos: float = field(init=False, repr=False)
     _sin: float = field(init=False, repr=False)
 
@@ -167,6 +171,8 @@ def build_grid(
     field_m = np.full((occ.shape[0] + 2, occ.shape[1] + 2), max_dist_m, np.float32)
     field_m[1:-1, 1:-1] = np.minimum(dist, max_dist_m)
     ray = ndimage.distance_transform_edt(free).astype(np.float32)
+    edge = ndimage.binary_dilation(free) & ~free
+    edges = int(edge.sum())
     return GridMap(
         resolution_m=float(resolution_m),
         origin=origin,
@@ -176,4 +182,5 @@ def build_grid(
         ray_dist_cells=ray,
         free_cells=np.argwhere(free),
         max_dist_m=float(max_dist_m),
+        unknown_edge_share=float((edge & ~occupied).sum() / edges) if edges else 0.0,
     )

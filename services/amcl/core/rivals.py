@@ -6,9 +6,11 @@ particles happened to lie closest takes all the weight within two or three
 updates, and an independent search does the same by the same luck. So
 before a global search may say "converged", the best other place is looked
 for directly: candidates are the poses of a fresh uniform draw that fit the
-newest scan best, each is refined by local search, and every candidate and
+newest scans best, each is refined by local search, and every candidate and
 the estimate are scored by how well they explain the whole stored history
-(each stored scan at the candidate moved back by the odometry). A rival
+(each stored scan at the candidate moved back by the odometry); the draws
+are screened on the newest few updates, not one, as one view from a large
+open floor fits many places. A rival
 scoring within a margin of the estimate makes the state ambiguous.
 """
 
@@ -26,10 +28,18 @@ from .pose import Pose2, compose_many, wrap_angle
 from .scan import Beams
 
 # Local search: (xy σ m, yaw σ rad) per round, coarse to fine.
-REFINE_STEPS = ((0.1, 0.05), (0.1, 0.05), (0.04, 0.02), (0.04, 0.02), (0.015, 0.008))
+REFINE_STEPS = (
+    (0.2, 0.1),
+    (0.1, 0.05),
+    (0.1, 0.05),
+    (0.04, 0.02),
+    (0.04, 0.02),
+    (0.015, 0.008),
+)
 REFINE_DRAWS = 24
 CANDIDATES_KEPT = 300
-MAX_SEEDS = 8
+SCREENING_UPDATES = 3  # the newest updates that screen the uniform draws
+MAX_SEEDS = 16
 
 
 class Sensor(Protocol):
@@ -88,19 +98,23 @@ def best_rival(
     apart_rad: float,
     bin_xy_m: float,
     bin_yaw_rad: float,
+    screen: Sensor,
+    also: Sequence[Pose2] = (),
 ) -> Rival | None:
     """The best-scoring place at least ``apart_m`` or ``apart_rad`` from
     ``estimate``, or None when no candidate is that far (a map with one
-    place to be)."""
-    newest = history[-1]
+    place to be). ``screen``: a smoother model of the same scans for the
+    draws (a draw a quarter metre off the robot must still stand out);
+    ``also``: more candidates (where other searches ended)."""
     draws = grid.sample_free(candidates, rng)
-    fit = temper(sensor.log_likelihood(draws, newest.beams))
+    fit = history_score(grid, screen, history[-SCREENING_UPDATES:], draws, temper)
     top = draws[np.argsort(-fit)[:CANDIDATES_KEPT]]
     # The best of each histogram cell group is a seed: one per place.
     keys = bin_keys(bin_indices(top, bin_xy_m, bin_yaw_rad))
     _, first = np.unique(keys, return_index=True)
     seeds = top[np.sort(first)[:MAX_SEEDS]]
-    seeds = np.vstack([estimate.as_array(), seeds])
+    extra = np.array([p.as_array() for p in also]).reshape(-1, 3)
+    seeds = np.vstack([estimate.as_array(), seeds, extra])
 
     def score(poses: np.ndarray) -> np.ndarray:
         return history_score(grid, sensor, history, poses, temper)
