@@ -28,7 +28,7 @@ from mecanav.shared_data import find_shared
 from services.amcl import scenario as sc
 from services.amcl import simbench
 from services.amcl.config import AmclConfig, InitialPose
-from services.amcl.core import Amcl, GridMap, Pose2, build_grid
+from services.amcl.core import Amcl, GridMap, Pose2, prepare_grid
 
 
 @dataclass(frozen=True)
@@ -283,14 +283,8 @@ def map_runs(
     """
     loaded = load_map(path)
     o = loaded.origin
-    grid = build_grid(
-        loaded.cells,
-        loaded.resolution_m,
-        Pose2(x=o.x, y=o.y, yaw=o.yaw),
-        occupied_min=cfg.map.occupied_min,
-        free_max=cfg.map.free_max,
-        max_dist_m=cfg.laser.likelihood_max_dist,
-    )
+    origin = Pose2(x=o.x, y=o.y, yaw=o.yaw)
+    grid = prepare_grid(loaded.cells, loaded.resolution_m, origin, cfg)
     travel, wrong, ambiguous = [], 0, 0
     for seed in range(plan.map_seeds):
         rng = np.random.default_rng(5000 + seed)

@@ -193,10 +193,15 @@ class MapConfig(_Config):
     """How occupancy values (0..100, -1 unknown) split into free / occupied.
 
     Same thresholds as the seed's map.yaml (occupied 0.65, free 0.196).
+    ``unknown_walls`` (ours): the unknown cells beside free space count as
+    walls for the likelihood field — ``auto`` when most of them are unknown
+    (a greyscale map whose walls fall between its thresholds, as Willow
+    Garage's 2010 map: 97 %), ``yes`` always, ``no`` never (amcl's way).
     """
 
     occupied_min: Annotated[int, Meta(ge=0, le=100)] = 65
     free_max: Annotated[int, Meta(ge=0, le=100)] = 19
+    unknown_walls: Literal["auto", "yes", "no"] = "auto"
 
 
 class InitialPose(_Config):

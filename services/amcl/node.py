@@ -65,7 +65,7 @@ from services.amcl.core import (
     PoseError,
     Scan,
     ScanError,
-    build_grid,
+    prepare_grid,
 )
 
 log = logging.getLogger(__name__)
@@ -118,21 +118,18 @@ class Localizer:
     def set_map(self, grid: OccupancyGrid) -> None:
         """Start on a new map, around the old estimate if it had converged."""
         cfg = self.cfg
-        prepared = build_grid(
-            grid.cells_array,
-            grid.resolution_m,
-            Pose2(x=grid.origin.x, y=grid.origin.y, yaw=grid.origin.yaw),
-            occupied_min=cfg.map.occupied_min,
-            free_max=cfg.map.free_max,
-            max_dist_m=cfg.laser.likelihood_max_dist,
-        )
+        origin = Pose2(x=grid.origin.x, y=grid.origin.y, yaw=grid.origin.yaw)
+        prepared = prepare_grid(grid.cells_array, grid.resolution_m, origin, cfg)
         if prepared.unknown_edge_share > UNKNOWN_WALLS:
             log.warning(
                 "%.0f %% of the cells beside free space read unknown, not "
                 "occupied: the map's walls are mostly unknown under its "
-                "thresholds and amcl can match little (lower the map's "
-                "occupied_thresh, or [amcl.map] occupied_min)",
+                "thresholds; %s (better: lower the map's occupied_thresh, or "
+                "[amcl.map] occupied_min)",
                 100 * prepared.unknown_edge_share,
+                "amcl matches them as walls ([amcl.map] unknown_walls)"
+                if cfg.map.unknown_walls != "no"
+                else "amcl can match little",
             )
         before = self.amcl.estimate if self.amcl is not None else None
         self.amcl = Amcl(cfg, prepared, self.mount, self.rng)

@@ -22,8 +22,8 @@ from services.amcl.core import (
     GridMap,
     Pose2,
     Scan,
-    build_grid,
     cast_rays,
+    prepare_grid,
     wrap_angle,
 )
 
@@ -38,14 +38,8 @@ class SyntheticMap:
 
     def grid(self, cfg: AmclConfig | None = None) -> GridMap:
         """The map as the filter sees it under ``cfg``'s thresholds."""
-        cfg = cfg or AmclConfig()
-        return build_grid(
-            self.occupancy,
-            self.resolution_m,
-            self.origin,
-            occupied_min=cfg.map.occupied_min,
-            free_max=cfg.map.free_max,
-            max_dist_m=cfg.laser.likelihood_max_dist,
+        return prepare_grid(
+            self.occupancy, self.resolution_m, self.origin, cfg or AmclConfig()
         )
 
 

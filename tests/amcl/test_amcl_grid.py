@@ -100,7 +100,13 @@ def test_walls_that_read_unknown_are_told_apart_from_walls():
     occ = np.zeros((20, 20), np.int8)
     occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 100
     assert grid_of(occ).unknown_edge_share == 0.0
-    occ[occ == 100] = -1
-    assert grid_of(occ).unknown_edge_share == 1.0
+    walls = occ == 100
+    occ[walls] = -1
+    grey = grid_of(occ)
+    assert grey.unknown_edge_share == 1.0
+    # amcl's way: no obstacle to match; "auto" (the default) takes them as walls.
+    inside = (np.array([-0.5]), np.array([2.075]))  # the cell beside a wall
+    assert grid_of(occ).distance_at(*inside)[0] == pytest.approx(0.5)
+    assert grid_of(occ, unknown_walls="auto").distance_at(*inside)[0] < 0.11
     occ[0, :] = 100  # one wall of four
     assert grid_of(occ).unknown_edge_share == pytest.approx(0.75, abs=0.05)

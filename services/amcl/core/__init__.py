@@ -20,7 +20,7 @@ from .filter import (
     Estimate,
     ParticleCloud,
 )
-from .gridmap import GridMap, build_grid
+from .gridmap import GridMap, build_grid, prepare_grid
 from .motion import MOTION_MODELS, sample_diff, sample_omni, sample_omni_corrected
 from .pose import Pose2, wrap_angle
 from .raycast import cast_rays
@@ -58,6 +58,7 @@ __all__ = [
     "kld_limit",
     "low_variance_resample",
     "normalise",
+    "prepare_grid",
     "sample_diff",
     "sample_omni",
     "sample_omni_corrected",

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
 
 from .errors import MapError
 from .pose import Pose2
+
+if TYPE_CHECKING:
+    from services.amcl.config import AmclConfig
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,6 +126,7 @@ def build_grid(
     occupied_min: int,
     free_max: int,
     max_dist_m: float,
+    unknown_walls: str = "no",
 ) -> GridMap:
     """Prepare an int8 occupancy grid (-1 unknown, 0..100) for localization.
 
@@ -134,6 +139,10 @@ def build_grid(
         ``0..free_max`` are free, the rest (and -1) unknown.
     max_dist_m : cap of the obstacle distance field
         (``laser_likelihood_max_dist``).
+    unknown_walls : ``"yes"``: the unknown cells beside free space count as
+        obstacles for the distance field too; ``"auto"``: so when most cells
+        beside free space are unknown (the walls of a greyscale map under
+        its own thresholds); ``"no"``: only occupied cells, as amcl.
 
     Raises
     ------
@@ -164,6 +173,11 @@ def build_grid(
     if not free.any():
         raise MapError("occupancy: expected at least one free cell, got none")
     blocked = ~free
+    edge = ndimage.binary_dilation(free) & ~free
+    edges = int(edge.sum())
+    unknown_share = float((edge & ~occupied).sum() / edges) if edges else 0.0
+    if unknown_walls == "yes" or (unknown_walls == "auto" and unknown_share > 0.5):
+        occupied = occupied | edge
     if occupied.any():
         dist = ndimage.distance_transform_edt(~occupied) * resolution_m
     else:
@@ -171,8 +185,6 @@ def build_grid(
     field_m = np.full((occ.shape[0] + 2, occ.shape[1] + 2), max_dist_m, np.float32)
     field_m[1:-1, 1:-1] = np.minimum(dist, max_dist_m)
     ray = ndimage.distance_transform_edt(free).astype(np.float32)
-    edge = ndimage.binary_dilation(free) & ~free
-    edges = int(edge.sum())
     return GridMap(
         resolution_m=float(resolution_m),
         origin=origin,
@@ -182,5 +194,20 @@ def build_grid(
         ray_dist_cells=ray,
         free_cells=np.argwhere(free),
         max_dist_m=float(max_dist_m),
-        unknown_edge_share=float((edge & ~occupied).sum() / edges) if edges else 0.0,
+        unknown_edge_share=unknown_share,
+    )
+
+
+def prepare_grid(
+    occupancy: np.ndarray, resolution_m: float, origin: Pose2, cfg: AmclConfig
+) -> GridMap:
+    """:func:`build_grid` with the ``[amcl]`` configuration's thresholds."""
+    return build_grid(
+        occupancy,
+        resolution_m,
+        origin,
+        occupied_min=cfg.map.occupied_min,
+        free_max=cfg.map.free_max,
+        max_dist_m=cfg.laser.likelihood_max_dist,
+        unknown_walls=cfg.map.unknown_walls,
     )
