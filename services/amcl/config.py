@@ -141,22 +141,28 @@ class ConvergenceConfig(_Config):
     clears the flag at once. On the synthetic lab a correct estimate fits
     ≥ 96 % of returns, with six unmapped chairs about 90 % of scans pass.
 
-    ``replays``: before the first "converged" after a global start, that many
-    independent global searches replay the last ``replay_updates`` updates
-    and must each end within ``replay_agree_m`` / ``replay_agree_rad`` of the
-    estimate (0 turns the check off). Look-alike places fool one search far
-    more often than three independent ones: in the synthetic corridor 1 of
-    20 global runs was confidently wrong with one replay, none with two; in
+    ``replays``: before "converged" after a global search, that many
+    independent global searches replay the last ``replay_updates`` stored
+    updates; where one ends farther than ``replay_agree_m`` /
+    ``replay_agree_rad`` from the estimate is a candidate rival (0 turns
+    them off). Look-alike places fool one search far more often than three
+    independent ones: in the synthetic corridor 1 of 20 global runs was
+    confidently wrong with one replay (judged by place), none with two; in
     the office loop's twin halves three (see ``LaserConfig``).
 
-    ``rivals``: after the replays, the best other place is searched for
-    directly and scored on the stored scans (:mod:`services.amcl.core.rivals`);
-    unless the estimate explains them better by ``rival_margin`` (tempered
-    log-likelihood, nats) the state is "ambiguous" and particles are put at
-    the rival so both compete. A symmetric room's twin scores within 1 nat;
-    the synthetic lab's best rival 64-163 nats worse, the look-alike
-    corridor's 9-90. ``reseed_updates`` (0 = off): every so many updates of
-    a search that has not converged, the same search puts particles where
+    ``rivals``: the best other place is also searched for directly, and
+    every candidate is scored on the stored scans
+    (:mod:`services.amcl.core.rivals`); unless the estimate explains them
+    better by ``rival_margin`` (tempered log-likelihood, nats) the state is
+    "ambiguous" and particles are put at the rival so both compete. Without
+    ``rivals`` a replay that ends elsewhere refuses by its place alone. 30
+    stored updates (about 6 m), not 15: over 3 m of a large open hall a
+    wrong place could explain the scans as well. A symmetric room's twin
+    scores within 1 nat; the synthetic lab's best rival 64-163 nats worse,
+    the look-alike corridor's 9-90 (with 15 updates).
+
+    ``reseed_updates`` (0 = off): every so many updates of a search that
+    has not converged, the same search puts particles where
     the stored scans fit better than at its best cluster (sensor
     resetting): in a large map the uniform set is too sparse to hold a
     particle near the robot.
