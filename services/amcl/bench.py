@@ -231,7 +231,8 @@ def symmetric_runs(
 def wrong_pose_runs(
     cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan, progress: Progress
 ) -> tuple[np.ndarray, np.ndarray, int]:
-    """An initial pose 2 m to the robot's side and 90° off, per seed: travel
+    """An initial pose 2 m to the robot's side and 90° off (on the map: one
+    off it is refused), per seed: travel
     until "lost" is said, until converged near the truth again (inf if
     never), and how many runs said "converged" while wrong."""
     noticed, recovered, wrong = [], [], 0
@@ -245,8 +246,7 @@ def wrong_pose_runs(
             seed,
             plan.wrong_pose_seeds,
         )
-        side = truth[0, 2] + math.pi / 2
-        click = truth[0] + [2 * math.cos(side), 2 * math.sin(side), math.pi / 2]
+        click = sc.misplaced_click(grid, truth[0])
         track = sc.run(Amcl(_with_pose(cfg, click, 0.25, 0.15), grid, mount, rng), tour)
         err = sc.errors(track, tour)
         wrong += bool((track.converged & (err.xy_m > plan.wrong_m)).any())

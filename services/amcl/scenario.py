@@ -293,6 +293,17 @@ def _hops(grid, rng, start, length_m, hop_m, tries, clear) -> list[np.ndarray]:
     return points
 
 
+def misplaced_click(grid: GridMap, pose: np.ndarray) -> np.ndarray:
+    """An operator's misplaced click: 2 m to the robot's left (else right,
+    behind, ahead: the first in free space), turned by 90°."""
+    for turn in (math.pi / 2, -math.pi / 2, math.pi, 0.0):
+        a = pose[2] + turn
+        click = pose + [2 * math.cos(a), 2 * math.sin(a), math.pi / 2]
+        if grid.is_free(click[:1], click[1:2])[0]:
+            return click
+    raise ValueError(f"no free place 2 m from {pose}")
+
+
 def drive(
     waypoints: np.ndarray,
     distance_m: float,

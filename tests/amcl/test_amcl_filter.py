@@ -265,6 +265,26 @@ def test_a_wrong_initial_pose_is_noticed_as_lost_and_a_global_search_recovers(
     assert track.converged[back[0] :].mean() > 0.95
 
 
+@pytest.mark.parametrize("index", [5, 9])
+def test_a_wrong_initial_pose_that_fits_well_is_not_taken_for_converged(
+    lab, mount, index
+):
+    # Clicks that land where the walls fit nearly as well as at the truth
+    # (the bench's wrong-pose seeds 5 and 9): the filter converged there
+    # before another place was checked against the stored scans.
+    rng = np.random.default_rng(4000 + index)
+    loop = sum(np.hypot(*np.diff(sc.LAB_LOOP, axis=0, append=sc.LAB_LOOP[:1]).T))
+    truth = sc.drive(sc.LAB_LOOP, 20.0, start_m=loop * index / 10)
+    tour = sc.simulate(lab, truth, mount, rng)
+    click = sc.misplaced_click(lab, truth[0])
+    track = sc.run(Amcl(with_pose(click, 0.25, 0.15), lab, mount, rng), tour)
+    err = sc.errors(track, tour)
+    assert not (track.converged & (err.xy_m > 0.5)).any()
+    back = np.flatnonzero(track.converged & (err.xy_m < 0.3))
+    assert back.size and tour.travel_m[back[0]] < 10.0
+    assert track.converged[back[0] :].mean() > 0.95
+
+
 def symmetric_global_run(mount, seed: int, **filter_kw):
     grid = sc.symmetric_map().grid()
     rng = np.random.default_rng(seed)

@@ -179,6 +179,7 @@ class Amcl:
         draws = self._rng.multivariate_normal(mean, cov, size=n, method="eigh")
         draws[:, 2] = wrap_angle(draws[:, 2])
         self._reset(draws, tracking=True)
+        self._given = True
 
     def initialise_global(self) -> None:
         """Restart by spreading ``global_particles`` over the map's free space."""
@@ -195,6 +196,7 @@ class Amcl:
         self._was_converged = False
         self._lost = False
         self._challenged = False
+        self._given = False  # tracking a given pose that has not converged yet
         # The place a tracked estimate jumped away from, and the odometry then.
         self._left: tuple[Pose2, Pose2] | None = None
         self._dipped_streak: int | None = None  # converged until a dip at rest
@@ -293,7 +295,9 @@ class Amcl:
         below ``lost_hit_fraction``: a wrong initial pose, a kidnap, a slip),
         or a converged filter failing the guard while augmented MCL asks for
         more than ``lost_random_fraction`` random particles; the search
-        starts again, as after a kidnap. A tracked estimate that jumps to
+        starts again, as after a kidnap. A given pose converges unless
+        another place explains the stored scans better by ``rival_margin``
+        (then it is searched for like a kidnap). A tracked estimate that jumps to
         another place (random particles found a look-alike that fits this
         scan better) is a claim to confirm like a search's: the place left
         is a candidate rival.
@@ -317,6 +321,15 @@ class Amcl:
         self._streak = self._streak + 1 if good else 0
         converged = self._streak >= cc.min_updates
         self._history.append(entry)
+        if converged and self._tracking and self._given:
+            # The operator's pose settles what the scans cannot tell (a
+            # symmetric room's halves), not what they contradict.
+            rival = self._rival(cluster) if cc.rivals else None
+            if rival is not None and rival.margin > cc.rival_margin:
+                self._search(entry, keep_history=True)
+                self._seed_at(rival.pose)
+                self._challenged = True
+                converged = False
         if not self._tracking:
             if converged and not self._confirmed(cluster):
                 converged = False
@@ -328,7 +341,7 @@ class Amcl:
             self._fits.append(fit)
         if converged:
             self._was_converged = True
-            self._lost = self._challenged = False
+            self._lost = self._challenged = self._given = False
             self._left = None
             if not self._tracking and np.isfinite(w_avg):
                 # The search is over: cap the set and restart the long-term
