@@ -36,10 +36,12 @@ class Quaternion(msgspec.Struct, frozen=True, kw_only=True):
 
     @property
     def yaw(self) -> float:
-        """Heading about +z (ZYX Euler yaw), radians in (-pi, pi]."""
+        """Heading about +z (ZYX Euler yaw), radians in (-pi, pi]; the same
+        for any non-zero multiple of the quaternion (both arguments scale
+        with its squared norm, which is 1 for a unit quaternion)."""
         return math.atan2(
             2.0 * (self.w * self.z + self.x * self.y),
-            1.0 - 2.0 * (self.y * self.y + self.z * self.z),
+            self.w * self.w + self.x * self.x - self.y * self.y - self.z * self.z,
         )
 
 

@@ -3,7 +3,7 @@
 Public surface::
 
     Node, Publisher, Latest           (mecanav.runtime.node)
-    Sample, Tick, Call                (what ``Node.inputs`` yields)
+    Sample, Refused, Tick, Call       (what ``Node.inputs`` yields)
     ServiceError, ServiceUnavailable, ServiceTimeout
     ZenohSettings, open_session
     Clock, WallClock, SettableClock
@@ -11,7 +11,7 @@ Public surface::
 """
 
 from mecanav.runtime.clock import Clock, SettableClock, WallClock
-from mecanav.runtime.events import Call, Sample, Tick
+from mecanav.runtime.events import Call, Refused, Sample, Tick
 from mecanav.runtime.log import setup_logging
 from mecanav.runtime.node import (
     Latest,
@@ -39,6 +39,7 @@ __all__ = [
     "Node",
     "NotConnected",
     "Publisher",
+    "Refused",
     "Sample",
     "ServiceError",
     "ServiceTimeout",

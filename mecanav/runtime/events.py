@@ -1,4 +1,4 @@
-"""What a node's input loop yields: samples, timer ticks and service calls."""
+"""What a node's input loop yields: samples, refusals, timer ticks and service calls."""
 
 from __future__ import annotations
 
@@ -14,6 +14,16 @@ class Sample:
 
     key: str
     message: Message
+
+
+@dataclass(frozen=True)
+class Refused:
+    """A sample on ``key`` that decoded but was refused (``schemas.checks``):
+    no handler sees its message; a loop that must react to a bad command
+    (the base stops) matches this."""
+
+    key: str
+    problem: str
 
 
 @dataclass(frozen=True)

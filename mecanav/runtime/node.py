@@ -2,7 +2,11 @@
 
 One ``Node`` per process. Zenoh callbacks only decode and enqueue; the
 service's loop reads ``node.inputs(...)`` top to bottom. A malformed payload
-is logged with its key and dropped, never raised into the service.
+is logged with its key and dropped, never raised into the service; so is a
+request, or a sample of an acting type, that ``schemas.checks`` refuses (a
+NaN, a position off any map): requests get an ``ok = False`` reply with
+``error_code = "BadRequest"`` naming the field, and ``inputs()`` yields a
+``Refused`` event in the sample's place.
 
 Errors of ``Node.call``::
 
@@ -26,7 +30,7 @@ import zenoh.ext
 from mecanav.geometry import Transform
 from mecanav.runtime.clock import Clock, FollowedClock, SettableClock, WallClock
 from mecanav.runtime.codec import decoder, encode
-from mecanav.runtime.events import Call, Sample, Tick
+from mecanav.runtime.events import Call, Refused, Sample, Tick
 from mecanav.runtime.inbox import Inbox
 from mecanav.runtime.session import ZenohSettings, open_session
 from mecanav.runtime.tf import TransformBuffer
@@ -40,6 +44,7 @@ from schemas import (
     Topic,
     Vector3,
 )
+from schemas.checks import ACTING, problem
 from schemas.geometry import TransformStamped
 from schemas.status import Clock as ClockMessage
 
@@ -142,8 +147,9 @@ class Node:
         self._tick_pending = threading.Event()
         self._sim_run_id: str | None = None
         self.malformed: dict[str, int] = {}
+        self.refused: dict[str, int] = {}
         self._status_expr = self.keys.status(service).expr
-        self._malformed_logged: dict[str, float] = {}
+        self._dropped_logged: dict[str, float] = {}
 
     # -- lifetime -----------------------------------------------------------
 
@@ -248,13 +254,15 @@ class Node:
     def counters(self) -> dict[str, float]:
         """What this node dropped since it started: ``dropped_inbox`` (input
         queue full) with ``dropped_inbox <key>`` for each key that lost some,
-        and ``dropped_malformed`` (payloads that did not decode)."""
+        ``dropped_malformed`` (payloads that did not decode) and
+        ``refused`` (requests and commands whose values were refused)."""
         by_key = dict(self._inbox.dropped_by_key)
         values = {"dropped_inbox": float(sum(by_key.values()))}
         prefix = f"{self.keys.robot}/"
         for key, count in sorted(by_key.items()):
             values[f"dropped_inbox {key.removeprefix(prefix)}"] = float(count)
         values["dropped_malformed"] = float(sum(self.malformed.values()))
+        values["refused"] = float(sum(self.refused.values()))
         return values
 
     def publish_transform(
@@ -286,13 +294,18 @@ class Node:
     # -- subscribing --------------------------------------------------------
 
     def subscribe(self, topic: Topic[M], callback: Callable[[M], None]) -> None:
-        """Call ``callback`` with each decoded message (on a Zenoh thread)."""
+        """Call ``callback`` with each decoded message (on a Zenoh thread);
+        a refused one is counted and logged, never passed on."""
         self._declare_subscriber(topic, lambda key, message: callback(message))
 
     def _declare_subscriber(
-        self, topic: Topic[M], on_message: Callable[[str, M], None]
+        self,
+        topic: Topic[M],
+        on_message: Callable[[str, M], None],
+        on_refused: Callable[[str, str], None] | None = None,
     ) -> None:
         decode = decoder(topic.type).decode
+        checked = issubclass(topic.type, ACTING)
 
         def on_sample(sample: zenoh.Sample) -> None:
             key = str(sample.key_expr)
@@ -300,6 +313,12 @@ class Node:
                 message = decode(sample.payload.to_bytes())
             except (msgspec.DecodeError, msgspec.ValidationError) as err:
                 self._drop_malformed(key, topic, err)
+                return
+            found = problem(message) if checked else None
+            if found is not None:
+                self._count_refused(key, found)
+                if on_refused is not None:
+                    on_refused(key, found)
                 return
             on_message(key, message)
 
@@ -316,9 +335,7 @@ class Node:
 
     def _drop_malformed(self, key: str, topic: Topic, err: Exception) -> None:
         self.malformed[key] = self.malformed.get(key, 0) + 1
-        now = time.monotonic()
-        if now - self._malformed_logged.get(key, 0.0) > 1.0:
-            self._malformed_logged[key] = now
+        if self._may_log(key):
             log.warning(
                 "dropped a malformed payload on %s (expected %s): %s [%d dropped]",
                 key,
@@ -326,6 +343,19 @@ class Node:
                 err,
                 self.malformed[key],
             )
+
+    def _count_refused(self, key: str, found: str) -> None:
+        self.refused[key] = self.refused.get(key, 0) + 1
+        if self._may_log(key):
+            log.warning("refused on %s: %s [%d refused]", key, found, self.refused[key])
+
+    def _may_log(self, key: str) -> bool:
+        """At most one drop message a second per key (a flood stays one line)."""
+        now = time.monotonic()
+        if now - self._dropped_logged.get(key, 0.0) <= 1.0:
+            return False
+        self._dropped_logged[key] = now
+        return True
 
     def latest(self, topic: Topic[M]) -> Latest[M]:
         """A holder that always has the newest message of ``topic``."""
@@ -393,7 +423,9 @@ class Node:
     def _enqueue(self, topic: Topic) -> None:
         put = self._inbox.put
         self._declare_subscriber(
-            topic, lambda key, message: put(Sample(key=key, message=message))
+            topic,
+            lambda key, message: put(Sample(key=key, message=message)),
+            lambda key, found: put(Refused(key=key, problem=found)),
         )
 
     def _serve(self, service: Service) -> None:
@@ -410,6 +442,15 @@ class Node:
                 query.reply_err(
                     f"BadRequest: expected {service.request.__name__}: {err}".encode()
                 )
+                query.drop()
+                return
+            found = problem(request)
+            if found is not None:
+                self._count_refused(key, found)
+                refusal = service.response(
+                    ok=False, error_code="BadRequest", error=found
+                )
+                query.reply(query.key_expr, encode(refusal))
                 query.drop()
                 return
 

@@ -2,7 +2,7 @@
 
 No Zenoh here: it publishes through the callables it is given, so a test can
 drive it with bytes and ticks. The serial reader thread calls ``on_bytes``; the
-node's loop calls ``on_cmd_vel``, ``tick`` and ``reset_odometry``.
+node's loop calls ``on_cmd_vel``, ``stop``, ``tick`` and ``reset_odometry``.
 """
 
 from __future__ import annotations
@@ -128,6 +128,11 @@ class BaseDriver:
         t = msg.twist
         self._cmd = Twist2D(vx_mps=t.linear.x, vy_mps=t.linear.y, wz_rad_s=t.angular.z)
         self._timeout.feed(now_ns)
+
+    def stop(self) -> None:
+        """A refused command: brake (at the acceleration limit) until the next
+        good one, rather than carry on with the last."""
+        self._cmd = Twist2D()
 
     def reset_odometry(self, x_m: float, y_m: float, yaw_rad: float) -> None:
         with self._lock:

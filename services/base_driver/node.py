@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from mecanav.config import MecanavConfig
-from mecanav.runtime import Call, Node, Sample, Tick
+from mecanav.runtime import Call, Node, Refused, Sample, Tick
 from schemas import (
     Diagnostics,
     ResetOdometryRequest,
@@ -50,6 +50,8 @@ def run(config: MecanavConfig, node: Node) -> None:
             match event:
                 case Sample(message=TwistStamped() as cmd):
                     driver.on_cmd_vel(cmd, node.clock.now_ns())
+                case Refused(key=key) if key == keys.cmd_vel.expr:
+                    driver.stop()
                 case Call(request=ResetOdometryRequest() as request):
                     pose = request.pose.pose.pose.to_2d()
                     driver.reset_odometry(pose.x, pose.y, pose.yaw)

@@ -87,26 +87,15 @@ def run(config, node: Node) -> None:
     planner.background.close()
 
 
-def goal_problem(
-    goal: PoseStamped, xy_tolerance_m: float = 0.0, yaw_tolerance_rad: float = 0.0
-) -> str | None:
-    """Why a goal must not be driven to, or None: a position or orientation
-    that is not a finite number, an orientation that is no rotation, a
-    tolerance that is negative or not finite (0 means the configured one)."""
-    p, q = goal.pose.position, goal.pose.orientation
-    if not all(math.isfinite(v) for v in (p.x, p.y, p.z)):
-        return f"expected a finite goal position, got ({p.x}, {p.y}, {p.z})"
-    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
-    if not math.isfinite(norm) or norm < 1e-6:
-        return (
-            "expected a goal orientation that is a rotation (a finite, non-zero "
-            f"quaternion), got ({q.x}, {q.y}, {q.z}, {q.w})"
-        )
+def goal_problem(xy_tolerance_m: float, yaw_tolerance_rad: float) -> str | None:
+    """Why a goal's tolerances cannot be met, or None: a negative one (0
+    means the configured one). The goal's pose itself was checked at the
+    node's door (``schemas.checks``: finite, a rotation, on any map)."""
     for name, value in (
         ("xy_tolerance_m", xy_tolerance_m),
         ("yaw_tolerance_rad", yaw_tolerance_rad),
     ):
-        if not math.isfinite(value) or value < 0.0:
+        if value < 0.0:
             return f"expected {name} >= 0 (0: the configured one), got {value}"
     return None
 
@@ -263,9 +252,7 @@ class Planner:
         return self.gate.refusal(msg.state, msg.message, self.localization.age_s())
 
     def on_navigate(self, request: NavigateToPoseRequest, now_ns: int):
-        problem = goal_problem(
-            request.goal, request.xy_tolerance_m, request.yaw_tolerance_rad
-        )
+        problem = goal_problem(request.xy_tolerance_m, request.yaw_tolerance_rad)
         if problem is not None:
             return NavigateToPoseResponse(ok=False, error_code="BadGoal", error=problem)
         if self.global_costmap is None:

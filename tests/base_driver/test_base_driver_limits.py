@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from mecanav.robot import Limits
@@ -38,6 +40,17 @@ def test_deceleration_is_limited_too_and_reset_forgets() -> None:
 def test_non_positive_dt_allows_no_change() -> None:
     lim = VelocityLimiter(Limits())
     assert lim.limit(Twist2D(vx_mps=0.7), -1.0).vx_mps == 0.0
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_command_brakes_and_the_next_is_still_ramped(bad) -> None:
+    lim = VelocityLimiter(Limits())
+    for _ in range(5):
+        lim.limit(Twist2D(vx_mps=0.5), 0.02)  # 0.5 m/s
+    out = lim.limit(Twist2D(vx_mps=bad, vy_mps=bad, wz_rad_s=bad), 0.02)
+    assert (out.vx_mps, out.vy_mps, out.wz_rad_s) == pytest.approx((0.4, 0.0, 0.0))
+    # Before, NaN became the last output and the next command skipped the ramp.
+    assert lim.limit(Twist2D(vx_mps=0.7), 0.02).vx_mps == pytest.approx(0.5)
 
 
 def test_command_timeout_expires_after_half_a_second() -> None:

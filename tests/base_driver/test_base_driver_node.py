@@ -32,9 +32,12 @@ import numpy as np
 import pytest
 
 from mecanav import firmware_host as fwlib
-from mecanav.runtime import Node
+from mecanav.runtime import Node, ServiceError
 from schemas import (
     Odometry,
+    Pose,
+    PoseWithCovariance,
+    PoseWithCovarianceStamped,
     ResetOdometryRequest,
     Twist,
     TwistStamped,
@@ -379,6 +382,46 @@ def test_driver_commands_zero_when_cmd_vel_stops(driver, robot):
         timeout_s=1.0,
     )
     assert not s.watchdog_tripped  # zero came from the driver, not the watchdog
+
+
+def test_a_non_finite_command_brakes_and_a_nan_reset_is_refused(driver, robot):
+    """cmd_vel at ±inf or NaN drove at the limit before (or let the next
+    command skip the ramp); now it is refused at the node's door and the
+    driver brakes. base/reset_odometry with NaN answered ok and left
+    odom/wheel NaN; now it is refused, naming the field."""
+    node, odom, state, child = driver
+    _drive(node, lambda t: (0.3, 0.0), 0.6)
+    pub = node.publisher(node.keys.cmd_vel)
+    while not state.empty():
+        state.get_nowait()
+    fastest = 0.0
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 1.0:
+        for bad in (math.inf, -math.inf, math.nan):
+            pub.put(TwistStamped(twist=Twist(linear=Vector3(x=bad, y=0.1))))
+        node.wait(0.02)
+        while not state.empty():
+            fastest = max(fastest, *map(abs, state.get_nowait().targets_mps))
+    assert fastest <= 0.3 + 1e-6  # braking from 0.3 m/s, never towards the limit
+    assert _latest_state(state).targets_mps == (0.0, 0.0, 0.0, 0.0)
+
+    with pytest.raises(ServiceError, match="BadRequest.*position.x.*finite"):
+        node.call(
+            node.keys.reset_odometry,
+            ResetOdometryRequest(
+                pose=PoseWithCovarianceStamped(
+                    pose=PoseWithCovariance(pose=Pose.planar(math.nan, 0.0, 0.0))
+                )
+            ),
+            timeout_s=5,
+        )
+    _drive(node, lambda t: (0.0, 0.0), 0.2)
+    latest = odom.get(timeout=2)
+    while not odom.empty():
+        latest = odom.get_nowait()
+    p = latest.pose.pose.position
+    assert math.isfinite(p.x) and math.isfinite(p.y)
+    assert child.poll() is None
 
 
 def _latest_state(state: queue.Queue, timeout_s: float = 2.0) -> WheelState:

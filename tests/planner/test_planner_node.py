@@ -136,31 +136,38 @@ def test_navigate_plans_drives_and_cancels(planner_and_client):
             client.wait(0.2)
     with pytest.raises(ServiceError, match="GoalOccupied"):
         navigate(client, 4.1, 2.5)  # inside the box
-    # Requests that would drive aimlessly or crash are refused with the reason.
+    # Requests that would drive aimlessly or crash are refused with the reason:
+    # values no goal can have at the node's door (BadRequest, the field named),
+    # tolerances the planner cannot meet by the planner (BadGoal).
     nan = float("nan")
     for goal, tolerances, says in (
-        (Pose.planar(nan, 2.5, 0.0), {}, "finite goal position"),
+        (Pose.planar(nan, 2.5, 0.0), {}, "BadRequest.*goal.pose.position.x.*finite"),
         (
             Pose(position=Vector3(x=5.0, y=2.5), orientation=Quaternion(w=0.0)),
             {},
-            "orientation that is a rotation",
+            "BadRequest.*goal.pose.orientation.*rotation",
         ),
         (
             Pose(position=Vector3(x=5.0, y=2.5), orientation=Quaternion(z=nan, w=1)),
             {},
-            "orientation that is a rotation",
+            "BadRequest.*goal.pose.orientation.*rotation",
         ),
-        (Pose.planar(5.0, 2.5, 0.0), {"xy_tolerance_m": -1.0}, "xy_tolerance_m >= 0"),
+        (Pose.planar(1e7, 2.5, 0.0), {}, "BadRequest.*position.x.*within"),
+        (
+            Pose.planar(5.0, 2.5, 0.0),
+            {"xy_tolerance_m": -1.0},
+            "BadGoal.*xy_tolerance_m >= 0",
+        ),
         (
             Pose.planar(5.0, 2.5, 0.0),
             {"yaw_tolerance_rad": float("inf")},
-            "yaw_tolerance_rad >= 0",
+            "BadRequest.*yaw_tolerance_rad.*finite",
         ),
     ):
         request = NavigateToPoseRequest(
             goal=PoseStamped(frame_id="map", pose=goal), **tolerances
         )
-        with pytest.raises(ServiceError, match=f"BadGoal.*{says}"):
+        with pytest.raises(ServiceError, match=says):
             client.call(keys.navigate, request, timeout_s=5)
 
     plan = until(events, lambda m: isinstance(m, Path))

@@ -6,8 +6,28 @@ import threading
 
 import pytest
 
-from mecanav.runtime import Call, Node, Sample, SettableClock, Tick, WallClock
-from schemas import Imu, LaserScan, SetPoseRequest, SetPoseResponse
+from mecanav.runtime import (
+    Call,
+    Node,
+    Refused,
+    Sample,
+    ServiceError,
+    SettableClock,
+    Tick,
+    WallClock,
+)
+from schemas import (
+    Imu,
+    LaserScan,
+    Pose,
+    PoseWithCovariance,
+    PoseWithCovarianceStamped,
+    SetPoseRequest,
+    SetPoseResponse,
+    Twist,
+    TwistStamped,
+    Vector3,
+)
 from schemas.status import Clock as ClockMessage
 from tests.conftest import loopback
 
@@ -55,6 +75,46 @@ def test_a_call_is_answered_from_the_loop(pair):
     response = client.call(client.keys.set_pose, SetPoseRequest(), timeout_s=5)
     thread.join(5)
     assert response.ok and response.error == "fine"
+
+
+def test_a_request_no_robot_can_act_on_is_refused_before_the_loop(pair):
+    server, client = pair
+    events = server.inputs(server.keys.set_pose)
+    client.wait(0.3)
+    bad = SetPoseRequest(
+        pose=PoseWithCovarianceStamped(
+            pose=PoseWithCovariance(pose=Pose.planar(0.0, float("nan"), 0.0))
+        )
+    )
+    with pytest.raises(ServiceError, match="BadRequest: pose.pose.pose.position.y"):
+        client.call(client.keys.set_pose, bad, timeout_s=5)
+    assert server.counters()["refused"] == 1
+    # The loop never saw it: the next event is the good request.
+    thread = threading.Thread(
+        target=lambda: client.call(client.keys.set_pose, SetPoseRequest(), timeout_s=5)
+    )
+    thread.start()
+    event = next(events)
+    assert isinstance(event, Call) and event.request == SetPoseRequest()
+    event.reply(SetPoseResponse())
+    thread.join(5)
+
+
+def test_a_command_no_robot_can_act_on_comes_out_as_refused(pair):
+    server, client = pair
+    events = server.inputs(server.keys.cmd_vel)
+    client.wait(0.3)
+    client.publish(
+        client.keys.cmd_vel, TwistStamped(twist=Twist(linear=Vector3(x=float("inf"))))
+    )
+    client.publish(client.keys.cmd_vel, TwistStamped(stamp_ns=7))
+    first, second = next(events), next(events)
+    assert first == Refused(
+        key="robot/cmd_vel",
+        problem="twist.linear.x: expected a finite number, got inf",
+    )
+    assert isinstance(second, Sample) and second.message.stamp_ns == 7
+    assert server.counters()["refused"] == 1
 
 
 def test_ticks_follow_the_nodes_clock_without_a_backlog(pair):

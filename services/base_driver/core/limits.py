@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from mecanav.robot import Limits
 from services.base_driver.core.kinematics import Twist2D
 
@@ -12,6 +14,9 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 
 class VelocityLimiter:
     """Clamps each axis to ±max and its change to ±acc·dt from the last output.
+
+    An axis commanded a value that is not finite is commanded 0: its output
+    stays finite, so the next command is limited from where the base is.
 
     ``limits`` is the shared robot description's (seed move_base §6.3.1).
     """
@@ -45,7 +50,7 @@ class VelocityLimiter:
 
     @staticmethod
     def _axis(want: float, last: float, vmax: float, amax: float, dt: float) -> float:
-        v = _clamp(want, -vmax, vmax)
+        v = _clamp(want, -vmax, vmax) if math.isfinite(want) else 0.0
         step = amax * dt
         return _clamp(v, last - step, last + step)
 
