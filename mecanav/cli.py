@@ -171,7 +171,10 @@ def _parser() -> argparse.ArgumentParser:
         "session", help="save the running SLAM's session to FILE, or resume from it"
     )
     p.add_argument("action", choices=["save", "resume"])
-    p.add_argument("file", type=Path, help="the session file (on the SLAM's host)")
+    p.add_argument(
+        "file",
+        help="the session file, relative to the SLAM's [slam] files_dir on its host",
+    )
     p.add_argument("--timeout", type=float, default=60.0)
     add_common_flags(p)
 
@@ -560,7 +563,7 @@ def _dispatch(args: argparse.Namespace) -> int:
                 return inspect.call(node, args.service, args.json, args.timeout)
             case "slam":
                 service = f"slam/{'serialize' if args.action == 'save' else 'resume'}"
-                payload = msgspec.json.encode({"path": str(args.file.resolve())})
+                payload = msgspec.json.encode({"path": args.file})
                 return inspect.call(node, service, payload.decode(), args.timeout)
     raise AssertionError(f"unhandled command {args.command}")
 

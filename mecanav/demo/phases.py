@@ -102,11 +102,12 @@ def explore(
     return sim_s(node) - started
 
 
-def save_map(node: Node, out: Path) -> Path:
-    """Phase 2: SLAM writes ``out/map.yaml`` + ``out/map.pgm``."""
+def save_map(node: Node) -> Path:
+    """Phase 2: SLAM writes ``map.yaml`` + ``map.pgm`` in its files_dir
+    (the demo's output folder)."""
     try:
         response = node.call(
-            node.keys.save_map, SaveMapRequest(path=str(out / "map")), timeout_s=30
+            node.keys.save_map, SaveMapRequest(path="map"), timeout_s=30
         )
     except ServiceError as err:
         raise DemoError(f"save the map: {err}") from err

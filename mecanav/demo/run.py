@@ -74,7 +74,7 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
     config_path = demo_config(
         run_dir, free_port(), console_port,
         world=str(world_file), speed=options.speed, seed=options.seed,
-        explore_clearance_m=options.explore_clearance_m,
+        explore_clearance_m=options.explore_clearance_m, map_dir=out,
     )  # fmt: skip
     config = load_config(config_path)
     recorder = Recorder()
@@ -96,7 +96,7 @@ def run_demo(options: DemoOptions, progress: Progress) -> dict[str, Metric]:
         )  # fmt: skip
         stack.check()
         progress(f"phase 1/4 done: explored in {exploration_s:.0f} s of sim time")
-        map_yaml = phases.save_map(node, out)
+        map_yaml = phases.save_map(node)
         progress(f"phase 2/4 done: map saved as {map_yaml}")
         amcl_started_ns = node.clock.now_ns()
         progress("phase 3/4: AMCL on the saved map, no initial pose; turning")

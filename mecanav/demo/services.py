@@ -29,8 +29,10 @@ def demo_config(
     speed: float,
     seed: int,
     explore_clearance_m: float,
+    map_dir: Path,
 ) -> Path:
-    """The simulated robot's config, with the console on ``console_port``.
+    """The simulated robot's config, with the console on ``console_port``
+    and SLAM's saved files in ``map_dir``.
 
     Frontier goals keep ``explore_clearance_m`` from walls: more than the
     planner's inscribed radius plus a cell, so a goal picked on SLAM's map is
@@ -41,6 +43,7 @@ def demo_config(
     data = msgspec.toml.decode(path.read_bytes())
     data.setdefault("console", {})["port"] = console_port
     data.setdefault("explore", {})["clearance_m"] = explore_clearance_m
+    data.setdefault("slam", {})["files_dir"] = str(map_dir)
     path.write_bytes(msgspec.toml.encode(data))
     return path
 

@@ -25,7 +25,8 @@ def run_config(
     speed: float = 1.0,
     seed: int = 0,
 ) -> Path:
-    """Write ``run_dir/robot.toml``: config/sim.toml on this run's links and ports."""
+    """Write ``run_dir/robot.toml``: config/sim.toml on this run's links and
+    ports, SLAM's saved files in ``run_dir``."""
     data = msgspec.toml.decode(SIM_TOML.read_bytes())
     firmware, lidar = str(run_dir / "base"), str(run_dir / "lidar")
     sim = data["sim"]
@@ -34,6 +35,7 @@ def run_config(
     data["base_driver"]["serial"]["port"] = firmware
     data["lidar"]["port"] = lidar
     data["imu_bridge"]["hyperimu"]["port"] = phone_port
+    data.setdefault("slam", {})["files_dir"] = str(run_dir)
     path = run_dir / "robot.toml"
     path.write_bytes(msgspec.toml.encode(data))
     return path

@@ -16,7 +16,10 @@ scan is matched with the odometry at its own stamp, never the newest one
 held; it waits for that odometry (retried every ``scan_retry_s``) until a
 scan ``odometry_wait_s`` newer has come, then goes on without odometry. A
 scan that reaches the node more than ``max_scan_lag_s`` behind its clock is
-dropped whole, and ``status/slam`` says "behind". These and
+dropped whole, and ``status/slam`` says "behind". ``files_dir`` (ours,
+the working directory): the folder ``slam/save_map``, ``slam/serialize`` and
+``slam/resume`` name their files in; a request's path is relative to it and
+stays inside it (an absolute path or ``..`` is refused). These and
 ``map_pub_period``/``deskew`` are the node's: a saved session resumes under
 other values of them.
 """
@@ -205,6 +208,7 @@ class SlamConfig(_Config):
     odometry_wait_s: NonNegative = 0.5
     scan_retry_s: Positive = 0.05
     max_scan_lag_s: Positive = 0.5
+    files_dir: str = "."
     front_end: FrontEndConfig = FrontEndConfig()
     odometry: OdometryConfig = OdometryConfig()
     submaps: SubmapConfig = SubmapConfig()

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import msgspec
 
@@ -83,6 +83,7 @@ def run(config: MecanavConfig, node: Node) -> None:
     transforms = node.transforms(tolerance_s=0.0)
     mapping = Mapping(Slam(cfg), cfg, config.robot.laser)
     waiting = WaitingScans(cfg.odometry_wait_s)
+    files = FilesDir(cfg.files_dir)
     next_map_ns = 0
 
     def odometry(scan: LaserScan) -> Transform | None:
@@ -120,18 +121,18 @@ def run(config: MecanavConfig, node: Node) -> None:
                         node.publish(keys.map, grid)
                     node.publish(keys.status("slam"), mapping.status(now_ns, waiting))
             case Call(request=SaveMapRequest() as request):
-                event.reply(_on_path(request.path, mapping.save, SaveMapResponse))
+                event.reply(files.on(request.path, mapping.save, SaveMapResponse))
             case Call(request=ResetSlamRequest()):
                 waiting.scans.clear()
                 event.reply(mapping.reset())
             case Call(request=SerializeSlamRequest() as request):
                 event.reply(
-                    _on_path(request.path, mapping.serialize, SerializeSlamResponse)
+                    files.on(request.path, mapping.serialize, SerializeSlamResponse)
                 )
             case Call(request=ResumeSlamRequest() as request):
                 waiting.scans.clear()
                 event.reply(
-                    _on_path(
+                    files.on(
                         request.path,
                         lambda path: mapping.resume(path, request.keep_odometry),
                         ResumeSlamResponse,
@@ -143,15 +144,35 @@ def run(config: MecanavConfig, node: Node) -> None:
     log.info("stopped after %s", mapping.slam.stats())
 
 
-def _on_path(text: str, act, response):
-    """``act`` on the request's file path, or ``response`` refusing a path
-    that names no file (``""``, ``"."``, a NUL byte): the service goes on."""
-    path = Path(text)
-    if not text or "\0" in text or path.name in ("", "..") or text.endswith("/"):
-        return response(
-            ok=False, error_code="BadPath", error=f"expected a file path, got {text!r}"
-        )
-    return act(path)
+class FilesDir:
+    """The folder a request's file path is relative to; nothing outside it
+    is read or written."""
+
+    def __init__(self, folder: str) -> None:
+        self.root = Path(folder).absolute()
+
+    def on(self, text: str, act, response):
+        """``act`` on the request's file path inside the folder, or
+        ``response`` refusing one that names no file there (``""``, ``"."``,
+        a NUL byte, an absolute path, ``..``): the service goes on."""
+        path = PurePosixPath(text)
+        names_a_file = (
+            text and "\0" not in text and path.name not in ("", "..")
+            and not text.endswith("/")
+        )  # fmt: skip
+        if not names_a_file:
+            return self._refuse(response, f"expected a file path, got {text!r}")
+        if path.is_absolute() or ".." in path.parts:
+            return self._refuse(
+                response,
+                f"expected a path inside {self.root} ([slam] files_dir), relative "
+                f"and without '..', got {text!r}",
+            )
+        return act(self.root / path)
+
+    @staticmethod
+    def _refuse(response, why: str):
+        return response(ok=False, error_code="BadPath", error=why)
 
 
 class Mapping:

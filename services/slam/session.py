@@ -53,7 +53,14 @@ class SessionFile(msgspec.Struct, frozen=True, kw_only=True):
 # How the node feeds and publishes the map, not what the map is made with: a
 # session resumes under other values of these.
 NODE_SETTINGS = frozenset(
-    {"map_pub_period", "deskew", "odometry_wait_s", "scan_retry_s", "max_scan_lag_s"}
+    {
+        "map_pub_period",
+        "deskew",
+        "odometry_wait_s",
+        "scan_retry_s",
+        "max_scan_lag_s",
+        "files_dir",
+    }
 )
 
 

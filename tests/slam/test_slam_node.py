@@ -73,7 +73,7 @@ def test_slam_maps_the_lab_and_saves_a_loadable_map(tmp_path):
         assert abs(truth.stamp_ns - last.stamp_ns) < 50_000_000
         truth = truth.pose.pose.to_2d()
         response = node.call(
-            node.keys.save_map, SaveMapRequest(path=str(tmp_path / "lab")), timeout_s=20
+            node.keys.save_map, SaveMapRequest(path="lab"), timeout_s=20
         )
         latest_map = None
         while not maps.empty():
@@ -86,6 +86,7 @@ def test_slam_maps_the_lab_and_saves_a_loadable_map(tmp_path):
     assert math.hypot(got.x - expected[0], got.y - expected[1]) < 0.10
     assert abs(math.remainder(got.yaw - (truth.yaw - start.yaw), math.tau)) < 0.05
     assert latest_map is not None and latest_map.width < 400  # cropped to the lab
+    assert response.yaml_path == str(tmp_path / "lab.yaml")
     saved = load_map(response.yaml_path)
     assert saved.cells.shape == (latest_map.height, latest_map.width)
     occupied = (saved.cells == 100).sum()

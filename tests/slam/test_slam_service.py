@@ -89,7 +89,7 @@ def _get(q: queue.Queue, what: str, stack: Stack, timeout_s: float = 30.0):
 
 def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
     config = tmp_path / "robot.toml"
-    config.write_text(CONFIG)
+    config.write_text(CONFIG + f'files_dir = "{tmp_path}"\n')
     with Stack(
         [Part("slam")], log_dir=tmp_path, config=config, own_router=True
     ) as stack:
@@ -116,16 +116,14 @@ def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
         assert (got.width, got.height) == (published.width, published.height)
         np.testing.assert_array_equal(got.cells_array, published.cells_array)
 
-        saved = node.call(
-            node.keys.save_map, SaveMapRequest(path=str(tmp_path / "room")), 20
-        )
+        saved = node.call(node.keys.save_map, SaveMapRequest(path="room"), 20)
         grid = load_map(saved.yaml_path)
         assert grid.cells.shape == (published.height, published.width)
         assert (grid.cells == 100).sum() > 100 and (grid.cells == 0).sum() > 1000
 
         session = tmp_path / "room.session"
         answer = node.call(
-            node.keys.slam_serialize, SerializeSlamRequest(path=str(session)), 20
+            node.keys.slam_serialize, SerializeSlamRequest(path="room.session"), 20
         )
         assert answer.scans == SCANS and answer.size_bytes == session.stat().st_size
         assert len(decode_session(session.read_bytes()).state.stamps_ns) == SCANS
@@ -133,31 +131,41 @@ def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
         # The same through the command line, as a user would.
         cli = subprocess.run(
             [sys.executable, "-m", "mecanav", "slam", "session", "save",
-             str(tmp_path / "cli.session"), "--mode", "client",
+             "cli.session", "--mode", "client",
              "--connect", stack.endpoint, "--no-multicast"],
             cwd=REPO, capture_output=True, text=True, timeout=60,
         )  # fmt: skip
         assert cli.returncode == 0, cli.stderr
         reply = json.loads(cli.stdout)
-        assert reply["path"] == str((tmp_path / "cli.session").resolve())
+        assert reply["path"] == str(tmp_path / "cli.session")
         assert reply["scans"] == SCANS
 
-        # A path that names no file is refused with the reason, and the map
-        # being built is not lost.
-        for bad in ("", ".", str(tmp_path) + "/", "a\0b"):
+        # A path that names no file, or one outside files_dir, is refused with
+        # the reason, nothing is written, and the map being built is not lost.
+        for bad, says in (
+            ("", "expected a file path"),
+            (".", "expected a file path"),
+            ("maps/", "expected a file path"),
+            ("a\0b", "expected a file path"),
+            ("../../x", "expected a path inside"),
+            ("maps/../../x", "expected a path inside"),
+            (str(tmp_path.parent / "x"), "expected a path inside"),
+        ):
             for key, request in (
                 (node.keys.save_map, SaveMapRequest(path=bad)),
                 (node.keys.slam_serialize, SerializeSlamRequest(path=bad)),
                 (node.keys.slam_resume, ResumeSlamRequest(path=bad)),
             ):
-                with pytest.raises(ServiceError, match="BadPath.*expected a file path"):
+                with pytest.raises(ServiceError, match=f"BadPath.*{says}"):
                     node.call(key, request, 20)
+        assert not (tmp_path.parent / "x").exists()
+        assert not (tmp_path.parent.parent / "x").exists()
         stack.check()
 
         reset = node.call(node.keys.slam_reset, ResetSlamRequest(), 20)
         assert reset.scans_dropped == SCANS
         with pytest.raises(ServiceError, match="NoMap"):
-            node.call(node.keys.save_map, SaveMapRequest(path=str(tmp_path / "x")), 20)
+            node.call(node.keys.save_map, SaveMapRequest(path="x"), 20)
         # The next scan starts a new map: its pose is the new map frame's origin.
         _drive(node, range(10, 13))
         restart = _get(poses, "slam/pose after the reset", stack).pose.pose.to_2d()
@@ -168,15 +176,13 @@ def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
         cut = tmp_path / "cut.session"
         cut.write_bytes(session.read_bytes()[:-100])
         with pytest.raises(ServiceError, match="BadSession.*truncated"):
-            node.call(node.keys.slam_resume, ResumeSlamRequest(path=str(cut)), 20)
+            node.call(node.keys.slam_resume, ResumeSlamRequest(path="cut.session"), 20)
 
         resumed = node.call(
-            node.keys.slam_resume, ResumeSlamRequest(path=str(session)), 20
+            node.keys.slam_resume, ResumeSlamRequest(path="room.session"), 20
         )
         assert (resumed.scans, resumed.keyframes) == (SCANS, answer.keyframes)
-        again = node.call(
-            node.keys.save_map, SaveMapRequest(path=str(tmp_path / "again")), 20
-        )
+        again = node.call(node.keys.save_map, SaveMapRequest(path="again"), 20)
         np.testing.assert_array_equal(load_map(again.yaml_path).cells, grid.cells)
         # Mapping goes on from the saved pose, with odometry in a new frame
         # (a restarted base): the next scans land where the robot truly is.
