@@ -34,6 +34,10 @@ class ConsoleConfig(
 
     host: str = "127.0.0.1"
     port: Annotated[int, Meta(ge=0, le=65535)] = 8080
+    allowed_hosts: tuple[str, ...] = ()
+    """Names the console's address goes by beside ``host``, localhost,
+    127.0.0.1 and this machine's name (the laptop's LAN name or address when
+    ``host`` is 0.0.0.0); a request naming any other host is refused."""
     display_hz: Positive = 10.0
     """Rate of live frames (scan, particles, poses) and of teleop commands."""
     tile_cells: Annotated[int, Meta(ge=8, le=1024)] = 64

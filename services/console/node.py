@@ -69,7 +69,9 @@ def run(config: MecanavConfig, node: Node) -> None:
     deadman = Deadman(int(cfg.teleop.deadman_s * 1e9))
     next_alive_s = 0.0
     with (
-        WebServer(cfg.host, cfg.port, on_event=node.post) as web,
+        WebServer(
+            cfg.host, cfg.port, on_event=node.post, allowed_hosts=cfg.allowed_hosts
+        ) as web,
         ThreadPoolExecutor(max_workers=2, thread_name_prefix="call") as calls,
     ):
         operator = Operator(config, node, web, calls, scene, deadman)

@@ -17,6 +17,7 @@ import itertools
 import logging
 import mimetypes
 import queue
+import socket
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -63,6 +64,11 @@ class WebServer:
     ----------
     host, port:
         Where to listen (port 0: any free port, see ``port`` once started).
+    allowed_hosts:
+        Host names (or addresses) requests may name beside ``host``,
+        ``localhost``, ``127.0.0.1``, ``[::1]`` and this machine's name;
+        any other ``Host`` header is refused (DNS rebinding: a page of
+        another site whose name resolves to this address).
     client_queue:
         Frames queued per client before it counts as too slow.
     on_event:
@@ -77,9 +83,17 @@ class WebServer:
         static_dir: Path = STATIC,
         client_queue: int = 64,
         on_event: Callable[[ClientEvent], None] | None = None,
+        allowed_hosts: tuple[str, ...] = (),
     ) -> None:
         self.host = host
         self.port = port
+        self.allowed_hosts = frozenset(
+            name.lower()
+            for name in (
+                host, "localhost", "127.0.0.1", "[::1]", socket.gethostname(),
+                *allowed_hosts,
+            )
+        )  # fmt: skip
         self._static_dir = static_dir
         self._client_queue = client_queue
         self._events: queue.Queue[ClientEvent] = queue.Queue()
@@ -197,6 +211,27 @@ class WebServer:
         except ConnectionClosed:
             pass
 
+    def _check_host(self, ws: ServerConnection, request: Request) -> Response | None:
+        """Refuse a request that names another host: a page of another site
+        whose name was made to resolve to this address (DNS rebinding) sends
+        its own name, and its Origin matches it."""
+        host = request.headers.get("Host", "")
+        name = urlsplit(f"//{host}").hostname or ""
+        bracketed = f"[{name}]" if ":" in name else name
+        if bracketed in self.allowed_hosts:
+            return None
+        log.warning(
+            "refused a request for host %r (allowed: %s; add it to [console] "
+            "allowed_hosts)",
+            host,
+            ", ".join(sorted(self.allowed_hosts)),
+        )
+        return ws.respond(
+            http.HTTPStatus.FORBIDDEN,
+            f"this console does not answer to {host!r}; "
+            "add the name to [console] allowed_hosts\n",
+        )
+
     def _check_origin(self, ws: ServerConnection, request: Request) -> Response | None:
         """Refuse a WebSocket opened by a page of another site: any web page
         the operator visits could otherwise drive the robot through
@@ -215,7 +250,11 @@ class WebServer:
         )
 
     def _http(self, ws: ServerConnection, request: Request) -> Response | None:
-        """Static files for plain GETs; None lets ``/ws`` upgrade."""
+        """Static files for plain GETs; None lets ``/ws`` upgrade. Every
+        request must name an allowed host; ``/ws`` must come from its page."""
+        refused = self._check_host(ws, request)
+        if refused is not None:
+            return refused
         path = request.path.split("?", 1)[0]
         if path == "/ws":
             return self._check_origin(ws, request)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import time
 from contextlib import ExitStack
 
@@ -64,3 +65,44 @@ def test_a_port_in_use_says_so():
         with pytest.raises(ConnectionError, match="Is the port free"):
             with WebServer("127.0.0.1", first.port):
                 pass
+
+
+def _raw_request(port: int, path: str, host: str, origin: str | None = None) -> str:
+    """The status line the server answers a request naming ``host`` with:
+    what a browser sends for a page whose name resolves to 127.0.0.1."""
+    lines = [f"GET {path} HTTP/1.1", f"Host: {host}"]
+    if path == "/ws":
+        lines += [
+            "Upgrade: websocket",
+            "Connection: Upgrade",
+            "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
+            "Sec-WebSocket-Version: 13",
+        ]
+    if origin is not None:
+        lines.append(f"Origin: {origin}")
+    with socket.create_connection(("127.0.0.1", port), timeout=5) as sock:
+        sock.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+        return sock.recv(4096).decode(errors="replace").split("\r\n", 1)[0]
+
+
+def test_a_page_that_names_another_host_is_refused_dns_rebinding():
+    with WebServer("127.0.0.1", 0, allowed_hosts=("robot-laptop",)) as server:
+        port = server.port
+        for host in (f"evil.example:{port}", "evil.example", f"127.0.0.2:{port}"):
+            # Before, its Origin matched its Host and the WebSocket opened.
+            origin = f"http://{host}"
+            assert " 403 " in _raw_request(port, "/ws", host, origin), host
+            assert " 403 " in _raw_request(port, "/", host), host
+        for host in (
+            f"127.0.0.1:{port}",
+            f"localhost:{port}",
+            f"LOCALHOST:{port}",
+            f"[::1]:{port}",
+            f"robot-laptop:{port}",
+            socket.gethostname(),
+        ):
+            assert " 101 " in _raw_request(port, "/ws", host, f"http://{host}"), host
+            assert " 200 " in _raw_request(port, "/", host), host
+        # Its own name, but a page of another site: refused by its Origin.
+        local = f"127.0.0.1:{port}"
+        assert " 403 " in _raw_request(port, "/ws", local, "http://evil.example")
