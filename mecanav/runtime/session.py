@@ -92,7 +92,10 @@ class ZenohSettings(
     ``mode`` peer (default; services find each other by scouting or the
     listed endpoints), client (through a router) or router. Endpoints look
     like ``tcp/192.168.1.10:7447``, or ``tls/192.168.1.10:7448`` with
-    ``tls`` set. ``access.enabled`` makes a router enforce who may do what.
+    ``tls`` set. With no ``listen``, a peer listens on a free loopback port
+    and a router on ``tcp/127.0.0.1:7447``: nothing is reachable from
+    another machine unless the config says so. ``access.enabled`` makes a
+    router enforce who may do what.
     """
 
     mode: Literal["peer", "client", "router"] = "peer"
@@ -114,6 +117,19 @@ class ZenohSettings(
         return any(e.startswith("tls/") for e in (*self.listen, *self.connect))
 
 
+LOOPBACK_PEER = "tcp/127.0.0.1:0"  # any free port, this machine only
+LOOPBACK_ROUTER = "tcp/127.0.0.1:7447"
+
+
+def listen_endpoints(settings: ZenohSettings) -> list[str]:
+    """Where the process listens: the configured endpoints, else loopback
+    only (Zenoh's own default is every interface, unauthenticated). A
+    client listens nowhere."""
+    if settings.listen or settings.mode == "client":
+        return settings.listen
+    return [LOOPBACK_ROUTER if settings.mode == "router" else LOOPBACK_PEER]
+
+
 def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
     """The ``zenoh.Config`` for ``settings``, timestamps on (latching needs them)."""
     config = zenoh.Config()
@@ -122,8 +138,7 @@ def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
         "scouting/multicast/enabled", json.dumps(settings.multicast_scouting)
     )
     config.insert_json5("timestamping/enabled", "true")
-    if settings.listen:
-        config.insert_json5("listen/endpoints", json.dumps(settings.listen))
+    config.insert_json5("listen/endpoints", json.dumps(listen_endpoints(settings)))
     if settings.connect:
         config.insert_json5("connect/endpoints", json.dumps(settings.connect))
     if settings.mode == "client":
