@@ -292,7 +292,13 @@ def _parser() -> argparse.ArgumentParser:
     add_common_flags(p)
 
     p = sub.add_parser("config", help="show the effective configuration")
-    p.add_argument("--print", action="store_true", required=True, dest="print_")
+    shown = p.add_mutually_exclusive_group(required=True)
+    shown.add_argument("--print", action="store_true", dest="print_")
+    shown.add_argument(
+        "--acl",
+        action="store_true",
+        help="who may publish and call what under [zenoh.access] (a table)",
+    )
     add_common_flags(p)
 
     p = sub.add_parser("schemas", help="describe the messages")
@@ -518,6 +524,12 @@ def _dispatch(args: argparse.Namespace) -> int:
             from mecanav.tools.router import run_router
 
             return run_router(config_from_flags(args))
+        case "config" if args.acl:
+            from mecanav.tools.acl import matrix
+
+            config = config_from_flags(args)
+            sys.stdout.write(matrix(config.zenoh.access, config.name))
+            return 0
         case "config":
             sys.stdout.write(dump_config(config_from_flags(args)))
             return 0

@@ -525,7 +525,10 @@ class Node:
                 "Timeout", f"{service.expr} did not answer within {timeout_s} s"
             )
         raise ServiceUnavailable(
-            "Unavailable", f"nothing serves {service.expr}: is that service running?"
+            "Unavailable",
+            f"nothing serves {service.expr}: is that service running, and may "
+            "this process call it ([zenoh.access]: only commanders may call "
+            "what acts)?",
         )
 
     def alive(self, pattern: str | None = None, timeout_s: float = 1.0) -> list[str]:

@@ -58,6 +58,24 @@ class TlsSettings(
         return bool(self.root_ca)
 
 
+# What moves the robot or changes its pose, odometry or map: only commanders
+# may put these topics or query these services (README "Security").
+COMMAND_TOPICS = ("cmd_vel", "goal", "initialpose", "sim/teleport", "sim/spawn")
+COMMAND_SERVICES = (
+    "nav/navigate",
+    "nav/cancel",
+    "amcl/set_pose",
+    "amcl/global_localization",
+    "fusion/set_pose",
+    "base/reset_odometry",
+    "slam/save_map",
+    "slam/reset",
+    "slam/serialize",
+    "slam/resume",
+)
+COMMAND_KEYS = tuple(f"*/{name}" for name in (*COMMAND_TOPICS, *COMMAND_SERVICES))
+
+
 class AccessSettings(
     msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
 ):
@@ -79,9 +97,7 @@ class AccessSettings(
     machines: list[CertName] = msgspec.field(default_factory=lambda: ["pi", "laptop"])
     commanders: list[CertName] = msgspec.field(default_factory=lambda: ["laptop"])
     local_interfaces: list[str] = msgspec.field(default_factory=lambda: ["lo"])
-    command_keys: list[str] = msgspec.field(
-        default_factory=lambda: ["*/cmd_vel", "*/goal", "*/initialpose"]
-    )
+    command_keys: list[str] = msgspec.field(default_factory=lambda: [*COMMAND_KEYS])
 
 
 class ZenohSettings(

@@ -19,7 +19,14 @@ from pathlib import Path
 import pytest
 
 from mecanav.runtime import Node, ZenohSettings
-from mecanav.runtime.session import AccessSettings, TlsSettings, open_session
+from mecanav.runtime.session import (
+    COMMAND_SERVICES,
+    COMMAND_TOPICS,
+    AccessSettings,
+    TlsSettings,
+    open_session,
+)
+from mecanav.tools.acl import allowed, roles
 from mecanav.tools.certs import make_certs
 from schemas import LaserScan, PoseStamped, TwistStamped, Vector3
 from schemas.geometry import Twist
@@ -312,3 +319,62 @@ def test_two_routers_over_tls_carry_the_planners_commands_only(certs):
                 assert got.wait_for(lambda items: len(items) >= 5)
                 time.sleep(0.3)
                 assert set(got.values()) == {9.0}
+
+
+def test_only_the_commander_may_publish_or_call_what_acts_as_the_matrix_says(certs):
+    """Every acting topic and service, from every role over its real link;
+    what arrives is exactly what ``mecanav config --acl`` calls allowed."""
+    access = AccessSettings(enabled=True)
+    settings = {
+        frozenset({"commanders"}): lambda pi: client(
+            pi.tls_endpoint, tls(certs, "laptop")
+        ),
+        frozenset({"machines"}): lambda pi: client(pi.tls_endpoint, tls(certs, "pi")),
+        frozenset({"local"}): lambda pi: client(pi.tcp_endpoint),
+        frozenset(): lambda pi: client(pi.tls_endpoint, tls(certs, "intruder")),
+    }
+    arrived, lock = set(), threading.Lock()
+
+    def record(key: str, payload: bytes) -> None:
+        with lock:
+            arrived.add((key.removeprefix("robot/"), payload.decode()))
+
+    with router(certs) as pi, open_session(client(pi.tcp_endpoint)) as robot:
+        for name in COMMAND_TOPICS:
+            robot.declare_subscriber(
+                f"robot/{name}",
+                lambda s: record(str(s.key_expr), s.payload.to_bytes()),
+            )
+        for name in COMMAND_SERVICES:
+
+            def answer(query) -> None:
+                record(str(query.key_expr), query.payload.to_bytes())
+                query.reply(query.key_expr, b"ok")
+
+            robot.declare_queryable(f"robot/{name}", answer)
+        time.sleep(SETTLE_S)
+        expected = set()
+        for role in roles(access):
+            with open_session(settings[role.subjects](pi)) as session:
+                time.sleep(SETTLE_S)
+                for name in COMMAND_TOPICS:
+                    session.put(f"robot/{name}", role.name.encode())
+                replies = [
+                    session.get(
+                        f"robot/{name}", payload=role.name.encode(), timeout=1.0
+                    )
+                    for name in COMMAND_SERVICES
+                ]
+                for handler in replies:
+                    list(handler)  # until answered or timed out
+                time.sleep(0.2)
+            for name, message in [
+                *((n, "put") for n in COMMAND_TOPICS),
+                *((n, "query") for n in COMMAND_SERVICES),
+            ]:
+                if allowed(access, role, message, f"robot/{name}"):
+                    expected.add((name, role.name))
+        time.sleep(0.3)
+    assert {role for _, role in expected} == {"TLS `laptop` (commander)"}
+    assert len(expected) == len(COMMAND_TOPICS) + len(COMMAND_SERVICES)
+    assert arrived == expected

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 import yaml
 
 from mecanav.config import ConfigError, load_config
+from mecanav.tools.acl import matrix
 from tests.conftest import REPO
 
 COMPOSE = shutil.which("docker-compose")
@@ -69,7 +71,10 @@ def test_the_robot_config_turns_tls_and_access_control_on():
     assert zenoh.tls.configured and zenoh.tls.certificate.startswith("/etc/mecanav/")
     assert zenoh.access.enabled
     assert zenoh.access.commanders == ["laptop"]
-    assert set(zenoh.access.command_keys) >= {"*/cmd_vel", "*/goal", "*/initialpose"}
+    assert set(zenoh.access.command_keys) >= {
+        "*/cmd_vel", "*/goal", "*/initialpose", "*/nav/navigate",
+        "*/base/reset_odometry", "*/slam/save_map", "*/amcl/set_pose",
+    }  # fmt: skip
 
 
 def test_local_development_stays_plain_loopback():
@@ -83,3 +88,17 @@ def test_tls_endpoints_without_tls_settings_fail_at_load(tmp_path):
     path.write_text('[zenoh]\nconnect = ["tls/10.0.0.2:7448"]\n')
     with pytest.raises(ConfigError, match=r"\[zenoh.tls\]"):
         load_config(path)
+
+
+def test_the_readmes_access_matrix_is_the_robot_configs():
+    access = load_config(REPO / "config" / "robot.toml").zenoh.access
+    readme = (REPO / "README.md").read_text()
+    start = readme.index("<!-- acl-matrix")
+    start = readme.index("\n", start) + 1
+    assert readme[start : readme.index("<!-- /acl-matrix -->")] == matrix(access)
+    cli = subprocess.run(
+        [sys.executable, "-m", "mecanav", "config", "--acl",
+         "--config", str(REPO / "config" / "robot.toml")],
+        capture_output=True, text=True, timeout=60, cwd=REPO,
+    )  # fmt: skip
+    assert cli.returncode == 0 and cli.stdout == matrix(access)
