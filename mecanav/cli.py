@@ -614,7 +614,7 @@ def _slam_replay(args: argparse.Namespace) -> int:
                 result = replay_carmen(args.log, cfg, args.out, progress=_progress)
     except (BagError, DatasetError, OSError, ValueError) as err:
         log.error("%s", err)
-        return 1
+        return 2
     stats = result.stats
     delay = result.odometry_delay_s
     log.info(
@@ -648,7 +648,7 @@ def _eval_relations(relations: Path, trajectory: Path, as_json: bool) -> int:
         err = relations_error(stamps_ns, xyyaw, read_relations(relations))
     except (DatasetError, OSError) as exc:
         log.error("%s", exc)
-        return 1
+        return 2
     if as_json:
         print(msgspec.json.encode(err).decode())
         return 0

@@ -39,6 +39,7 @@ import os
 import re
 import struct
 import tempfile
+import warnings
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,6 +53,13 @@ if TYPE_CHECKING:
 UNKNOWN = -1
 FREE = 0
 OCCUPIED = 100
+
+
+# What a map may declare: bounds checked before anything is allocated.
+MAX_MAP_CELLS = 8192 * 8192  # 67 M cells: a 400 m square at 5 cm
+MIN_RESOLUTION_M = 0.001
+MAX_RESOLUTION_M = 100.0
+MAX_ORIGIN_M = 1.0e6
 
 
 class MapFileError(ValueError):
@@ -131,7 +139,7 @@ def _scalar(text: str) -> object:
     """One YAML scalar: int, float, bool, or a (possibly quoted) string."""
     if len(text) >= 2 and text[0] == text[-1] and text[0] in "'\"":
         return text[1:-1]
-    if _INTEGER.match(text):
+    if _INTEGER.match(text) and len(text) <= 18:
         return int(text)
     if _NUMBER.match(text):
         return float(text)
@@ -216,10 +224,16 @@ def _read_pgm(path: Path) -> np.ndarray:
             pos += 1
         if start == pos:
             raise MapFileError(path, names[len(header)], "missing or not a number")
+        if pos - start > 9:
+            digits = pos - start
+            raise MapFileError(
+                path, names[len(header)], f"expected at most 9 digits, got {digits}"
+            )
         header.append(int(data[start:pos]))
     width, height, maxval = header
     if width <= 0 or height <= 0:
         raise MapFileError(path, "size", f"expected positive, got {width}x{height}")
+    _check_size(path, width, height)
     if not 0 < maxval < 65536:
         raise MapFileError(path, "maxval", f"expected 1..65535, got {maxval}")
     count = width * height
@@ -272,7 +286,12 @@ def _read_png(path: Path) -> np.ndarray:
             path, "image", "PNG maps need Pillow (install mecanav[maps])"
         ) from exc
     try:
-        with Image.open(path) as img:
+        with warnings.catch_warnings():
+            # Its size is checked below, against a map's bound, not Pillow's.
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            img = Image.open(path)
+        with img:
+            _check_size(path, *img.size)  # from the header, before decoding
             if img.mode not in ("L", "LA", "RGB", "RGBA"):
                 img = img.convert("RGBA" if "A" in img.getbands() else "RGB")
             pixels = np.asarray(img, dtype=np.uint8)
@@ -281,6 +300,18 @@ def _read_png(path: Path) -> np.ndarray:
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
     return pixels.astype(np.int64)
+
+
+def _check_size(path: Path, width: int, height: int) -> None:
+    """Refuse an image whose declared size would not fit in memory as a map,
+    before a byte of its pixels is decoded."""
+    if width * height > MAX_MAP_CELLS:
+        raise MapFileError(
+            path,
+            "size",
+            f"{width} x {height} pixels: expected at most {MAX_MAP_CELLS:,} cells "
+            "(a map of 8192 x 8192); coarsen it or crop it",
+        )
 
 
 def _read_image(path: Path) -> np.ndarray:
@@ -350,15 +381,26 @@ def load_map(yaml_path: Path | str) -> GridMap:
     if not isinstance(image, str) or not image or "\0" in image:
         raise MapFileError(path, "image", f"expected a file name, got {image!r}")
     resolution = doc.number("resolution")
-    if not (math.isfinite(resolution) and resolution > 0):
-        raise MapFileError(path, "resolution", f"expected > 0, got {resolution}")
+    if not MIN_RESOLUTION_M <= resolution <= MAX_RESOLUTION_M:
+        raise MapFileError(
+            path,
+            "resolution",
+            f"expected {MIN_RESOLUTION_M} to {MAX_RESOLUTION_M} m per cell, "
+            f"got {resolution}",
+        )
     origin = doc.require("origin")
     if (
         not isinstance(origin, list)
         or len(origin) != 3
         or any(isinstance(v, bool) or not isinstance(v, int | float) for v in origin)
+        or not all(abs(v) <= MAX_ORIGIN_M for v in origin)
     ):
-        raise MapFileError(path, "origin", f"expected [x, y, yaw], got {origin!r}")
+        raise MapFileError(
+            path,
+            "origin",
+            f"expected [x, y, yaw], finite and within ±{MAX_ORIGIN_M:g}, "
+            f"got {origin!r}",
+        )
     negate = doc.require("negate")
     if negate not in (0, 1) and not isinstance(negate, bool):
         raise MapFileError(path, "negate", f"expected 0 or 1, got {negate!r}")

@@ -16,6 +16,7 @@ given, the mapped range from the scans' own ``range_min`` / ``range_max``
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -99,20 +100,30 @@ def _scans(reader, connections) -> Iterator[Scan]:
 
 def bag_scans(path: Path, scan_topic: str | None = None) -> Iterator[Scan]:
     """The scans of a bag in file order (``scan_topic``: default the only one)."""
+    root = bag_root(Path(path))
+    with _reader(root) as reader:
+        conns = _pick(reader.connections, SCAN_TYPE, scan_topic, "--scan-topic", root)
+        yield from _scans(reader, conns)
+
+
+@contextmanager
+def _reader(root: Path):
+    """An open ``rosbags`` reader of ``root``; a file that is no bag (random
+    bytes, a cut header) and rosbags' own errors become a ``BagError``."""
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
-    root = bag_root(Path(path))
+    reader = AnyReader([root], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
     try:
-        with AnyReader(
-            [root], default_typestore=get_typestore(Stores.ROS2_HUMBLE)
-        ) as reader:
-            conns = _pick(
-                reader.connections, SCAN_TYPE, scan_topic, "--scan-topic", root
-            )
-            yield from _scans(reader, conns)
+        reader.open()
+    except (AnyReaderError, ValueError, EOFError, struct.error) as err:
+        raise BagError(f"{root}: not a readable ROS bag: {err}") from err
+    try:
+        yield reader
     except AnyReaderError as err:
         raise BagError(f"{root}: {err}") from err
+    finally:
+        reader.close()
 
 
 def _odometry(reader, connections) -> Odometry:
@@ -158,30 +169,22 @@ def open_bag(
     progress: Progress | None = None,
 ) -> Iterator[BagLog]:
     """Open a bag for mapping; see :func:`replay_bag` for the arguments."""
-    from rosbags.highlevel import AnyReader, AnyReaderError
-    from rosbags.typesys import Stores, get_typestore
-
     root = bag_root(Path(path))
     say = progress or (lambda line: None)
-    try:
-        with AnyReader(
-            [root], default_typestore=get_typestore(Stores.ROS2_HUMBLE)
-        ) as reader:
-            conns = reader.connections
-            scans = _pick(conns, SCAN_TYPE, scan_topic, "--scan-topic", root)
-            odom = Odometry.none()
-            chosen = _odometry_connections(conns, odom_topic, root)
-            if chosen:
-                odom = _odometry(reader, chosen)
-            first = next(_messages(reader, scans), None)
-            if first is None:
-                raise BagError(f"{root}: the scan topic holds no message")
-            base = _base_frame(reader, chosen)
-            mount = _mount(reader, first.header.frame_id, base)
-            cfg = _log_config(cfg, first, mount, base, root.name, say)
-            yield BagLog(cfg, _scans(reader, scans), odom)
-    except AnyReaderError as err:
-        raise BagError(f"{root}: {err}") from err
+    with _reader(root) as reader:
+        conns = reader.connections
+        scans = _pick(conns, SCAN_TYPE, scan_topic, "--scan-topic", root)
+        odom = Odometry.none()
+        chosen = _odometry_connections(conns, odom_topic, root)
+        if chosen:
+            odom = _odometry(reader, chosen)
+        first = next(_messages(reader, scans), None)
+        if first is None:
+            raise BagError(f"{root}: the scan topic holds no message")
+        base = _base_frame(reader, chosen)
+        mount = _mount(reader, first.header.frame_id, base)
+        cfg = _log_config(cfg, first, mount, base, root.name, say)
+        yield BagLog(cfg, _scans(reader, scans), odom)
 
 
 def replay_bag(

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import gzip
 import math
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -128,12 +129,47 @@ def _open(path: Path):
     return path.open("r")
 
 
+# What reading a file that is no text (or a broken .gz) raises.
+_NOT_TEXT = (UnicodeDecodeError, gzip.BadGzipFile, EOFError, zlib.error)
+
+
+def _not_text(path: Path, err: Exception) -> DatasetError:
+    return DatasetError(
+        f"{path}: expected a text file (or one gzipped): {err} "
+        "(is it a log of another format?)"
+    )
+
+
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text()
+    except _NOT_TEXT as err:
+        raise _not_text(path, err) from err
+
+
 def read_carmen(path: str | Path) -> LaserLog:
     """Read the FLASER records of a CARMEN log (plain or ``.gz``)."""
     path = Path(path)
     stamps: list[int] = []
     ranges: list[np.ndarray] = []
     odom: list[tuple[float, float, float]] = []
+    n_beams: int | None = None
+    try:
+        n_beams = _read_flaser(path, stamps, ranges, odom)
+    except _NOT_TEXT as err:
+        raise _not_text(path, err) from err
+    if n_beams is None:
+        raise DatasetError(f"{path}: expected FLASER records, found none")
+    return LaserLog(
+        stamps_ns=np.array(stamps, dtype=np.int64),
+        ranges_m=np.vstack(ranges),
+        angles_rad=flaser_angles(n_beams),
+        odom_xyyaw=np.array(odom, dtype=np.float64),
+    )
+
+
+def _read_flaser(path: Path, stamps: list, ranges: list, odom: list) -> int | None:
+    """Append each FLASER record's fields; the beam count (None: no record)."""
     n_beams: int | None = None
     with _open(path) as f:
         for lineno, line in enumerate(f, 1):
@@ -159,14 +195,7 @@ def read_carmen(path: str | Path) -> LaserLog:
             n_beams = n
             r[r >= NO_RETURN_M] = np.inf
             ranges.append(r)
-    if n_beams is None:
-        raise DatasetError(f"{path}: expected FLASER records, found none")
-    return LaserLog(
-        stamps_ns=np.array(stamps, dtype=np.int64),
-        ranges_m=np.vstack(ranges),
-        angles_rad=flaser_angles(n_beams),
-        odom_xyyaw=np.array(odom, dtype=np.float64),
-    )
+    return n_beams
 
 
 def read_odometry(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
@@ -174,19 +203,22 @@ def read_odometry(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     path = Path(path)
     stamps: list[int] = []
     poses: list[tuple[float, float, float]] = []
-    with _open(path) as f:
-        for lineno, line in enumerate(f, 1):
-            if not line.startswith("ODOM"):
-                continue
-            tok = line.split()
-            try:
-                poses.append((float(tok[1]), float(tok[2]), float(tok[3])))
-                stamps.append(stamp_ns(tok[7]))
-            except (IndexError, ValueError) as exc:
-                raise DatasetError(
-                    f"{path}:{lineno}: expected ODOM x y theta tv rv accel "
-                    f"ipc_timestamp ..., got {line[:60]!r}"
-                ) from exc
+    try:
+        with _open(path) as f:
+            for lineno, line in enumerate(f, 1):
+                if not line.startswith("ODOM"):
+                    continue
+                tok = line.split()
+                try:
+                    poses.append((float(tok[1]), float(tok[2]), float(tok[3])))
+                    stamps.append(stamp_ns(tok[7]))
+                except (IndexError, ValueError) as exc:
+                    raise DatasetError(
+                        f"{path}:{lineno}: expected ODOM x y theta tv rv accel "
+                        f"ipc_timestamp ..., got {line[:60]!r}"
+                    ) from exc
+    except _NOT_TEXT as err:
+        raise _not_text(path, err) from err
     return np.array(stamps, dtype=np.int64), np.array(poses).reshape(-1, 3)
 
 
@@ -196,7 +228,7 @@ def read_relations(path: str | Path) -> Relations:
     t1: list[int] = []
     t2: list[int] = []
     rel: list[tuple[float, float, float]] = []
-    for lineno, line in enumerate(path.read_text().splitlines(), 1):
+    for lineno, line in enumerate(_read_text(path).splitlines(), 1):
         if not line.strip() or line.lstrip().startswith("#"):
             continue
         tok = line.split()
@@ -221,7 +253,7 @@ def read_tum(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     path = Path(path)
     stamps: list[int] = []
     poses: list[tuple[float, float, float]] = []
-    for lineno, line in enumerate(path.read_text().splitlines(), 1):
+    for lineno, line in enumerate(_read_text(path).splitlines(), 1):
         if not line.strip() or line.lstrip().startswith("#"):
             continue
         tok = line.split()

@@ -11,6 +11,7 @@ import sys
 import time
 from importlib.util import find_spec
 
+import numpy as np
 import pytest
 
 from mecanav.config import SERVICES
@@ -173,3 +174,22 @@ def test_a_bench_flag_it_does_not_take_is_refused_before_it_starts(args, says):
     out = mecanav(*args)
     assert out.returncode == 2
     assert says in out.stderr
+
+
+@pytest.mark.parametrize("name", ["log.bag", "log.clf", "log.clf.gz", "log.mcap"])
+def test_slam_replay_of_a_file_of_random_bytes_says_so_in_one_line(tmp_path, name):
+    log_file = tmp_path / name
+    log_file.write_bytes(np.random.default_rng(3).bytes(5000))
+    done = mecanav("slam", "replay", str(log_file), "--out", str(tmp_path / "out"))
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr
+    lines = [line for line in done.stderr.splitlines() if "ERROR" in line]
+    assert len(lines) == 1 and str(log_file) in lines[0], done.stderr
+
+
+def test_eval_of_files_that_are_no_text_says_so_in_one_line(tmp_path):
+    junk = tmp_path / "junk.relations"
+    junk.write_bytes(bytes(range(256)) * 4)
+    done = mecanav("eval", "relations", str(junk), str(junk))
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert f"{junk}: expected a text file" in done.stderr

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import struct
+import zlib
+
 import numpy as np
 import pytest
 
@@ -123,6 +126,11 @@ def test_grid_map_cells_are_a_read_only_copy():
         (SEED_YAML.replace("free_thresh: 0.196", "free_thresh: 0.9"), "free_thresh"),
         (SEED_YAML + "mode: fuzzy\n", "mode"),
         (SEED_YAML.replace("image: map.pgm\n", ""), "image"),
+        # Values that are numbers but no map: nothing is allocated for them.
+        (SEED_YAML.replace("0.050000", "1e-300"), "resolution"),
+        (SEED_YAML.replace("0.050000", "9" * 5000), "resolution"),
+        (SEED_YAML.replace("-51.224998, -51.224998", "1e999, 0"), "origin"),
+        (SEED_YAML.replace("-51.224998, -51.224998", "1e7, 0"), "origin"),
     ],
 )
 def test_broken_yaml_names_file_and_field(tmp_path, yaml_text, field):
@@ -143,6 +151,33 @@ def test_missing_image_is_reported_with_its_path(tmp_path):
 def test_truncated_pgm_is_reported(tmp_path):
     path = _write(tmp_path, SEED_YAML, b"P5\n4 4\n255\n" + bytes(10))
     with pytest.raises(MapFileError, match=r"pixels: truncated: expected 16 bytes"):
+        load_map(path)
+
+
+def test_a_pgm_header_number_of_5000_digits_is_refused_by_field(tmp_path):
+    path = _write(tmp_path, SEED_YAML, b"P5\n" + b"9" * 5000 + b" 4\n255\n")
+    with pytest.raises(MapFileError, match=r"width: expected at most 9 digits"):
+        load_map(path)
+
+
+def test_an_image_declaring_more_cells_than_a_map_may_have_is_refused_unread(
+    tmp_path,
+):
+    # 13 000 x 13 000 pixels in a small file: a PNG whose IHDR says so, a
+    # PGM whose header says so. Decoding either took 8.8 GB before.
+    path = _write(tmp_path, SEED_YAML, b"P5\n13000 13000\n255\n" + bytes(64))
+    with pytest.raises(MapFileError, match=r"size: 13000 x 13000 pixels: expected"):
+        load_map(path)
+    pytest.importorskip("PIL")
+    ihdr = struct.pack(">IIBBBBB", 13_000, 13_000, 8, 0, 0, 0, 0)
+    chunk = struct.pack(">I", len(ihdr)) + b"IHDR" + ihdr
+    chunk += struct.pack(">I", zlib.crc32(b"IHDR" + ihdr))
+    body = zlib.compress(bytes(13_001) * 64)
+    idat = struct.pack(">I", len(body)) + b"IDAT" + body
+    idat += struct.pack(">I", zlib.crc32(b"IDAT" + body))
+    png = b"\x89PNG\r\n\x1a\n" + chunk + idat
+    path = _write(tmp_path, SEED_YAML.replace("map.pgm", "map.png"), png, "map.png")
+    with pytest.raises(MapFileError, match=r"size: 13000 x 13000 pixels: expected"):
         load_map(path)
 
 

@@ -74,8 +74,8 @@ def test_a_trajectory_that_misses_every_relation_is_an_error(tmp_path, capsys):
     rel, _ = _files(tmp_path)
     other = tmp_path / "other.tum"
     other.write_text("5.0 0 0 0 0 0 0 1\n6.0 1 0 0 0 0 0 1\n")
-    assert main(["eval", "relations", str(rel), str(other)]) == 1
-    assert main(["eval", "relations", str(rel), str(tmp_path / "none.tum")]) == 1
+    assert main(["eval", "relations", str(rel), str(other)]) == 2
+    assert main(["eval", "relations", str(rel), str(tmp_path / "none.tum")]) == 2
 
 
 @pytest.mark.skipif(
