@@ -15,6 +15,7 @@ from __future__ import annotations
 import gzip
 import math
 import zlib
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -147,6 +148,18 @@ def _read_text(path: Path) -> str:
         raise _not_text(path, err) from err
 
 
+def _records(path: Path, tag: str) -> Iterator[tuple[int, str, list[str]]]:
+    """``(line number, line, tokens)`` of each line of a CARMEN log that
+    starts with ``tag``; a file that is no text is a ``DatasetError``."""
+    try:
+        with _open(path) as f:
+            for lineno, line in enumerate(f, 1):
+                if line.startswith(tag):
+                    yield lineno, line, line.split()
+    except _NOT_TEXT as err:
+        raise _not_text(path, err) from err
+
+
 def read_carmen(path: str | Path) -> LaserLog:
     """Read the FLASER records of a CARMEN log (plain or ``.gz``)."""
     path = Path(path)
@@ -154,10 +167,26 @@ def read_carmen(path: str | Path) -> LaserLog:
     ranges: list[np.ndarray] = []
     odom: list[tuple[float, float, float]] = []
     n_beams: int | None = None
-    try:
-        n_beams = _read_flaser(path, stamps, ranges, odom)
-    except _NOT_TEXT as err:
-        raise _not_text(path, err) from err
+    for lineno, line, tok in _records(path, "FLASER"):
+        try:
+            n = int(tok[1])
+            r = np.array(tok[2 : 2 + n], dtype=np.float64)
+            tail = tok[2 + n :]
+            odom.append((float(tail[3]), float(tail[4]), float(tail[5])))
+            stamps.append(stamp_ns(tail[6]))
+        except (IndexError, ValueError) as exc:
+            raise DatasetError(
+                f"{path}:{lineno}: expected FLASER n r1..rn x y theta odom_x "
+                f"odom_y odom_theta ipc_timestamp ..., got {line[:60]!r}"
+            ) from exc
+        if len(r) != n or n_beams not in (None, n):
+            raise DatasetError(
+                f"{path}:{lineno}: expected {n_beams or n} ranges, got {len(r)} "
+                f"(header says {n})"
+            )
+        n_beams = n
+        r[r >= NO_RETURN_M] = np.inf
+        ranges.append(r)
     if n_beams is None:
         raise DatasetError(f"{path}: expected FLASER records, found none")
     return LaserLog(
@@ -168,57 +197,20 @@ def read_carmen(path: str | Path) -> LaserLog:
     )
 
 
-def _read_flaser(path: Path, stamps: list, ranges: list, odom: list) -> int | None:
-    """Append each FLASER record's fields; the beam count (None: no record)."""
-    n_beams: int | None = None
-    with _open(path) as f:
-        for lineno, line in enumerate(f, 1):
-            if not line.startswith("FLASER"):
-                continue
-            tok = line.split()
-            try:
-                n = int(tok[1])
-                r = np.array(tok[2 : 2 + n], dtype=np.float64)
-                tail = tok[2 + n :]
-                odom.append((float(tail[3]), float(tail[4]), float(tail[5])))
-                stamps.append(stamp_ns(tail[6]))
-            except (IndexError, ValueError) as exc:
-                raise DatasetError(
-                    f"{path}:{lineno}: expected FLASER n r1..rn x y theta odom_x "
-                    f"odom_y odom_theta ipc_timestamp ..., got {line[:60]!r}"
-                ) from exc
-            if len(r) != n or n_beams not in (None, n):
-                raise DatasetError(
-                    f"{path}:{lineno}: expected {n_beams or n} ranges, got {len(r)} "
-                    f"(header says {n})"
-                )
-            n_beams = n
-            r[r >= NO_RETURN_M] = np.inf
-            ranges.append(r)
-    return n_beams
-
-
 def read_odometry(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """The ODOM records of a CARMEN log: ``(stamps_ns (M,), xyyaw (M, 3))``."""
     path = Path(path)
     stamps: list[int] = []
     poses: list[tuple[float, float, float]] = []
-    try:
-        with _open(path) as f:
-            for lineno, line in enumerate(f, 1):
-                if not line.startswith("ODOM"):
-                    continue
-                tok = line.split()
-                try:
-                    poses.append((float(tok[1]), float(tok[2]), float(tok[3])))
-                    stamps.append(stamp_ns(tok[7]))
-                except (IndexError, ValueError) as exc:
-                    raise DatasetError(
-                        f"{path}:{lineno}: expected ODOM x y theta tv rv accel "
-                        f"ipc_timestamp ..., got {line[:60]!r}"
-                    ) from exc
-    except _NOT_TEXT as err:
-        raise _not_text(path, err) from err
+    for lineno, line, tok in _records(path, "ODOM"):
+        try:
+            poses.append((float(tok[1]), float(tok[2]), float(tok[3])))
+            stamps.append(stamp_ns(tok[7]))
+        except (IndexError, ValueError) as exc:
+            raise DatasetError(
+                f"{path}:{lineno}: expected ODOM x y theta tv rv accel "
+                f"ipc_timestamp ..., got {line[:60]!r}"
+            ) from exc
     return np.array(stamps, dtype=np.int64), np.array(poses).reshape(-1, 3)
 
 
