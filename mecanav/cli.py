@@ -36,9 +36,10 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("mecanav")
 
-BENCHES = ("transport", *SERVICES, "missions", "soak", "budget")
+BENCHES = ("transport", *SERVICES, "missions", "soak", "budget", "hostile")
 BENCH_MODULES = {
     "transport": "mecanav.bench_transport",
+    "hostile": "mecanav.bench_hostile",
     "budget": "mecanav.demo.budget",
     "missions": "services.planner.missions",
     "soak": "services.sim.soak",

@@ -3,7 +3,8 @@
 Decoding already refuses the wrong shape (a missing field, a string for a
 number, arrays that do not fit). These checks refuse the right shape with
 values no robot can act on: a number that is not finite, a position
-farther than any map, a quaternion that is no rotation, an oversize string.
+farther than any map, a speed beyond any robot's, a quaternion that is no
+rotation, an oversize string.
 The node runtime applies them to every service request and to every
 sample of an acting type (``ACTING``) before a handler sees it.
 """
@@ -21,13 +22,22 @@ from schemas.geometry import (
     TwistStamped,
     Vector3,
 )
+from schemas.status import SpawnObstacle
 
 MAX_TEXT = 4096  # characters in any string field (a path, a frame, an id)
 MAX_COORDINATE_M = 1.0e6  # a position beyond 1000 km is no place on a map
 MAX_ITEMS = 4096  # entries of a tuple of numbers (a covariance has 36)
+MAX_SPEED = 100.0  # m/s or rad/s: any command beyond is a fault, not a wish
 
-# Samples of these types make a service act (drive, plan, relocalize).
-ACTING: tuple[type, ...] = (TwistStamped, PoseStamped, PoseWithCovarianceStamped)
+# Samples of these types make a service act (drive, plan, relocalize, put
+# an obstacle into the simulated world).
+ACTING: tuple[type, ...] = (
+    TwistStamped,
+    PoseStamped,
+    PoseWithCovarianceStamped,
+    SpawnObstacle,
+)
+COVARIANCE_SIZES = (0, 36)  # unknown, or row-major 6 x 6
 
 
 def problem(message: msgspec.Struct) -> str | None:
@@ -42,12 +52,23 @@ def _struct(value: msgspec.Struct, path: str) -> str | None:
         found = _value(getattr(value, name), f"{path}{name}")
         if found is not None:
             return found
-    if isinstance(value, Vector3) and path.endswith("position."):
-        for name in ("x", "y", "z"):
-            v = getattr(value, name)
-            if abs(v) > MAX_COORDINATE_M:
-                return f"{path}{name}: expected within ±{MAX_COORDINATE_M:g} m, got {v}"
+    if isinstance(value, Vector3):
+        bound = _BOUNDS.get(path.rsplit(".", 2)[-2] if "." in path else "")
+        if bound is not None:
+            limit, unit = bound
+            for name in ("x", "y", "z"):
+                v = getattr(value, name)
+                if abs(v) > limit:
+                    return f"{path}{name}: expected within ±{limit:g} {unit}, got {v}"
     return None
+
+
+# The bound of a Vector3 by the field it is in.
+_BOUNDS = {
+    "position": (MAX_COORDINATE_M, "m"),
+    "linear": (MAX_SPEED, "m/s"),
+    "angular": (MAX_SPEED, "rad/s"),
+}
 
 
 def _value(value: object, path: str) -> str | None:
@@ -62,6 +83,8 @@ def _value(value: object, path: str) -> str | None:
     elif isinstance(value, tuple | list):
         if len(value) > MAX_ITEMS:
             return f"{path}: expected at most {MAX_ITEMS} entries, got {len(value)}"
+        if path.endswith("covariance") and len(value) not in COVARIANCE_SIZES:
+            return f"{path}: expected 0 or 36 entries (6 x 6), got {len(value)}"
         for i, item in enumerate(value):
             found = _value(item, f"{path}[{i}]")
             if found is not None:

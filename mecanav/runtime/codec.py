@@ -26,10 +26,34 @@ def encode(message: Message) -> bytes:
     return _encoder.encode(message)
 
 
+class _NoMessage(msgspec.Struct, frozen=True, tag="", tag_field="type"):
+    """Never a message: beside it in a union, a message's ``type`` tag is
+    required. Decoded into one tagged type alone, msgspec takes a payload
+    with no tag at all (a Pose, ``{}``) as that type with its defaults, so a
+    stray map would be a default request (the odometry reset to 0)."""
+
+
+class TypedDecoder:
+    """Decodes payloads of one message type; one without its ``type`` tag,
+    or with another's, is a ``msgspec.ValidationError``."""
+
+    def __init__(self, message_type: type[Message]) -> None:
+        self.type = message_type
+        self._decoder = msgspec.msgpack.Decoder(message_type | _NoMessage)
+
+    def decode(self, data: bytes) -> Message:
+        message = self._decoder.decode(data)
+        if type(message) is _NoMessage:
+            raise msgspec.ValidationError(
+                f"Expected `{self.type.__name__}`, got the tag '' - at `$.type`"
+            )
+        return message
+
+
 @functools.cache
-def decoder(message_type: type[Message]) -> msgspec.msgpack.Decoder:
+def decoder(message_type: type[Message]) -> TypedDecoder:
     """The reusable decoder for ``message_type``."""
-    return msgspec.msgpack.Decoder(message_type)
+    return TypedDecoder(message_type)
 
 
 @functools.cache

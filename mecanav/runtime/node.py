@@ -255,7 +255,8 @@ class Node:
         """What this node dropped since it started: ``dropped_inbox`` (input
         queue full) with ``dropped_inbox <key>`` for each key that lost some,
         ``dropped_malformed`` (payloads that did not decode) and
-        ``refused`` (requests and commands whose values were refused)."""
+        ``refused`` (requests and commands whose values were refused), each
+        with one ``<counter> <key>`` per key that had some."""
         by_key = dict(self._inbox.dropped_by_key)
         values = {"dropped_inbox": float(sum(by_key.values()))}
         prefix = f"{self.keys.robot}/"
@@ -263,6 +264,12 @@ class Node:
             values[f"dropped_inbox {key.removeprefix(prefix)}"] = float(count)
         values["dropped_malformed"] = float(sum(self.malformed.values()))
         values["refused"] = float(sum(self.refused.values()))
+        for name, counts in (
+            ("dropped_malformed", self.malformed),
+            ("refused", self.refused),
+        ):
+            for key, count in sorted(counts.items()):
+                values[f"{name} {key.removeprefix(prefix)}"] = float(count)
         return values
 
     def publish_transform(

@@ -76,6 +76,7 @@ UNKNOWN_WALLS = 0.5
 
 # Rows/columns of (x, y, yaw) in a 6 × 6 (x, y, z, roll, pitch, yaw) covariance.
 PLANAR = np.array([0, 1, 5])
+STATUS_PERIOD_NS = 1_000_000_000  # status/amcl at least this often
 
 
 class NoMap(AmclError):
@@ -114,6 +115,7 @@ class Localizer:
         self.dropped = 0  # scans in a row without odometry at their stamp
         self.behind = False  # the last update came max_lag_s after its scan
         self.state = ""  # the state last published, to log its changes
+        self.status_ns = -STATUS_PERIOD_NS  # when status/amcl was last published
 
     def set_map(self, grid: OccupancyGrid) -> None:
         """Start on a new map, around the old estimate if it had converged."""
@@ -325,8 +327,8 @@ def publish(
     lag_s: float = 0.0,
 ) -> None:
     """tf map→odom and ``localization`` with every scan; pose, particles and
-    status after an update (``lag_s``: how long after its scan's stamp the
-    update came)."""
+    status after an update, the status at least once a second (``lag_s``:
+    how long after its scan's stamp the update came)."""
     cfg = loc.cfg
     amcl = loc.amcl
     current = amcl.estimate if amcl is not None else None
@@ -366,6 +368,10 @@ def publish(
         log.log(level, "%s", told)
         loc.state = current.state
     if estimate is None:
+        # At rest the filter does not update: its status still comes, at
+        # 1 Hz, so a reader never takes a quiet amcl for a dead one.
+        if stamp_ns - loc.status_ns >= STATUS_PERIOD_NS:
+            publish_status(node, loc, current, stamp_ns, lag_s)
         return
     cov6 = np.zeros((6, 6))
     cov6[np.ix_(PLANAR, PLANAR)] = estimate.covariance
@@ -393,14 +399,22 @@ def publish(
                 frame_id=cfg.global_frame_id,
             ),
         )
-    behind = lag_s > cfg.max_lag_s
+    publish_status(node, loc, estimate, stamp_ns, lag_s)
+
+
+def publish_status(
+    node: Node, loc: Localizer, estimate: Estimate, stamp_ns: int, lag_s: float
+) -> None:
+    """status/amcl: the state as a sentence and the filter's figures."""
+    loc.status_ns = stamp_ns
+    behind = lag_s > loc.cfg.max_lag_s
     told = describe(estimate)
     if estimate.converged:
         level = "warn" if behind else "ok"
     else:
         level = "error" if estimate.state == LOST else "warn"
     node.publish(
-        keys.status("amcl"),
+        node.keys.status("amcl"),
         Diagnostics(
             stamp_ns=stamp_ns,
             service="amcl",

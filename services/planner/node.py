@@ -87,16 +87,22 @@ def run(config, node: Node) -> None:
     planner.background.close()
 
 
+MAX_XY_TOLERANCE_M = 10.0  # beyond, any goal is "reached" where the robot is
+
+
 def goal_problem(xy_tolerance_m: float, yaw_tolerance_rad: float) -> str | None:
-    """Why a goal's tolerances cannot be met, or None: a negative one (0
-    means the configured one). The goal's pose itself was checked at the
-    node's door (``schemas.checks``: finite, a rotation, on any map)."""
-    for name, value in (
-        ("xy_tolerance_m", xy_tolerance_m),
-        ("yaw_tolerance_rad", yaw_tolerance_rad),
+    """Why a goal's tolerances mean no goal, or None: below 0 (0 means the
+    configured one), or so wide that it is reached wherever the robot is.
+    The goal's pose itself was checked at the node's door (``schemas.checks``:
+    finite, a rotation, on any map)."""
+    for name, value, most in (
+        ("xy_tolerance_m", xy_tolerance_m, MAX_XY_TOLERANCE_M),
+        ("yaw_tolerance_rad", yaw_tolerance_rad, math.pi),
     ):
-        if value < 0.0:
-            return f"expected {name} >= 0 (0: the configured one), got {value}"
+        if not 0.0 <= value <= most:
+            return (
+                f"expected 0 <= {name} <= {most:g} (0: the configured one), got {value}"
+            )
     return None
 
 

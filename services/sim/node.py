@@ -78,17 +78,28 @@ def collision_message(event: CollisionEvent) -> Collision:
     )
 
 
+MAX_SPAWN_M = 1.0e4  # an obstacle's centre from the world's origin
+MAX_SPAWN_SIZE_M = 100.0
+
+
 def obstacle(message: SpawnObstacle) -> Box | Circle:
     """The world obstacle a ``sim/spawn`` message describes."""
     m = message
-    if m.shape == "box" and m.length_m > 0 and m.width_m > 0:
-        return Box(x=m.x, y=m.y, length_m=m.length_m, width_m=m.width_m, yaw=m.yaw)
-    if m.shape == "circle" and m.radius_m > 0:
+    if max(abs(m.x), abs(m.y)) > MAX_SPAWN_M:
+        raise WorldError(
+            f"sim/spawn: expected a centre within ±{MAX_SPAWN_M:g} m, "
+            f"got ({m.x}, {m.y})"
+        )
+    sizes = (m.length_m, m.width_m) if m.shape == "box" else (m.radius_m,)
+    if m.shape in ("box", "circle") and all(0 < v <= MAX_SPAWN_SIZE_M for v in sizes):
+        if m.shape == "box":
+            return Box(x=m.x, y=m.y, length_m=m.length_m, width_m=m.width_m, yaw=m.yaw)
         return Circle(x=m.x, y=m.y, radius_m=m.radius_m)
     raise WorldError(
-        "sim/spawn: expected a box with length_m, width_m > 0 or a circle with "
-        f"radius_m > 0, got shape {m.shape!r} ({m.length_m}, {m.width_m}, "
-        f"{m.radius_m})"
+        "sim/spawn: expected a box with 0 < length_m, width_m <= "
+        f"{MAX_SPAWN_SIZE_M:g} or a circle with 0 < radius_m <= "
+        f"{MAX_SPAWN_SIZE_M:g}, got shape {m.shape[:20]!r} ({m.length_m}, "
+        f"{m.width_m}, {m.radius_m})"
     )
 
 

@@ -156,7 +156,12 @@ def test_navigate_plans_drives_and_cancels(planner_and_client):
         (
             Pose.planar(5.0, 2.5, 0.0),
             {"xy_tolerance_m": -1.0},
-            "BadGoal.*xy_tolerance_m >= 0",
+            "BadGoal.*0 <= xy_tolerance_m <= 10",
+        ),
+        (
+            Pose.planar(5.0, 2.5, 0.0),
+            {"yaw_tolerance_rad": 1e12},
+            "BadGoal.*0 <= yaw_tolerance_rad <= 3.14159",
         ),
         (
             Pose.planar(5.0, 2.5, 0.0),

@@ -57,6 +57,10 @@ def test_what_a_robot_can_act_on_passes(message):
             "twist.angular.z: expected a finite number, got nan",
         ),
         (
+            TwistStamped(twist=Twist(linear=Vector3(y=-1e12))),
+            "twist.linear.y: expected within ±100 m/s, got -1000000000000.0",
+        ),
+        (
             set_pose(Pose.planar(math.nan, 0.0, 0.0)),
             "pose.pose.pose.position.x: expected a finite number",
         ),
@@ -67,6 +71,10 @@ def test_what_a_robot_can_act_on_passes(message):
         (
             set_pose(Pose.planar(0.0, 0.0, 0.0), (math.nan,) * 36),
             "pose.pose.covariance[0]: expected a finite number",
+        ),
+        (
+            set_pose(Pose.planar(0.0, 0.0, 0.0), (0.25,) * 5),
+            "pose.pose.covariance: expected 0 or 36 entries (6 x 6), got 5",
         ),
         (
             PoseStamped(pose=Pose(orientation=Quaternion(w=0.0))),

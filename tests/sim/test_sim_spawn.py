@@ -52,3 +52,8 @@ def test_spawn_messages_become_obstacles_and_bad_sizes_are_refused():
         obstacle(SpawnObstacle(shape="circle"))
     with pytest.raises(WorldError, match="shape 'cone'"):
         obstacle(SpawnObstacle(shape="cone", radius_m=1.0))
+    # A box over the whole world, or one 1e12 m away, is no obstacle either.
+    with pytest.raises(WorldError, match=r"length_m, width_m <= 100"):
+        obstacle(SpawnObstacle(shape="box", length_m=1e12, width_m=1.0))
+    with pytest.raises(WorldError, match=r"centre within ±10000 m"):
+        obstacle(SpawnObstacle(shape="circle", x=1e12, radius_m=0.2))
