@@ -424,6 +424,25 @@ def test_a_non_finite_command_brakes_and_a_nan_reset_is_refused(driver, robot):
     assert child.poll() is None
 
 
+def test_a_flood_of_commands_keeps_the_link_and_the_newest_wins(driver, robot):
+    """Commands are taken as they come and written at the command rate: a
+    flood (every command as fast as one thread can put it, for 2 s) once made
+    the serial writes time out and the link reconnect."""
+    node, odom, state, child = driver
+    pub = node.publisher(node.keys.cmd_vel)
+    before = _latest_state(state).stats.reconnects
+    sent, t0 = 0, time.monotonic()
+    while time.monotonic() - t0 < 2.0:
+        pub.put(TwistStamped(twist=Twist(linear=Vector3(x=0.2))))
+        sent += 1
+    after = _latest_state(state)
+    assert sent > 2000, sent  # a flood, far above the 50 Hz command rate
+    assert after.link == "connected" and after.stats.reconnects == before
+    assert after.targets_mps == pytest.approx((0.2,) * 4, abs=1e-6)
+    assert child.poll() is None
+    _stop_and_read(node, odom, robot)
+
+
 def _latest_state(state: queue.Queue, timeout_s: float = 2.0) -> WheelState:
     s = state.get(timeout=timeout_s)
     while not state.empty():

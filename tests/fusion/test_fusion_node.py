@@ -250,9 +250,9 @@ def test_set_pose_restarts_the_estimate_there_and_refusals_carry_codes(running):
     with pytest.raises(ServiceError) as frame:
         client.call(client.keys.fusion_set_pose, _pose_request(9.0, 9.0, 0.0, "map"))
     assert frame.value.code == "BadFrame"
-    with pytest.raises(ServiceError) as nan:
+    with pytest.raises(ServiceError) as nan:  # refused at the node's door
         client.call(client.keys.fusion_set_pose, _pose_request(math.nan, 0.0, 0.0))
-    assert nan.value.code == "BadPose"
+    assert nan.value.code == "BadRequest" and "position.x" in str(nan.value)
     set_at_ns = clock.now_ns()
     while not odom.empty():
         odom.get_nowait()

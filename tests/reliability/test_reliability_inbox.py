@@ -75,5 +75,7 @@ def test_the_services_status_carries_the_nodes_drop_counters(port):
         "dropped_inbox": 15.0,
         "dropped_inbox cmd_vel": 15.0,
         "dropped_malformed": 3.0,
+        "dropped_malformed scan": 3.0,
+        "refused": 0.0,
         "frames": 9.0,
     }
