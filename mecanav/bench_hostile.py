@@ -8,7 +8,10 @@ queries bytes, so nothing on its side checks them. For each command topic
 and each service request it sends, per field, every bad value of that
 field's kind (NaN, ±inf, huge, of the wrong type, oversize strings and
 arrays, escaping paths), then the whole payload cut at every byte, random
-bytes, an empty payload and another message type. Then it reports:
+bytes, an empty payload and another message type. Then the same for the
+sensor and estimate topics the stack reads (``scan``, ``odom/wheel``,
+``imu/*``, ``map``, ``tf/odom/base_link``), with scans whose numbers are
+nonsense. Then it reports:
 
 - ``inputs_tried``;
 - ``service_exits`` (target 0): children that exited;
@@ -33,11 +36,15 @@ import msgspec
 import numpy as np
 
 from mecanav.benchmark import Metric, Progress
+from mecanav.runtime.codec import encode
 from mecanav.runtime.session import ZenohSettings, open_session
 from mecanav.stack import Part, Stack, free_port
 from schemas import (
     Diagnostics,
+    Imu,
     Keys,
+    LaserScan,
+    OccupancyGrid,
     Odometry,
     Pose,
     PoseStamped,
@@ -47,6 +54,7 @@ from schemas import (
     Topic,
     TwistStamped,
 )
+from schemas.geometry import TransformStamped
 from schemas.status import SpawnObstacle
 from services.sim.run_config import DRIVERS, run_config
 from services.sim.worlds import load_world, read_world_file, world_path
@@ -154,6 +162,54 @@ def _valid_samples(start: Pose) -> dict[str, msgspec.Struct]:
     }
 
 
+def _sensor_samples(start: Pose) -> dict[str, msgspec.Struct]:
+    """A valid sample of each sensor and estimate topic the stack reads.
+    NaN has a meaning in some of their fields (a beam with no return), so
+    what they carry is not judged: only that no service exits or moves."""
+    beams = np.full(360, 2.0)
+    scan = {
+        "frame_id": "laser",
+        "angle_min": -math.pi,
+        "angle_increment": math.radians(1.0),
+        "range_min": 0.1,
+        "range_max": 8.0,
+        "scan_time": 0.1,
+    }
+    return {
+        "scan": LaserScan.from_arrays(beams, **scan),
+        "odom/wheel": Odometry(frame_id="odom", pose=PoseWithCovariance(pose=start)),
+        "imu/mpu": Imu(frame_id="imu"),
+        "imu/phone": Imu(frame_id="phone"),
+        "map": OccupancyGrid.from_array(
+            np.zeros((20, 20), np.int8), frame_id="map", resolution_m=0.05
+        ),
+        "tf/odom/base_link": TransformStamped(
+            frame_id="odom", child_frame_id="base_link"
+        ),
+    }
+
+
+def _odd_scans() -> list[Payload]:
+    """Scans of a valid form whose numbers are nonsense."""
+    fields = {"frame_id": "laser", "range_min": 0.1, "range_max": 8.0}
+    odd = [
+        ("ranges all NaN", LaserScan.from_arrays(np.full(360, np.nan), **fields)),
+        ("ranges all -1", LaserScan.from_arrays(np.full(360, -1.0), **fields)),
+        ("ranges all 1e30", LaserScan.from_arrays(np.full(360, 1e30), **fields)),
+        ("no beams", LaserScan.from_arrays(np.zeros(0), **fields)),
+        ("100 000 beams", LaserScan.from_arrays(np.full(100_000, 2.0), **fields)),
+        (
+            "angle_increment NaN",
+            LaserScan.from_arrays(np.full(360, 2.0), angle_increment=math.nan),
+        ),
+        (
+            "range_min above range_max",
+            LaserScan.from_arrays(np.full(360, 2.0), range_min=9.0, range_max=1.0),
+        ),
+    ]
+    return [(what, encode(scan)) for what, scan in odd]
+
+
 def _valid_requests(keys: Keys) -> list[tuple[Service, msgspec.Struct]]:
     """Each service with a request that is valid in form (its defaults, with
     a pose on the lab's floor and a plain file name)."""
@@ -244,6 +300,21 @@ def _put_all(session, start: Pose, progress: Progress) -> dict[str, int]:
     return sent
 
 
+def _put_sensors(session, start: Pose, progress: Progress) -> int:
+    """Every bad sample of every sensor topic; how many were sent."""
+    sent = 0
+    for key, message in _sensor_samples(start).items():
+        payloads = bad_payloads(message, Pose())
+        if key == "scan":
+            payloads += _odd_scans()
+        progress(f"{key}: {len(payloads)} bad samples")
+        for _, payload in payloads:
+            session.put(f"robot/{key}", payload)
+            time.sleep(0.001)
+        sent += len(payloads)
+    return sent
+
+
 def _query_all(session, keys: Keys, progress: Progress) -> tuple[int, int]:
     """Every bad request of every service: (tried, answered ok)."""
     tried = accepted = 0
@@ -322,6 +393,7 @@ def run(progress: Progress) -> dict[str, Metric]:
                 }
                 sent = _put_all(session, start, progress)
                 tried, accepted = _query_all(session, keys, progress)
+                tried += _put_sensors(session, start, progress)
                 node.wait(3.0)  # the statuses after the last input
             moved = truth.moved_m
             tried += sum(sent.values())

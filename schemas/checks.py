@@ -6,7 +6,10 @@ values no robot can act on: a number that is not finite, a position
 farther than any map, a speed beyond any robot's, a quaternion that is no
 rotation, an oversize string.
 The node runtime applies them to every service request and to every
-sample of an acting type (``ACTING``) before a handler sees it.
+sample of a ``CHECKED`` type before a handler sees it: the commands, and
+the sensor and estimate messages whose numbers are all meant to be finite
+(a scan's ranges may hold NaN or inf for "no return": they are bytes, not
+checked here; an ``Imu`` marks what it lacks with NaN: not checked).
 """
 
 from __future__ import annotations
@@ -16,12 +19,16 @@ import math
 import msgspec
 
 from schemas.geometry import (
+    Pose2D,
     PoseStamped,
     PoseWithCovarianceStamped,
     Quaternion,
+    TransformStamped,
     TwistStamped,
     Vector3,
 )
+from schemas.navigation import OccupancyGrid, Odometry
+from schemas.sensors import LaserScan
 from schemas.status import SpawnObstacle
 
 MAX_TEXT = 4096  # characters in any string field (a path, a frame, an id)
@@ -30,19 +37,46 @@ MAX_ITEMS = 4096  # entries of a tuple of numbers (a covariance has 36)
 MAX_SPEED = 100.0  # m/s or rad/s: any command beyond is a fault, not a wish
 
 # Samples of these types make a service act (drive, plan, relocalize, put
-# an obstacle into the simulated world).
-ACTING: tuple[type, ...] = (
+# an obstacle into the simulated world), or are what it acts on.
+CHECKED: tuple[type, ...] = (
     TwistStamped,
     PoseStamped,
     PoseWithCovarianceStamped,
     SpawnObstacle,
+    LaserScan,
+    TransformStamped,
+    OccupancyGrid,
+    Odometry,
 )
 COVARIANCE_SIZES = (0, 36)  # unknown, or row-major 6 x 6
 
 
+# Fields whose meaning bounds them more tightly than "finite": beyond these a
+# scan's timing or geometry overflows what services compute from it.
+_FIELD_BOUNDS: dict[type, dict[str, tuple[float, float]]] = {
+    LaserScan: {
+        "angle_min": (-2 * math.tau, 2 * math.tau),
+        "angle_max": (-2 * math.tau, 2 * math.tau),
+        "angle_increment": (-math.tau, math.tau),
+        "time_increment": (-1.0, 1.0),
+        "scan_time": (0.0, 60.0),
+        "range_min": (0.0, 1.0e4),
+        "range_max": (0.0, 1.0e4),
+    },
+    OccupancyGrid: {"resolution_m": (1e-3, 100.0)},
+}
+
+
 def problem(message: msgspec.Struct) -> str | None:
     """Why ``message`` must be refused, naming the field; None if it is fine."""
-    return _struct(message, "")
+    found = _struct(message, "")
+    if found is not None:
+        return found
+    for name, (lo, hi) in _FIELD_BOUNDS.get(type(message), {}).items():
+        value = getattr(message, name)
+        if not lo <= value <= hi:
+            return f"{name}: expected {lo:g} to {hi:g}, got {value}"
+    return None
 
 
 def _struct(value: msgspec.Struct, path: str) -> str | None:
@@ -52,6 +86,11 @@ def _struct(value: msgspec.Struct, path: str) -> str | None:
         found = _value(getattr(value, name), f"{path}{name}")
         if found is not None:
             return found
+    if isinstance(value, Pose2D):  # a grid's origin, a planar pose
+        for name in ("x", "y"):
+            v = getattr(value, name)
+            if abs(v) > MAX_COORDINATE_M:
+                return f"{path}{name}: expected within ±{MAX_COORDINATE_M:g} m, got {v}"
     if isinstance(value, Vector3):
         bound = _BOUNDS.get(path.rsplit(".", 2)[-2] if "." in path else "")
         if bound is not None:

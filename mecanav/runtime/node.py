@@ -3,7 +3,7 @@
 One ``Node`` per process. Zenoh callbacks only decode and enqueue; the
 service's loop reads ``node.inputs(...)`` top to bottom. A malformed payload
 is logged with its key and dropped, never raised into the service; so is a
-request, or a sample of an acting type, that ``schemas.checks`` refuses (a
+request, or a sample of a checked type, that ``schemas.checks`` refuses (a
 NaN, a position off any map): requests get an ``ok = False`` reply with
 ``error_code = "BadRequest"`` naming the field, and ``inputs()`` yields a
 ``Refused`` event in the sample's place.
@@ -44,7 +44,7 @@ from schemas import (
     Topic,
     Vector3,
 )
-from schemas.checks import ACTING, problem
+from schemas.checks import CHECKED, problem
 from schemas.geometry import TransformStamped
 from schemas.status import Clock as ClockMessage
 
@@ -312,7 +312,7 @@ class Node:
         on_refused: Callable[[str, str], None] | None = None,
     ) -> None:
         decode = decoder(topic.type).decode
-        checked = issubclass(topic.type, ACTING)
+        checked = issubclass(topic.type, CHECKED)
 
         def on_sample(sample: zenoh.Sample) -> None:
             key = str(sample.key_expr)

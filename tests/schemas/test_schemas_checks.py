@@ -7,16 +7,22 @@ import math
 import pytest
 
 from schemas import (
+    LaserScan,
     NavigateToPoseRequest,
+    OccupancyGrid,
+    Odometry,
     Pose,
+    Pose2D,
     PoseStamped,
     PoseWithCovariance,
     PoseWithCovarianceStamped,
     Quaternion,
     SaveMapRequest,
     SetPoseRequest,
+    TransformStamped,
     Twist,
     TwistStamped,
+    TwistWithCovariance,
     Vector3,
 )
 from schemas.checks import problem
@@ -95,6 +101,25 @@ def test_what_a_robot_can_act_on_passes(message):
         (
             PoseStamped(frame_id="m" * 5000),
             "frame_id: expected at most 4096 characters",
+        ),
+        # What services compute from: a scan's timing killed amcl and the
+        # planner (NaN, then 1e308 s: mid_revolution_ns overflowed); a map
+        # 1e12 m away overflowed the planner's costmap window.
+        (LaserScan(scan_time=math.nan), "scan_time: expected a finite number"),
+        (LaserScan(scan_time=1e308), "scan_time: expected 0 to 60, got 1e+308"),
+        (LaserScan(range_max=-1.0), "range_max: expected 0 to 10000"),
+        (
+            OccupancyGrid(origin=Pose2D(x=1e12)),
+            "origin.x: expected within ±1e+06 m",
+        ),
+        (OccupancyGrid(resolution_m=0.0), "resolution_m: expected 0.001 to 100"),
+        (
+            TransformStamped(translation=Vector3(x=math.inf)),
+            "translation.x: expected a finite number",
+        ),
+        (
+            Odometry(twist=TwistWithCovariance(twist=Twist(linear=Vector3(x=1e9)))),
+            "twist.twist.linear.x: expected within ±100 m/s",
         ),
     ],
 )
