@@ -69,36 +69,13 @@ _FIELD_BOUNDS: dict[type, dict[str, tuple[float, float]]] = {
 
 def problem(message: msgspec.Struct) -> str | None:
     """Why ``message`` must be refused, naming the field; None if it is fine."""
-    found = _struct(message, "")
+    found = _struct(message, ())
     if found is not None:
         return found
     for name, (lo, hi) in _FIELD_BOUNDS.get(type(message), {}).items():
         value = getattr(message, name)
         if not lo <= value <= hi:
             return f"{name}: expected {lo:g} to {hi:g}, got {value}"
-    return None
-
-
-def _struct(value: msgspec.Struct, path: str) -> str | None:
-    if isinstance(value, Quaternion):
-        return _quaternion(value, path)
-    for name in value.__struct_fields__:
-        found = _value(getattr(value, name), f"{path}{name}")
-        if found is not None:
-            return found
-    if isinstance(value, Pose2D):  # a grid's origin, a planar pose
-        for name in ("x", "y"):
-            v = getattr(value, name)
-            if abs(v) > MAX_COORDINATE_M:
-                return f"{path}{name}: expected within ±{MAX_COORDINATE_M:g} m, got {v}"
-    if isinstance(value, Vector3):
-        bound = _BOUNDS.get(path.rsplit(".", 2)[-2] if "." in path else "")
-        if bound is not None:
-            limit, unit = bound
-            for name in ("x", "y", "z"):
-                v = getattr(value, name)
-                if abs(v) > limit:
-                    return f"{path}{name}: expected within ±{limit:g} {unit}, got {v}"
     return None
 
 
@@ -110,34 +87,72 @@ _BOUNDS = {
 }
 
 
-def _value(value: object, path: str) -> str | None:
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            return f"{path}: expected a finite number, got {value}"
-    elif isinstance(value, str):
-        if len(value) > MAX_TEXT:
-            return f"{path}: expected at most {MAX_TEXT} characters, got {len(value)}"
-    elif isinstance(value, msgspec.Struct):
-        return _struct(value, f"{path}.")
-    elif isinstance(value, tuple | list):
-        if len(value) > MAX_ITEMS:
-            return f"{path}: expected at most {MAX_ITEMS} entries, got {len(value)}"
-        if path.endswith("covariance") and len(value) not in COVARIANCE_SIZES:
-            return f"{path}: expected 0 or 36 entries (6 x 6), got {len(value)}"
-        for i, item in enumerate(value):
-            found = _value(item, f"{path}[{i}]")
+def _at(path: tuple[str, ...], name: str | None = None) -> str:
+    """A field's name as the refusal says it (``pose.position.x``), built
+    only when something is refused: the walk itself runs on every sample."""
+    return ".".join((*path, name) if name is not None else path)
+
+
+def _struct(value: msgspec.Struct, path: tuple[str, ...]) -> str | None:
+    if type(value) is Quaternion:
+        return _quaternion(value, path)
+    for name in value.__struct_fields__:
+        v = getattr(value, name)
+        kind = type(v)
+        if kind is float:
+            if v - v != 0.0:  # NaN or ±inf
+                return f"{_at(path, name)}: expected a finite number, got {v}"
+        elif kind is str:
+            if len(v) > MAX_TEXT:
+                return (
+                    f"{_at(path, name)}: expected at most {MAX_TEXT} characters, "
+                    f"got {len(v)}"
+                )
+        elif kind is tuple or kind is list:
+            found = _sequence(v, (*path, name))
             if found is not None:
                 return found
+        elif isinstance(v, msgspec.Struct):
+            found = _struct(v, (*path, name))
+            if found is not None:
+                return found
+    return _bounded(value, path)
+
+
+def _sequence(value: tuple | list, path: tuple[str, ...]) -> str | None:
+    if len(value) > MAX_ITEMS:
+        return f"{_at(path)}: expected at most {MAX_ITEMS} entries, got {len(value)}"
+    if path[-1].endswith("covariance") and len(value) not in COVARIANCE_SIZES:
+        return f"{_at(path)}: expected 0 or 36 entries (6 x 6), got {len(value)}"
+    for i, item in enumerate(value):
+        if type(item) is float and item - item != 0.0:
+            return f"{_at(path)}[{i}]: expected a finite number, got {item}"
     return None
 
 
-def _quaternion(q: Quaternion, path: str) -> str | None:
+def _bounded(value: msgspec.Struct, path: tuple[str, ...]) -> str | None:
+    """A planar pose's or a vector's bound by what it is (a position, a
+    speed); None within it."""
+    if type(value) is Pose2D:  # a grid's origin, a planar pose
+        limit, unit, names = MAX_COORDINATE_M, "m", ("x", "y")
+    elif type(value) is Vector3 and path and path[-1] in _BOUNDS:
+        (limit, unit), names = _BOUNDS[path[-1]], ("x", "y", "z")
+    else:
+        return None
+    for name in names:
+        v = getattr(value, name)
+        if abs(v) > limit:
+            return f"{_at(path, name)}: expected within ±{limit:g} {unit}, got {v}"
+    return None
+
+
+def _quaternion(q: Quaternion, path: tuple[str, ...]) -> str | None:
     # Any other norm is a rotation once normalised (``Quaternion.yaw`` does
     # not assume unit length); beyond these its squares are no numbers.
     norm = math.hypot(q.x, q.y, q.z, q.w)
     if not 1e-6 <= norm <= 1e6:
         return (
-            f"{path.rstrip('.')}: expected a rotation (a quaternion of norm "
+            f"{_at(path)}: expected a rotation (a quaternion of norm "
             f"1e-6 to 1e6), got ({q.x}, {q.y}, {q.z}, {q.w})"
         )
     return None
