@@ -57,7 +57,7 @@ from schemas import (
 from schemas.geometry import TransformStamped
 from schemas.status import SpawnObstacle
 from services.sim.run_config import DRIVERS, run_config
-from services.sim.worlds import load_world, read_world_file, world_path
+from services.sim.worlds import load_world, world_map_path
 
 WORLD = "lab"
 SERVICES = ("sim", *DRIVERS, "fusion", "slam", "amcl", "planner")
@@ -267,21 +267,19 @@ class _Statuses:
             )
 
 
-def _world_map(world: str) -> Path:
-    path = world_path(world)
-    map_path = Path(read_world_file(path).map)
-    return map_path if map_path.is_absolute() else path.parent / map_path
-
-
-def _config(run_dir: Path) -> Path:
+def _config(run_dir: Path, start: Pose) -> Path:
+    """The simulated robot's config, amcl on the world's map from ``start``."""
     path = run_config(run_dir, free_port(), world=WORLD, speed=1.0)
-    start = load_world(world_path(WORLD)).start
     data = msgspec.toml.decode(path.read_bytes())
     data["amcl"] = {
-        "map_path": str(_world_map(WORLD)),
+        "map_path": str(world_map_path(WORLD)),
         "publish_map": False,  # slam's map is the one on `map`
         "use_initial_pose": True,
-        "initial_pose": {"x": start.x, "y": start.y, "yaw": start.yaw},
+        "initial_pose": {
+            "x": start.position.x,
+            "y": start.position.y,
+            "yaw": start.orientation.yaw,
+        },
     }
     path.write_bytes(msgspec.toml.encode(data))
     return path
@@ -362,13 +360,15 @@ def _taken(
 
 def run(progress: Progress) -> dict[str, Metric]:
     keys = Keys()
+    at = load_world(WORLD).start
+    start = Pose.planar(at.x, at.y, at.yaw)
     with tempfile.TemporaryDirectory(prefix="mecanav-hostile-") as tmp:
         run_dir = Path(tmp)
         progress(f"starting {', '.join(SERVICES)} on the {WORLD} world")
         with Stack(
             [Part(s) for s in SERVICES],
             log_dir=run_dir,
-            config=_config(run_dir),
+            config=_config(run_dir, start),
             sim_time=True,
             own_router=True,
             start_timeout_s=120.0,
@@ -378,8 +378,6 @@ def run(progress: Progress) -> dict[str, Metric]:
             node.subscribe(keys.sim_truth, truth.add)
             node.subscribe(Topic(f"{keys.robot}/status/*", Diagnostics), statuses.add)
             node.wait(5.0)  # the robot settles; statuses come
-            world = load_world(world_path(WORLD))
-            start = Pose.planar(world.start.x, world.start.y, world.start.yaw)
             attacker = ZenohSettings(
                 mode="client", connect=[stack.endpoint], multicast_scouting=False
             )

@@ -42,7 +42,7 @@ from schemas import (
     Vector3,
 )
 from services.sim.run_config import DRIVERS, run_config
-from services.sim.worlds import read_world_file, world_path
+from services.sim.worlds import world_map_path
 
 SERVICES = ("sim", *DRIVERS, "fusion", "amcl")
 CMD_PERIOD_NS = 50_000_000
@@ -55,14 +55,6 @@ LAB_LOOP = ((2.2, 1.2), (6.2, 1.2), (6.2, 3.95), (2.2, 3.95))
 # the cart; 31.5 m a lap, anticlockwise like the cart.
 OFFICE_LOOP = ((0.5, 0.475), (10.65, 0.475), (10.65, 6.05), (0.5, 6.05))
 LOOPS = {"lab": LAB_LOOP, "office_loop": OFFICE_LOOP}
-
-
-def world_map_path(world: str) -> Path:
-    """The map file a world is built on (its true map)."""
-    path = world_path(world)
-    spec = read_world_file(path)
-    map_path = Path(spec.map)
-    return map_path if map_path.is_absolute() else path.parent / map_path
 
 
 @dataclass(frozen=True)

@@ -354,9 +354,11 @@ def test_only_the_commander_may_publish_or_call_what_acts_as_the_matrix_says(cer
             robot.declare_queryable(f"robot/{name}", answer)
         time.sleep(SETTLE_S)
         expected = set()
-        for role in roles(access):
+        # The commander last: once its samples are in, the refused roles'
+        # earlier ones would have been too.
+        for role in sorted(roles(access), key=lambda r: "commanders" in r.subjects):
             with open_session(settings[role.subjects](pi)) as session:
-                time.sleep(SETTLE_S)
+                time.sleep(SETTLE_S)  # routes of a new link (no event to wait on)
                 for name in COMMAND_TOPICS:
                     session.put(f"robot/{name}", role.name.encode())
                 replies = [
@@ -367,14 +369,20 @@ def test_only_the_commander_may_publish_or_call_what_acts_as_the_matrix_says(cer
                 ]
                 for handler in replies:
                     list(handler)  # until answered or timed out
-                time.sleep(0.2)
+                if "commanders" in role.subjects:
+                    wanted = {(name, role.name) for name in COMMAND_TOPICS}
+                    deadline = time.monotonic() + 10.0
+                    while time.monotonic() < deadline:
+                        with lock:
+                            if wanted <= arrived:
+                                break
+                        time.sleep(0.02)
             for name, message in [
                 *((n, "put") for n in COMMAND_TOPICS),
                 *((n, "query") for n in COMMAND_SERVICES),
             ]:
                 if allowed(access, role, message, f"robot/{name}"):
                     expected.add((name, role.name))
-        time.sleep(0.3)
     assert {role for _, role in expected} == {"TLS `laptop` (commander)"}
     assert len(expected) == len(COMMAND_TOPICS) + len(COMMAND_SERVICES)
     assert arrived == expected

@@ -158,13 +158,23 @@ def read_world_file(path: Path) -> WorldFile:
         raise WorldFileError(path, "toml", str(exc)) from exc
 
 
+def _map_of(path: Path, spec) -> Path:
+    """The map file the world file at ``path`` names (relative to it)."""
+    map_path = Path(spec.map)
+    return map_path if map_path.is_absolute() else path.parent / map_path
+
+
+def world_map_path(name_or_path: str | Path) -> Path:
+    """The map file a world is built on (its true map)."""
+    path = world_path(name_or_path)
+    return _map_of(path, read_world_file(path))
+
+
 def load_world(name_or_path: str | Path, *, solid_min: int = 50) -> LoadedWorld:
     """Load a built-in world by name, or a world file by path."""
     path = world_path(name_or_path)
     spec = read_world_file(path)
-    map_path = Path(spec.map)
-    if not map_path.is_absolute():
-        map_path = path.parent / map_path
+    map_path = _map_of(path, spec)
     try:
         grid = load_map(map_path)
     except MapFileError as exc:
