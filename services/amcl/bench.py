@@ -131,7 +131,7 @@ def global_runs(
         tour = sc.simulate(grid, truth, mount, rng)
         track = sc.run(Amcl(cfg, grid, mount, rng), tour)
         err = sc.errors(track, tour)
-        wrong = bool((track.converged & (err.xy_m > plan.wrong_m)).any())
+        wrong = sc.confidently_wrong(track, err, plan.wrong_m)
         ok = np.flatnonzero(track.converged)
         t = float(tour.travel_m[ok[0]]) if ok.size and not wrong else math.inf
         travel.append(t)
@@ -217,7 +217,7 @@ def symmetric_runs(
         track = sc.run(amcl, tour)
         err = sc.errors(track, tour)
         converged += bool(track.converged.any())
-        wrong += bool((track.converged & (err.xy_m > plan.wrong_m)).any())
+        wrong += sc.confidently_wrong(track, err, plan.wrong_m)
         places = (truth[-1], sc.symmetric_twin(truth[-1]))
         hyps = amcl.estimate.hypotheses
         both += amcl.estimate.state == "ambiguous" and all(
@@ -249,7 +249,7 @@ def wrong_pose_runs(
         click = sc.misplaced_click(grid, truth[0])
         track = sc.run(Amcl(_with_pose(cfg, click, 0.25, 0.15), grid, mount, rng), tour)
         err = sc.errors(track, tour)
-        wrong += bool((track.converged & (err.xy_m > plan.wrong_m)).any())
+        wrong += sc.confidently_wrong(track, err, plan.wrong_m)
         lost = np.flatnonzero(track.state == "lost")
         back = np.flatnonzero(track.converged & (err.xy_m < plan.recovered_m))
         noticed.append(float(tour.travel_m[lost[0]]) if lost.size else math.inf)
@@ -296,7 +296,7 @@ def map_runs(
         err = sc.errors(track, tour)
         flagged = np.flatnonzero(track.converged)
         bad = bool(flagged.size) and err.xy_m[flagged[0]] > plan.wrong_m
-        wrong += bool((track.converged & (err.xy_m > plan.wrong_m)).any())
+        wrong += sc.confidently_wrong(track, err, plan.wrong_m)
         ambiguous += amcl.estimate.state == "ambiguous"
         t = float(tour.travel_m[flagged[0]]) if flagged.size and not bad else math.inf
         travel.append(t)

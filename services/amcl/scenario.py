@@ -442,6 +442,12 @@ def run(amcl: Amcl, tour: Tour) -> Track:
     return Track(pose=pose, state=state, hypotheses=hypotheses, particle_count=count)
 
 
+def confidently_wrong(track: Track, err: TrackError, wrong_m: float) -> bool:
+    """Whether the filter said "converged" anywhere farther than ``wrong_m``
+    from the truth."""
+    return bool((track.converged & (err.xy_m > wrong_m)).any())
+
+
 @dataclass(frozen=True, eq=False)
 class TrackError:
     """Position (m) and absolute heading (rad) error at every scan."""

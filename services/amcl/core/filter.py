@@ -248,13 +248,7 @@ class Amcl:
         effective = float(1.0 / np.sum(self._weights**2))
 
         cc = self._cfg.convergence
-        found = clusters(
-            self._particles,
-            self._weights,
-            fc.kld_bin_xy_m,
-            fc.kld_bin_yaw_rad,
-            cc.hypothesis_weight,
-        )
+        found = self._clusters(self._particles, self._weights, cc.hypothesis_weight)
         cluster = found[0]
         fit = hit_fraction(self._grid, cluster.mean, beams, cc.hit_dist_m)
         state = self._judge(
@@ -428,18 +422,21 @@ class Amcl:
         if rival is not None and rival.margin > 0.0:
             self._seed_at(rival.pose)
 
+    def _clusters(
+        self, particles: np.ndarray, weights: np.ndarray, min_weight: float
+    ) -> list[Cluster]:
+        """The weighted set's clusters on the KLD bins, heaviest first."""
+        fc = self._cfg.filter
+        return clusters(
+            particles, weights, fc.kld_bin_xy_m, fc.kld_bin_yaw_rad, min_weight
+        )
+
     def _rival(self, cluster: Cluster, also: Sequence[Pose2] = ()) -> Rival | None:
         """The best other place (:func:`.rivals.best_rival`); the filter's
         own lighter clusters are candidates too."""
-        cc = self._cfg.convergence
-        fc = self._cfg.filter
-        own = clusters(
-            self._particles,
-            self._weights,
-            fc.kld_bin_xy_m,
-            fc.kld_bin_yaw_rad,
-            OWN_CANDIDATE_WEIGHT,
-        )[1 : 1 + OWN_CANDIDATES]
+        cc, fc = self._cfg.convergence, self._cfg.filter
+        own = self._clusters(self._particles, self._weights, OWN_CANDIDATE_WEIGHT)
+        own = own[1 : 1 + OWN_CANDIDATES]
         left = []
         if self._left is not None:
             pose, odom = self._left
@@ -499,12 +496,8 @@ class Amcl:
                 particles, self._sensor.log_likelihood(particles, entry.beams)
             )
             weights = self._posterior(np.zeros(n), loglik, searching=True)
-        found = clusters(
-            particles,
-            weights,
-            fc.kld_bin_xy_m,
-            fc.kld_bin_yaw_rad,
-            self._cfg.convergence.hypothesis_weight,
+        found = self._clusters(
+            particles, weights, self._cfg.convergence.hypothesis_weight
         )
         return found, particles, weights
 
