@@ -4,9 +4,11 @@ Olson's multi-resolution correlative matching as Cartographer runs it (Hess et
 al., "Real-time loop closure in 2D LIDAR SLAM", ICRA 2016, §V): level ``h`` of a
 precomputed stack holds, at each cell, the maximum probability over the
 ``2^h × 2^h`` cells above and to the right of it, so the score of a candidate
-offset at level ``h`` bounds every finer offset it covers. Candidates are
-expanded best first and a branch is cut as soon as its bound falls below the
-best complete score found (initially the acceptance threshold).
+offset at level ``h`` bounds every finer offset it covers. A greedy dive down
+the best branches finds a first complete score; then each level's nodes whose
+bound beats the best score so far (at first the acceptance threshold) are
+expanded together, in one array operation per level rather than one call per
+node.
 """
 
 from __future__ import annotations
@@ -18,6 +20,10 @@ import numpy as np
 
 from services.slam.core.grid import ProbabilityGrid
 from services.slam.core.matcher import Match
+
+# Nodes scored in one array operation, and the most a level keeps.
+FRONTIER_CHUNK = 16_384
+MAX_FRONTIER = 65_536
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,23 +112,58 @@ class _Search:
         vals = flat[self.base[k] + (dy * self.cols + dx)[:, None]]
         return np.where(self.valid[k], vals, self.unknown).sum(axis=1, dtype=np.int64)
 
-    def descend(self, level: int, k, dx, dy, bounds) -> None:
-        for i in np.argsort(-bounds, kind="stable"):
-            if bounds[i] <= self.best_score:
+    def children(self, level: int, k, dx, dy):
+        """The up to four nodes of ``level - 1`` under each node of ``level``."""
+        half = 2 ** (level - 1)
+        cdx = (dx[:, None] + np.array([0, half, 0, half])).reshape(-1)
+        cdy = (dy[:, None] + np.array([0, 0, half, half])).reshape(-1)
+        ck = np.repeat(k, 4)
+        keep = (cdx <= self.window) & (cdy <= self.window)
+        return ck[keep], cdx[keep], cdy[keep]
+
+    def scores(self, level: int, k, dx, dy) -> np.ndarray:
+        """:meth:`evaluate` in chunks, so a wide frontier stays small in memory."""
+        out = np.empty(len(k), dtype=np.int64)
+        for a in range(0, len(k), FRONTIER_CHUNK):
+            b = a + FRONTIER_CHUNK
+            out[a:b] = self.evaluate(level, k[a:b], dx[a:b], dy[a:b])
+        return out
+
+    def dive(self, level: int, k, dx, dy, bounds) -> None:
+        """Follow the best child from the best node down to one offset: a
+        good score early lets :meth:`sweep` cut most of the tree."""
+        i = int(np.argmax(bounds))
+        k, dx, dy, b = k[i : i + 1], dx[i : i + 1], dy[i : i + 1], bounds[i : i + 1]
+        i = 0
+        for lv in range(level, 0, -1):
+            k, dx, dy = self.children(lv, k, dx, dy)
+            b = self.scores(lv - 1, k, dx, dy)
+            i = int(np.argmax(b))
+            k, dx, dy = k[i : i + 1], dx[i : i + 1], dy[i : i + 1]
+        if b[i] > self.best_score:
+            self.best_score = float(b[i])
+            self.best = (int(k[0]), int(dx[0]), int(dy[0]))
+
+    def sweep(self, level: int, k, dx, dy, bounds) -> None:
+        """Level by level, expand every node whose bound beats the best score
+        so far, all of a level in one array operation; keep the best offset.
+        A frontier over ``MAX_FRONTIER`` nodes keeps its best bounds."""
+        while True:
+            keep = bounds > self.best_score
+            k, dx, dy, bounds = k[keep], dx[keep], dy[keep], bounds[keep]
+            if len(k) == 0:
                 return
             if level == 0:
+                i = int(np.argmax(bounds))
                 self.best_score = float(bounds[i])
                 self.best = (int(k[i]), int(dx[i]), int(dy[i]))
                 return
-            half = 2 ** (level - 1)
-            cdx = dx[i] + np.array([0, half, 0, half])
-            cdy = dy[i] + np.array([0, 0, half, half])
-            keep = (cdx <= self.window) & (cdy <= self.window)
-            ck = np.full(int(keep.sum()), k[i])
-            cdx, cdy = cdx[keep], cdy[keep]
-            self.descend(
-                level - 1, ck, cdx, cdy, self.evaluate(level - 1, ck, cdx, cdy)
-            )
+            if len(k) > MAX_FRONTIER:
+                top = np.argpartition(-bounds, MAX_FRONTIER)[:MAX_FRONTIER]
+                k, dx, dy = k[top], dx[top], dy[top]
+            k, dx, dy = self.children(level, k, dx, dy)
+            level -= 1
+            bounds = self.scores(level, k, dx, dy)
 
 
 def branch_and_bound(
@@ -154,7 +195,9 @@ def branch_and_bound(
     top = np.arange(-w, w + 1, 2**depth)
     kk, yy, xx = np.meshgrid(np.arange(len(angles)), top, top, indexing="ij")
     k, dx, dy = kk.reshape(-1), xx.reshape(-1), yy.reshape(-1)
-    search.descend(depth, k, dx, dy, search.evaluate(depth, k, dx, dy))
+    bounds = search.scores(depth, k, dx, dy)
+    search.dive(depth, k, dx, dy, bounds)
+    search.sweep(depth, k, dx, dy, bounds)
     if search.best is None:
         return None
     bk, bdx, bdy = search.best

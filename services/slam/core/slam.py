@@ -402,7 +402,8 @@ class Slam:
         done = [s for s in self._submaps if s.finished]
         if not done:
             return
-        local = np.array([np.r_[s.centroid_local(), 0.0] for s in done])
+        local = np.zeros((len(done), 3))
+        local[:, :2] = [s.centroid_local() for s in done]
         anchors = self._est[[s.anchor for s in done]]
         centres = compose(anchors, local)
         dist = np.hypot(centres[:, 0] - pose[0], centres[:, 1] - pose[1])
