@@ -5,9 +5,12 @@ Values named like hector's parameters keep the seed's Table 5.1 values
 ``map_start_x/y`` 0.5, ``laser_min_dist`` 0.4 m, ``laser_max_dist`` 7.5 m,
 ``update_factor_free`` 0.4, ``update_factor_occupied`` 0.7,
 ``map_update_distance_thresh`` 0.1 m, ``map_update_angle_thresh`` 0.025 rad and
-``map_pub_period`` 2 s. The front-end, submap, loop-closure and optimiser
-groups have no counterpart in the seed (hector has no back end); their defaults
-are ours, chosen on the Intel and MIT CSAIL logs (``bench.py``).
+``map_pub_period`` 2 s; unlike hector's, the map is not cut at the
+``map_size`` canvas but grows to every cell the scans reach
+(:mod:`services.slam.core.render`). The front-end, submap, loop-closure and
+optimiser groups have no counterpart in the seed (hector has no back end);
+their defaults are ours, chosen on the Intel and MIT CSAIL logs
+(``bench.py``).
 ``deskew`` (ours, on): a live scan's beams are moved to the pose at its stamp
 with the odometry over the revolution (:mod:`mecanav.deskew`); the logs'
 scans carry no beam timing and are taken as they are.

@@ -14,6 +14,8 @@ from slam_synthetic import cast, room
 
 from services.slam.config import SlamConfig
 from services.slam.core import Pose2D, ScanError, Slam
+from services.slam.core.grid import GridUpdate
+from services.slam.core.render import Splat, render
 from services.slam.datasets import (
     find_datasets,
     read_carmen,
@@ -107,3 +109,32 @@ def test_core_modules_do_not_import_zenoh_files_or_clocks():
     # In a fresh interpreter: other tests in this process may have loaded zenoh.
     code = "import sys, services.slam.core; assert 'zenoh' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True)
+
+
+def test_a_building_larger_than_the_canvas_is_mapped_whole():
+    """A 2 × 2 m canvas (map_size 40 cells) and the 8 × 6 m room: the map
+    grows to every cell the scans reached, with the room's walls in it at
+    their place (the map frame is the first pose)."""
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    cfg = SlamConfig(laser_min_dist=0.13, laser_max_dist=8.0, map_size=40)
+    slam = Slam(cfg)
+    start = np.array([-2.0, -1.0, 0.0])
+    for k in range(30):
+        pose = start + np.array([0.05 * k, 0.02 * k, 0.0])
+        slam.add_scan(10**9 + k * 140_000_000, cast(room(), pose, angles, 8.0), angles)
+    grid = slam.grid()
+    rows, cols = grid.cells.shape
+    assert cols * grid.resolution_m > 7.5 and rows * grid.resolution_m > 5.5
+    # The east wall, x = 4 m in the room, is 6 m east of the first pose.
+    col = int((6.0 - grid.origin_x_m) / grid.resolution_m)
+    row = int((1.0 - grid.origin_y_m) / grid.resolution_m)
+    assert grid.cells[row - 2 : row + 3, col - 2 : col + 3].max() >= 65
+
+
+def test_a_map_that_would_outgrow_what_can_be_saved_keeps_to_the_canvas():
+    update = GridUpdate.from_probabilities(0.4, 0.7, 0.12, 0.97)
+    near = Splat(np.array([3]), np.array([4]), np.array([2.0]))
+    astray = Splat(np.array([10**6]), np.array([10**6]), np.array([2.0]))
+    grid = render([near, astray], (20, 30), 0.05, np.zeros(2), update)
+    assert grid.cells.shape == (20, 30)
+    assert grid.cells[3, 4] > 65 and (grid.cells >= 0).sum() == 1

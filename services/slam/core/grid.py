@@ -212,18 +212,3 @@ class ProbabilityGrid:
         out.known_min = np.array([0, 0])
         out.known_max = np.array([r1 - r0 - 1, c1 - c0 - 1])
         return out
-
-
-def to_occupancy(
-    logodds: np.ndarray, resolution_m: float, origin_xy: np.ndarray
-) -> OccupancyGrid:
-    """Export log-odds as int8 cells: -1 where never observed, else 0..100."""
-    prob = 1.0 / (1.0 + np.exp(-logodds.astype(np.float64)))
-    cells = np.rint(prob * 100.0).astype(np.int8)
-    cells[logodds == 0.0] = -1
-    return OccupancyGrid(
-        cells=cells,
-        resolution_m=float(resolution_m),
-        origin_x_m=float(origin_xy[0]),
-        origin_y_m=float(origin_xy[1]),
-    )

@@ -5,6 +5,11 @@ it at its anchor's pose (:func:`splat`). A finished submap whose anchor has
 not moved splats the same cells again, so the caller may keep its splat from
 one render to the next; :func:`render` sums the splats over the window they
 cover, not over the whole canvas.
+
+The map covers the configured canvas and every cell a submap reaches beyond
+it: a building larger than ``map_size`` cells is mapped whole, not cut at the
+canvas edge, up to ``MAX_CELLS`` cells (what ``mecanav.mapfile`` reads back);
+a map that would be larger keeps to the canvas.
 """
 
 from __future__ import annotations
@@ -13,13 +18,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.slam.core.grid import GridUpdate, OccupancyGrid, to_occupancy
+from services.slam.core.grid import GridUpdate, OccupancyGrid
+
+MAX_CELLS = 8192 * 8192
+# Splat cells further than this from the canvas origin are dropped (a pose
+# gone astray must not make indices overflow).
+_FAR_CELLS = 2**30
 
 
 @dataclass(frozen=True, slots=True)
 class Splat:
-    """One submap's log-odds summed per map cell: ``rows``, ``cols`` (int32,
-    unique cells inside the canvas) and their ``logodds`` (float64)."""
+    """One submap's log-odds summed per map cell: ``rows``, ``cols`` (int64,
+    unique cells counted from the canvas origin, negative or past the canvas
+    where the submap reaches beyond it) and their ``logodds`` (float64)."""
 
     rows: np.ndarray
     cols: np.ndarray
@@ -31,7 +42,6 @@ def splat(
     grid_origin_xy: np.ndarray,
     grid_resolution_m: float,
     anchor: np.ndarray,
-    shape: tuple[int, int],
     resolution_m: float,
     origin_xy: np.ndarray,
     supersample: int = 2,
@@ -43,7 +53,6 @@ def splat(
     carrying an equal share of its log-odds and dropped into the map cell under
     it, so rotated submaps leave no holes.
     """
-    rows, cols = shape
     r, c = np.nonzero(logodds)
     k = supersample
     sub = (np.arange(k) + 0.5) / k
@@ -57,12 +66,14 @@ def splat(
     cx = np.floor((wx.reshape(-1) - origin_xy[0]) / resolution_m).astype(np.int64)
     cy = np.floor((wy.reshape(-1) - origin_xy[1]) / resolution_m).astype(np.int64)
     v = np.repeat(val, k * k)
-    ok = (cx >= 0) & (cx < cols) & (cy >= 0) & (cy < rows)
-    cells, where = np.unique(cy[ok] * cols + cx[ok], return_inverse=True)
+    ok = (np.abs(cx) < _FAR_CELLS) & (np.abs(cy) < _FAR_CELLS)
+    stride = 2 * _FAR_CELLS
+    key = (cy[ok] + _FAR_CELLS) * stride + (cx[ok] + _FAR_CELLS)
+    cells, where = np.unique(key, return_inverse=True)
     summed = np.bincount(where, weights=v[ok], minlength=cells.size)
     return Splat(
-        rows=(cells // cols).astype(np.int32),
-        cols=(cells % cols).astype(np.int32),
+        rows=cells // stride - _FAR_CELLS,
+        cols=cells % stride - _FAR_CELLS,
         logodds=summed,
     )
 
@@ -74,34 +85,36 @@ def render(
     origin_xy: np.ndarray,
     update: GridUpdate,
 ) -> OccupancyGrid:
-    """Sum the submaps' splats into one map-frame grid of ``shape`` and export it.
+    """Sum the submaps' splats into one map-frame grid and export it: int8
+    cells, -1 where no splat reaches, else 0..100.
 
-    Submaps should not overlap in keyframes (each keyframe's evidence counted
-    once); the sum is clamped to the update's bounds. Cells no splat reaches
-    are unknown.
+    The grid is the canvas (``shape`` cells from ``origin_xy``) grown to every
+    cell a splat reaches, unless that would exceed ``MAX_CELLS``. Submaps
+    should not overlap in keyframes (each keyframe's evidence counted once);
+    the sum is clamped to the update's bounds.
     """
-    cells = np.full(shape, -1, dtype=np.int8)
-    out = OccupancyGrid(
-        cells=cells,
-        resolution_m=float(resolution_m),
-        origin_x_m=float(origin_xy[0]),
-        origin_y_m=float(origin_xy[1]),
-    )
     splats = [s for s in splats if s.rows.size]
-    if not splats:
-        return out
-    rows = np.concatenate([s.rows for s in splats])
-    cols = np.concatenate([s.cols for s in splats])
-    r0, c0 = int(rows.min()), int(cols.min())
-    h, w = int(rows.max()) - r0 + 1, int(cols.max()) - c0 + 1
-    flat = (rows - r0).astype(np.int64) * w + (cols - c0)
-    weights = np.concatenate([s.logodds for s in splats])
-    acc = np.bincount(flat, weights=weights, minlength=h * w)
-    seen = np.zeros(h * w, dtype=bool)
-    seen[flat] = True
-    logodds = np.clip(acc, update.min, update.max)
-    logodds[seen & (logodds == 0.0)] = 1e-6
-    logodds[~seen] = 0.0
-    window = to_occupancy(logodds.reshape(h, w), resolution_m, origin_xy)
-    cells[r0 : r0 + h, c0 : c0 + w] = window.cells
-    return out
+    rows = np.concatenate([s.rows for s in splats]) if splats else np.zeros(0, int)
+    cols = np.concatenate([s.cols for s in splats]) if splats else np.zeros(0, int)
+    weights = np.concatenate([s.logodds for s in splats]) if splats else np.zeros(0)
+    r0, c0, r1, c1 = 0, 0, shape[0], shape[1]
+    if rows.size:
+        r0, r1 = min(r0, int(rows.min())), max(r1, int(rows.max()) + 1)
+        c0, c1 = min(c0, int(cols.min())), max(c1, int(cols.max()) + 1)
+    if (r1 - r0) * (c1 - c0) > MAX_CELLS:
+        r0, c0, r1, c1 = 0, 0, shape[0], shape[1]
+        inside = (rows >= 0) & (rows < r1) & (cols >= 0) & (cols < c1)
+        rows, cols, weights = rows[inside], cols[inside], weights[inside]
+    h, w = r1 - r0, c1 - c0
+    cells = np.full(h * w, -1, dtype=np.int8)
+    if rows.size:
+        flat = (rows - r0) * w + (cols - c0)
+        unique, where = np.unique(flat, return_inverse=True)
+        acc = np.clip(np.bincount(where, weights=weights), update.min, update.max)
+        cells[unique] = np.rint(100.0 / (1.0 + np.exp(-acc))).astype(np.int8)
+    return OccupancyGrid(
+        cells=cells.reshape(h, w),
+        resolution_m=float(resolution_m),
+        origin_x_m=float(origin_xy[0] + c0 * resolution_m),
+        origin_y_m=float(origin_xy[1] + r0 * resolution_m),
+    )

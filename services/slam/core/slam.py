@@ -193,7 +193,6 @@ class Slam:
                 g.origin,
                 g.resolution_m,
                 anchor,
-                (size, size),
                 cfg.map_resolution,
                 origin,
             )
