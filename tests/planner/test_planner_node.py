@@ -66,6 +66,9 @@ class FakeLocalizer:
                 )
 
 
+FAKE_BASE = "fake-base"
+
+
 @pytest.fixture
 def rig(port):
     """The planner node, and a client that is the robot's base and localizer."""
@@ -83,6 +86,11 @@ def rig(port):
             localizer.close()
             server.stop()
             thread.join(10)
+            # A fake base publishing while the client undeclares would raise.
+            client.stop()
+            for other in threading.enumerate():
+                if other.name == FAKE_BASE:
+                    other.join(5)
 
 
 @pytest.fixture
@@ -205,7 +213,7 @@ class FakeBase:
         self.command = np.zeros(3)
         self.silent = threading.Event()  # set: odometry stops (a stalled Pi)
         node.subscribe(node.keys.cmd_vel, self._on_cmd)
-        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread = threading.Thread(target=self._loop, name=FAKE_BASE, daemon=True)
 
     def _on_cmd(self, msg: TwistStamped) -> None:
         t = msg.twist
