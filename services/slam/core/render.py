@@ -28,7 +28,7 @@ _FAR_CELLS = 2**30
 
 @dataclass(frozen=True, slots=True)
 class Splat:
-    """One submap's log-odds summed per map cell: ``rows``, ``cols`` (int64,
+    """One submap's log-odds summed per map cell: ``rows``, ``cols`` (int32,
     unique cells counted from the canvas origin, negative or past the canvas
     where the submap reaches beyond it) and their ``logodds`` (float64)."""
 
@@ -72,8 +72,8 @@ def splat(
     cells, where = np.unique(key, return_inverse=True)
     summed = np.bincount(where, weights=v[ok], minlength=cells.size)
     return Splat(
-        rows=cells // stride - _FAR_CELLS,
-        cols=cells % stride - _FAR_CELLS,
+        rows=(cells // stride - _FAR_CELLS).astype(np.int32),
+        cols=(cells % stride - _FAR_CELLS).astype(np.int32),
         logodds=summed,
     )
 
@@ -94,24 +94,25 @@ def render(
     the sum is clamped to the update's bounds.
     """
     splats = [s for s in splats if s.rows.size]
-    rows = np.concatenate([s.rows for s in splats]) if splats else np.zeros(0, int)
-    cols = np.concatenate([s.cols for s in splats]) if splats else np.zeros(0, int)
-    weights = np.concatenate([s.logodds for s in splats]) if splats else np.zeros(0)
     r0, c0, r1, c1 = 0, 0, shape[0], shape[1]
-    if rows.size:
-        r0, r1 = min(r0, int(rows.min())), max(r1, int(rows.max()) + 1)
-        c0, c1 = min(c0, int(cols.min())), max(c1, int(cols.max()) + 1)
+    for s in splats:
+        r0, r1 = min(r0, int(s.rows.min())), max(r1, int(s.rows.max()) + 1)
+        c0, c1 = min(c0, int(s.cols.min())), max(c1, int(s.cols.max()) + 1)
     if (r1 - r0) * (c1 - c0) > MAX_CELLS:
         r0, c0, r1, c1 = 0, 0, shape[0], shape[1]
-        inside = (rows >= 0) & (rows < r1) & (cols >= 0) & (cols < c1)
-        rows, cols, weights = rows[inside], cols[inside], weights[inside]
     h, w = r1 - r0, c1 - c0
+    # Summed densely over the grid, one splat at a time: a large building's
+    # splats together hold several times its cells.
+    acc = np.zeros(h * w, dtype=np.float32)
+    seen = np.zeros(h * w, dtype=bool)
+    for s in splats:
+        inside = (s.rows >= r0) & (s.rows < r1) & (s.cols >= c0) & (s.cols < c1)
+        flat = (s.rows[inside] - r0).astype(np.int64) * w + (s.cols[inside] - c0)
+        acc[flat] += s.logodds[inside]
+        seen[flat] = True
     cells = np.full(h * w, -1, dtype=np.int8)
-    if rows.size:
-        flat = (rows - r0) * w + (cols - c0)
-        unique, where = np.unique(flat, return_inverse=True)
-        acc = np.clip(np.bincount(where, weights=weights), update.min, update.max)
-        cells[unique] = np.rint(100.0 / (1.0 + np.exp(-acc))).astype(np.int8)
+    known = np.clip(acc[seen], update.min, update.max)
+    cells[seen] = np.rint(100.0 / (1.0 + np.exp(-known))).astype(np.int8)
     return OccupancyGrid(
         cells=cells.reshape(h, w),
         resolution_m=float(resolution_m),
