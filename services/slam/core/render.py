@@ -98,7 +98,8 @@ def render(
     for s in splats:
         r0, r1 = min(r0, int(s.rows.min())), max(r1, int(s.rows.max()) + 1)
         c0, c1 = min(c0, int(s.cols.min())), max(c1, int(s.cols.max()) + 1)
-    if (r1 - r0) * (c1 - c0) > MAX_CELLS:
+    clipped = (r1 - r0) * (c1 - c0) > MAX_CELLS
+    if clipped:
         r0, c0, r1, c1 = 0, 0, shape[0], shape[1]
     h, w = r1 - r0, c1 - c0
     # Summed densely over the grid, one splat at a time: a large building's
@@ -106,9 +107,12 @@ def render(
     acc = np.zeros(h * w, dtype=np.float32)
     seen = np.zeros(h * w, dtype=bool)
     for s in splats:
-        inside = (s.rows >= r0) & (s.rows < r1) & (s.cols >= c0) & (s.cols < c1)
-        flat = (s.rows[inside] - r0).astype(np.int64) * w + (s.cols[inside] - c0)
-        acc[flat] += s.logodds[inside]
+        rows, cols, logodds = s.rows, s.cols, s.logodds
+        if clipped:  # only then can a splat reach past the grid
+            inside = (rows >= r0) & (rows < r1) & (cols >= c0) & (cols < c1)
+            rows, cols, logodds = rows[inside], cols[inside], logodds[inside]
+        flat = (rows - r0).astype(np.int64) * w + (cols - c0)
+        acc[flat] += logodds
         seen[flat] = True
     cells = np.full(h * w, -1, dtype=np.int8)
     known = np.clip(acc[seen], update.min, update.max)
