@@ -12,6 +12,7 @@ import logging
 import math
 import sys
 import threading
+from collections.abc import Callable
 from inspect import signature
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -24,7 +25,6 @@ from mecanav.config import (
     ConfigError,
     MecanavConfig,
     dump_config,
-    load_config,
 )
 from mecanav.runtime import Node, exit_on_sigterm, setup_logging, stop_on_signals
 from mecanav.runtime.memory import limit_malloc_arenas, trim_malloc_every
@@ -38,11 +38,11 @@ log = logging.getLogger("mecanav")
 
 BENCHES = ("transport", *SERVICES, "missions", "soak", "budget", "hostile")
 BENCH_MODULES = {
-    "transport": "mecanav.bench_transport",
-    "hostile": "mecanav.bench_hostile",
-    "budget": "mecanav.demo.budget",
-    "missions": "services.planner.missions",
-    "soak": "services.sim.soak",
+    "transport": "harness.transport",
+    "hostile": "harness.hostile",
+    "budget": "harness.demo.budget",
+    "missions": "harness.planner.missions",
+    "soak": "harness.sim.soak",
 }
 PI_SERVICES = ("base_driver", "lidar", "imu_bridge", "fusion")
 SIM_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sim.toml"
@@ -86,11 +86,19 @@ def run_bench(name: str, **flags: float | Path | None) -> int:
     """Run bench ``name`` with the flags given (``sim_hours``, ``speed``,
     ``datasets``, ``maps``), each refused with a clear error where that bench has no
     such option."""
-    module_name = BENCH_MODULES.get(name, f"services.{name}.bench")
+    module_name = BENCH_MODULES.get(name, f"harness.{name}.bench")
     try:
         module = importlib.import_module(module_name)
-    except ModuleNotFoundError:
-        log.error("there is no benchmark %r in this build", name)
+    except ModuleNotFoundError as err:
+        if err.name == "harness":
+            log.error(
+                "benchmarks live in the harness, which this install does not "
+                "carry (the robot's image has none): run them from a checkout"
+            )
+        elif err.name and module_name.startswith(err.name):
+            log.error("there is no benchmark %r in this build", name)
+        else:
+            log.error("`bench %s` needs %r, which is not installed", name, err.name)
         return 2
     options = {k: v for k, v in flags.items() if v is not None}
     accepted = signature(module.run).parameters
@@ -408,31 +416,22 @@ def up_children(args: argparse.Namespace) -> list[Child]:
     return plan(names, args.endpoint, common, {"sim": _sim_argv(args)})
 
 
-def run_demo(args: argparse.Namespace) -> int:
-    from mecanav.demo import DemoError, DemoOptions
-    from mecanav.demo import run_demo as demo
-
-    if args.speed < 0:
-        log.error(
-            "--speed must be 0 (as fast as possible) or above, got %g", args.speed
-        )
-        return 2
-    options = DemoOptions(
-        world=args.world,
-        speed=args.speed,
-        out=args.out,
-        seed=args.seed,
-        console_port=args.console_port,
-        headless=args.headless,
-        explore_budget_s=args.budget,
-    )
-    exit_on_sigterm()  # the demo's stack of processes goes down with it
+def _subcommand(module: str, function: str) -> Callable[[argparse.Namespace], int]:
+    """A sub-command that lives with its service or in the harness. Found by
+    name, as services are: ``mecanav`` imports neither."""
     try:
-        demo(options, lambda line: print(line, flush=True))
-    except DemoError as err:
-        log.error("demo failed: %s", err)
-        return 1
-    return 0
+        return getattr(importlib.import_module(module), function)
+    except ModuleNotFoundError as err:
+        if err.name == "harness":
+            reason = "the harness, which this install does not carry"
+        else:
+            reason = f"{err.name!r}, which is not installed"
+        return lambda args: _refuse(f"`{args.command}` needs {reason}")
+
+
+def _refuse(message: str) -> int:
+    log.error("%s", message)
+    return 2
 
 
 def check_alive(node: Node, service: str) -> int:
@@ -446,16 +445,6 @@ def check_alive(node: Node, service: str) -> int:
         return 0
     print(f"{service} is not alive for robot {node.keys.robot!r}", file=sys.stderr)
     return 1
-
-
-def list_sim_worlds() -> int:
-    from services.sim.worlds import describe_world, list_worlds
-
-    names = list_worlds()
-    width = max(len(n) for n in names)
-    for name in names:
-        sys.stdout.write(f"{name:<{width}}  {describe_world(name)}\n")
-    return 0
 
 
 def make_certs_command(
@@ -508,11 +497,11 @@ def _dispatch(args: argparse.Namespace) -> int:
 
             return supervise(up_children(args))
         case "sim":
-            return list_sim_worlds()
+            return _subcommand("services.sim.cli", "list_worlds")(args)
         case "slam" if args.what == "replay":
-            return _slam_replay(args)
+            return _subcommand("services.slam.cli", "replay")(args)
         case "eval":
-            return _eval_relations(args.relations, args.trajectory, args.json)
+            return _subcommand("services.slam.cli", "eval_relations")(args)
         case "explore":
             config = config_from_flags(args)
             if args.budget is not None:
@@ -520,7 +509,7 @@ def _dispatch(args: argparse.Namespace) -> int:
                 config = msgspec.structs.replace(config, explore=explore)
             return run_service("explore", config)
         case "demo":
-            return run_demo(args)
+            return _subcommand("harness.demo.cli", "run")(args)
         case "router":
             from mecanav.tools.router import run_router
 
@@ -579,88 +568,6 @@ def _dispatch(args: argparse.Namespace) -> int:
                 payload = msgspec.json.encode({"path": args.file})
                 return inspect.call(node, service, payload.decode(), args.timeout)
     raise AssertionError(f"unhandled command {args.command}")
-
-
-def _slam_replay(args: argparse.Namespace) -> int:
-    """``mecanav slam replay``: a recording, a bag or a CARMEN log."""
-    from services.slam.bags import BagError, is_bag
-    from services.slam.datasets import DatasetError
-
-    try:
-        if args.log.suffix == ".mcap":
-            from services.slam.recording import replay_recording
-
-            config = load_config(args.config, robot=args.robot)
-            result = replay_recording(args.log, config, args.out)
-        else:
-            # A log's scanner is not the robot's: without --config the
-            # replay reads what the log says and defaults the rest.
-            cfg = None
-            if args.config is not None:
-                cfg = load_config(args.config, robot=args.robot).slam
-            if is_bag(args.log):
-                from services.slam.bags import replay_bag
-
-                result = replay_bag(
-                    args.log,
-                    cfg,
-                    args.out,
-                    args.scan_topic,
-                    args.odom_topic,
-                    progress=_progress,
-                )
-            else:
-                from services.slam.replay import replay_carmen
-
-                result = replay_carmen(args.log, cfg, args.out, progress=_progress)
-    except (BagError, DatasetError, OSError, ValueError) as err:
-        log.error("%s", err)
-        return 2
-    stats = result.stats
-    delay = result.odometry_delay_s
-    log.info(
-        "%s: %d scans mapped in %.1f s (%.0fx real time); loop closures %d "
-        "accepted, %d switched off; odometry %s, overruled by the scans on %d "
-        "scans; map and trajectories in %s",
-        args.log,
-        stats.scans,
-        result.wall_s,
-        result.realtime_factor,
-        stats.loop_closures_active,
-        stats.loop_closures - stats.loop_closures_active,
-        "delay not fitted" if delay is None else f"{delay * 1e3:+.0f} ms late",
-        stats.odometry_overruled,
-        args.out,
-    )
-    return 0
-
-
-def _eval_relations(relations: Path, trajectory: Path, as_json: bool) -> int:
-    """``mecanav eval relations``: the metric of Kümmerle et al. (2009)."""
-    from services.slam.datasets import (
-        DatasetError,
-        read_relations,
-        read_tum,
-        relations_error,
-    )
-
-    try:
-        stamps_ns, xyyaw = read_tum(trajectory)
-        err = relations_error(stamps_ns, xyyaw, read_relations(relations))
-    except (DatasetError, OSError) as exc:
-        log.error("%s", exc)
-        return 2
-    if as_json:
-        print(msgspec.json.encode(err).decode())
-        return 0
-    print(
-        f"relations: {err.count} scored, {err.skipped} outside the trajectory\n"
-        f"translation: {err.trans_mean_m:.4f} ± {err.trans_std_m:.4f} m "
-        f"(squared {err.trans_sq_mean_m2:.5f} ± {err.trans_sq_std_m2:.5f} m²)\n"
-        f"rotation:    {err.rot_mean_deg:.3f} ± {err.rot_std_deg:.3f}° "
-        f"(squared {err.rot_sq_mean_deg2:.3f} ± {err.rot_sq_std_deg2:.3f} deg²)"
-    )
-    return 0
 
 
 def _goal(args: argparse.Namespace, config: MecanavConfig) -> int:

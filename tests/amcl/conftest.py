@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from harness.amcl import scenario as sc
 from mecanav.robot import RobotDescription
-from services.amcl import scenario as sc
 from services.amcl.core import GridMap, Pose2
 
 

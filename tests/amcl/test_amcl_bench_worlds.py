@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from services.amcl.bench import combined
-from services.amcl.simbench import SimFigures, SimPlan
+from harness.amcl.bench import combined
+from harness.amcl.simbench import SimFigures, SimPlan
 
 
 def figures(xy_m, global_m, wrong, kidnap_m) -> SimFigures:

@@ -11,7 +11,7 @@ import msgspec
 import numpy as np
 import pytest
 
-from services.amcl import scenario as sc
+from harness.amcl import scenario as sc
 from services.amcl.config import AmclConfig, InitialPose
 from services.amcl.core import Amcl, Pose2, PoseError
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from harness.amcl import bench
+from harness.amcl import scenario as sc
 from mecanav.shared_data import find_shared
-from services.amcl import bench
-from services.amcl import scenario as sc
 
 DEPOT = find_shared("maps") / "depot" / "depot.yaml"
 

@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 
+from harness.amcl import scenario as sc
 from mecanav.config import MecanavConfig
 from mecanav.geometry import Transform
 from mecanav.runtime import Node, ServiceError
@@ -23,7 +24,6 @@ from schemas import (
     SetPoseRequest,
 )
 from services.amcl import node as amcl_node
-from services.amcl import scenario as sc
 from services.amcl.core import Pose2
 from tests.conftest import loopback
 

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from services.amcl import scenario as sc
+from harness.amcl import scenario as sc
 from services.amcl.config import LaserConfig
 from services.amcl.core import (
     BeamModel,

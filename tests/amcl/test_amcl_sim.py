@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from harness.amcl.simrun import LAB_LOOP, SimRun
 from mecanav import firmware_host
-from services.amcl.simrun import LAB_LOOP, SimRun
 
 pytestmark = [
     pytest.mark.slow,

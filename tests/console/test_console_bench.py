@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from services.console.bench import Scenario, run
+from harness.console.bench import Scenario, run
 
 pytestmark = pytest.mark.slow
 

@@ -21,12 +21,12 @@ import msgspec
 import numpy as np
 import pytest
 
+from harness.sim_config import DRIVERS, run_config
+from harness.stack import Part, Stack
 from mecanav import firmware_host
 from mecanav.mapfile import load_map, to_message
 from mecanav.runtime import Node
-from mecanav.stack import Part, Stack
 from services.sim.core import wrap_angle
-from services.sim.run_config import DRIVERS, run_config
 from services.sim.worlds import HERE
 from tests.conftest import free_port
 from tests.console.browser import (

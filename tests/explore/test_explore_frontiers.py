@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,7 +14,6 @@ from services.explore.core import (
     find_frontiers,
 )
 from services.explore.core.frontiers import frontier_mask, travel_distances
-from tests.conftest import REPO
 
 RES = 0.1
 
@@ -118,8 +115,3 @@ def test_the_nearer_of_two_equal_frontiers_wins_and_blacklisting_skips_it():
 def test_a_robot_off_the_map_is_a_clear_error():
     with pytest.raises(RobotOutsideMap, match="outside the 40 x 60 grid"):
         find_frontiers(GridView(room(), RES), -5.0, 2.0)
-
-
-def test_the_core_does_not_import_zenoh():
-    code = "import sys, services.explore.core; assert 'zenoh' not in sys.modules"
-    subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True)

@@ -2,15 +2,13 @@
 
 Target from issue 6 / BENCHMARKS.md: fused return-to-start error ≤ 0.05 m
 and ≤ 0.5 × the wheel-only error (the seed measured about 17 cm, thesis
-§4.3). The loop is generated (services.fusion.synthetic), not simulated.
+§4.3). The loop is generated (harness.fusion.synthetic), not simulated.
 """
 
 import numpy as np
 import pytest
 
-from services.fusion.config import FusionConfig
-from services.fusion.core import Ekf
-from services.fusion.core.evaluation import (
+from harness.fusion.evaluation import (
     PlanarPath,
     TruthPath,
     _score,
@@ -18,7 +16,9 @@ from services.fusion.core.evaluation import (
     start_aligned_errors,
     true_heading_return_error,
 )
-from services.fusion.synthetic import LoopSpec, lab_loop
+from harness.fusion.synthetic import LoopSpec, lab_loop
+from services.fusion.config import FusionConfig
+from services.fusion.core import Ekf
 
 
 @pytest.mark.parametrize("seed", [0, 2])

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import pytest
 
+from harness.fusion.lab import LoopPlan, run_loop
 from mecanav import firmware_host
-from services.fusion.lab import LoopPlan, run_loop
 
 pytestmark = [
     pytest.mark.slow,

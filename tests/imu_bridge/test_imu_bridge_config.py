@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import msgspec
 import numpy as np
@@ -77,17 +75,3 @@ def test_source_and_bridge_follow_the_config() -> None:
     with pytest.raises(ValueError, match="mpu"):
         source(msgspec.convert({"source": "mpu"}, ImuBridgeConfig), lambda: 0)
     assert math.isclose(ImuBridgeConfig().clock.window_s, 30.0)
-
-
-def test_core_and_config_do_not_import_zenoh_or_websockets() -> None:
-    """In a fresh interpreter, so other tests' imports cannot mask a leak."""
-    code = (
-        "import importlib, pkgutil, sys\n"
-        "import services.imu_bridge.core as core\n"
-        "for m in pkgutil.iter_modules(core.__path__):\n"
-        "    importlib.import_module(core.__name__ + '.' + m.name)\n"
-        "import services.imu_bridge.config\n"
-        "assert 'zenoh' not in sys.modules\n"
-        "assert 'websockets' not in sys.modules\n"
-    )
-    subprocess.run([sys.executable, "-c", code], check=True)

@@ -17,9 +17,9 @@ import sys
 import numpy as np
 import pytest
 
+from harness.demo.frames import MapFrame, Planar
+from harness.demo.score import score_map
 from mecanav import firmware_host
-from mecanav.demo.frames import MapFrame, Planar
-from mecanav.demo.score import score_map
 from mecanav.mapfile import GridMap, MapOrigin
 from services.sim.worlds import load_world
 from tests.conftest import REPO

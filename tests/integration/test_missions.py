@@ -2,7 +2,7 @@
 
 sim (firmware in the loop) + base_driver + lidar + imu_bridge + fusion + amcl +
 planner as processes, in real time, on the lab world without its walking
-person (``services.planner.missions``). The goal lies behind the chair leg at
+person (``harness.planner.missions``). The goal lies behind the chair leg at
 (1.6, 4.3), which is in the world but not in the map: the plan the map alone
 gives runs through it, so the robot must see it and go round. Judged against
 ``sim/truth``: reached within the planner's 5 cm plus a margin for AMCL's
@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 
+from harness.planner.missions import Goal, MissionStack, ShortestPath
 from mecanav import firmware_host
 from services.planner.config import GlobalPlannerConfig
 from services.planner.core import (
@@ -25,7 +26,6 @@ from services.planner.core import (
     GridGeometry,
     Pose2D,
 )
-from services.planner.missions import Goal, MissionStack, ShortestPath
 from tests.conftest import free_port
 
 pytestmark = [

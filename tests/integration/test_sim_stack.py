@@ -18,14 +18,14 @@ import time
 import numpy as np
 import pytest
 
+from harness.sim_config import DRIVERS, run_config
+from harness.stack import Part, Stack
 from mecanav import firmware_host
 from mecanav.config import MecanavConfig, load_config
 from mecanav.device_clock import ClockParams
 from mecanav.runtime import Node
-from mecanav.stack import Part, Stack
 from schemas import ResetOdometryRequest, Twist, TwistStamped, Vector3
 from services.sim.core import wrap_angle
-from services.sim.run_config import DRIVERS, run_config
 from services.sim.worlds import HERE, load_world
 from tests.conftest import free_port
 
@@ -187,10 +187,11 @@ def run(tmp_path_factory):
         # At rest until the phone's clock is fitted, so that every turn is
         # stamped by the fit and not by the smallest offset seen before it,
         # which one late step of a starved machine's followed clock sets.
+        # REST_S more after it: a sample of the first leg's start stamped a
+        # few ms early is still after the fit.
         fitted_ns = _phone_clock_fitted_ns(rec.phone[0].stamp_ns)
-        _drive(
-            node, 0.0, 0.0, 0.0, max(REST_S, (fitted_ns - node.clock.now_ns()) / 1e9)
-        )
+        rest_s = max(0.0, (fitted_ns - node.clock.now_ns()) / 1e9) + REST_S
+        _drive(node, 0.0, 0.0, 0.0, rest_s)
         origin = rec.latest(rec.truth).pose.pose.to_2d()
         legs = []
         for vx, vy, wz, seconds in SCRIPT:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from mecanav.stack import Part, Stack, StackError
+from harness.stack import Part, Stack, StackError
 
 pytestmark = pytest.mark.slow
 

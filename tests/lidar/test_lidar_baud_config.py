@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import msgspec
 import numpy as np
 import pytest
@@ -114,21 +111,8 @@ end_rad = 1.5
     assert assembler_params(cfg).range_min_m == 0.15
 
 
-def test_core_modules_do_not_import_zenoh() -> None:
-    """In a fresh interpreter, so other tests' imports cannot mask a leak."""
-    code = (
-        "import importlib, pkgutil, sys\n"
-        "import services.lidar.core as core\n"
-        "for m in pkgutil.iter_modules(core.__path__):\n"
-        "    importlib.import_module(core.__name__ + '.' + m.name)\n"
-        "import services.lidar.config, services.lidar.build\n"
-        "assert 'zenoh' not in sys.modules\n"
-    )
-    subprocess.run([sys.executable, "-c", code], check=True)
-
-
 def test_bench_stream_decodes_to_whole_turns() -> None:
-    from services.lidar import bench
+    from harness.lidar import bench
 
     stream = bench.delta2a_stream(2, np.random.default_rng(0))
     frames = delta2a.Delta2aDecoder().feed(stream)

@@ -13,8 +13,8 @@ import msgspec
 import numpy as np
 import pytest
 
+from harness.planner.bench import global_costmap, office_map
 from mecanav.robot import RobotDescription
-from services.planner.bench import global_costmap, office_map
 from services.planner.config import GlobalPlannerConfig, PlannerConfig
 from services.planner.core import (
     INSCRIBED,

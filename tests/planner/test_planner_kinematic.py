@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 
+from harness.planner import kinematic
 from mecanav.robot import RobotDescription
-from services.planner import kinematic
 from services.planner.config import PlannerConfig
 from services.planner.core import GridGeometry, NavState, Pose2D
 

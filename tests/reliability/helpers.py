@@ -15,11 +15,12 @@ from pathlib import Path
 
 import msgspec
 import pytest
+from harness.stack import Stack
+from tests.conftest import REPO
 
 from mecanav.geometry import Transform
 from mecanav.mapfile import load_map, to_message
 from mecanav.runtime import Node, ServiceError
-from mecanav.stack import Stack
 from schemas import (
     Localization,
     NavigateToPoseRequest,
@@ -30,7 +31,6 @@ from schemas import (
     Vector3,
 )
 from services.sim.worlds import HERE
-from tests.conftest import REPO
 
 # The lab's map with the start pose of lab.toml and nothing that is not in the map.
 LAB_WORLD = f"""

@@ -18,10 +18,10 @@ import time
 import numpy as np
 import pytest
 
+from harness.sim_config import run_config
+from harness.stack import Part, Stack
 from mecanav import firmware_host
-from mecanav.stack import Part, Stack
 from schemas import LaserScan, Twist, TwistStamped
-from services.sim.run_config import run_config
 from tests.conftest import free_port
 from tests.reliability.helpers import (
     LAB_WORLD,

@@ -17,10 +17,10 @@ import signal
 
 import pytest
 
+from harness.sim_config import DRIVERS, run_config
+from harness.stack import Part, Stack
 from mecanav import firmware_host
 from mecanav.config import load_config
-from mecanav.stack import Part, Stack
-from services.sim.run_config import DRIVERS, run_config
 from tests.conftest import free_port
 from tests.reliability.helpers import (
     LAB_WORLD,

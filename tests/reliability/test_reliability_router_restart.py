@@ -20,9 +20,9 @@ import time
 
 import pytest
 
+from harness.sim_config import run_config
+from harness.stack import Part, Stack
 from mecanav import firmware_host
-from mecanav.stack import Part, Stack
-from services.sim.run_config import run_config
 from tests.conftest import REPO, free_port
 from tests.reliability.helpers import (
     LAB_WORLD,

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from mecanav.demo.cpu import CpuMeter, Usage, cpu_metrics
+from harness.demo.cpu import CpuMeter, Usage, cpu_metrics
 
 # Burn 0.6 s of this process's own CPU time, then idle for a second.
 BURN = """

@@ -8,7 +8,8 @@ import math
 import msgspec
 import pytest
 
-from mecanav import bench_hostile, firmware_host
+from harness import hostile
+from mecanav import firmware_host
 from mecanav.runtime.codec import decoder, encode
 from schemas import (
     Pose,
@@ -31,7 +32,7 @@ def test_every_number_of_a_message_gets_nan_inf_and_huge():
     message = PoseWithCovarianceStamped(
         pose=PoseWithCovariance(pose=Pose.planar(1.0, 2.0, 3.0), covariance=(0.0,) * 36)
     )
-    payloads = dict(bench_hostile.bad_payloads(message, Pose()))
+    payloads = dict(hostile.bad_payloads(message, Pose()))
     for leaf in ("pose.pose.position.x", "pose.pose.orientation.w"):
         for bad in ("nan", "inf", "-inf", "1000000000000.0"):
             doc = _decoded(payloads[f"{leaf}={bad}"])
@@ -46,7 +47,7 @@ def test_every_number_of_a_message_gets_nan_inf_and_huge():
 
 
 def test_a_path_field_gets_names_that_escape_or_name_no_file():
-    payloads = dict(bench_hostile.bad_payloads(SaveMapRequest(path="m"), Pose()))
+    payloads = dict(hostile.bad_payloads(SaveMapRequest(path="m"), Pose()))
     for bad in ("''", "'../../x'", "'/root/x'", "'a\\x00b'", "'dir/'"):
         assert f"path={bad}" in payloads
 
@@ -67,7 +68,7 @@ def test_a_payload_without_its_type_tag_is_no_request(payload):
 )
 def test_the_stack_survives_every_bad_input_without_moving_or_taking_one():
     lines: list[str] = []
-    metrics = bench_hostile.run(lines.append)
+    metrics = hostile.run(lines.append)
     figures = {name: m.value for name, m in metrics.items()}
     assert figures["inputs_tried"] >= 5000
     assert figures["service_exits"] == 0, lines

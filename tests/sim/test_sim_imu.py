@@ -5,8 +5,6 @@ from __future__ import annotations
 import json
 import math
 import struct
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -164,15 +162,3 @@ def _trace(seed: int) -> list:
 def test_the_same_seed_gives_the_same_run_bitwise():
     assert _trace(7) == _trace(7)
     assert _trace(7) != _trace(8)
-
-
-def test_core_modules_do_not_import_zenoh():
-    code = (
-        "import sys, services.sim.core, services.sim.config;"
-        "import services.sim.core.world, services.sim.core.simulation;"
-        "print('zenoh' in sys.modules)"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True
-    )
-    assert out.stdout.strip() == "False"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from services.sim.soak import RssSampler, _growth, service_rss_kb
+from harness.sim.soak import RssSampler, _growth, service_rss_kb
 
 
 def test_a_window_median_ignores_a_transient_peak():

@@ -11,11 +11,11 @@ import threading
 import numpy as np
 import pytest
 
+from harness.sim_config import DRIVERS, run_config
+from harness.stack import Part, Stack
 from mecanav import firmware_host
 from mecanav.mapfile import load_map
-from mecanav.stack import Part, Stack
 from schemas import SaveMapRequest, Twist, TwistStamped, Vector3
-from services.sim.run_config import DRIVERS, run_config
 from services.sim.worlds import load_world
 from tests.conftest import free_port
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from harness.slam.perturb import PERTURBATIONS, LogData
 from services.slam.datasets import Odometry
-from services.slam.perturb import PERTURBATIONS, LogData
 from services.slam.replay import Scan, sick_config
 
 

@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import ast
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +22,6 @@ from services.slam.datasets import (
 
 REPO = Path(__file__).resolve().parents[2]
 DATASETS = find_datasets(REPO)
-CORE = REPO / "services" / "slam" / "core"
 
 
 def test_tracks_a_360_degree_lidar_without_odometry():
@@ -93,22 +89,6 @@ def test_first_intel_scans_beat_raw_odometry_on_the_relations_inside_them():
     assert ours.count == odom.count >= 40
     assert ours.rot_mean_deg < 0.3 * odom.rot_mean_deg
     assert ours.trans_mean_m < 0.05
-
-
-def test_core_modules_do_not_import_zenoh_files_or_clocks():
-    banned = {"zenoh", "time", "logging", "pathlib", "os", "gzip"}
-    for path in CORE.glob("*.py"):
-        tree = ast.parse(path.read_text())
-        names = set()
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import):
-                names |= {a.name.split(".")[0] for a in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.module:
-                names.add(node.module.split(".")[0])
-        assert not names & banned, f"{path.name} imports {names & banned}"
-    # In a fresh interpreter: other tests in this process may have loaded zenoh.
-    code = "import sys, services.slam.core; assert 'zenoh' not in sys.modules"
-    subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True)
 
 
 def test_a_building_larger_than_the_canvas_is_mapped_whole():

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from slam_synthetic import cast, room
 
+from harness.slam.bench import find_logs
 from mecanav.cli import main
 from mecanav.mapfile import load_map
-from services.slam.bench import find_logs
 from services.slam.config import SlamConfig
 from services.slam.core import Trajectory
 from services.slam.datasets import read_tum

@@ -13,12 +13,13 @@ import time
 
 import numpy as np
 import pytest
+from harness.stack import Part, Stack
 from slam_synthetic import cast, room
+from tests.conftest import REPO, loopback
 
 from mecanav.geometry import Transform
 from mecanav.mapfile import load_map
 from mecanav.runtime import Node, ServiceError
-from mecanav.stack import Part, Stack
 from schemas import (
     LaserScan,
     ResetSlamRequest,
@@ -28,7 +29,6 @@ from schemas import (
 )
 from services.slam.core.pose import between
 from services.slam.session import decode_session
-from tests.conftest import REPO, loopback
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
 

@@ -1,7 +1,7 @@
 """Missions on the whole stack in the simulator: ``mecanav bench missions``.
 
 sim (firmware in the loop) + base_driver + lidar + imu_bridge + fusion + amcl +
-planner, each its own process on a private router (``mecanav.stack``), in sim
+planner, each its own process on a private router (``harness.stack``), in sim
 time. The bench's node publishes the world's map on the latched ``map`` key
 (amcl and the planner read it from there) and amcl starts around the world's
 start pose. Each goal goes to ``nav/navigate``; its ``nav/result`` ends the
@@ -25,12 +25,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import msgspec
-
+from harness.sim_config import DRIVERS, amcl_at, run_config, still_world
+from harness.stack import Part, Stack
 from mecanav.benchmark import Metric, Progress
 from mecanav.mapfile import to_message
 from mecanav.runtime import ServiceError, ServiceUnavailable
-from mecanav.stack import Part, Stack
 from schemas import NavigateToPoseRequest, Pose, PoseStamped
 from services.planner.config import GlobalPlannerConfig
 from services.planner.core import (
@@ -42,8 +41,7 @@ from services.planner.core import (
     Pose2D,
 )
 from services.planner.core.path import polyline_length
-from services.sim.run_config import DRIVERS, run_config
-from services.sim.worlds import LoadedWorld, load_world, read_world_file, world_path
+from services.sim.worlds import LoadedWorld, load_world
 
 SERVICES = ("sim", *DRIVERS, "fusion", "amcl", "planner")
 
@@ -106,18 +104,6 @@ class Outcome:
     localization_yaw_error_rad: float
     duration_s: float
     shortest_m: float
-
-
-def static_world_file(name: str, out_dir: Path) -> Path:
-    """The built-in world ``name`` without its moving boxes, written to ``out_dir``."""
-    source = world_path(name)
-    spec = read_world_file(source)
-    data = msgspec.to_builtins(spec)
-    data["map"] = str((source.parent / spec.map).resolve())
-    data["moving_boxes"] = []
-    path = out_dir / f"{name}_static.toml"
-    path.write_bytes(msgspec.toml.encode(data))
-    return path
 
 
 class ShortestPath:
@@ -217,26 +203,17 @@ class MissionStack:
         phone_port: int,
     ) -> None:
         self.run_dir = Path(run_dir)
-        world_file = static_world_file(world, self.run_dir)
+        world_file = still_world(world, self.run_dir)
         self.loaded = load_world(world_file)
-        config = run_config(
-            self.run_dir, phone_port, world=str(world_file), speed=speed, seed=seed
-        )
         start = self.loaded.start
-        data = msgspec.toml.decode(config.read_bytes())
-        data["amcl"] = {
-            "use_initial_pose": True,
-            "random_seed": seed,
-            "initial_pose": {
-                "x": start.x,
-                "y": start.y,
-                "yaw": start.yaw,
-                "std_x_m": 0.1,
-                "std_y_m": 0.1,
-                "std_yaw_rad": math.radians(5.0),
-            },
-        }
-        config.write_bytes(msgspec.toml.encode(data))
+        config = run_config(
+            self.run_dir,
+            phone_port,
+            world=str(world_file),
+            speed=speed,
+            seed=seed,
+            overlay=amcl_at(start.x, start.y, start.yaw, random_seed=seed),
+        )
         self.config_path = config
         self.stack = Stack(
             [Part(s) for s in SERVICES],
@@ -423,8 +400,8 @@ def run_world(
     seed: int = 0,
 ) -> list[Outcome]:
     """Drive ``goals`` in order on ``world``; one outcome per goal."""
+    from harness.stack import free_port
     from mecanav.config import load_config
-    from mecanav.stack import free_port
 
     outcomes = []
     with MissionStack(

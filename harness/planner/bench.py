@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
+from harness.planner import kinematic
 from mecanav.benchmark import Metric, Progress
 from mecanav.robot import RobotDescription
-from services.planner import kinematic
 from services.planner.config import PlannerConfig
 from services.planner.core import (
     Controller,

@@ -1,7 +1,7 @@
 """The simulator half of ``mecanav bench amcl``: tracking, global, kidnap per world.
 
 Each world of the plan (the lab, round its table; the office corridor loop,
-the self-similar case) gets one stack (:class:`services.amcl.simrun.SimRun`,
+the self-similar case) gets one stack (:class:`harness.amcl.simrun.SimRun`,
 the world's true map file) that serves every trial in turn, so the figures
 cost one start-up per world; the driver follows the world's loop
 (``simrun.LOOPS``):
@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.amcl.simrun import LOOPS, Drive, SimRun
 from mecanav.benchmark import Progress
-from services.amcl.simrun import LOOPS, Drive, SimRun
 
 Loop = tuple[tuple[float, float], ...]
 

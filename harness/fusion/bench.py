@@ -1,14 +1,14 @@
 """``mecanav bench fusion``: the lab loop in the simulator, and filter throughput.
 
 The contract's lab-loop metrics (BENCHMARKS.md) come from the real stack:
-:func:`services.fusion.lab.run_loop` drives the simulated robot (firmware in
+:func:`harness.fusion.lab.run_loop` drives the simulated robot (firmware in
 the loop, default slip) three times round the lab's central table and back
 to its start, and scores the fused ``odom`` (the stack's config: Appendix D
 and the lidar's scan odometry) and the wheel odometry (``odom/wheel``,
 wheels + MPU yaw) of that same run against ``sim/truth``, both frames put on
 the truth's at the start. ``*_without_lidar_*`` is Appendix D alone: the
 run's wheel odometry and phone samples replayed through the same filter
-with no scan odometry (:func:`~services.fusion.lab.replay_without_lidar`).
+with no scan odometry (:func:`~harness.fusion.lab.replay_without_lidar`).
 ``scan_no_match_max`` counts the sweeps the matcher could not align in the
 worst run (each restarts its chain at the filter's estimate) and
 ``scan_match_ms_mean`` is the matcher's time per sweep. The loop runs once per
@@ -34,8 +34,8 @@ each wheel message rewinds and replays that one. Time is this process's CPU
 time (``time.process_time``), so the figure is one core's even when other
 work shares the machine; medians are over repeated runs of one stream.
 
-The generated table loop of :mod:`services.fusion.synthetic`, scored by
-:func:`~services.fusion.core.evaluation.lab_loop_errors`, is reported under
+The generated table loop of :mod:`harness.fusion.synthetic`, scored by
+:func:`~harness.fusion.evaluation.lab_loop_errors`, is reported under
 ``synthetic_*`` names beside them.
 ``updates_per_s_phone_80ms_late`` is the same stream with every phone
 sample arriving 80 ms after its stamp, so most of them are replayed.
@@ -52,14 +52,13 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.fusion.evaluation import lab_loop_errors
+from harness.fusion.lab import LoopPlan, LoopResult, run_loop
+from harness.fusion.synthetic import LoopSpec, lab_loop
 from mecanav.benchmark import Metric, Progress
-
-from .config import FusionConfig
-from .core import Ekf, Measurement
-from .core.evaluation import lab_loop_errors
-from .core.scan_odometry import MatchStatus
-from .lab import LoopPlan, LoopResult, run_loop
-from .synthetic import LoopSpec, lab_loop
+from services.fusion.config import FusionConfig
+from services.fusion.core import Ekf, Measurement
+from services.fusion.core.scan_odometry import MatchStatus
 
 _REPEATS = 5
 _SEEDS = (0, 1, 2, 3, 4)

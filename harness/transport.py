@@ -1,7 +1,7 @@
 """``mecanav bench transport``: codec speed, and latency and throughput between
 two processes over Zenoh on loopback.
 
-Run as ``python -m mecanav.bench_transport PORT latency|throughput COUNT`` it
+Run as ``python -m harness.transport PORT latency|throughput COUNT`` it
 is the publishing peer that ``run`` starts.
 """
 
@@ -104,7 +104,7 @@ def _run_peer(mode: str, count: int, port: int) -> _Arrivals:
             [
                 sys.executable,
                 "-m",
-                "mecanav.bench_transport",
+                "harness.transport",
                 str(port),
                 mode,
                 str(count),

@@ -2,7 +2,7 @@
 
 The demo in the lab (explore 150 simulated seconds with SLAM, save the map,
 AMCL from no pose, four goals) with every service's CPU and peak memory read
-from ``/proc`` (``mecanav.demo.cpu``). Beside the budget it reports the
+from ``/proc`` (``harness.demo.cpu``). Beside the budget it reports the
 demo's own figures, so a lean stack is seen to still do the job, and the
 machine's load average, so a busy machine's figures are seen as such.
 """

@@ -9,10 +9,9 @@ import time
 import numpy as np
 
 from mecanav.benchmark import Metric, Progress
-
-from .build import assembler
-from .config import LidarConfig
-from .core import Delta2aDecoder, delta2a
+from services.lidar.build import assembler
+from services.lidar.config import LidarConfig
+from services.lidar.core import Delta2aDecoder, delta2a
 
 SAMPLES_PER_FRAME = 47
 REAL_RATE_SAMPLES_S = 5000.0

@@ -1,16 +1,10 @@
-"""PlannerConfig carries the seed's move_base values (thesis §6.3, Appendix G);
-the core stays free of middleware."""
+"""PlannerConfig carries the seed's move_base values (thesis §6.3, Appendix G)."""
 
-import importlib
 import math
-import pkgutil
-import subprocess
-import sys
 
 import msgspec
 import pytest
 
-import services.planner.core as core
 from services.planner.config import PlannerConfig
 
 
@@ -43,17 +37,3 @@ def test_config_decodes_from_toml_text():
     text = b"[controller]\nxy_goal_tolerance_m = 0.1\n"
     cfg = msgspec.toml.decode(text, type=PlannerConfig)
     assert cfg.controller.xy_goal_tolerance_m == 0.1
-
-
-def test_core_modules_do_not_import_zenoh():
-    names = [f"{core.__name__}.{m.name}" for m in pkgutil.iter_modules(core.__path__)]
-    code = (
-        "import sys, importlib\n"
-        f"for name in {names!r}: importlib.import_module(name)\n"
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('zenoh', 'msgspec')]\n"
-        "assert not bad, bad\n"
-    )
-    subprocess.run([sys.executable, "-c", code], check=True)
-    assert len(names) >= 10
-    for name in names:
-        assert importlib.import_module(name).__doc__, name

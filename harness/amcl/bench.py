@@ -1,12 +1,12 @@
 """``mecanav bench amcl``: update time; tracking, global, kidnap in the simulator.
 
 The contract's localization metrics (BENCHMARKS.md) come from the real
-stack in the simulator (:mod:`services.amcl.simbench`: sim with the firmware,
+stack in the simulator (:mod:`harness.amcl.simbench`: sim with the firmware,
 base_driver, lidar, imu_bridge, fusion and amcl as processes, on the lab
 and on the office corridor loop, each on its world's map file): the worst
 world's figures (global trials pooled), and each world's as
 ``<world>_<metric>``. The same figures on the synthetic lab of
-:mod:`services.amcl.scenario` (ray-cast scans, noisy odometry, no
+:mod:`harness.amcl.scenario` (ray-cast scans, noisy odometry, no
 processes; 20 global seeds and the corridor) follow as ``synthetic_*``.
 ``update_ms_median`` times the filter alone, 2000 particles × 60 beams.
 """
@@ -21,12 +21,12 @@ from pathlib import Path
 import msgspec
 import numpy as np
 
+from harness.amcl import scenario as sc
+from harness.amcl import simbench
 from mecanav.benchmark import Metric, Progress
 from mecanav.mapfile import load_map
 from mecanav.robot import RobotDescription
 from mecanav.shared_data import find_shared
-from services.amcl import scenario as sc
-from services.amcl import simbench
 from services.amcl.config import AmclConfig, InitialPose
 from services.amcl.core import Amcl, GridMap, Pose2, prepare_grid
 

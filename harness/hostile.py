@@ -35,10 +35,11 @@ from pathlib import Path
 import msgspec
 import numpy as np
 
+from harness.sim_config import DRIVERS, amcl_at, run_config
+from harness.stack import Part, Stack, free_port
 from mecanav.benchmark import Metric, Progress
 from mecanav.runtime.codec import encode
 from mecanav.runtime.session import ZenohSettings, open_session
-from mecanav.stack import Part, Stack, free_port
 from schemas import (
     Diagnostics,
     Imu,
@@ -56,7 +57,6 @@ from schemas import (
 )
 from schemas.geometry import TransformStamped
 from schemas.status import SpawnObstacle
-from services.sim.run_config import DRIVERS, run_config
 from services.sim.worlds import load_world, world_map_path
 
 WORLD = "lab"
@@ -269,20 +269,14 @@ class _Statuses:
 
 def _config(run_dir: Path, start: Pose) -> Path:
     """The simulated robot's config, amcl on the world's map from ``start``."""
-    path = run_config(run_dir, free_port(), world=WORLD, speed=1.0)
-    data = msgspec.toml.decode(path.read_bytes())
-    data["amcl"] = {
-        "map_path": str(world_map_path(WORLD)),
-        "publish_map": False,  # slam's map is the one on `map`
-        "use_initial_pose": True,
-        "initial_pose": {
-            "x": start.position.x,
-            "y": start.position.y,
-            "yaw": start.orientation.yaw,
-        },
-    }
-    path.write_bytes(msgspec.toml.encode(data))
-    return path
+    amcl = amcl_at(
+        start.position.x,
+        start.position.y,
+        start.orientation.yaw,
+        map_path=str(world_map_path(WORLD)),
+        publish_map=False,  # slam's map is the one on `map`
+    )
+    return run_config(run_dir, free_port(), world=WORLD, speed=1.0, overlay=amcl)
 
 
 def _put_all(session, start: Pose, progress: Progress) -> dict[str, int]:

@@ -3,14 +3,14 @@
 sim (lab map, firmware in the loop) + base_driver + imu_bridge + lidar +
 fusion, each ``mecanav run <service>`` with the stack's simulation config
 (``config/sim.toml``: Appendix D and the lidar's scan odometry) on a private
-router (:class:`mecanav.stack.Stack`), all on the simulator's clock. This
+router (:class:`harness.stack.Stack`), all on the simulator's clock. This
 process drives: every 50 ms of simulated time it reads ``sim/truth`` and
 sends the ``cmd_vel`` that steers the robot along the plan — a waypoint chase
 with the heading blended along each leg, so the robot strafes and turns while
 it drives, as a mecanum base does. It records ``odom`` (fused),
 ``odom/wheel`` (wheels + MPU yaw), the phone's ``imu/phone`` and
 ``sim/truth`` and scores each estimate with
-:func:`~services.fusion.core.evaluation.start_aligned_errors` from the moment
+:func:`~harness.fusion.evaluation.start_aligned_errors` from the moment
 the robot sets off: the fused ``odom``; Appendix D alone (wheel odometry and
 the phone, no lidar), the same run's inputs replayed in their arrival order
 through the same filter (:func:`replay_without_lidar`; replayed with its
@@ -18,7 +18,7 @@ own config, a recorded run came back 0.1063 m from the start, as it had
 live, and within 1.5 mm of its path RMSE, the node publishing at its ticks
 and the replay after each sample); the wheel
 odometry; and the wheel odometry's velocities with the true heading
-(:func:`~services.fusion.core.evaluation.true_heading_return_error`): the
+(:func:`~harness.fusion.evaluation.true_heading_return_error`): the
 return error slip leaves with a perfect heading.
 
 The plan (:class:`LoopPlan`): from the world's start at (1, 1) to the
@@ -44,11 +44,19 @@ from pathlib import Path
 import msgspec
 import numpy as np
 
+from harness.fusion.evaluation import (
+    PathErrors,
+    PlanarPath,
+    TruthPath,
+    start_aligned_errors,
+    true_heading_return_error,
+)
+from harness.sim_config import run_config
+from harness.stack import Part, Stack, free_port
 from mecanav.benchmark import Progress
 from mecanav.config import load_config
 from mecanav.robot import RobotDescription
 from mecanav.runtime import Node
-from mecanav.stack import Part, Stack, free_port
 from schemas import (
     Diagnostics,
     Imu,
@@ -58,19 +66,10 @@ from schemas import (
     TwistStamped,
     Vector3,
 )
-from services.sim.run_config import run_config
+from services.fusion.config import FusionConfig, ScanOdometryConfig
+from services.fusion.core import Ekf
+from services.fusion.node import mount_rotations, to_measurement
 from services.sim.worlds import HERE
-
-from .config import FusionConfig, ScanOdometryConfig
-from .core import Ekf
-from .core.evaluation import (
-    PathErrors,
-    PlanarPath,
-    TruthPath,
-    start_aligned_errors,
-    true_heading_return_error,
-)
-from .node import mount_rotations, to_measurement
 
 SERVICES = ("sim", "base_driver", "imu_bridge", "lidar", "fusion")
 CMD_PERIOD_NS = 50_000_000

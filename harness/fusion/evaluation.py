@@ -27,9 +27,13 @@ from collections.abc import Sequence
 import msgspec
 import numpy as np
 
-from ..config import FusionConfig
-from .ekf import Ekf
-from .measurements import ImuMeasurement, Measurement, OdomMeasurement
+from services.fusion.config import FusionConfig
+from services.fusion.core.ekf import Ekf
+from services.fusion.core.measurements import (
+    ImuMeasurement,
+    Measurement,
+    OdomMeasurement,
+)
 
 
 class TruthPath(msgspec.Struct, frozen=True, kw_only=True):

@@ -24,9 +24,9 @@ import math
 import msgspec
 import numpy as np
 
-from .core.evaluation import TruthPath
-from .core.measurements import ImuMeasurement, OdomMeasurement
-from .core.rotation import rpy_to_quaternion, wrap
+from harness.fusion.evaluation import TruthPath
+from services.fusion.core.measurements import ImuMeasurement, OdomMeasurement
+from services.fusion.core.rotation import rpy_to_quaternion, wrap
 
 
 class LoopSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):

@@ -4,11 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
-
-import msgspec
-
-from services.sim.worlds import world_path
 
 from .errors import DemoError
 
@@ -69,20 +64,3 @@ def scenario(world: str) -> Scenario:
             f"no demo goals for world {world!r}: the demo knows "
             f"{', '.join(sorted(SCENARIOS))}"
         ) from None
-
-
-def still_world(world: str, run_dir: Path) -> Path:
-    """The built-in ``world`` without its moving boxes, as ``run_dir/world.toml``.
-
-    The demo measures the robot's own collisions and its map against the
-    walls; a walker crossing the room would bump into a robot standing still
-    and leave trails in the map. The fixed obstacles that are not in the map
-    (a chair, a bag) stay.
-    """
-    source = world_path(world)
-    data = msgspec.toml.decode(source.read_bytes())
-    data.pop("moving_boxes", None)
-    data["map"] = str((source.parent / data["map"]).resolve())
-    path = run_dir / "world.toml"
-    path.write_bytes(msgspec.toml.encode(data))
-    return path

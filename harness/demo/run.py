@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.sim_config import still_world
+from harness.stack import free_port
 from mecanav.benchmark import Metric
 from mecanav.config import load_config
 from mecanav.mapfile import GridMap, load_map
-from mecanav.stack import free_port
 from services.sim.worlds import load_world
 
 from . import phases, report
@@ -23,7 +24,7 @@ from .cpu import cpu_metrics
 from .errors import DemoError
 from .frames import MapFrame, Planar
 from .recorder import Recorder
-from .scenario import scenario, still_world
+from .scenario import scenario
 from .score import score_map
 from .services import DemoStack, demo_config
 

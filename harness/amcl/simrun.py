@@ -1,7 +1,7 @@
 """AMCL in the simulator: the real stack, a driver that follows a loop, the judge.
 
 One :class:`SimRun` starts sim (firmware in the loop) + base_driver + lidar +
-imu_bridge + fusion + amcl as processes (``mecanav.stack.Stack``), AMCL on
+imu_bridge + fusion + amcl as processes (``harness.stack.Stack``), AMCL on
 the world's own map file (``[amcl] map_path``: the true map, unmapped
 obstacles and all). The run's node records ``sim/truth``, ``amcl/pose``,
 ``status/amcl`` and tf map→odom; :meth:`SimRun.drive` follows a closed loop
@@ -22,11 +22,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import msgspec
 import numpy as np
 
+from harness.sim_config import DRIVERS, run_config
+from harness.stack import Part, Stack, StackError, free_port
 from mecanav.runtime import Node
-from mecanav.stack import Part, Stack, StackError, free_port
 from schemas import (
     Collision,
     Diagnostics,
@@ -41,7 +41,6 @@ from schemas import (
     TwistStamped,
     Vector3,
 )
-from services.sim.run_config import DRIVERS, run_config
 from services.sim.worlds import world_map_path
 
 SERVICES = ("sim", *DRIVERS, "fusion", "amcl")
@@ -211,13 +210,16 @@ class SimRun:
         self._tmp = None if run_dir else tempfile.TemporaryDirectory(prefix="amcl-")
         self.run_dir = Path(run_dir or self._tmp.name)
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        amcl = {"map_path": str(world_map_path(world)), **(amcl or {})}
         path = run_config(
-            self.run_dir, free_port(), world=world, speed=speed, seed=seed
+            self.run_dir,
+            free_port(),
+            world=world,
+            speed=speed,
+            seed=seed,
+            overlay={"amcl": amcl},
         )
-        data = msgspec.toml.decode(path.read_bytes())
-        data["amcl"] = {"map_path": str(world_map_path(world)), **(amcl or {})}
-        path.write_bytes(msgspec.toml.encode(data))
-        self.tolerance_ns = round(data["amcl"].get("transform_tolerance_s", 1.25) * 1e9)
+        self.tolerance_ns = round(amcl.get("transform_tolerance_s", 1.25) * 1e9)
         self.stack = Stack(
             [Part(s) for s in SERVICES],
             log_dir=self.run_dir,

@@ -26,17 +26,16 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.sim_config import DRIVERS, run_config
+from harness.stack import Part, Stack, free_port
 from mecanav import firmware_host
 from mecanav.benchmark import Metric, Progress
 from mecanav.runtime import Node
-from mecanav.stack import Part, Stack, free_port
 from schemas import Twist, TwistStamped, Vector3
-
-from .config import SimConfig
-from .core import Simulation, hyperimu_line
-from .firmware import wrap_int32
-from .run_config import DRIVERS, run_config
-from .worlds import load_world
+from services.sim.config import SimConfig
+from services.sim.core import Simulation, hyperimu_line
+from services.sim.firmware import wrap_int32
+from services.sim.worlds import load_world
 
 SIM_SECONDS = 30.0
 REPEATS = 3

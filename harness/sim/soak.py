@@ -50,14 +50,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import msgspec
 import numpy as np
 from scipy import ndimage
 
+from harness.sim_config import DRIVERS, amcl_at, run_config
+from harness.stack import Part, Stack, free_port
 from mecanav.benchmark import Metric, Progress
 from mecanav.mapfile import to_message
 from mecanav.runtime import Node, ServiceError
-from mecanav.stack import Part, Stack, free_port
 from schemas import (
     CancelRequest,
     Diagnostics,
@@ -66,9 +66,7 @@ from schemas import (
     Pose,
     PoseStamped,
 )
-
-from .run_config import DRIVERS, run_config
-from .worlds import LoadedWorld, load_world, read_world_file
+from services.sim.worlds import LoadedWorld, load_world, read_world_file
 
 WORLD = "lab"
 SPEED = 2.0
@@ -230,22 +228,15 @@ class Watch:
 
 
 def _config(run_dir: Path, loaded: LoadedWorld) -> Path:
-    path = run_config(run_dir, free_port(), world=WORLD, speed=SPEED, seed=SEED)
-    data = msgspec.toml.decode(path.read_bytes())
     start = loaded.start
-    data["amcl"] = {
-        "use_initial_pose": True,
-        "initial_pose": {
-            "x": start.x,
-            "y": start.y,
-            "yaw": start.yaw,
-            "std_x_m": 0.1,
-            "std_y_m": 0.1,
-            "std_yaw_rad": 0.1,
-        },
-    }
-    path.write_bytes(msgspec.toml.encode(data))
-    return path
+    return run_config(
+        run_dir,
+        free_port(),
+        world=WORLD,
+        speed=SPEED,
+        seed=SEED,
+        overlay=amcl_at(start.x, start.y, start.yaw),
+    )
 
 
 def _wait(stack: Stack, ready, timeout_s: float, what: str) -> None:

@@ -10,7 +10,7 @@ dashes as underscores, except the two logs the first benchmark named
 ``intel`` and ``csail``.
 
 Then the first ``PERTURBED_SCANS`` scans of each log are mapped as they are
-and under each perturbation of :mod:`services.slam.perturb`, scored on the
+and under each perturbation of :mod:`harness.slam.perturb`, scored on the
 relations inside them: ``<log>_<perturbation>_trans_error_m``, and over all
 logs ``perturbed_worst_trans_error_m`` and ``perturbed_worst_ratio`` (the
 largest perturbed error over its log's unperturbed one; the target is 2).
@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.slam.perturb import PERTURBATIONS, LogData
 from mecanav.benchmark import Metric, Progress
 from services.slam.bags import open_bag, replay_bag
 from services.slam.core import Slam
@@ -37,7 +38,6 @@ from services.slam.datasets import (
     relation_errors,
     relations_error,
 )
-from services.slam.perturb import PERTURBATIONS, LogData
 from services.slam.replay import ReplayResult, Scan, map_log, replay_carmen, sick_config
 
 SHORT_NAMES = {"mit-csail": "csail"}

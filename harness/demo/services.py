@@ -8,10 +8,8 @@ import sys
 import time
 from pathlib import Path
 
-import msgspec
-
-from mecanav.stack import Part, Stack, StackError, tail
-from services.sim.run_config import DRIVERS, run_config
+from harness.sim_config import DRIVERS, run_config
+from harness.stack import Part, Stack, StackError, tail
 
 from .cpu import HARNESS, CpuMeter
 from .errors import DemoError
@@ -39,13 +37,14 @@ def demo_config(
     not inside the planner's inflated costmap (which also marks what the
     scans see).
     """
-    path = run_config(run_dir, phone_port, world=world, speed=speed, seed=seed)
-    data = msgspec.toml.decode(path.read_bytes())
-    data.setdefault("console", {})["port"] = console_port
-    data.setdefault("explore", {})["clearance_m"] = explore_clearance_m
-    data.setdefault("slam", {})["files_dir"] = str(map_dir)
-    path.write_bytes(msgspec.toml.encode(data))
-    return path
+    overlay = {
+        "console": {"port": console_port},
+        "explore": {"clearance_m": explore_clearance_m},
+        "slam": {"files_dir": str(map_dir)},
+    }
+    return run_config(
+        run_dir, phone_port, world=world, speed=speed, seed=seed, overlay=overlay
+    )
 
 
 class DemoStack:
