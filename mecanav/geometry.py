@@ -82,11 +82,6 @@ def slerp(a: np.ndarray, b: np.ndarray, f: float) -> np.ndarray:
     return (math.sin((1 - f) * theta) * a + math.sin(f * theta) * b) / math.sin(theta)
 
 
-def wrap_angle(angle: float) -> float:
-    """``angle`` wrapped into [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
 @dataclass(frozen=True)
 class Transform:
     """A rigid transform: translation (m) and rotation quaternion (x, y, z, w)."""

@@ -26,9 +26,10 @@ from harness.amcl import simbench
 from mecanav.benchmark import Metric, Progress
 from mecanav.mapfile import load_map
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2
 from mecanav.shared_data import find_shared
 from services.amcl.config import AmclConfig, InitialPose
-from services.amcl.core import Amcl, GridMap, Pose2, prepare_grid
+from services.amcl.core import Amcl, GridMap, prepare_grid
 
 
 @dataclass(frozen=True)

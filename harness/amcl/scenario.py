@@ -16,16 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.se2 import Pose2, wrap_angle
 from services.amcl.config import AmclConfig
-from services.amcl.core import (
-    Amcl,
-    GridMap,
-    Pose2,
-    Scan,
-    cast_rays,
-    prepare_grid,
-    wrap_angle,
-)
+from services.amcl.core import Amcl, GridMap, Scan, cast_rays, prepare_grid
 
 
 @dataclass(frozen=True, eq=False)

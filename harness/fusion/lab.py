@@ -57,6 +57,7 @@ from mecanav.benchmark import Progress
 from mecanav.config import load_config
 from mecanav.robot import RobotDescription
 from mecanav.runtime import Node
+from mecanav.se2 import wrap_angle
 from schemas import (
     Diagnostics,
     Imu,
@@ -280,10 +281,6 @@ def _wait(what: str, ready, stack: Stack, timeout_s: float) -> None:
         time.sleep(0.05)
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
 def _command(plan: LoopPlan, pose, origin: Waypoint, target: Waypoint) -> Twist:
     """Body-frame twist toward ``target``, heading blended along the leg."""
     dx, dy = target.x_m - pose.x, target.y_m - pose.y
@@ -296,7 +293,7 @@ def _command(plan: LoopPlan, pose, origin: Waypoint, target: Waypoint) -> Twist:
         (dx / remaining * speed, dy / remaining * speed) if remaining else (0, 0)
     )
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-    wz = plan.yaw_gain_per_s * _wrap(yaw_goal - pose.yaw)
+    wz = plan.yaw_gain_per_s * wrap_angle(yaw_goal - pose.yaw)
     wz = max(-plan.turn_rad_s, min(plan.turn_rad_s, wz))
     return Twist(
         linear=Vector3(x=c * vx_w + s * vy_w, y=-s * vx_w + c * vy_w),

@@ -25,8 +25,9 @@ import msgspec
 import numpy as np
 
 from harness.fusion.evaluation import TruthPath
+from mecanav.se2 import wrap_angle
 from services.fusion.core.measurements import ImuMeasurement, OdomMeasurement
-from services.fusion.core.rotation import rpy_to_quaternion, wrap
+from services.fusion.core.rotation import rpy_to_quaternion
 
 
 class LoopSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -122,7 +123,7 @@ def _step(x: float, y: float, yaw: float, twist: np.ndarray, dt: float):
         dx = (vx * s - vy * (1 - c)) / w
         dy = (vx * (1 - c) + vy * s) / w
     cy, sy = math.cos(yaw), math.sin(yaw)
-    return x + cy * dx - sy * dy, y + sy * dx + cy * dy, wrap(yaw + th)
+    return x + cy * dx - sy * dy, y + sy * dx + cy * dy, wrap_angle(yaw + th)
 
 
 def lab_loop(rng: np.random.Generator, spec: LoopSpec | None = None) -> Loop:
@@ -172,7 +173,7 @@ def lab_loop(rng: np.random.Generator, spec: LoopSpec | None = None) -> Loop:
     imu_every = round(spec.sim_rate_hz / spec.imu_rate_hz)
     imu: list[ImuMeasurement] = []
     for k in range(imu_every // 2 + 1, n, imu_every):
-        yaw = wrap(
+        yaw = wrap_angle(
             pose[k, 2]
             + spec.phone_yaw_offset_rad
             + rng.normal(0.0, spec.phone_yaw_noise_rad)

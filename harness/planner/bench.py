@@ -15,6 +15,7 @@ import numpy as np
 from harness.planner import kinematic
 from mecanav.benchmark import Metric, Progress
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2, Twist2
 from services.planner.config import PlannerConfig
 from services.planner.core import (
     Controller,
@@ -24,9 +25,7 @@ from services.planner.core import (
     GridGeometry,
     LocalCostmap,
     NavState,
-    Pose2D,
     Scan,
-    Velocity,
     inflation_for,
 )
 from services.planner.core.path import densify, with_headings
@@ -115,9 +114,7 @@ def _plan_times_ms(
         if math.hypot(bx - ax, by - ay) < 0.5 * span_m:
             continue
         t0 = time.perf_counter()
-        planner.plan(
-            costmap, Pose2D(float(ax), float(ay)), Pose2D(float(bx), float(by))
-        )
+        planner.plan(costmap, Pose2(float(ax), float(ay)), Pose2(float(bx), float(by)))
         times.append(1e3 * (time.perf_counter() - t0))
     return times
 
@@ -147,17 +144,17 @@ def _controller_times_ms(
     footprint = footprint_of(robot, cfg)
     inflation = inflation_for(footprint, c.inflation_radius_m, c.cost_scaling_factor)
     controller = Controller(cfg.controller, robot.limits, footprint, inflation)
-    goal = Pose2D(4.0, 0.0, math.pi / 2)
+    goal = Pose2(4.0, 0.0, math.pi / 2)
     path = with_headings(densify(np.array([[0.0, 0.0], [4.0, 0.0]]), 0.05), goal.yaw)
     controller.set_plan(path)
     pose = np.zeros(3)
-    velocity = Velocity()
+    velocity = Twist2()
     times = []
     for _ in range(cycles):
-        p = Pose2D(*pose)
+        p = Pose2(*pose)
         t0 = time.perf_counter()
         local.update_pose(p)
-        local.update_scan(scan, Pose2D(0.0, 0.0, 0.0))
+        local.update_scan(scan, Pose2(0.0, 0.0, 0.0))
         result = controller.compute(p, velocity, local.costmap())
         times.append(1e3 * (time.perf_counter() - t0))
         velocity = result.command

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2, Twist2, wrap_angle
 from services.planner.config import PlannerConfig
 from services.planner.core import (
     Controller,
@@ -24,12 +25,9 @@ from services.planner.core import (
     LocalCostmap,
     Navigator,
     NavState,
-    Pose2D,
     Scan,
-    Velocity,
     inflation_for,
 )
-from services.planner.core.geometry import wrap_angle
 from services.planner.core.rollout import rollout
 
 
@@ -53,7 +51,7 @@ class GridWorld:
         self.occupied = occupied
         self.geometry = geometry
 
-    def scan(self, laser: Pose2D, beams: int, range_max_m: float) -> Scan:
+    def scan(self, laser: Pose2, beams: int, range_max_m: float) -> Scan:
         """An ideal scan from ``laser``: first occupied cell along each beam."""
         geo = self.geometry
         angles = np.linspace(-math.pi, math.pi, beams, endpoint=False)
@@ -91,8 +89,8 @@ def run_mission(
     robot: RobotDescription,
     map_occupancy: np.ndarray,
     world: GridWorld,
-    start: Pose2D,
-    goal: Pose2D,
+    start: Pose2,
+    goal: Pose2,
     time_limit_s: float = 120.0,
 ) -> MissionResult:
     """Drive from ``start`` to ``goal``; the map is what the planner is given."""
@@ -133,16 +131,16 @@ def run_mission(
     dt = 1.0 / cfg.controller.frequency_hz
     scan_every = max(1, round(cfg.controller.frequency_hz / 7.0))  # ~7 Hz lidar
     pose = np.array([start.x, start.y, start.yaw])
-    velocity = Velocity()
+    velocity = Twist2()
     collided = False
     navigator.start(goal, 0.0)
     m = robot.laser
     t, k = 0.0, 0
     while t < time_limit_s:
-        here = Pose2D(*pose)
+        here = Pose2(*pose)
         if k % scan_every == 0:
             cy, sy = math.cos(pose[2]), math.sin(pose[2])
-            laser = Pose2D(
+            laser = Pose2(
                 pose[0] + cy * m.x - sy * m.y,
                 pose[1] + sy * m.x + cy * m.y,
                 pose[2] + m.yaw,
@@ -157,7 +155,7 @@ def run_mission(
             local.clear()
         velocity = step.command
         u = np.array([[velocity.vx, velocity.vy, velocity.wz]])
-        pose = rollout(Pose2D(*pose), u, np.array([dt]))[0, 0]
+        pose = rollout(Pose2(*pose), u, np.array([dt]))[0, 0]
         collided |= world.collides(pose, body)
         t += dt
         k += 1
@@ -205,6 +203,6 @@ def mission_pairs(world: GridWorld, count: int, rng: np.random.Generator, min_m:
             continue
         yaw_a, yaw_b = rng.uniform(-math.pi, math.pi, 2)
         pairs.append(
-            (Pose2D(float(ax), float(ay), yaw_a), Pose2D(float(bx), float(by), yaw_b))
+            (Pose2(float(ax), float(ay), yaw_a), Pose2(float(bx), float(by), yaw_b))
         )
     return pairs

@@ -30,6 +30,7 @@ from harness.stack import Part, Stack
 from mecanav.benchmark import Metric, Progress
 from mecanav.mapfile import to_message
 from mecanav.runtime import ServiceError, ServiceUnavailable
+from mecanav.se2 import Pose2
 from schemas import NavigateToPoseRequest, Pose, PoseStamped
 from services.planner.config import GlobalPlannerConfig
 from services.planner.core import (
@@ -38,7 +39,6 @@ from services.planner.core import (
     GlobalPlanner,
     GridGeometry,
     PlanningError,
-    Pose2D,
 )
 from services.planner.core.path import polyline_length
 from services.sim.worlds import LoadedWorld, load_world
@@ -56,8 +56,8 @@ class Goal:
     note: str = ""
 
     @property
-    def pose(self) -> Pose2D:
-        return Pose2D(self.x, self.y, math.radians(self.yaw_deg))
+    def pose(self) -> Pose2:
+        return Pose2(self.x, self.y, math.radians(self.yaw_deg))
 
 
 # Goals are driven in order, each from where the last one ended.
@@ -138,7 +138,7 @@ class ShortestPath:
         self._costmap = costmap.costmap()
         self._planner = GlobalPlanner(GlobalPlannerConfig(cost_weight=0.0))
 
-    def length_m(self, start: Pose2D, goal: Pose2D) -> float:
+    def length_m(self, start: Pose2, goal: Pose2) -> float:
         """The path length, or NaN when the true world has no such path."""
         try:
             plan = self._planner.plan(self._costmap, start, goal)
@@ -166,13 +166,13 @@ class _Record:
             if store is self.truth and len(store) > 4000:
                 del store[:2000]
 
-    def truth_at(self, stamp_ns: int) -> Pose2D | None:
+    def truth_at(self, stamp_ns: int) -> Pose2 | None:
         with self.lock:
             if not self.truth:
                 return None
             best = min(self.truth, key=lambda m: abs(m.stamp_ns - stamp_ns))
         p = best.pose.pose.to_2d()
-        return Pose2D(p.x, p.y, p.yaw)
+        return Pose2(p.x, p.y, p.yaw)
 
     def result_for(self, goal_id: str):
         with self.lock:
@@ -243,13 +243,13 @@ class MissionStack:
     def __exit__(self, *exc_info) -> None:
         self.stack.__exit__(*exc_info)
 
-    def believed(self, stamp_ns: int) -> Pose2D | None:
+    def believed(self, stamp_ns: int) -> Pose2 | None:
         """map → base_link (amcl ∘ fusion) at ``stamp_ns``, or None."""
         try:
             t = self.tf.lookup("map", "base_link", stamp_ns)
         except Exception:  # noqa: BLE001 - any lookup failure means "not yet"
             return None
-        return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
+        return Pose2(float(t.translation[0]), float(t.translation[1]), t.yaw)
 
     def converged(self) -> bool:
         """amcl says converged, as the planner needs before it drives."""
@@ -329,7 +329,7 @@ class MissionStack:
             self.stack.check()
             time.sleep(0.05)
         truth = self.record.truth_at(settle_ns)
-        belief = self.believed(settle_ns) or Pose2D(math.nan, math.nan, math.nan)
+        belief = self.believed(settle_ns) or Pose2(math.nan, math.nan, math.nan)
         return Outcome(
             goal=goal,
             state=result.state,
@@ -414,7 +414,7 @@ def run_world(
         shortest = ShortestPath(mission.loaded, body)
         vmax = robot.limits.max_vel_x
         s = mission.loaded.start
-        here = Pose2D(s.x, s.y, s.yaw)
+        here = Pose2(s.x, s.y, s.yaw)
         for i, goal in enumerate(goals):
             length = shortest.length_m(here, goal.pose)
             limit_s = 30.0 + 4.0 * length / vmax

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import msgspec
 import numpy as np
 
+from mecanav.se2 import between, compose
 from services.slam.config import LaserMount, SlamConfig
-from services.slam.core.pose import between, compose
 from services.slam.datasets import Odometry
 from services.slam.replay import Scan
 

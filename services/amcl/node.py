@@ -36,6 +36,7 @@ from mecanav.runtime import (
     TransformBuffer,
 )
 from mecanav.runtime.waiting import WaitingScans
+from mecanav.se2 import Pose2
 from schemas import (
     Diagnostics,
     GlobalLocalizationRequest,
@@ -61,7 +62,6 @@ from services.amcl.core import (
     AmclError,
     Estimate,
     MapError,
-    Pose2,
     PoseError,
     Scan,
     ScanError,

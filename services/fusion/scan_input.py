@@ -32,11 +32,11 @@ from mecanav.deskew import (
 )
 from mecanav.robot import Mount
 from mecanav.runtime import Node, Sample
+from mecanav.se2 import compose
 from schemas import LaserScan, Pose, PoseWithCovariance, PoseWithCovarianceStamped
 
 from .config import FusionConfig, PoseInput, ScanOdometryConfig
 from .core import FilterState
-from .core.scan_keyframe import compose
 from .core.scan_odometry import BodyTwist, MatchStatus, ScanMatch, ScanOdometry, Sweep
 from .core.scan_odometry import motion as twist_motion
 

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from concurrent.futures import Future, ThreadPoolExecutor
 
-from services.planner.core import Costmap, GlobalPlanner, Plan, Pose2D
+from mecanav.se2 import Pose2
+from services.planner.core import Costmap, GlobalPlanner, Plan
 
 
 class BackgroundPlanner:
@@ -23,10 +24,10 @@ class BackgroundPlanner:
         self._planner = planner
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="replan")
         self._job: Future | None = None
-        self._job_goal: Pose2D | None = None
-        self._planned_goal: Pose2D | None = None
+        self._job_goal: Pose2 | None = None
+        self._planned_goal: Pose2 | None = None
 
-    def plan(self, costmap: Costmap, start: Pose2D, goal: Pose2D) -> Plan | None:
+    def plan(self, costmap: Costmap, start: Pose2, goal: Pose2) -> Plan | None:
         if goal != self._planned_goal:
             self._job = None  # a replan for an older goal is not wanted
             plan = self._planner.plan(costmap, start, goal)

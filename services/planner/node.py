@@ -20,6 +20,7 @@ from mecanav.runtime import (
     TransformError,
 )
 from mecanav.runtime.tf import to_transform
+from mecanav.se2 import Pose2, Twist2
 from schemas import (
     CancelRequest,
     CancelResponse,
@@ -44,10 +45,8 @@ from services.planner.core import (
     Navigator,
     NavState,
     NavStep,
-    Pose2D,
     SafetyAction,
     Scan,
-    Velocity,
     inflation_for,
 )
 from services.planner.core.navigator import TERMINAL
@@ -223,13 +222,13 @@ class Planner:
         self.publish_costmap(self.keys.costmap, costmap, grid.stamp_ns)
 
     @property
-    def velocity(self) -> Velocity:
+    def velocity(self) -> Twist2:
         """The base's body velocity from the newest odometry (zero before any)."""
         odom = self.odom.value
         if odom is None:
-            return Velocity()
+            return Twist2()
         twist = odom.twist.twist
-        return Velocity(twist.linear.x, twist.linear.y, twist.angular.z)
+        return Twist2(twist.linear.x, twist.linear.y, twist.angular.z)
 
     def on_scan(self, scan: LaserScan) -> None:
         taken_ns = mid_revolution_ns(scan)
@@ -306,7 +305,7 @@ class Planner:
     def start(self, goal, now_ns: int, xy_tol=None, yaw_tol=None) -> str:
         self.goal_id = uuid.uuid4().hex[:12]
         self.navigator.start(
-            Pose2D(goal.x, goal.y, goal.yaw), now_ns / 1e9, xy_tol, yaw_tol
+            Pose2(goal.x, goal.y, goal.yaw), now_ns / 1e9, xy_tol, yaw_tol
         )
         self.was_active = True
         self.gate.started(now_ns / 1e9)
@@ -326,7 +325,7 @@ class Planner:
         self.note_pose(robot is not None, active, now_ns)
         if robot is None or self.global_costmap is None:
             if active:
-                self.command(Velocity(), now_ns)
+                self.command(Twist2(), now_ns)
             return
         self.local.update_pose(robot)
         local = self.local.costmap()
@@ -362,14 +361,14 @@ class Planner:
         if verdict.trust is Trust.ABORT:
             self.holding = ""
             self.navigator.abort("NotLocalized", verdict.reason)
-            self.command(Velocity(), now_ns)
+            self.command(Twist2(), now_ns)
             self.finish(now_ns)
             return False
         if not self.holding:
             log.warning("holding still: %s", verdict.reason)
             self.holding = verdict.reason
             self.publish_status(now_ns)
-        self.command(Velocity(), now_ns)
+        self.command(Twist2(), now_ns)
         return False
 
     def note_pose(self, have_pose: bool, active: bool, now_ns: int) -> None:
@@ -419,11 +418,11 @@ class Planner:
         m = self.robot.laser
         self.monitor.update(
             self.observation(scan),
-            Pose2D(m.x, m.y, m.yaw),
+            Pose2(m.x, m.y, m.yaw),
             self.odom_pose(mid_revolution_ns(scan)),
         )
 
-    def command(self, velocity: Velocity, now_ns: int) -> None:
+    def command(self, velocity: Twist2, now_ns: int) -> None:
         """Publish ``velocity`` as cmd_vel after the collision monitor."""
         if self.cfg.safety.enabled:
             self.update_monitor()
@@ -447,7 +446,7 @@ class Planner:
         self.holding = ""
         status = self.navigator.status()
         if status.state is NavState.CANCELLED:
-            self.command(Velocity(), now_ns)
+            self.command(Twist2(), now_ns)
         error_m, error_yaw = 0.0, 0.0
         robot = self.pose(now_ns)
         goal = self.navigator.goal
@@ -517,7 +516,7 @@ class Planner:
 
     # -- frames -------------------------------------------------------------
 
-    def pose(self, stamp_ns: int) -> Pose2D | None:
+    def pose(self, stamp_ns: int) -> Pose2 | None:
         """The robot in the global frame at ``stamp_ns``, or None (logged).
 
         When the localizer's map -> odom is older than the lookup tolerance, its
@@ -542,9 +541,9 @@ class Planner:
         except TransformError as err:
             log.debug("no robot pose: %s", err)
             return None
-        return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
+        return Pose2(float(t.translation[0]), float(t.translation[1]), t.yaw)
 
-    def odom_pose(self, stamp_ns: int | None = None) -> Pose2D | None:
+    def odom_pose(self, stamp_ns: int | None = None) -> Pose2 | None:
         """The robot in the odometry frame at ``stamp_ns`` (default: the newest
         odometry), or None: what the collision monitor carries its points by."""
         if stamp_ns is None:
@@ -554,7 +553,7 @@ class Planner:
             t = self.tf.lookup(self.cfg.odom_frame, self.cfg.robot_base_frame, stamp_ns)
         except TransformError:
             return None
-        return Pose2D(float(t.translation[0]), float(t.translation[1]), t.yaw)
+        return Pose2(float(t.translation[0]), float(t.translation[1]), t.yaw)
 
     def observation(self, scan: LaserScan) -> Scan:
         """``scan`` as the costmaps and the collision monitor take it, de-skewed
@@ -579,14 +578,14 @@ class Planner:
             cfg.robot_base_frame,
         )
 
-    def laser_pose(self, robot: Pose2D) -> Pose2D:
+    def laser_pose(self, robot: Pose2) -> Pose2:
         """The laser in the global frame, from the shared robot description."""
         m = self.robot.laser
         c, s = math.cos(robot.yaw), math.sin(robot.yaw)
-        return Pose2D(
+        return Pose2(
             robot.x + c * m.x - s * m.y, robot.y + s * m.x + c * m.y, robot.yaw + m.yaw
         )
 
 
-def _planar(p) -> Pose2D:
-    return Pose2D(p.x, p.y, p.yaw)
+def _planar(p) -> Pose2:
+    return Pose2(p.x, p.y, p.yaw)

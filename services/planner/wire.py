@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from mecanav.deskew import Beams
+from mecanav.se2 import Pose2, Twist2
 from schemas import (
     LaserScan,
     NavResult,
@@ -22,9 +23,7 @@ from services.planner.core import (
     InvalidInput,
     NavState,
     Plan,
-    Pose2D,
     Scan,
-    Velocity,
     downsample,
     to_occupancy,
 )
@@ -65,7 +64,7 @@ def scan(message: LaserScan, beams: Beams) -> Scan:
     )
 
 
-def twist(velocity: Velocity, stamp_ns: int, frame_id: str) -> TwistStamped:
+def twist(velocity: Twist2, stamp_ns: int, frame_id: str) -> TwistStamped:
     return TwistStamped(
         stamp_ns=stamp_ns,
         frame_id=frame_id,
@@ -96,9 +95,9 @@ def costmap_grid(
 
 
 def nav_status(
-    status: CoreStatus, goal: Pose2D | None, goal_id: str, stamp_ns: int, frame_id: str
+    status: CoreStatus, goal: Pose2 | None, goal_id: str, stamp_ns: int, frame_id: str
 ) -> NavStatus:
-    goal = goal or Pose2D(0.0, 0.0)
+    goal = goal or Pose2(0.0, 0.0)
     message = status.reason
     if status.state is NavState.RECOVERING:
         message = f"recovering ({status.recoveries}) after {status.reason}"

@@ -24,6 +24,7 @@ import numpy as np
 from mecanav.config import MecanavConfig
 from mecanav.firmware_host import LibraryNotBuilt
 from mecanav.runtime import Node
+from mecanav.se2 import Pose2
 from schemas import Clock, Collision, Odometry, Pose2D, PoseStamped, SpawnObstacle
 from schemas.geometry import (
     Pose,
@@ -40,7 +41,6 @@ from .core import (
     CollisionEvent,
     CommandError,
     ImuSample,
-    Pose2,
     Simulation,
     StepOutput,
     WorldError,

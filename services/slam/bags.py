@@ -26,9 +26,9 @@ import msgspec
 import numpy as np
 
 from mecanav.benchmark import Progress
+from mecanav.se2 import compose
 from services.slam.config import LaserMount, SlamConfig
 from services.slam.core import Slam
-from services.slam.core.pose import compose
 from services.slam.datasets import Odometry
 from services.slam.replay import MAPPING_RANGE_M, ReplayResult, Scan, map_log
 

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mecanav.se2 import Pose2, between, compose, inverse, wrap_angle
 from mecanav.shared_data import find_shared
-from services.slam.core.pose import Pose2D, between, compose, inverse, wrap_angle
 
 NO_RETURN_M = 80.0
 
@@ -66,13 +66,13 @@ class Odometry:
     def none() -> Odometry:
         return Odometry(np.zeros(0, np.int64), np.zeros((0, 3)))
 
-    def at(self, stamp_ns: int) -> Pose2D | None:
+    def at(self, stamp_ns: int) -> Pose2 | None:
         """The pose interpolated at ``stamp_ns``; None outside the stamps."""
         t = self.stamps_ns
         if len(t) == 0 or stamp_ns < t[0] or stamp_ns > t[-1]:
             return None
         x, y, yaw = (float(np.interp(stamp_ns, t, self.xyyaw[:, k])) for k in range(3))
-        return Pose2D(x, y, math.remainder(yaw, math.tau))
+        return Pose2(x, y, math.remainder(yaw, math.tau))
 
 
 @dataclass(frozen=True, slots=True)

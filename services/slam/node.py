@@ -27,6 +27,7 @@ from mecanav.robot import Mount
 from mecanav.runtime import Call, Node, Sample, Tick
 from mecanav.runtime.tf import UnknownFrame
 from mecanav.runtime.waiting import WaitingScans
+from mecanav.se2 import Pose2
 from schemas import (
     Diagnostics,
     Hypothesis,
@@ -49,7 +50,6 @@ from schemas.geometry import Pose2D as WirePose2D
 from services.slam.config import LaserMount, SlamConfig
 from services.slam.core.crop import known_window
 from services.slam.core.errors import SlamError
-from services.slam.core.pose import Pose2D
 from services.slam.core.slam import Slam
 from services.slam.session import SessionError, load_session, save_session
 
@@ -262,7 +262,7 @@ class Mapping:
         ranges, angles = scan.ranges_m, scan.angles_rad
         odom = None
         if odom_t is not None:
-            odom = Pose2D(
+            odom = Pose2(
                 float(odom_t.translation[0]), float(odom_t.translation[1]), odom_t.yaw
             )
             if self.cfg.deskew:

@@ -13,10 +13,10 @@ from pathlib import Path
 
 from mecanav.config import MecanavConfig
 from mecanav.runtime import TransformBuffer, TransformError
+from mecanav.se2 import Pose2
 from mecanav.tools.record import read_messages
 from schemas import LaserScan, TransformStamped
 from schemas.frames import BASE_LINK, ODOM
-from services.slam.core.pose import Pose2D
 from services.slam.core.slam import Slam
 from services.slam.node import slam_config
 from services.slam.replay import ReplayResult, Scan, map_log
@@ -48,9 +48,9 @@ class RecordedOdometry:
     def __init__(self, transforms: TransformBuffer) -> None:
         self.transforms = transforms
 
-    def at(self, stamp_ns: int) -> Pose2D | None:
+    def at(self, stamp_ns: int) -> Pose2 | None:
         try:
             odom = self.transforms.lookup(ODOM, BASE_LINK, stamp_ns)
         except TransformError:
             return None
-        return Pose2D(float(odom.translation[0]), float(odom.translation[1]), odom.yaw)
+        return Pose2(float(odom.translation[0]), float(odom.translation[1]), odom.yaw)

@@ -22,9 +22,9 @@ import numpy as np
 
 from mecanav.benchmark import Progress
 from mecanav.mapfile import GridMap, MapOrigin, save_map, write_atomic
+from mecanav.se2 import Pose2, compose
 from services.slam.config import SlamConfig
-from services.slam.core import OccupancyGrid, Pose2D, Slam, SlamStats, Trajectory
-from services.slam.core.pose import compose
+from services.slam.core import OccupancyGrid, Slam, SlamStats, Trajectory
 from services.slam.datasets import read_carmen
 
 # A log's scanner may see 80 m; beyond this the beams of a 1° scanner are
@@ -68,7 +68,7 @@ class ReplayResult:
 class OdometryTrack(Protocol):
     """Odometry to look up at any stamp: a log's series, a recording's tf."""
 
-    def at(self, stamp_ns: int) -> Pose2D | None: ...
+    def at(self, stamp_ns: int) -> Pose2 | None: ...
 
 
 def feed(

@@ -7,7 +7,8 @@ import pytest
 
 from harness.amcl import scenario as sc
 from mecanav.robot import RobotDescription
-from services.amcl.core import GridMap, Pose2
+from mecanav.se2 import Pose2
+from services.amcl.core import GridMap
 
 
 @pytest.fixture(scope="session")

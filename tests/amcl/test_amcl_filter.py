@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from harness.amcl import scenario as sc
+from mecanav.se2 import Pose2
 from services.amcl.config import AmclConfig, InitialPose
-from services.amcl.core import Amcl, Pose2, PoseError
+from services.amcl.core import Amcl, PoseError
 
 
 def with_pose(pose, std_m=0.1, std_rad=0.05, **filter_kw) -> AmclConfig:

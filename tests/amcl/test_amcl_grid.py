@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.amcl.core import MapError, Pose2, build_grid
+from mecanav.se2 import Pose2
+from services.amcl.core import MapError, build_grid
 
 
 def grid_of(occ, **kw):

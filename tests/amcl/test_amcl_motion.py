@@ -10,8 +10,9 @@ import math
 import numpy as np
 import pytest
 
+from mecanav.se2 import Pose2
 from services.amcl.config import OdomConfig
-from services.amcl.core import MOTION_MODELS, Pose2, sample_diff, sample_omni_corrected
+from services.amcl.core import MOTION_MODELS, sample_diff, sample_omni_corrected
 
 QUIET = OdomConfig(alpha1=0.0, alpha2=0.0, alpha3=0.0, alpha4=0.0, alpha5=0.0)
 

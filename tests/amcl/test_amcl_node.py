@@ -13,6 +13,7 @@ from harness.amcl import scenario as sc
 from mecanav.config import MecanavConfig
 from mecanav.geometry import Transform
 from mecanav.runtime import Node, ServiceError
+from mecanav.se2 import Pose2
 from schemas import (
     GlobalLocalizationRequest,
     LaserScan,
@@ -24,7 +25,6 @@ from schemas import (
     SetPoseRequest,
 )
 from services.amcl import node as amcl_node
-from services.amcl.core import Pose2
 from tests.conftest import loopback
 
 SCAN_PERIOD_NS = 142_857_143  # 7 Hz

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from harness.amcl import scenario as sc
+from mecanav.se2 import Pose2
 from services.amcl.config import LaserConfig
 from services.amcl.core import (
     BeamModel,
     LikelihoodField,
-    Pose2,
     Scan,
     ScanError,
     build_grid,

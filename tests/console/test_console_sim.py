@@ -26,7 +26,7 @@ from harness.stack import Part, Stack
 from mecanav import firmware_host
 from mecanav.mapfile import load_map, to_message
 from mecanav.runtime import Node
-from services.sim.core import wrap_angle
+from mecanav.se2 import wrap_angle
 from services.sim.worlds import HERE
 from tests.conftest import free_port
 from tests.console.browser import (

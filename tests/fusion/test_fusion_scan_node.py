@@ -18,10 +18,10 @@ from test_fusion_node import PERIOD_NS, _first, _odom, _pose_request, _serving
 
 from mecanav.config import MecanavConfig
 from mecanav.robot import Mount
+from mecanav.se2 import compose
 from schemas import LaserScan, Odometry
 from services.fusion.config import FusionConfig, ScanOdometryConfig
 from services.fusion.core import Ekf, PoseMeasurement
-from services.fusion.core.scan_keyframe import compose
 from services.fusion.core.scan_odometry import BodyTwist, motion
 from services.fusion.scan_input import to_sweep, with_scan_input
 

@@ -12,8 +12,8 @@ import math
 import numpy as np
 from scan_builders import CORRIDOR, ROOM, sweep
 
+from mecanav.se2 import between, compose
 from services.fusion.config import ScanMatcherConfig
-from services.fusion.core.scan_keyframe import between, compose
 from services.fusion.core.scan_odometry import (
     BodyTwist,
     MatchStatus,

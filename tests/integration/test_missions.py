@@ -18,14 +18,9 @@ import pytest
 
 from harness.planner.missions import Goal, MissionStack, ShortestPath
 from mecanav import firmware_host
+from mecanav.se2 import Pose2
 from services.planner.config import GlobalPlannerConfig
-from services.planner.core import (
-    Footprint,
-    GlobalCostmap,
-    GlobalPlanner,
-    GridGeometry,
-    Pose2D,
-)
+from services.planner.core import Footprint, GlobalCostmap, GlobalPlanner, GridGeometry
 from tests.conftest import free_port
 
 pytestmark = [
@@ -43,7 +38,7 @@ LEG_XY, LEG_RADIUS_M = (1.6, 4.3), 0.15
 LOCALIZATION_MARGIN_M = 0.05
 
 
-def _map_plan(loaded, start: Pose2D) -> np.ndarray:
+def _map_plan(loaded, start: Pose2) -> np.ndarray:
     """The plan on the map alone (what the robot knows before it looks)."""
     grid = loaded.grid
     cells = np.asarray(grid.cells)
@@ -76,7 +71,7 @@ def test_the_robot_goes_round_an_unmapped_obstacle_and_stops_facing_the_goal(
 ):
     with MissionStack("lab", tmp_path, speed=1.0, phone_port=free_port()) as mission:
         s = mission.loaded.start
-        start = Pose2D(s.x, s.y, s.yaw)
+        start = Pose2(s.x, s.y, s.yaw)
         poses = _map_plan(mission.loaded, start)
         gap = np.hypot(poses[:, 0] - LEG_XY[0], poses[:, 1] - LEG_XY[1]).min()
         # The map's plan passes closer than the robot's half-width plus the leg.

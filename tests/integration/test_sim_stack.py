@@ -24,8 +24,8 @@ from mecanav import firmware_host
 from mecanav.config import MecanavConfig, load_config
 from mecanav.device_clock import ClockParams
 from mecanav.runtime import Node
+from mecanav.se2 import wrap_angle
 from schemas import ResetOdometryRequest, Twist, TwistStamped, Vector3
-from services.sim.core import wrap_angle
 from services.sim.worlds import HERE, load_world
 from tests.conftest import free_port
 

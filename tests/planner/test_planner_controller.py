@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2, Twist2, wrap_angle
 from services.planner.config import ControllerConfig, PlannerConfig
 from services.planner.core import (
     LETHAL,
@@ -21,12 +22,9 @@ from services.planner.core import (
     GridGeometry,
     InvalidInput,
     LocalCostmap,
-    Pose2D,
     Scan,
-    Velocity,
     inflate,
 )
-from services.planner.core.geometry import wrap_angle
 from services.planner.core.inflation import Inflation
 from services.planner.core.path import densify, with_headings
 from services.planner.core.rollout import (
@@ -49,22 +47,22 @@ def empty_costmap() -> Costmap:
     return Costmap(cost=np.zeros(geo.shape, dtype=np.uint8), geometry=geo)
 
 
-def straight_plan(start, goal: Pose2D) -> np.ndarray:
+def straight_plan(start, goal: Pose2) -> np.ndarray:
     points = np.array([[start[0], start[1]], [goal.x, goal.y]])
     return with_headings(densify(points, 0.05), goal.yaw)
 
 
-def step(pose: np.ndarray, command: Velocity, dt: float) -> np.ndarray:
+def step(pose: np.ndarray, command: Twist2, dt: float) -> np.ndarray:
     u = np.array([[command.vx, command.vy, command.wz]])
-    return rollout(Pose2D(*pose), u, np.array([dt]))[0, 0]
+    return rollout(Pose2(*pose), u, np.array([dt]))[0, 0]
 
 
 def drive(controller, pose, costmap_for, cycles=600):
     """Run the loop; return the poses, commands and statuses of every cycle."""
-    velocity = Velocity()
+    velocity = Twist2()
     poses, commands, statuses = [pose], [], []
     for _ in range(cycles):
-        result = controller.compute(Pose2D(*pose), velocity, costmap_for(pose))
+        result = controller.compute(Pose2(*pose), velocity, costmap_for(pose))
         velocity = result.command
         commands.append([velocity.vx, velocity.vy, velocity.wz])
         statuses.append(result.status)
@@ -77,7 +75,7 @@ def drive(controller, pose, costmap_for, cycles=600):
 
 @pytest.mark.parametrize(
     "goal",
-    [Pose2D(3.0, 1.0, math.radians(120)), Pose2D(-1.5, 2.0, math.radians(-170))],
+    [Pose2(3.0, 1.0, math.radians(120)), Pose2(-1.5, 2.0, math.radians(-170))],
 )
 def test_reaches_goal_within_5cm_and_3deg_and_stays(goal):
     cfg = ControllerConfig()
@@ -90,16 +88,16 @@ def test_reaches_goal_within_5cm_and_3deg_and_stays(goal):
     assert math.hypot(final[0] - goal.x, final[1] - goal.y) <= 0.05
     assert abs(wrap_angle(final[2] - goal.yaw)) <= math.radians(3.0)
     # Arrived means still: further cycles keep commanding zero.
-    velocity = Velocity()
+    velocity = Twist2()
     for _ in range(20):
-        result = controller.compute(Pose2D(*final), velocity, cm)
+        result = controller.compute(Pose2(*final), velocity, cm)
         assert result.status is ControlStatus.ARRIVED
         assert (result.command.vx, result.command.vy, result.command.wz) == (0, 0, 0)
 
 
 def test_never_exceeds_velocity_or_acceleration_limits():
     controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
-    goal = Pose2D(3.0, 1.0, math.radians(120))
+    goal = Pose2(3.0, 1.0, math.radians(120))
     controller.set_plan(straight_plan((0.0, 0.0), goal))
     cm = empty_costmap()
     _, commands, _ = drive(controller, np.zeros(3), lambda p: cm)
@@ -116,7 +114,7 @@ def test_no_oscillation_at_the_goal():
     """Inside the last 0.3 m the distance only shrinks; once rotating in place
     the robot never translates again and its yaw error never changes sign."""
     controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
-    goal = Pose2D(2.0, -1.0, math.radians(-100))
+    goal = Pose2(2.0, -1.0, math.radians(-100))
     controller.set_plan(straight_plan((0.0, 0.0), goal))
     cm = empty_costmap()
     poses, commands, statuses = drive(controller, np.zeros(3), lambda p: cm)
@@ -133,7 +131,7 @@ def test_no_oscillation_at_the_goal():
 
 def test_rotates_in_place_when_only_the_heading_is_wrong():
     controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
-    goal = Pose2D(0.0, 0.0, math.radians(90))
+    goal = Pose2(0.0, 0.0, math.radians(90))
     controller.set_plan(straight_plan((0.0, 0.0), goal))
     cm = empty_costmap()
     poses, commands, statuses = drive(controller, np.zeros(3), lambda p: cm)
@@ -143,7 +141,7 @@ def test_rotates_in_place_when_only_the_heading_is_wrong():
     assert np.hypot(poses[:, 0], poses[:, 1]).max() == 0.0
 
 
-def box_scan(laser: Pose2D, box, n: int = 360, range_max=8.0) -> Scan:
+def box_scan(laser: Pose2, box, n: int = 360, range_max=8.0) -> Scan:
     """Ranges from ``laser`` to an axis-aligned box (x0, y0, x1, y1): slab method."""
     angles = np.linspace(-math.pi, math.pi, n, endpoint=False)
     dx, dy = np.cos(angles + laser.yaw), np.sin(angles + laser.yaw)
@@ -157,10 +155,10 @@ def box_scan(laser: Pose2D, box, n: int = 360, range_max=8.0) -> Scan:
     return Scan(ranges_m=ranges, angles_rad=angles, range_min_m=0.13, range_max_m=8.0)
 
 
-def laser_pose(pose: np.ndarray) -> Pose2D:
+def laser_pose(pose: np.ndarray) -> Pose2:
     m = ROBOT.laser
     c, s = math.cos(pose[2]), math.sin(pose[2])
-    return Pose2D(
+    return Pose2(
         pose[0] + c * m.x - s * m.y, pose[1] + s * m.x + c * m.y, pose[2] + m.yaw
     )
 
@@ -190,13 +188,13 @@ def test_avoids_an_obstacle_missing_from_the_global_map():
     )
 
     def sense(pose):
-        local.update_pose(Pose2D(*pose))
+        local.update_pose(Pose2(*pose))
         laser = laser_pose(pose)
         local.update_scan(box_scan(laser, box), laser)
         return local.costmap()
 
     controller = Controller(cfg.controller, LIMITS, FOOTPRINT, SEED)
-    goal = Pose2D(4.0, 0.0, 0.0)
+    goal = Pose2(4.0, 0.0, 0.0)
     controller.set_plan(straight_plan((0.0, 0.0), goal))
     poses, _, statuses = drive(controller, np.zeros(3), sense, cycles=800)
     assert statuses[-1] is ControlStatus.ARRIVED
@@ -213,16 +211,16 @@ def test_chosen_rollouts_never_enter_lethal_cells():
     cm = Costmap(cost=inflate(base, 0.05, SEED), geometry=geo)
     cfg = ControllerConfig()
     controller = Controller(cfg, LIMITS, FOOTPRINT, SEED)
-    controller.set_plan(straight_plan((0.0, 0.0), Pose2D(2.5, 2.0, 0.0)))
+    controller.set_plan(straight_plan((0.0, 0.0), Pose2(2.5, 2.0, 0.0)))
     times = np.linspace(cfg.sim_time_s / cfg.sim_steps, cfg.sim_time_s, cfg.sim_steps)
     outline = FOOTPRINT.perimeter(spacing_m=0.1)
-    pose, velocity = np.zeros(3), Velocity()
+    pose, velocity = np.zeros(3), Twist2()
     for _ in range(200):
-        result = controller.compute(Pose2D(*pose), velocity, cm)
+        result = controller.compute(Pose2(*pose), velocity, cm)
         if result.status in (ControlStatus.ARRIVED, ControlStatus.NO_VALID_TRAJECTORY):
             break
         u = np.array([[result.command.vx, result.command.vy, result.command.wz]])
-        traj = rollout(Pose2D(*pose), u, times)
+        traj = rollout(Pose2(*pose), u, times)
         assert not (footprint_costs(cm, traj, outline) == LETHAL).any()
         velocity = result.command
         pose = step(pose, velocity, controller.dt_s)
@@ -236,8 +234,8 @@ def test_boxed_in_robot_reports_no_valid_trajectory():
     base[15:26, 15] = base[15:26, 25] = base[15, 15:26] = base[25, 15:26] = LETHAL
     cm = Costmap(cost=inflate(base, 0.05, SEED), geometry=geo)
     controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
-    controller.set_plan(straight_plan((0.0, 0.0), Pose2D(0.8, 0.0, 0.0)))
-    result = controller.compute(Pose2D(0.0, 0.0, 0.0), Velocity(), cm)
+    controller.set_plan(straight_plan((0.0, 0.0), Pose2(0.8, 0.0, 0.0)))
+    result = controller.compute(Pose2(0.0, 0.0, 0.0), Twist2(), cm)
     assert result.status is ControlStatus.NO_VALID_TRAJECTORY
     assert (result.command.vx, result.command.vy, result.command.wz) == (0, 0, 0)
 
@@ -245,17 +243,17 @@ def test_boxed_in_robot_reports_no_valid_trajectory():
 def test_compute_without_a_plan_is_rejected():
     controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
     with pytest.raises(InvalidInput, match="set_plan"):
-        controller.compute(Pose2D(0, 0), Velocity(), empty_costmap())
+        controller.compute(Pose2(0, 0), Twist2(), empty_costmap())
 
 
 def test_per_goal_tolerances_replace_the_configured_ones():
     controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
-    controller.set_plan(straight_plan((0.0, 0.0), Pose2D(0.0, 0.0, 0.0)))
-    here = Pose2D(0.0, 0.0, math.radians(20))
+    controller.set_plan(straight_plan((0.0, 0.0), Pose2(0.0, 0.0, 0.0)))
+    here = Pose2(0.0, 0.0, math.radians(20))
     cm = empty_costmap()
-    assert controller.compute(here, Velocity(), cm).status is ControlStatus.ROTATING
+    assert controller.compute(here, Twist2(), cm).status is ControlStatus.ROTATING
     controller.set_tolerances(xy_m=0.1, yaw_rad=math.radians(30))
-    assert controller.compute(here, Velocity(), cm).status is ControlStatus.ARRIVED
+    assert controller.compute(here, Twist2(), cm).status is ControlStatus.ARRIVED
     with pytest.raises(InvalidInput, match="yaw goal tolerance must be > 0"):
         controller.set_tolerances(yaw_rad=0.0)
 
@@ -273,7 +271,7 @@ def test_a_goal_just_short_of_a_wall_is_approached_and_reached():
     the whole horizon its first command would run into the wall, so it is
     checked along the braking path the control law will drive."""
     cm = wall_costmap(0.5)  # the wall's cell spans x 0.50..0.55
-    goal = Pose2D(0.18, 0.0, math.radians(30))  # the body's front at 0.38
+    goal = Pose2(0.18, 0.0, math.radians(30))  # the body's front at 0.38
     controller = Controller(ControllerConfig(), LIMITS, FOOTPRINT, SEED)
     controller.set_plan(straight_plan((-0.1, 0.0), goal))
     poses, _, statuses = drive(controller, np.array([-0.1, 0.0, 0.0]), lambda p: cm)
@@ -293,11 +291,11 @@ def test_a_robot_inside_its_margin_moves_out_instead_of_freezing():
     the plan rather than report that no trajectory is valid."""
     cm = wall_costmap(0.22)  # cell spans 0.20..0.25: the body's front 0.2
     start = np.array([-0.02, 0.0, 0.0])
-    goal = Pose2D(-1.5, 0.0, 0.0)
+    goal = Pose2(-1.5, 0.0, 0.0)
     frozen = Controller(ControllerConfig(), LIMITS, MARGIN, SEED)
     frozen.set_plan(straight_plan(start[:2], goal))
     assert (
-        frozen.compute(Pose2D(*start), Velocity(), cm).status
+        frozen.compute(Pose2(*start), Twist2(), cm).status
         is ControlStatus.NO_VALID_TRAJECTORY
     )
     controller = Controller(ControllerConfig(), LIMITS, MARGIN, SEED, body=FOOTPRINT)
@@ -313,11 +311,11 @@ def test_the_way_out_of_the_margin_never_presses_the_body_further_in():
     cm = wall_costmap(0.2)  # cell spans 0.20..0.25, the body's front at 0.21
     start = np.array([0.01, 0.0, 0.0])
     controller = Controller(ControllerConfig(), LIMITS, MARGIN, SEED, body=FOOTPRINT)
-    controller.set_plan(straight_plan(start[:2], Pose2D(1.5, 0.0, 0.0)))
+    controller.set_plan(straight_plan(start[:2], Pose2(1.5, 0.0, 0.0)))
     through = np.array([[0.7, 0.0, 0.0]])
     back = np.array([[-0.3, 0.0, 0.0]])
-    assert controller.collides(Pose2D(*start), through, cm)[0]
-    assert not controller.collides(Pose2D(*start), back, cm)[0]
+    assert controller.collides(Pose2(*start), through, cm)[0]
+    assert not controller.collides(Pose2(*start), back, cm)[0]
     poses, _, _ = drive(controller, start, lambda p: cm, cycles=40)
     assert (poses[:, 0] <= start[0] + 1e-9).all()
 
@@ -336,7 +334,7 @@ def test_pruned_rollout_check_gives_the_full_checks_verdicts(seed):
     cm = Costmap(cost=inflate(base, 0.05, SEED), geometry=geo)
     outline = FOOTPRINT.perimeter(spacing_m=0.025)
     commands = rng.uniform([-0.7, -0.7, -2.0], [0.7, 0.7, 2.0], size=(300, 3))
-    start = Pose2D(*rng.uniform([-0.2, -0.2, -math.pi], [0.2, 0.2, math.pi]))
+    start = Pose2(*rng.uniform([-0.2, -0.2, -math.pi], [0.2, 0.2, math.pi]))
     poses = rollout(start, commands, np.linspace(0.05, 1.5, 30))
     full = ~collides(cm, poses, outline, clear_below=80).any(axis=1)
     pruned = clear_rollouts(cm, poses, outline, clear_below=80)

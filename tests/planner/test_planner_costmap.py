@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from mecanav.se2 import Pose2
 from services.planner.core import (
     FREE_SPACE,
     INSCRIBED,
@@ -22,7 +23,6 @@ from services.planner.core import (
     InvalidInput,
     LocalCostmap,
     ObstacleLayer,
-    Pose2D,
     Scan,
     downsample,
     inflate,
@@ -121,9 +121,9 @@ def cell_at(lay: ObstacleLayer, x: float, y: float) -> int:
 
 def test_obstacle_layer_marks_hit_and_clears_cells_up_to_it():
     lay = layer()
-    lay.update(one_beam(0.525), Pose2D(0.0, 0.0, 0.0))
+    lay.update(one_beam(0.525), Pose2(0.0, 0.0, 0.0))
     assert cell_at(lay, 0.525, 0.0) == LETHAL
-    lay.update(one_beam(1.525), Pose2D(0.0, 0.0, 0.0))
+    lay.update(one_beam(1.525), Pose2(0.0, 0.0, 0.0))
     # The old hit lay between the robot and the new one: ray tracing clears it.
     assert cell_at(lay, 0.525, 0.0) == FREE_SPACE
     assert cell_at(lay, 1.525, 0.0) == LETHAL
@@ -135,20 +135,20 @@ def test_obstacle_layer_marks_hit_and_clears_cells_up_to_it():
 
 def test_obstacle_layer_uses_laser_pose():
     lay = layer()
-    lay.update(one_beam(1.0), Pose2D(0.5, 0.5, math.pi / 2))
+    lay.update(one_beam(1.0), Pose2(0.5, 0.5, math.pi / 2))
     assert cell_at(lay, 0.525, 1.5) == LETHAL
 
 
 def test_hits_beyond_obstacle_range_clear_but_do_not_mark():
     lay = layer()
-    lay.update(one_beam(2.725), Pose2D(0.0, 0.0, 0.0))
+    lay.update(one_beam(2.725), Pose2(0.0, 0.0, 0.0))
     assert cell_at(lay, 2.725, 0.0) == NO_INFORMATION
     assert cell_at(lay, 2.675, 0.0) == FREE_SPACE
 
 
 def test_no_return_clears_to_raytrace_range_only():
     lay = layer()
-    lay.update(one_beam(math.inf), Pose2D(0.0, 0.0, 0.0))
+    lay.update(one_beam(math.inf), Pose2(0.0, 0.0, 0.0))
     assert cell_at(lay, 2.975, 0.0) == FREE_SPACE
     assert cell_at(lay, 3.025, 0.0) == NO_INFORMATION
     assert (lay.cost == LETHAL).sum() == 0
@@ -162,7 +162,7 @@ def test_short_and_nan_returns_are_ignored():
         range_min_m=0.13,
         range_max_m=8.0,
     )
-    lay.update(scan, Pose2D(0.0, 0.0, 0.0))
+    lay.update(scan, Pose2(0.0, 0.0, 0.0))
     assert (lay.cost != NO_INFORMATION).sum() == 0
 
 
@@ -195,8 +195,8 @@ def test_global_costmap_bounded_update_equals_full_recompute():
         inflation_radius_m=0.55,
         cost_scaling_factor=10.0,
     )
-    gc.update_scan(ring_scan(1.2), Pose2D(5.0, 5.0, 0.0))
-    gc.update_scan(ring_scan(2.0), Pose2D(3.0, 6.0, 0.0))
+    gc.update_scan(ring_scan(1.2), Pose2(5.0, 5.0, 0.0))
+    gc.update_scan(ring_scan(2.0), Pose2(3.0, 6.0, 0.0))
     expected = inflate(combine(static_layer(occ, 65), gc.obstacle_cost), 0.05, SEED)
     np.testing.assert_array_equal(gc.costmap().cost, expected)
     # The map's own walls survive clearing rays (costmap_2d updateWithMax).
@@ -214,11 +214,11 @@ def test_local_costmap_rolls_and_keeps_obstacles_in_place():
         inflation_radius_m=0.55,
         cost_scaling_factor=10.0,
     )
-    local.update_pose(Pose2D(0.0, 0.0))
-    local.update_scan(one_beam(1.525), Pose2D(0.0, 0.0, 0.0))
+    local.update_pose(Pose2(0.0, 0.0))
+    local.update_scan(one_beam(1.525), Pose2(0.0, 0.0, 0.0))
     before = local.costmap()
     assert before.cost_at(np.array([1.525]), np.array([0.0]))[0] == LETHAL
-    local.update_pose(Pose2D(1.0, 0.7))
+    local.update_pose(Pose2(1.0, 0.7))
     after = local.costmap()
     assert after.geometry.origin_x_m == pytest.approx(before.geometry.origin_x_m + 1.0)
     assert after.cost_at(np.array([1.525]), np.array([0.0]))[0] == LETHAL
@@ -249,7 +249,7 @@ def test_global_costmap_snapshots_do_not_change_after_later_scans():
     )
     before = gc.costmap()
     assert gc.costmap() is before  # nothing changed: the same snapshot
-    gc.update_scan(ring_scan(1.0), Pose2D(2.5, 2.5, 0.0))
+    gc.update_scan(ring_scan(1.0), Pose2(2.5, 2.5, 0.0))
     after = gc.costmap()
     assert (before.cost == 0).all()
     assert (after.cost == LETHAL).sum() > 0

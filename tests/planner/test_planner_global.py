@@ -15,6 +15,7 @@ import pytest
 
 from harness.planner.bench import global_costmap, office_map
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2
 from services.planner.config import GlobalPlannerConfig, PlannerConfig
 from services.planner.core import (
     INSCRIBED,
@@ -27,7 +28,6 @@ from services.planner.core import (
     InvalidInput,
     NoValidPathCouldBeFound,
     PlanningTimeout,
-    Pose2D,
     StartOccupied,
     path_blocked,
 )
@@ -41,8 +41,8 @@ def grid_costmap(cost: np.ndarray) -> Costmap:
     return Costmap(cost=cost.astype(np.uint8), geometry=geo)
 
 
-def at(row: int, col: int, yaw: float = 0.0) -> Pose2D:
-    return Pose2D((col + 0.5) * RES, (row + 0.5) * RES, yaw)
+def at(row: int, col: int, yaw: float = 0.0) -> Pose2:
+    return Pose2((col + 0.5) * RES, (row + 0.5) * RES, yaw)
 
 
 def octile(dr: int, dc: int) -> float:

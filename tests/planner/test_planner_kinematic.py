@@ -6,8 +6,9 @@ import numpy as np
 
 from harness.planner import kinematic
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2
 from services.planner.config import PlannerConfig
-from services.planner.core import GridGeometry, NavState, Pose2D
+from services.planner.core import GridGeometry, NavState
 
 
 def test_mission_past_an_unmapped_box_ends_at_the_goal_pose_without_contact():
@@ -21,8 +22,8 @@ def test_mission_past_an_unmapped_box_ends_at_the_goal_pose_without_contact():
         RobotDescription(),
         occ,
         kinematic.GridWorld(world, geo),
-        Pose2D(1.0, 1.0, 0.0),
-        Pose2D(5.0, 5.0, math.radians(135)),
+        Pose2(1.0, 1.0, 0.0),
+        Pose2(5.0, 5.0, math.radians(135)),
     )
     assert result.state is NavState.SUCCEEDED, result.error_code
     assert not result.collided

@@ -6,6 +6,7 @@ import math
 import numpy as np
 
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2, Twist2, wrap_angle
 from services.planner.config import PlannerConfig
 from services.planner.core import (
     LETHAL,
@@ -18,12 +19,9 @@ from services.planner.core import (
     Navigator,
     NavState,
     Plan,
-    Pose2D,
-    Velocity,
     inflate,
     inflation_for,
 )
-from services.planner.core.geometry import wrap_angle
 from services.planner.core.rollout import rollout
 
 CFG = PlannerConfig()
@@ -65,13 +63,13 @@ def navigator() -> Navigator:
 
 def run(nav, costmap, pose, cycles=2000, local=None):
     dt = 1.0 / CFG.controller.frequency_hz
-    velocity, steps = Velocity(), []
+    velocity, steps = Twist2(), []
     for k in range(cycles):
-        step = nav.tick(k * dt, Pose2D(*pose), velocity, costmap, local or costmap)
+        step = nav.tick(k * dt, Pose2(*pose), velocity, costmap, local or costmap)
         steps.append(step)
         velocity = step.command
         u = np.array([[velocity.vx, velocity.vy, velocity.wz]])
-        pose = rollout(Pose2D(*pose), u, np.array([dt]))[0, 0]
+        pose = rollout(Pose2(*pose), u, np.array([dt]))[0, 0]
         if step.status.state in (NavState.SUCCEEDED, NavState.FAILED):
             break
     return pose, steps
@@ -80,7 +78,7 @@ def run(nav, costmap, pose, cycles=2000, local=None):
 def test_goes_around_the_wall_and_arrives_facing_the_goal_yaw():
     cm = room()
     nav = navigator()
-    goal = Pose2D(4.5, 1.0, math.radians(-90))
+    goal = Pose2(4.5, 1.0, math.radians(-90))
     nav.start(goal, 0.0)
     pose, steps = run(nav, cm, np.array([1.0, 1.0, 0.0]))
     assert steps[-1].status.state is NavState.SUCCEEDED
@@ -97,7 +95,7 @@ def test_unreachable_goal_fails_with_the_planner_reason_after_retries():
     walls.append((40, slice(90, 111)))
     cm = room(walls)
     nav = navigator()
-    nav.start(Pose2D(5.0, 1.5, 0.0), 0.0)
+    nav.start(Pose2(5.0, 1.5, 0.0), 0.0)
     _, steps = run(nav, cm, np.array([1.0, 1.0, 0.0]))
     status = steps[-1].status
     assert status.state is NavState.FAILED
@@ -115,7 +113,7 @@ def test_boxed_in_robot_recovers_then_gives_up():
     local[r - 5 : r + 6, c - 5] = local[r - 5 : r + 6, c + 5] = LETHAL
     local[r - 5, c - 5 : c + 6] = local[r + 5, c - 5 : c + 6] = LETHAL
     nav = navigator()
-    nav.start(Pose2D(2.0, 3.0, 0.0), 0.0)
+    nav.start(Pose2(2.0, 3.0, 0.0), 0.0)
     inflated = inflate(local, 0.05, inflation_for(FOOTPRINT, 0.55, 10.0))
     _, steps = run(nav, cm, np.array([1.0, 1.0, 0.0]), local=Costmap(inflated, geo))
     status = steps[-1].status
@@ -137,17 +135,17 @@ def test_a_recovery_that_cannot_move_waits_for_the_way_to_clear():
     box[r - 5, c - 5 : c + 6] = box[r + 5, c - 5 : c + 6] = LETHAL
     boxed = Costmap(inflate(box, 0.05, inflation_for(FOOTPRINT, 0.55, 10.0)), geo)
     nav = navigator()
-    goal = Pose2D(2.0, 1.0, 0.0)
+    goal = Pose2(2.0, 1.0, 0.0)
     nav.start(goal, 0.0)
     dt = 1.0 / CFG.controller.frequency_hz
-    pose, velocity, steps = np.array([1.0, 1.0, 0.0]), Velocity(), []
+    pose, velocity, steps = np.array([1.0, 1.0, 0.0]), Twist2(), []
     for k in range(1200):
         local = boxed if k * dt < 4.0 else cm
-        step = nav.tick(k * dt, Pose2D(*pose), velocity, cm, local)
+        step = nav.tick(k * dt, Pose2(*pose), velocity, cm, local)
         steps.append(step)
         velocity = step.command
         u = np.array([[velocity.vx, velocity.vy, velocity.wz]])
-        pose = rollout(Pose2D(*pose), u, np.array([dt]))[0, 0]
+        pose = rollout(Pose2(*pose), u, np.array([dt]))[0, 0]
         if step.status.state in (NavState.SUCCEEDED, NavState.FAILED):
             break
     assert steps[-1].status.state is NavState.SUCCEEDED, steps[-1].status
@@ -158,13 +156,13 @@ def test_a_recovery_that_cannot_move_waits_for_the_way_to_clear():
 def test_cancel_stops_the_robot_within_acceleration_limits():
     cm = room()
     nav = navigator()
-    nav.start(Pose2D(4.5, 1.0, 0.0), 0.0)
+    nav.start(Pose2(4.5, 1.0, 0.0), 0.0)
     pose, steps = run(nav, cm, np.array([1.0, 1.0, 0.0]), cycles=40)
     assert nav.cancel().state is NavState.CANCELLED
     velocity = steps[-1].command
     dt = 1.0 / CFG.controller.frequency_hz
     for k in range(20):
-        step = nav.tick(10.0 + k * dt, Pose2D(*pose), velocity, cm, cm)
+        step = nav.tick(10.0 + k * dt, Pose2(*pose), velocity, cm, cm)
         assert abs(step.command.vx - velocity.vx) <= ROBOT.limits.acc_lim_x * dt + 1e-9
         velocity = step.command
     assert (velocity.vx, velocity.vy, velocity.wz) == (0.0, 0.0, 0.0)
@@ -177,20 +175,20 @@ def test_time_without_ticks_is_not_counted_as_no_progress():
     the gap rule the first tick after a 5 s hold would end in NoProgress."""
     nav = navigator()
     costmap = room()
-    pose = Pose2D(1.0, 1.0, 0.0)
-    nav.start(Pose2D(4.5, 1.0, 0.0), 0.0)
+    pose = Pose2(1.0, 1.0, 0.0)
+    nav.start(Pose2(4.5, 1.0, 0.0), 0.0)
     dt = 1.0 / CFG.controller.frequency_hz
-    nav.tick(0.0, pose, Velocity(), costmap, costmap)
-    step = nav.tick(dt, pose, Velocity(), costmap, costmap)
+    nav.tick(0.0, pose, Twist2(), costmap, costmap)
+    step = nav.tick(dt, pose, Twist2(), costmap, costmap)
     assert step.status.state is NavState.FOLLOWING
     held_s = 2.5 * CFG.recovery.controller_patience_s
-    step = nav.tick(dt + held_s, pose, Velocity(), costmap, costmap)
+    step = nav.tick(dt + held_s, pose, Twist2(), costmap, costmap)
     assert step.status.state is NavState.FOLLOWING, step.status
     # Standing still while ticked for longer than the patience still is.
     t, k = dt + held_s, 0
     while step.status.state is NavState.FOLLOWING and k < 200:
         k += 1
-        step = nav.tick(t + k * dt, pose, Velocity(), costmap, costmap)
+        step = nav.tick(t + k * dt, pose, Twist2(), costmap, costmap)
     assert step.status.state is NavState.RECOVERING
     assert step.status.error_code == "NoProgress"
     assert k * dt > CFG.recovery.controller_patience_s
@@ -216,7 +214,7 @@ class TwoWaysRound:
         side = self.sides.pop(0) if len(self.sides) > 1 else self.sides[0]
         self.calls.append(side)
         offset = self.via_m[side] if side == "L" else -self.via_m[side]
-        via = Pose2D(3.0, 2.5 + offset, 0.0)
+        via = Pose2(3.0, 2.5 + offset, 0.0)
         if start.x >= via.x - 0.3:  # at the pillar already: straight on
             return self.planner.plan(costmap, start, goal)
         first = self.planner.plan(costmap, start, via)
@@ -236,7 +234,7 @@ def adopted_plans(sides: str, via_m: dict[str, float]):
     nav = navigator()
     ways = TwoWaysRound(sides, via_m)
     nav.planner = ways
-    nav.start(Pose2D(5.0, 2.5, 0.0), 0.0)
+    nav.start(Pose2(5.0, 2.5, 0.0), 0.0)
     _, steps = run(nav, pillar_room(), np.array([1.0, 2.5, 0.0]))
     assert steps[-1].status.state is NavState.SUCCEEDED
     return ways.calls, [s.plan.poses for s in steps if s.plan is not None]

@@ -13,6 +13,7 @@ import pytest
 from mecanav.config import MecanavConfig
 from mecanav.geometry import Transform
 from mecanav.runtime import Node, Sample, ServiceError, WallClock
+from mecanav.se2 import Pose2, Twist2
 from schemas import (
     CancelRequest,
     LaserScan,
@@ -28,7 +29,6 @@ from schemas import (
     TwistStamped,
 )
 from schemas.geometry import Quaternion, Twist, TwistWithCovariance, Vector3
-from services.planner.core import Pose2D as CorePose
 from services.planner.core.rollout import rollout
 from services.planner.node import run
 from tests.conftest import REPO, loopback
@@ -225,7 +225,7 @@ class FakeBase:
             if self.silent.is_set():
                 continue
             u = self.command.copy()
-            self.pose = rollout(CorePose(*self.pose), u[None, :], np.array([dt]))[0, 0]
+            self.pose = rollout(Pose2(*self.pose), u[None, :], np.array([dt]))[0, 0]
             now = clock.now_ns()
             x, y, yaw = (float(v) for v in self.pose)
             self.node.publish_transform(
@@ -430,7 +430,6 @@ def test_the_clearing_recovery_forgets_scan_marks_in_both_costmaps(port):
     costmap (on the stack: a goal refused as occupied) go with the local ones;
     the map's own walls stay."""
     from services.planner.core import LETHAL, NavState, NavStatus, NavStep, Scan
-    from services.planner.core import Velocity as CoreVelocity
     from services.planner.node import Planner
 
     with Node("planner", loopback(listen_port=port)) as node:
@@ -442,7 +441,7 @@ def test_the_clearing_recovery_forgets_scan_marks_in_both_costmaps(port):
             range_min_m=0.1,
             range_max_m=8.0,
         )
-        laser = CorePose(2.0, 2.5, 0.0)
+        laser = Pose2(2.0, 2.5, 0.0)
         planner.global_costmap.update_scan(scan, laser)
         planner.local.update_pose(laser)
         planner.local.update_scan(scan, laser)
@@ -451,7 +450,7 @@ def test_the_clearing_recovery_forgets_scan_marks_in_both_costmaps(port):
         assert planner.global_costmap.costmap().cost_at(*mark)[0] == LETHAL
         assert planner.local.costmap().cost_at(*mark)[0] == LETHAL
         step = NavStep(
-            command=CoreVelocity(),
+            command=Twist2(),
             status=NavStatus(state=NavState.RECOVERING),
             clear_local_costmap=True,
         )
@@ -466,7 +465,6 @@ def test_the_monitor_checks_a_command_against_the_newest_scan_not_the_inboxs(por
     """A loop running behind has scans waiting in its inbox; the collision
     monitor must still see the newest one (soak contacts: a burst of catch-up
     commands was checked against scans from before a person walked up)."""
-    from services.planner.core import Velocity as CoreVelocity
     from services.planner.node import Planner
 
     with (
@@ -476,7 +474,7 @@ def test_the_monitor_checks_a_command_against_the_newest_scan_not_the_inboxs(por
         planner = Planner(MecanavConfig(), node)
         commands = client.inputs(client.keys.cmd_vel)
         client.wait(0.5)
-        ahead = CoreVelocity(0.3, 0.0, 0.0)
+        ahead = Twist2(0.3, 0.0, 0.0)
         planner.command(ahead, 0)
         free = until(commands, lambda m: isinstance(m, TwistStamped))
         assert free.twist.linear.x == pytest.approx(0.3)

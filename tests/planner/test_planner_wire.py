@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from mecanav.se2 import Pose2
 from schemas import OccupancyGrid
 from schemas import Pose2D as WirePose2D
 from services.planner import wire
@@ -13,7 +14,6 @@ from services.planner.core import (
     InvalidInput,
     NavState,
     NavStatus,
-    Pose2D,
 )
 
 
@@ -24,7 +24,7 @@ def test_recovering_is_reported_as_following_with_a_message():
         error_code="NoValidTrajectory",
         recoveries=2,
     )
-    msg = wire.nav_status(status, Pose2D(1.0, 2.0, 0.5), "g1", 7, "map")
+    msg = wire.nav_status(status, Pose2(1.0, 2.0, 0.5), "g1", 7, "map")
     assert msg.state == "following"
     assert msg.error_code == ""  # not failed (yet)
     assert msg.message.startswith("recovering (2) after NoValidTrajectory")

@@ -15,9 +15,8 @@ from pathlib import Path
 
 import msgspec
 import pytest
-from harness.stack import Stack
-from tests.conftest import REPO
 
+from harness.stack import Stack
 from mecanav.geometry import Transform
 from mecanav.mapfile import load_map, to_message
 from mecanav.runtime import Node, ServiceError
@@ -31,6 +30,7 @@ from schemas import (
     Vector3,
 )
 from services.sim.worlds import HERE
+from tests.conftest import REPO
 
 # The lab's map with the start pose of lab.toml and nothing that is not in the map.
 LAB_WORLD = f"""

@@ -18,12 +18,12 @@ import time
 
 import numpy as np
 import pytest
+
 from harness.sim_config import run_config
 from harness.stack import Part, Stack
-from tests.conftest import free_port
-
 from schemas import Odometry, PoseWithCovariance, TwistWithCovariance
 from services.sim.core import ImuSample, hyperimu_line
+from tests.conftest import free_port
 from tests.reliability.helpers import (
     Topics,
     wait_for,

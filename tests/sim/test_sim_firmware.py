@@ -13,6 +13,7 @@ import pytest
 import serial
 
 from mecanav import firmware_host
+from mecanav.se2 import Pose2
 from services.base_driver.core.protocol import (
     Flag,
     Hello,
@@ -23,7 +24,7 @@ from services.base_driver.core.protocol import (
 )
 from services.base_driver.core.stream import StreamDecoder
 from services.sim.config import SimConfig, SlipConfig
-from services.sim.core import Pose2, Simulation
+from services.sim.core import Simulation
 from services.sim.firmware import FirmwareLoop, wrap_int32
 from tests.sim.conftest import open_world
 

@@ -8,18 +8,18 @@ import struct
 
 import numpy as np
 import pytest
-from conftest import open_world
 
 from mecanav.robot import PhoneMount, RobotDescription
+from mecanav.se2 import Pose2
 from services.sim.config import MpuConfig, PhoneConfig, SimConfig
 from services.sim.core import (
     Box,
     MovingBox,
-    Pose2,
     Simulation,
     hyperimu_line,
     sensorserver_messages,
 )
+from tests.sim.conftest import open_world
 
 GRAVITY = 9.80665
 

@@ -7,11 +7,12 @@ import struct
 
 import numpy as np
 import pytest
-from conftest import open_world
 
+from mecanav.se2 import Pose2
 from services.sim.config import LidarConfig, SimConfig, SlipConfig
-from services.sim.core import Circle, Pose2, Simulation, encode_frame
+from services.sim.core import Circle, Simulation, encode_frame
 from services.sim.core.lidar import checksum
+from tests.sim.conftest import open_world
 
 
 def read_frame(data: bytes) -> dict:

@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2
 from services.lidar.build import assembler, model_of
 from services.lidar.config import LidarConfig
 from services.sim.config import LidarConfig as SimLidarConfig
 from services.sim.config import SimConfig, SlipConfig
-from services.sim.core import Box, Pose2, Simulation
+from services.sim.core import Box, Simulation
 from tests.sim.conftest import open_world
 
 QUIET = SimLidarConfig(

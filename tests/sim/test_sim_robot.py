@@ -10,21 +10,20 @@ import math
 
 import numpy as np
 import pytest
-from conftest import open_world
 
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2, Twist2
 from services.sim.config import SimConfig, SlipConfig, SlipPatch
 from services.sim.core import (
     Circle,
     CommandError,
     MovingBox,
-    Pose2,
     Simulation,
-    Twist2,
     WorldError,
     forward_kinematics,
     inverse_kinematics,
 )
+from tests.sim.conftest import open_world
 
 ROBOT = RobotDescription()
 K_M = ROBOT.half_wheelbase_m + ROBOT.half_track_m

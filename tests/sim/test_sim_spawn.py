@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from mecanav.mapfile import GridMap, MapOrigin
+from mecanav.se2 import Pose2
 from schemas import SpawnObstacle
-from services.sim.core import Box, Circle, Pose2, World, WorldError, footprint_samples
+from services.sim.core import Box, Circle, World, WorldError, footprint_samples
 from services.sim.node import obstacle
 
 RES = 0.05

@@ -12,9 +12,10 @@ from mecanav import firmware_host
 from mecanav.config import MecanavConfig
 from mecanav.mapfile import GridMap, MapOrigin
 from mecanav.runtime import Node
+from mecanav.se2 import Pose2
 from schemas import Pose, PoseStamped
 from services.sim.config import SimConfig, WireConfig
-from services.sim.core import CommandError, Pose2, Simulation, World
+from services.sim.core import CommandError, Simulation, World
 from services.sim.node import run
 from tests.conftest import loopback
 

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2
 from services.sim.config import SimConfig
-from services.sim.core import Pose2, Simulation, World, footprint_samples
+from services.sim.core import Simulation, World, footprint_samples
 from services.sim.worlds import WorldFileError, list_worlds, load_world
 from services.sim.worlds.generate import generate
 
@@ -129,9 +130,8 @@ def test_sim_config_decodes_from_toml_and_refuses_typos():
 
 
 def test_truth_occupancy_adds_obstacles_and_follows_the_moving_box():
-    from conftest import open_world
-
     from services.sim.core import Box, MovingBox
+    from tests.sim.conftest import open_world
 
     mover = MovingBox(
         waypoints=((0.0, 0.0), (4.0, 0.0)), length_m=0.5, width_m=0.5, speed_m_s=1.0

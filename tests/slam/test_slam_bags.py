@@ -11,9 +11,9 @@ import pytest
 from slam_synthetic import cast, room
 
 from mecanav.cli import main
+from mecanav.se2 import between, compose
 from services.slam.bags import BagError, bag_scans, is_bag, replay_bag
 from services.slam.config import SlamConfig
-from services.slam.core.pose import between, compose
 from services.slam.datasets import Odometry, find_datasets, read_carmen, read_tum
 
 rosbags = pytest.importorskip("rosbags")

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from services.slam.core.pose import compose
+from mecanav.se2 import compose
 from services.slam.datasets import (
     DatasetError,
     Relations,
@@ -95,7 +95,7 @@ def _trajectory(n: int, rng: np.random.Generator):
 
 
 def _relations_of(stamps, xyyaw, pairs) -> Relations:
-    from services.slam.core.pose import between
+    from mecanav.se2 import between
 
     i, j = np.array(pairs).T
     return Relations(

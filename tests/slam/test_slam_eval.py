@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from mecanav.cli import main
+from mecanav.se2 import compose
 from services.slam.core import Trajectory
-from services.slam.core.pose import compose
 from services.slam.datasets import find_datasets, read_carmen
 from services.slam.replay import write_tum
 

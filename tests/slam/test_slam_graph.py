@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from mecanav.se2 import between, compose
 from services.slam.config import OptimizerConfig
 from services.slam.core.graph import PoseGraph
-from services.slam.core.pose import between, compose
 
 
 def _square(n_side: int = 10, side_m: float = 5.0) -> np.ndarray:

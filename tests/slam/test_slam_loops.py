@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mecanav.se2 import between
 from services.slam.core import Slam
 from services.slam.core.graph import PoseGraph
-from services.slam.core.pose import between
 from services.slam.datasets import find_datasets, read_carmen
 from services.slam.replay import Scan, feed, sick_config
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from slam_synthetic import cast, room
 
+from mecanav.se2 import transform_points
 from services.slam.core.grid import GridUpdate, ProbabilityGrid
 from services.slam.core.matcher import correlative, refine
-from services.slam.core.pose import transform_points
 from services.slam.core.search import branch_and_bound, precompute
 
 ANGLES = np.linspace(-math.pi, math.pi, 360, endpoint=False)  # Delta-2A-like fan

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 from slam_synthetic import cast, room
 
+from mecanav.se2 import Pose2
 from services.slam.config import OdometryConfig, SlamConfig
-from services.slam.core import Pose2D, Slam
+from services.slam.core import Slam
 from services.slam.core.delay import OdometryDelay
 from services.slam.datasets import Odometry, find_datasets, read_carmen
 from services.slam.replay import Scan, feed, sick_config
@@ -89,7 +90,7 @@ def _room_run(cfg: SlamConfig, stuck: range) -> float:
             frozen = odom if frozen is None else frozen
             odom = frozen
         got = slam.add_scan(
-            k * 140_000_000, cast(room(), pose, angles, 8.0), angles, Pose2D(*odom)
+            k * 140_000_000, cast(room(), pose, angles, 8.0), angles, Pose2(*odom)
         )
         error = math.remainder(got.yaw - (pose[2]), math.tau)
         worst = max(worst, abs(math.degrees(error)))

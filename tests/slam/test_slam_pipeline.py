@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from slam_synthetic import cast, room
 
+from mecanav.se2 import Pose2
 from services.slam.config import SlamConfig
-from services.slam.core import Pose2D, ScanError, Slam
+from services.slam.core import ScanError, Slam
 from services.slam.core.grid import GridUpdate
 from services.slam.core.render import Splat, render
 from services.slam.datasets import (
@@ -41,7 +42,7 @@ def test_tracks_a_360_degree_lidar_without_odometry():
     est = slam.poses().xyyaw
     truth = np.array(truth)
     # The map frame is the first pose: compare motion relative to it.
-    from services.slam.core.pose import between
+    from mecanav.se2 import between
 
     rel_est = between(est[0], est)
     rel_true = between(truth[0], truth)
@@ -56,11 +57,11 @@ def test_tracks_a_360_degree_lidar_without_odometry():
 def test_stamps_must_increase():
     slam = Slam(SlamConfig())
     angles = np.linspace(-1, 1, 10)
-    slam.add_scan(5, np.ones(10), angles, Pose2D())
+    slam.add_scan(5, np.ones(10), angles, Pose2())
     with pytest.raises(ScanError, match="increase"):
-        slam.add_scan(5, np.ones(10), angles, Pose2D())
+        slam.add_scan(5, np.ones(10), angles, Pose2())
     with pytest.raises(ScanError, match="shapes"):
-        slam.add_scan(6, np.ones(10), angles[:5], Pose2D())
+        slam.add_scan(6, np.ones(10), angles[:5], Pose2())
 
 
 @pytest.mark.skipif(
@@ -80,7 +81,7 @@ def test_first_intel_scans_beat_raw_odometry_on_the_relations_inside_them():
             int(log.stamps_ns[i]),
             log.ranges_m[i],
             log.angles_rad,
-            Pose2D(*map(float, log.odom_xyyaw[i])),
+            Pose2(*map(float, log.odom_xyyaw[i])),
         )
     slam.optimize()
     traj = slam.poses()

@@ -13,13 +13,13 @@ import time
 
 import numpy as np
 import pytest
-from harness.stack import Part, Stack
 from slam_synthetic import cast, room
-from tests.conftest import REPO, loopback
 
+from harness.stack import Part, Stack
 from mecanav.geometry import Transform
 from mecanav.mapfile import load_map
 from mecanav.runtime import Node, ServiceError
+from mecanav.se2 import between
 from schemas import (
     LaserScan,
     ResetSlamRequest,
@@ -27,8 +27,8 @@ from schemas import (
     SaveMapRequest,
     SerializeSlamRequest,
 )
-from services.slam.core.pose import between
 from services.slam.session import decode_session
+from tests.conftest import REPO, loopback
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
 

@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 from slam_synthetic import cast, room
 
+from mecanav.se2 import Pose2
 from services.slam.config import (
     LoopClosureConfig,
     OptimizerConfig,
     SlamConfig,
     SubmapConfig,
 )
-from services.slam.core import Pose2D, Slam
+from services.slam.core import Slam
 from services.slam.session import (
     FORMAT_VERSION,
     MAGIC,
@@ -46,7 +47,7 @@ def _scan(k: int):
     """Scan k of a lap around the room with odometry that drifts 1 % in scale."""
     t = 2 * math.pi * k / 60
     pose = np.array([2.0 * math.cos(t), 1.5 * math.sin(t), t + math.pi / 2])
-    odom = Pose2D(1.01 * pose[0], 1.01 * pose[1], float(pose[2]))
+    odom = Pose2(1.01 * pose[0], 1.01 * pose[1], float(pose[2]))
     return 10**9 + k * 140_000_000, cast(room(), pose, ANGLES, 8.0), odom
 
 

@@ -22,7 +22,6 @@ from .filter import (
 )
 from .gridmap import GridMap, build_grid, prepare_grid
 from .motion import MOTION_MODELS, sample_diff, sample_omni, sample_omni_corrected
-from .pose import Pose2, wrap_angle
 from .raycast import cast_rays
 from .resample import kld_count, kld_limit, low_variance_resample, normalise
 from .scan import Beams, Scan, select_beams
@@ -46,7 +45,6 @@ __all__ = [
     "MapError",
     "ParticleCloud",
     "PoseError",
-    "Pose2",
     "Scan",
     "ScanError",
     "build_grid",
@@ -63,5 +61,4 @@ __all__ = [
     "sample_omni",
     "sample_omni_corrected",
     "select_beams",
-    "wrap_angle",
 ]

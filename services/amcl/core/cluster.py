@@ -8,7 +8,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .pose import Pose2, wrap_angle
+from mecanav.se2 import Pose2, wrap_angle
 
 
 def bin_indices(

@@ -10,11 +10,12 @@ from typing import TYPE_CHECKING
 import msgspec
 import numpy as np
 
+from mecanav.se2 import Pose2, wrap_angle
+
 from .cluster import Cluster, bin_indices, bin_keys, clusters
 from .errors import PoseError
 from .gridmap import GridMap
 from .motion import MOTION_MODELS
-from .pose import Pose2, wrap_angle
 from .resample import kld_count, low_variance_resample
 from .rivals import Rival, best_rival
 from .scan import Beams, Scan, select_beams

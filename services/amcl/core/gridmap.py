@@ -8,8 +8,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import ndimage
 
+from mecanav.se2 import Pose2
+
 from .errors import MapError
-from .pose import Pose2
 
 if TYPE_CHECKING:
     from services.amcl.config import AmclConfig

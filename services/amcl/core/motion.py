@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .pose import Pose2, wrap_angle
+from mecanav.se2 import Pose2, wrap_angle
 
 if TYPE_CHECKING:
     from services.amcl.config import OdomConfig

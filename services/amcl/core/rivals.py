@@ -22,9 +22,10 @@ from typing import Protocol
 
 import numpy as np
 
+from mecanav.se2 import Pose2, compose, wrap_angle
+
 from .cluster import bin_indices, bin_keys
 from .gridmap import GridMap
-from .pose import Pose2, compose_many, wrap_angle
 from .scan import Beams
 
 # Local search: (xy σ m, yaw σ rad) per round, coarse to fine.
@@ -79,7 +80,7 @@ def history_score(
     back = history[-1].odom.inverse()
     total = np.zeros(len(poses))
     for entry in history:
-        at = compose_many(poses, back.compose(entry.odom))
+        at = compose(poses, back.compose(entry.odom).as_array())
         loglik = temper(sensor.log_likelihood(at, entry.beams))
         total += np.where(grid.is_free(at[:, 0], at[:, 1]), loglik, -np.inf)
     return total

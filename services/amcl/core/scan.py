@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.se2 import Pose2
+
 from .errors import ScanError
-from .pose import Pose2
 
 
 @dataclass(frozen=True, eq=False)

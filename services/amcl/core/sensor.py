@@ -6,8 +6,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mecanav.se2 import Pose2, compose
+
 from .gridmap import GridMap
-from .pose import Pose2, compose_many
 from .raycast import cast_rays
 from .scan import Beams
 
@@ -103,7 +104,7 @@ class BeamModel:
     def log_likelihood(self, particles: np.ndarray, beams: Beams) -> np.ndarray:
         """Log-likelihood (N,) of the scan from each particle pose (N×3, map)."""
         cfg = self._cfg
-        laser = compose_many(particles, beams.mount)
+        laser = compose(particles, beams.mount.as_array())
         ray_yaw = laser[:, 2:3] + beams.bearing_rad[None, :]
         expected = cast_rays(
             self._grid, laser[:, 0:1], laser[:, 1:2], ray_yaw, beams.range_max_m

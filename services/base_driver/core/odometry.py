@@ -23,14 +23,9 @@ from collections.abc import Sequence
 import msgspec
 import numpy as np
 
+from mecanav.se2 import wrap_angle
 from services.base_driver.core.kinematics import MecanumKinematics
 from services.base_driver.core.params import OdometryParams
-
-_TWO_PI = 2.0 * math.pi
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % _TWO_PI - math.pi
 
 
 def _count_delta(now: int, last: int) -> int:
@@ -137,7 +132,7 @@ class WheelOdometry:
         p = self._p
         travel = 0.25 * (abs(d1) + abs(d2) + abs(d3) + abs(d4))
         if use_mpu and yaw_prev is not None:
-            phi = _wrap(mpu_yaw_rad - yaw_prev)
+            phi = wrap_angle(mpu_yaw_rad - yaw_prev)
             slip += abs(phi_enc - phi) * self._k
             q_yaw = p.mpu_yaw_var_per_rad * abs(phi) + p.mpu_yaw_var_per_s * dt_s
             self._from_mpu = True
@@ -163,7 +158,7 @@ class WheelOdometry:
         self._propagate(-wy, wx, q_xy, q_yaw)
         self._x += wx
         self._y += wy
-        self._yaw = _wrap(self._yaw + phi)
+        self._yaw = wrap_angle(self._yaw + phi)
         self._distance += math.hypot(bx, by)
         self._slip += slip
         self._twist = (dx / dt_s, dy / dt_s, phi / dt_s)

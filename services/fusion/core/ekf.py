@@ -29,6 +29,8 @@ from enum import Enum
 
 import numpy as np
 
+from mecanav.se2 import wrap_angle
+
 from ..config import FusionConfig
 from .errors import BadPoseError, ConfigError, UnknownSensorError
 from .history import Entry, History
@@ -37,7 +39,7 @@ from .layout import STATE_SIZE, Layout, S
 from .measurements import FilterState, Measurement, SensorStatus, SetPose
 from .motion import planar_transition, spatial_transition
 from .prepare import Input, Part, Preparer
-from .rotation import rpy_to_quaternion, wrap, wrap_array
+from .rotation import rpy_to_quaternion
 
 
 def _covariance_matrix(name: str, values: list[float]) -> np.ndarray:
@@ -247,7 +249,7 @@ class Ekf:
         cov[0:6, 0:6] = cov6
         members = self._layout.members
         self._x = full[members]
-        self._x[self._layout.angles] = wrap_array(self._x[self._layout.angles])
+        self._x[self._layout.angles] = wrap_angle(self._x[self._layout.angles])
         p = cov[np.ix_(members, members)]
         self._p = 0.5 * (p + p.T)
         self._t_ns = pose.stamp_ns
@@ -292,7 +294,7 @@ class Ekf:
         positions = part.positions
         x = self._x.copy()
         x[positions] = part.measured
-        x[self._layout.angles] = wrap_array(x[self._layout.angles])
+        x[self._layout.angles] = wrap_angle(x[self._layout.angles])
         p = self._p.copy()
         p[np.ix_(positions, positions)] = part.covariance
         self._x, self._p = x, p
@@ -317,7 +319,7 @@ class Ekf:
             for k in self._angle_positions:
                 angle = float(state[k])
                 if not -math.pi <= angle < math.pi:
-                    state[k] = wrap(angle)
+                    state[k] = wrap_angle(angle)
             self._x, self._p = state, result.covariance
         if sensor is not None:
             if result.outcome is Outcome.APPLIED:

@@ -27,7 +27,7 @@ from enum import Enum
 
 import numpy as np
 
-from .rotation import wrap_array
+from mecanav.se2 import wrap_angle
 
 
 class Outcome(Enum):
@@ -93,7 +93,7 @@ def gated_update(
     s = ph[members] + measured_covariance
     y = measured - state[members]
     if angle_mask is not None:
-        y[angle_mask] = wrap_array(y[angle_mask])
+        y[angle_mask] = wrap_angle(y[angle_mask])
     if len(y) == 1:
         return _scalar_update(state, covariance, members, ph, s, y, threshold_sigma)
     try:

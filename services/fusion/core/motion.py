@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rotation import wrap
+from mecanav.se2 import wrap_angle
 
 # Below this |ω·Δt| the closed forms of the SE(2) integrals lose digits to
 # cancellation, so their Taylor series (truncation error ~ (ω·Δt)⁴ ≈ 1e-8
@@ -111,7 +111,7 @@ def planar_transition(state: np.ndarray, dt_s: float) -> Transition:
         [
             x + dp.real,
             y + dp.imag,
-            wrap(psi + theta),
+            wrap_angle(psi + theta),
             vx + ax * t,
             vy + ay * t,
             w,
@@ -190,7 +190,7 @@ def spatial_transition(state: np.ndarray, dt_s: float) -> Transition:
     new_state[3:6] = s[3:6] + euler @ omega * t
     new_state[6:9] = v + acc * t
     for k in (3, 4, 5):
-        new_state[k] = wrap(float(new_state[k]))
+        new_state[k] = wrap_angle(float(new_state[k]))
 
     f = _SPATIAL_IDENTITY.copy()
     f[0:3, 3] = rz @ ry @ drx @ u

@@ -1,4 +1,4 @@
-"""Angles and rotations: wrapping, roll-pitch-yaw, quaternions (x, y, z, w).
+"""Rotations: roll-pitch-yaw, matrices, quaternions (x, y, z, w).
 
 Conventions are ROS's (REP 103): R = Rz(yaw) · Ry(pitch) · Rx(roll), and
 quaternions ordered (x, y, z, w) as in geometry_msgs/Quaternion.
@@ -9,18 +9,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-TAU = 2.0 * math.pi
-
-
-def wrap(angle_rad: float) -> float:
-    """Wrap an angle into [-π, π)."""
-    return (angle_rad + math.pi) % TAU - math.pi
-
-
-def wrap_array(angles_rad: np.ndarray) -> np.ndarray:
-    """Wrap every element of an array into [-π, π); returns a new array."""
-    return (angles_rad + math.pi) % TAU - math.pi
 
 
 def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:

@@ -35,18 +35,6 @@ def rotation(angle_rad: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """SE(2) ``a ∘ b`` of (x, y, θ) poses."""
-    xy = a[:2] + rotation(float(a[2])) @ b[:2]
-    return np.array([xy[0], xy[1], a[2] + b[2]])
-
-
-def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """SE(2) ``a⁻¹ ∘ b``: pose ``b`` seen from pose ``a``."""
-    xy = rotation(float(a[2])).T @ (b[:2] - a[:2])
-    return np.array([xy[0], xy[1], b[2] - a[2]])
-
-
 @dataclass(frozen=True, slots=True)
 class Keyframe:
     """The keyframe's lines: centroids (``points``), unit normals, and a tree."""

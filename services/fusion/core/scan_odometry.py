@@ -36,8 +36,10 @@ from enum import Enum
 import msgspec
 import numpy as np
 
+from mecanav.se2 import compose
+
 from ..config import ScanMatcherConfig
-from .scan_keyframe import Keyframe, align, compose, make_keyframe, rotation
+from .scan_keyframe import Keyframe, align, make_keyframe, rotation
 
 
 class BodyTwist(msgspec.Struct, frozen=True, kw_only=True):

@@ -37,7 +37,7 @@ from .errors import (
     StartOccupied,
 )
 from .footprint import Footprint
-from .geometry import GridGeometry, Pose2D, Velocity
+from .geometry import GridGeometry
 from .global_planner import GlobalPlanner
 from .inflation import Inflation, inflate, inflation_cost
 from .layered import GlobalCostmap, LocalCostmap, inflation_for
@@ -75,12 +75,10 @@ __all__ = [
     "PlannerError",
     "PlanningError",
     "PlanningTimeout",
-    "Pose2D",
     "Recovery",
     "SafetyAction",
     "Scan",
     "StartOccupied",
-    "Velocity",
     "Verdict",
     "downsample",
     "inflate",

@@ -30,10 +30,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.se2 import Pose2, Twist2, wrap_angle
+
 from .costmap import INSCRIBED, LETHAL, MAX_NON_OBSTACLE, NO_INFORMATION, Costmap
 from .errors import InvalidInput
 from .footprint import Footprint
-from .geometry import Pose2D, Velocity, wrap_angle
 from .inflation import Inflation, inflation_cost
 from .rollout import clear_rollouts, collides, footprint_costs, rollout
 from .search import GridGraph
@@ -50,7 +51,7 @@ class ControlStatus(enum.Enum):
 class ControlResult:
     """One cycle's command (body frame) and how far the goal still is."""
 
-    command: Velocity
+    command: Twist2
     status: ControlStatus
     distance_to_goal_m: float
     yaw_error_rad: float
@@ -175,9 +176,7 @@ class Controller:
         if goal_changed:
             self._latched = False
 
-    def compute(
-        self, pose: Pose2D, velocity: Velocity, costmap: Costmap
-    ) -> ControlResult:
+    def compute(self, pose: Pose2, velocity: Twist2, costmap: Costmap) -> ControlResult:
         """This cycle's command.
 
         Parameters
@@ -211,20 +210,20 @@ class Controller:
         return self._dwa(pose, v0, lo, hi, costmap, dist, yaw_err)
 
     def _approach_law(self, goal: np.ndarray):
-        def law(pose: Pose2D, v: np.ndarray, lo, hi) -> np.ndarray:
+        def law(pose: Pose2, v: np.ndarray, lo, hi) -> np.ndarray:
             dist = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
             return self._toward(pose, goal[:2], goal[2], v, lo, hi, dist)
 
         return law
 
     def _rotate_law(self, goal_yaw: float):
-        def law(pose: Pose2D, v: np.ndarray, lo, hi) -> np.ndarray:
+        def law(pose: Pose2, v: np.ndarray, lo, hi) -> np.ndarray:
             rate = self._yaw_rate(float(wrap_angle(goal_yaw - pose.yaw)))
             return np.clip(np.array([0.0, 0.0, rate]), lo, hi)
 
         return law
 
-    def _closed_loop(self, pose: Pose2D, v0: np.ndarray, law) -> np.ndarray:
+    def _closed_loop(self, pose: Pose2, v0: np.ndarray, law) -> np.ndarray:
         """Poses (1, T, 3) the robot takes over the horizon when ``law(pose,
         velocity, lo, hi)`` picks each period's command within the window."""
         times = self._times
@@ -235,12 +234,12 @@ class Controller:
             hi = np.minimum(v + self._amax * self.dt_s, self._vmax)
             v = law(here, v, lo, hi)
             out[0, k] = rollout(here, v[None, :], np.array([t_next - t]))[0, 0]
-            here, t = Pose2D(*out[0, k]), t_next
+            here, t = Pose2(*out[0, k]), t_next
         return out
 
     def _result(self, command, status, dist, yaw_err) -> ControlResult:
         return ControlResult(
-            command=Velocity(float(command[0]), float(command[1]), float(command[2])),
+            command=Twist2(float(command[0]), float(command[1]), float(command[2])),
             status=status,
             distance_to_goal_m=dist,
             yaw_error_rad=yaw_err,
@@ -290,7 +289,7 @@ class Controller:
 
     def _valid(
         self,
-        pose: Pose2D,
+        pose: Pose2,
         poses: np.ndarray,
         costmap: Costmap,
         centre: np.ndarray | None = None,
@@ -320,7 +319,7 @@ class Controller:
         return leaves
 
     def collides(
-        self, pose: Pose2D, commands: np.ndarray, costmap: Costmap
+        self, pose: Pose2, commands: np.ndarray, costmap: Costmap
     ) -> np.ndarray:
         """Per command (S, 3): would holding it for ``sim_time_s`` be refused?"""
         return ~self._valid(pose, rollout(pose, commands, self._times), costmap)

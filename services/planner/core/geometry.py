@@ -1,31 +1,12 @@
-"""Poses and the geometry of a grid: cell <-> world conversions."""
+"""The geometry of a grid: cell <-> world conversions."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import InvalidInput
-
-
-@dataclass(frozen=True, slots=True)
-class Pose2D:
-    """A planar pose: metres and radians, in the frame of the costmap it goes with."""
-
-    x: float
-    y: float
-    yaw: float = 0.0
-
-
-@dataclass(frozen=True, slots=True)
-class Velocity:
-    """A body-frame velocity of the holonomic base: m/s, m/s, rad/s."""
-
-    vx: float = 0.0
-    vy: float = 0.0
-    wz: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,8 +54,3 @@ class GridGeometry:
     def contains(self, row: np.ndarray, col: np.ndarray) -> np.ndarray:
         """True where ``[row, col]`` is inside the grid."""
         return (row >= 0) & (row < self.rows) & (col >= 0) & (col < self.cols)
-
-
-def wrap_angle(angle_rad: np.ndarray | float) -> np.ndarray | float:
-    """Angle wrapped to [-π, π)."""
-    return (np.asarray(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi

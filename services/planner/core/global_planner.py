@@ -15,6 +15,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from mecanav.se2 import Pose2
+
 from .coarse import block_path, component_path, corridor_mask
 from .costmap import INSCRIBED, MAX_NON_OBSTACLE, Costmap
 from .errors import (
@@ -24,7 +26,6 @@ from .errors import (
     PlanningTimeout,
     StartOccupied,
 )
-from .geometry import Pose2D
 from .path import Plan, densify, polyline_length, with_headings
 from .search import GridGraph, GridPath
 from .smoothing import shortcut
@@ -76,7 +77,7 @@ class GlobalPlanner:
         factor = self.traversal(costmap)[row, col]
         return float(np.sum(np.hypot(*np.diff(xy, axis=0).T) * factor))
 
-    def plan(self, costmap: Costmap, start: Pose2D, goal: Pose2D) -> Plan:
+    def plan(self, costmap: Costmap, start: Pose2, goal: Pose2) -> Plan:
         """The cheapest path from ``start`` to ``goal`` (poses in the costmap frame).
 
         Raises StartOccupied, GoalOccupied, NoValidPathCouldBeFound or
@@ -119,7 +120,7 @@ class GlobalPlanner:
             poses=poses, cost=float(grid_path.cost), length_m=polyline_length(poses)
         )
 
-    def _clear_robot_band(self, costmap: Costmap, start: Pose2D) -> Costmap:
+    def _clear_robot_band(self, costmap: Costmap, start: Pose2) -> Costmap:
         """``costmap`` with the inscribed cells round a start that stands in
         them made passable (navfn's clearRobotCell, widened): the robot is
         there, so a mark beside it (a person waiting a step away, say) must

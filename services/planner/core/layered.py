@@ -11,10 +11,12 @@ import math
 
 import numpy as np
 
+from mecanav.se2 import Pose2
+
 from .costmap import FREE_SPACE, LETHAL, NO_INFORMATION, Costmap, static_layer
 from .errors import InvalidInput
 from .footprint import Footprint
-from .geometry import GridGeometry, Pose2D
+from .geometry import GridGeometry
 from .inflation import Inflation, inflate
 from .obstacle import CellBounds, ObstacleLayer, Scan
 
@@ -84,7 +86,7 @@ class GlobalCostmap:
         """A read-only view of the obstacle layer (0 seen free, 254 hit, 255)."""
         return self._obstacles.cost
 
-    def update_scan(self, scan: Scan, laser_pose: Pose2D) -> CellBounds:
+    def update_scan(self, scan: Scan, laser_pose: Pose2) -> CellBounds:
         """Fold one scan in; return the window whose costs may have changed."""
         touched = self._obstacles.update(scan, laser_pose)
         if touched.empty:
@@ -148,7 +150,7 @@ class LocalCostmap:
         inflation_radius_m: float,
         cost_scaling_factor: float,
         track_unknown_space: bool = False,
-        center: Pose2D | None = None,
+        center: Pose2 | None = None,
     ) -> None:
         self._cols = max(1, round(width_m / resolution_m))
         self._rows = max(1, round(height_m / resolution_m))
@@ -161,7 +163,7 @@ class LocalCostmap:
             footprint, inflation_radius_m, cost_scaling_factor
         )
         self._obstacles = ObstacleLayer(
-            self._window(center or Pose2D(0.0, 0.0)),
+            self._window(center or Pose2(0.0, 0.0)),
             obstacle_range_m,
             raytrace_range_m,
         )
@@ -171,7 +173,7 @@ class LocalCostmap:
     def geometry(self) -> GridGeometry:
         return self._obstacles.geometry
 
-    def _window(self, center: Pose2D) -> GridGeometry:
+    def _window(self, center: Pose2) -> GridGeometry:
         # Origins snap to whole cells of the frame so cells never resample.
         res = self._resolution_m
         ax, ay = self._anchor
@@ -202,7 +204,7 @@ class LocalCostmap:
         centre = self.geometry
         self._obstacles.reset()
         self._obstacles.geometry = self._window(
-            Pose2D(
+            Pose2(
                 centre.origin_x_m + 0.5 * centre.cols * self._resolution_m,
                 centre.origin_y_m + 0.5 * centre.rows * self._resolution_m,
             )
@@ -224,14 +226,14 @@ class LocalCostmap:
             out[rs - r0 : re - r0, cs - c0 : ce - c0] = self._static[rs:re, cs:ce]
         return out
 
-    def update_pose(self, robot_pose: Pose2D) -> None:
+    def update_pose(self, robot_pose: Pose2) -> None:
         """Recentre the window on the robot, keeping what still overlaps."""
         window = self._window(robot_pose)
         if window != self.geometry:
             self._obstacles.move_to(window)
             self._master = None
 
-    def update_scan(self, scan: Scan, laser_pose: Pose2D) -> None:
+    def update_scan(self, scan: Scan, laser_pose: Pose2) -> None:
         """Fold one scan in (the laser pose in the window's frame)."""
         self._obstacles.update(scan, laser_pose)
         self._master = None

@@ -20,10 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.se2 import Pose2, Twist2
+
 from .controller import Controller, ControlStatus
 from .costmap import Costmap
 from .errors import PlanningError
-from .geometry import Pose2D, Velocity
 from .global_planner import GlobalPlanner
 from .path import Plan, nearest_index, path_blocked, polyline_length
 
@@ -74,7 +75,7 @@ class NavStep:
     clear_local_costmap : the caller should forget the local obstacle layer.
     """
 
-    command: Velocity
+    command: Twist2
     status: NavStatus
     plan: Plan | None = None
     clear_local_costmap: bool = False
@@ -102,13 +103,13 @@ class Navigator:
         self._state = NavState.IDLE
         self._reason = ""
         self._error_code = ""
-        self._goal: Pose2D | None = None
+        self._goal: Pose2 | None = None
         self._plan: Plan | None = None
         self._planned_at = -math.inf
         self._recoveries = 0
         self._recovery: Recovery | None = None
         self._recovery_until = 0.0
-        self._progress_pose: Pose2D | None = None
+        self._progress_pose: Pose2 | None = None
         self._progress_at = 0.0
         self._last_tick_s = -math.inf
         self._remaining_m = 0.0
@@ -119,7 +120,7 @@ class Navigator:
         return self._state
 
     @property
-    def goal(self) -> Pose2D | None:
+    def goal(self) -> Pose2 | None:
         return self._goal
 
     def status(self) -> NavStatus:
@@ -134,7 +135,7 @@ class Navigator:
 
     def start(
         self,
-        goal: Pose2D,
+        goal: Pose2,
         now_s: float,
         xy_tolerance_m: float | None = None,
         yaw_tolerance_rad: float | None = None,
@@ -175,8 +176,8 @@ class Navigator:
     def tick(
         self,
         now_s: float,
-        pose: Pose2D,
-        velocity: Velocity,
+        pose: Pose2,
+        velocity: Twist2,
         global_costmap: Costmap,
         local_costmap: Costmap,
     ) -> NavStep:
@@ -227,7 +228,7 @@ class Navigator:
         self._state = NavState.ROTATING if rotating else NavState.FOLLOWING
         return NavStep(command=result.command, status=self.status(), plan=new_plan)
 
-    def _needs_plan(self, now_s: float, pose: Pose2D, costmap: Costmap) -> bool:
+    def _needs_plan(self, now_s: float, pose: Pose2, costmap: Costmap) -> bool:
         if self._plan is None:
             return True
         goal = self._goal
@@ -242,7 +243,7 @@ class Navigator:
         here = nearest_index(self._plan.poses, pose.x, pose.y)
         return path_blocked(costmap, self._plan.poses, from_index=here)
 
-    def _keeps_plan(self, pose: Pose2D, new: Plan, costmap: Costmap) -> bool:
+    def _keeps_plan(self, pose: Pose2, new: Plan, costmap: Costmap) -> bool:
         """Whether the plan being followed stays: the replan must be cheaper by
         ``keep_plan_margin``, or two near-equal ways round an obstacle (left
         of it, right of it) take turns at each replan and the robot dithers
@@ -257,7 +258,7 @@ class Navigator:
         margin = self.cfg.global_planner.keep_plan_margin
         return math.isfinite(current) and replan > (1.0 - margin) * current
 
-    def _stalled(self, now_s: float, pose: Pose2D, status: ControlStatus) -> bool:
+    def _stalled(self, now_s: float, pose: Pose2, status: ControlStatus) -> bool:
         rec = self.cfg.recovery
         if status is ControlStatus.ROTATING:
             self._progress_pose, self._progress_at = pose, now_s
@@ -273,7 +274,7 @@ class Navigator:
             return False
         return now_s - self._progress_at > rec.controller_patience_s
 
-    def _feedback(self, pose: Pose2D, yaw_error_rad: float) -> None:
+    def _feedback(self, pose: Pose2, yaw_error_rad: float) -> None:
         poses = self._plan.poses
         here = nearest_index(poses, pose.x, pose.y)
         remaining = polyline_length(poses[here:]) + math.hypot(
@@ -323,9 +324,9 @@ class Navigator:
             self._progress_pose, self._progress_at = pose, now_s
             return NavStep(command=self._stop(velocity), status=self.status())
         if self._recovery is Recovery.ROTATE:
-            want = Velocity(0.0, 0.0, 0.5 * self._limits.max_vel_theta)
+            want = Twist2(0.0, 0.0, 0.5 * self._limits.max_vel_theta)
         else:
-            want = Velocity(self.cfg.recovery.escape_vel, 0.0, 0.0)
+            want = Twist2(self.cfg.recovery.escape_vel, 0.0, 0.0)
         command = self._ramp(velocity, want)
         if not self._safe(pose, command, local_costmap):
             # This motion would collide: stand still for the rest of the
@@ -334,22 +335,22 @@ class Navigator:
             command = self._stop(velocity)
         return NavStep(command=command, status=self.status())
 
-    def _safe(self, pose: Pose2D, command: Velocity, costmap: Costmap) -> bool:
+    def _safe(self, pose: Pose2, command: Twist2, costmap: Costmap) -> bool:
         u = np.array([[command.vx, command.vy, command.wz]])
         return not self.controller.collides(pose, u, costmap)[0]
 
-    def _ramp(self, velocity: Velocity, want: Velocity) -> Velocity:
+    def _ramp(self, velocity: Twist2, want: Twist2) -> Twist2:
         """``want`` approached within one period's acceleration limits."""
         dt = 1.0 / self.controller.cfg.frequency_hz
         lim = self._limits
-        return Velocity(
+        return Twist2(
             _toward(velocity.vx, want.vx, lim.acc_lim_x * dt),
             _toward(velocity.vy, want.vy, lim.acc_lim_y * dt),
             _toward(velocity.wz, want.wz, lim.acc_lim_theta * dt),
         )
 
-    def _stop(self, velocity: Velocity) -> Velocity:
-        return self._ramp(velocity, Velocity())
+    def _stop(self, velocity: Twist2) -> Twist2:
+        return self._ramp(velocity, Twist2())
 
 
 def _toward(value: float, target: float, max_step: float) -> float:

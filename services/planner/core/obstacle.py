@@ -12,9 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.se2 import Pose2
+
 from .costmap import FREE_SPACE, LETHAL, NO_INFORMATION
 from .errors import InvalidInput
-from .geometry import GridGeometry, Pose2D
+from .geometry import GridGeometry
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,7 +101,7 @@ class ObstacleLayer:
         self.shift(d_rows, d_cols)
         self.geometry = geometry
 
-    def update(self, scan: Scan, laser_pose: Pose2D) -> CellBounds:
+    def update(self, scan: Scan, laser_pose: Pose2) -> CellBounds:
         """Clear along the beams, then mark the hits; return the touched cells.
 
         Parameters

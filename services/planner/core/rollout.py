@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from mecanav.se2 import Pose2
+
 from .costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
-from .geometry import Pose2D
 
 
-def rollout(pose: Pose2D, commands: np.ndarray, times_s: np.ndarray) -> np.ndarray:
+def rollout(pose: Pose2, commands: np.ndarray, times_s: np.ndarray) -> np.ndarray:
     """Poses (S, T, 3) reached holding each body-frame command (S, 3) for ``times_s``.
 
     Exact SE(2) integration: with body velocity v = (vx, vy) and yaw rate ω,

@@ -18,8 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.se2 import Pose2, Twist2
+
 from .footprint import Footprint
-from .geometry import Pose2D, Velocity
 from .obstacle import Scan
 
 
@@ -33,7 +34,7 @@ class SafetyAction(enum.Enum):
 class Verdict:
     """The command after the monitor, and what it did."""
 
-    command: Velocity
+    command: Twist2
     action: SafetyAction
 
 
@@ -51,13 +52,13 @@ class CollisionMonitor:
         self.cfg = cfg
         self._half = np.array([0.5 * footprint.length_m, 0.5 * footprint.width_m])
         self._points = np.zeros((0, 2))
-        self._seen_from: Pose2D | None = None
+        self._seen_from: Pose2 | None = None
         self._times = np.linspace(
             cfg.horizon_s / cfg.horizon_steps, cfg.horizon_s, cfg.horizon_steps
         )
 
     def update(
-        self, scan: Scan, laser_in_base: Pose2D, odom_pose: Pose2D | None = None
+        self, scan: Scan, laser_in_base: Pose2, odom_pose: Pose2 | None = None
     ) -> None:
         """Keep the scan's valid returns as points (n, 2) in ``base_link``;
         ``odom_pose``: where the robot was (odometry frame) when it took them."""
@@ -73,7 +74,7 @@ class CollisionMonitor:
         self._points = np.zeros((0, 2))
         self._seen_from = None
 
-    def _points_now(self, odom_pose: Pose2D | None) -> np.ndarray:
+    def _points_now(self, odom_pose: Pose2 | None) -> np.ndarray:
         """The points in ``base_link`` at ``odom_pose`` (as seen, without one)."""
         then = self._seen_from
         if odom_pose is None or then is None:
@@ -90,7 +91,7 @@ class CollisionMonitor:
         """Signed distance (m, Chebyshev) from the footprint's edge, < 0 inside."""
         return (np.abs(points) - self._half).max(axis=-1)
 
-    def check(self, command: Velocity, odom_pose: Pose2D | None = None) -> Verdict:
+    def check(self, command: Twist2, odom_pose: Pose2 | None = None) -> Verdict:
         """``command`` kept, scaled down, or replaced by a stop; ``odom_pose``:
         where the robot is now, in the frame of ``update``'s."""
         cfg = self.cfg
@@ -101,14 +102,14 @@ class CollisionMonitor:
         ahead = self._gap(self._future(command, points))
         closer = ahead < now[None, :] - 1e-9
         if ((ahead < cfg.stop_margin_m) & closer).any():
-            return Verdict(command=Velocity(), action=SafetyAction.STOP)
+            return Verdict(command=Twist2(), action=SafetyAction.STOP)
         if ((ahead < cfg.slowdown_margin_m) & closer).any():
             k = cfg.slowdown_ratio
-            slowed = Velocity(k * command.vx, k * command.vy, k * command.wz)
+            slowed = Twist2(k * command.vx, k * command.vy, k * command.wz)
             return Verdict(command=slowed, action=SafetyAction.SLOWDOWN)
         return Verdict(command=command, action=SafetyAction.CLEAR)
 
-    def _future(self, command: Velocity, points: np.ndarray) -> np.ndarray:
+    def _future(self, command: Twist2, points: np.ndarray) -> np.ndarray:
         """The points (T, n, 2) seen from the robot after each horizon time."""
         t = self._times
         w = command.wz

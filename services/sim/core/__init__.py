@@ -11,7 +11,6 @@ Exceptions::
 """
 
 from .errors import CommandError, SimError, WorldError
-from .geometry import Pose2, Twist2, integrate, wrap_angle
 from .imu import ImuSample, Motion, Mpu6050, Phone
 from .lidar import FRAMES_PER_TURN, Delta2A, FrameSchedule, LidarFrame, encode_frame
 from .phone import hyperimu_line, rotation_vector, sensorserver_messages
@@ -37,11 +36,9 @@ __all__ = [
     "MovingBox",
     "Mpu6050",
     "Phone",
-    "Pose2",
     "SimError",
     "Simulation",
     "StepOutput",
-    "Twist2",
     "World",
     "WorldError",
     "cast_boxes",
@@ -51,9 +48,7 @@ __all__ = [
     "footprint_samples",
     "forward_kinematics",
     "hyperimu_line",
-    "integrate",
     "inverse_kinematics",
     "rotation_vector",
     "sensorserver_messages",
-    "wrap_angle",
 ]

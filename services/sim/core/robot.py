@@ -19,10 +19,10 @@ import math
 import numpy as np
 
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2, Twist2
 
 from ..config import MotorConfig, SlipConfig
 from .errors import CommandError
-from .geometry import Pose2, Twist2
 
 PWM_MAX = 255
 

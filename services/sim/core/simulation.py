@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mecanav.robot import RobotDescription
+from mecanav.se2 import Pose2, Twist2, integrate
 
 from ..config import SimConfig
 from .errors import CommandError, WorldError
-from .geometry import Pose2, Twist2, integrate
 from .imu import ImuSample, Motion, Mpu6050, Phone
 from .lidar import Delta2A, LidarFrame
 from .robot import MecanumBase

@@ -15,10 +15,10 @@ from typing import Literal
 import numpy as np
 
 from mecanav.mapfile import GridMap
+from mecanav.se2 import Pose2
 
 from . import raycast
 from .errors import WorldError
-from .geometry import Pose2
 
 
 @dataclass(frozen=True, slots=True)

@@ -29,8 +29,9 @@ import msgspec
 from msgspec import Meta
 
 from mecanav.mapfile import GridMap, MapFileError, load_map
+from mecanav.se2 import Pose2
 
-from ..core import Box, Circle, MovingBox, Pose2, World, WorldError
+from ..core import Box, Circle, MovingBox, World, WorldError
 
 HERE = Path(__file__).resolve().parent
 Positive = Annotated[float, Meta(gt=0.0)]

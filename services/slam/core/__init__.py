@@ -10,14 +10,12 @@ Exceptions::
 
 from services.slam.core.errors import GridError, ScanError, SlamError, StateError
 from services.slam.core.grid import OccupancyGrid
-from services.slam.core.pose import Pose2D
 from services.slam.core.slam import Slam, SlamStats, Trajectory
 from services.slam.core.state import SlamState
 
 __all__ = [
     "GridError",
     "OccupancyGrid",
-    "Pose2D",
     "ScanError",
     "Slam",
     "SlamError",

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
+from mecanav.se2 import between
 from services.slam.config import OptimizerConfig
-from services.slam.core.pose import between
 
 ODOMETRY = 0
 SUBMAP = 1

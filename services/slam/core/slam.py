@@ -8,13 +8,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.se2 import Pose2, between, compose, wrap_angle
 from services.slam.config import SlamConfig
 from services.slam.core.delay import DelayEstimate, OdometryDelay
 from services.slam.core.errors import ScanError
 from services.slam.core.graph import PoseGraph
 from services.slam.core.grid import GridUpdate, OccupancyGrid
 from services.slam.core.matcher import Match, correlative, refine
-from services.slam.core.pose import Pose2D, between, compose, wrap_angle
 from services.slam.core.render import Splat, render, splat
 from services.slam.core.scan import endpoints, subsample, within
 from services.slam.core.search import branch_and_bound, depth_for_window
@@ -93,8 +93,8 @@ class Slam:
         stamp_ns: int,
         ranges_m: np.ndarray,
         angles_rad: np.ndarray,
-        odom_pose: Pose2D | None = None,
-    ) -> Pose2D:
+        odom_pose: Pose2 | None = None,
+    ) -> Pose2:
         """Track one scan and return its map-frame pose estimate.
 
         Parameters
@@ -134,7 +134,7 @@ class Slam:
         self._stamps.append(int(stamp_ns))
         self._anchor.append(kf)
         self._rel.append(between(self._est[kf], self._pose) if kf >= 0 else pose)
-        return Pose2D.from_array(self._pose)
+        return Pose2.from_array(self._pose)
 
     @property
     def odometry_offset_ns(self) -> int:

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.se2 import transform_points
 from services.slam.core.grid import GridUpdate, ProbabilityGrid
-from services.slam.core.pose import transform_points
 from services.slam.core.search import Precomputed, precompute
 
 
