@@ -14,6 +14,8 @@ from typing import Annotated, Literal
 import msgspec
 from msgspec import Meta
 
+from mecanav.bounds import require_below
+
 Positive = Annotated[float, Meta(gt=0.0)]
 NonNegative = Annotated[float, Meta(ge=0.0)]
 Fraction = Annotated[float, Meta(ge=0.0, le=1.0)]
@@ -124,6 +126,9 @@ class FilterConfig(_Config):
     rest_jitter_m: NonNegative = 0.02
     rest_jitter_rad: NonNegative = math.radians(1.0)
 
+    def __post_init__(self) -> None:
+        require_below(self, "min_particles", "max_particles", or_equal=True)
+
 
 class ConvergenceConfig(_Config):
     """When the filter may say "converged" (ours; amcl has no such guard).
@@ -208,6 +213,9 @@ class MapConfig(_Config):
     occupied_min: Annotated[int, Meta(ge=0, le=100)] = 65
     free_max: Annotated[int, Meta(ge=0, le=100)] = 19
     unknown_walls: Literal["auto", "yes", "no"] = "auto"
+
+    def __post_init__(self) -> None:
+        require_below(self, "free_max", "occupied_min")
 
 
 class InitialPose(_Config):

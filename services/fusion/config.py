@@ -28,6 +28,8 @@ from typing import Annotated, Literal
 import msgspec
 from msgspec import Meta
 
+from mecanav.bounds import require_below
+
 STATE_SIZE = 15
 
 Positive = Annotated[float, Meta(gt=0.0)]
@@ -209,6 +211,9 @@ class ScanOdometryConfig(
     min_range_m: NonNegative = 0.15
     max_range_m: Positive = 8.0
     matcher: ScanMatcherConfig = msgspec.field(default_factory=ScanMatcherConfig)
+
+    def __post_init__(self) -> None:
+        require_below(self, "min_range_m", "max_range_m")
 
 
 class FusionConfig(

@@ -8,6 +8,8 @@ from typing import Annotated, Literal
 import msgspec
 from msgspec import Meta
 
+from mecanav.bounds import require_below
+
 Baud = Annotated[int, Meta(gt=0)]
 Angle = Annotated[float, Meta(ge=-2 * math.pi, le=2 * math.pi)]
 
@@ -57,3 +59,7 @@ class LidarConfig(
     max_gap_rad: Annotated[float, Meta(gt=0, le=2 * math.pi)] = math.radians(10.0)
     publish_incomplete: bool = False
     rplidar_motor_pwm: Annotated[int, Meta(ge=0, le=1023)] = 660
+
+    def __post_init__(self) -> None:
+        require_below(self, "range_min_m", "range_max_m")
+        require_below(self, "min_range_m", "range_max_m")

@@ -20,6 +20,8 @@ from typing import Annotated, Literal
 import msgspec
 from msgspec import Meta
 
+from mecanav.bounds import require_below
+
 Positive = Annotated[float, Meta(gt=0.0)]
 NonNegative = Annotated[float, Meta(ge=0.0)]
 Count = Annotated[int, Meta(ge=1)]
@@ -33,6 +35,7 @@ class CostmapConfig(_Section):
     """Layers shared by the global and local costmaps (``costmap_common_params``)."""
 
     obstacle_range_m: Positive = 2.5
+    # Beyond the raytrace range a marked obstacle could never be cleared.
     raytrace_range_m: Positive = 3.0
     inflation_radius_m: Positive = 0.55
     cost_scaling_factor: NonNegative = 10.0
@@ -40,6 +43,9 @@ class CostmapConfig(_Section):
     footprint_padding_m: NonNegative = 0.01
     # map_server's occupied_thresh 0.65: map cells at or above this are lethal.
     occupied_threshold: Annotated[int, Meta(ge=1, le=100)] = 65
+
+    def __post_init__(self) -> None:
+        require_below(self, "obstacle_range_m", "raytrace_range_m", or_equal=True)
 
 
 class GlobalCostmapConfig(_Section):

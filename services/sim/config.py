@@ -14,6 +14,8 @@ from typing import Annotated, Literal
 import msgspec
 from msgspec import Meta
 
+from mecanav.bounds import require_below
+
 Positive = Annotated[float, Meta(gt=0.0)]
 NonNegative = Annotated[float, Meta(ge=0.0)]
 Probability = Annotated[float, Meta(ge=0.0, le=1.0)]
@@ -43,6 +45,10 @@ class SlipPatch(_Config):
     x_max: float
     y_max: float
     slip_mean: SlipRatio = 0.3
+
+    def __post_init__(self) -> None:
+        require_below(self, "x_min", "x_max")
+        require_below(self, "y_min", "y_max")
 
 
 class SlipConfig(_Config):
@@ -123,6 +129,9 @@ class LidarConfig(_Config):
     frames_per_batch: Annotated[int, Meta(ge=1, le=16)] = 1
     # Device angles grow clockwise seen from above, as on most spinning lidars.
     clockwise: bool = True
+
+    def __post_init__(self) -> None:
+        require_below(self, "min_range_m", "max_range_m")
 
 
 class WireConfig(_Config):

@@ -35,6 +35,8 @@ from typing import Annotated, Literal
 import msgspec
 from msgspec import Meta
 
+from mecanav.bounds import require_below
+
 Positive = Annotated[float, Meta(gt=0.0)]
 NonNegative = Annotated[float, Meta(ge=0.0)]
 Probability = Annotated[float, Meta(gt=0.0, lt=1.0)]
@@ -91,6 +93,10 @@ class FrontEndConfig(_Config):
     rotation_weight_without_odometry: NonNegative = 0.2
     max_points: PositiveInt = 400
 
+    def __post_init__(self) -> None:
+        require_below(self, "window_m", "window_max_m", or_equal=True)
+        require_below(self, "window_rad", "window_max_rad", or_equal=True)
+
 
 class SubmapConfig(_Config):
     """Local maps: every keyframe goes into two overlapping submaps."""
@@ -99,6 +105,9 @@ class SubmapConfig(_Config):
     margin_m: Positive = 6.0
     probability_min: Probability = 0.12
     probability_max: Probability = 0.97
+
+    def __post_init__(self) -> None:
+        require_below(self, "probability_min", "probability_max")
 
 
 class LoopClosureConfig(_Config):
@@ -133,6 +142,10 @@ class LoopClosureConfig(_Config):
     min_score: Probability = 0.62
     max_points: PositiveInt = 180
     cached_submaps: PositiveInt = 24
+
+    def __post_init__(self) -> None:
+        require_below(self, "window_min_m", "window_m", or_equal=True)
+        require_below(self, "window_min_rad", "window_rad", or_equal=True)
 
 
 class OdometryConfig(_Config):
@@ -217,3 +230,6 @@ class SlamConfig(_Config):
     submaps: SubmapConfig = SubmapConfig()
     loop_closure: LoopClosureConfig = LoopClosureConfig()
     optimizer: OptimizerConfig = OptimizerConfig()
+
+    def __post_init__(self) -> None:
+        require_below(self, "laser_min_dist", "laser_max_dist")
