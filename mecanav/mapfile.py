@@ -21,10 +21,14 @@ Semantics follow ROS 1 ``map_server`` (``image_loader.cpp``) and ``map_saver``:
 ``to_message`` / ``from_message`` convert a :class:`GridMap` to and from the
 ``OccupancyGrid`` message (same cell order and origin convention).
 
-PyYAML is not a dependency, so the YAML is read by a small strict parser of
-map_server's flat ``key: value`` format (numbers, strings, one flat list for
-``origin``). PGM (P5 and P2) is parsed here; PNG needs Pillow (the ``maps``
-extra), imported only when a PNG is read.
+The YAML is read by PyYAML, so every style map_server's yaml-cpp takes
+loads: flat ``key: value`` lines, a block-style ``origin`` list, a flow
+mapping, quotes, comments. Two things yaml-cpp does that YAML 1.1 does not
+are kept: a number may be written as text (``5e-2``, ``"0.05"``; yaml-cpp
+converts a scalar's text when asked for a number), and a key given twice is
+refused (map_server would take one of the two silently). PGM (P5 and P2) is
+parsed here; PNG needs Pillow (the ``maps`` extra), imported only when a PNG
+is read.
 
 Errors::
 
@@ -46,6 +50,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+import yaml
 
 if TYPE_CHECKING:
     from schemas import OccupancyGrid
@@ -60,6 +65,7 @@ MAX_MAP_CELLS = 8192 * 8192  # 67 M cells: a 400 m square at 5 cm
 MIN_RESOLUTION_M = 0.001
 MAX_RESOLUTION_M = 100.0
 MAX_ORIGIN_M = 1.0e6
+MAX_YAML_BYTES = 1 << 20  # a map's YAML is a few lines
 
 
 class MapFileError(ValueError):
@@ -126,78 +132,90 @@ class _Yaml:
 
     def number(self, key: str, default: float | None = None) -> float:
         value = self.require(key) if default is None else self.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int | float):
+        number = _number(value)
+        if number is None:
             raise MapFileError(self.path, key, f"expected a number, got {value!r}")
-        return float(value)
+        return number
 
 
 _NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
-_INTEGER = re.compile(r"^[-+]?\d+$")
 
 
-def _scalar(text: str) -> object:
-    """One YAML scalar: int, float, bool, or a (possibly quoted) string."""
-    if len(text) >= 2 and text[0] == text[-1] and text[0] in "'\"":
-        return text[1:-1]
-    if _INTEGER.match(text) and len(text) <= 18:
-        return int(text)
-    if _NUMBER.match(text):
-        return float(text)
-    lowered = text.lower()
-    if lowered in ("true", "yes", "on"):
-        return True
-    if lowered in ("false", "no", "off"):
-        return False
-    return text
+def _number(value: object) -> float | None:
+    """``value`` as a number, as yaml-cpp converts a scalar: an int or float,
+    or text that spells one (``5e-2``, which YAML 1.1 leaves a string); None
+    for anything else (a bool, a list, a word)."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int | float):
+        return float(value)
+    if isinstance(value, str) and _NUMBER.match(value.strip()):
+        return float(value)  # 1e999 and 5000 digits become inf: refused by range
+    return None
 
 
-def _strip_comment(line: str) -> str:
-    """Drop a ``#`` comment that is not inside quotes."""
-    quote = ""
-    for i, ch in enumerate(line):
-        if quote:
-            if ch == quote:
-                quote = ""
-        elif ch in "'\"":
-            quote = ch
-        elif ch == "#" and (i == 0 or line[i - 1].isspace()):
-            return line[:i]
-    return line
+class _DuplicateKey(yaml.YAMLError):
+    def __init__(self, key: object, line: int) -> None:
+        super().__init__(f"duplicate key {key!r}")
+        self.key = key
+        self.line = line
+
+
+class _MapLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a key given twice (PyYAML keeps the last)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        self.flatten_mapping(node)
+        seen: list[object] = []
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise _DuplicateKey(key, key_node.start_mark.line + 1)
+            seen.append(key)
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_yaml_int(self, node: yaml.ScalarNode) -> int | str:
+        """An integer, or its text when it has more digits than Python converts
+        (4300): refused as a number where one is expected, not as a crash."""
+        try:
+            return super().construct_yaml_int(node)
+        except ValueError:
+            return self.construct_scalar(node)
+
+
+_MapLoader.add_constructor("tag:yaml.org,2002:int", _MapLoader.construct_yaml_int)
 
 
 def parse_yaml(text: str, path: Path | str = "<string>") -> dict[str, object]:
-    """Parse map_server's flat YAML: ``key: scalar`` or ``key: [s, s, ...]`` lines."""
-    values: dict[str, object] = {}
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = _strip_comment(raw).rstrip()
-        if not line.strip() or line.strip() in ("---", "..."):
-            continue
-        if line[0].isspace():
-            raise MapFileError(
-                path, f"line {lineno}", "expected a top-level 'key: value' line"
-            )
-        key, sep, rest = line.partition(":")
-        key = key.strip()
-        if not sep or not key:
-            raise MapFileError(
-                path, f"line {lineno}", f"expected 'key: value': {raw!r}"
-            )
-        if key in values:
-            raise MapFileError(path, key, f"duplicate key on line {lineno}")
-        rest = rest.strip()
-        if rest.startswith("["):
-            if not rest.endswith("]"):
-                raise MapFileError(path, key, f"unterminated list on line {lineno}")
-            inner = rest[1:-1].strip()
-            items = [s.strip() for s in inner.split(",")] if inner else []
-            if any(not s for s in items):
-                raise MapFileError(path, key, f"empty list item on line {lineno}")
-            values[key] = [_scalar(s) for s in items]
-        elif rest == "":
-            raise MapFileError(path, key, f"missing value on line {lineno}")
-        else:
-            values[key] = _scalar(rest)
-    return values
+    """The top-level mapping of a map_server YAML, in any YAML style; a
+    ``MapFileError`` naming the line for text that is no YAML, the key for a
+    key given twice."""
+    try:
+        document = yaml.load(text, Loader=_MapLoader)  # a SafeLoader: no objects
+    except _DuplicateKey as err:
+        raise MapFileError(
+            path, str(err.key), f"duplicate key on line {err.line}"
+        ) from err
+    except yaml.MarkedYAMLError as err:
+        # PyYAML marks where the construct began (context) and where it broke.
+        begun, broke = err.context_mark, err.problem_mark
+        mark = begun or broke
+        where = f"line {mark.line + 1}" if mark else "yaml"
+        reason = f"{err.context}, {err.problem}" if err.context else str(err.problem)
+        if begun and broke and broke.line != begun.line:
+            reason += f" on line {broke.line + 1}"
+        raise MapFileError(path, where, f"not valid YAML: {reason}") from err
+    except yaml.YAMLError as err:
+        raise MapFileError(path, "yaml", f"not valid YAML: {err}") from err
+    if document is None:
+        return {}
+    if not isinstance(document, dict):
+        raise MapFileError(
+            path,
+            "yaml",
+            f"expected 'key: value' pairs, got a {type(document).__name__}",
+        )
+    return document
 
 
 def _read_pgm(path: Path) -> np.ndarray:
@@ -369,13 +387,7 @@ _MODES = ("trinary", "scale", "raw")
 def load_map(yaml_path: Path | str) -> GridMap:
     """Load a map_server map: its YAML and the image it names."""
     path = Path(yaml_path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise MapFileError(path, "yaml", "file not found") from exc
-    except (OSError, ValueError) as exc:  # not UTF-8, or a NUL in the path
-        raise MapFileError(path, "yaml", f"cannot read: {exc}") from exc
-    doc = _Yaml(path, parse_yaml(text, path))
+    doc = _Yaml(path, parse_yaml(_read_yaml_text(path), path))
 
     image = doc.require("image")
     if not isinstance(image, str) or not image or "\0" in image:
@@ -388,18 +400,15 @@ def load_map(yaml_path: Path | str) -> GridMap:
             f"expected {MIN_RESOLUTION_M} to {MAX_RESOLUTION_M} m per cell, "
             f"got {resolution}",
         )
-    origin = doc.require("origin")
-    if (
-        not isinstance(origin, list)
-        or len(origin) != 3
-        or any(isinstance(v, bool) or not isinstance(v, int | float) for v in origin)
-        or not all(abs(v) <= MAX_ORIGIN_M for v in origin)
+    given = doc.require("origin")
+    origin = [_number(v) for v in given] if isinstance(given, list) else []
+    if len(origin) != 3 or not all(
+        v is not None and abs(v) <= MAX_ORIGIN_M for v in origin
     ):
         raise MapFileError(
             path,
             "origin",
-            f"expected [x, y, yaw], finite and within ±{MAX_ORIGIN_M:g}, "
-            f"got {origin!r}",
+            f"expected [x, y, yaw], finite and within ±{MAX_ORIGIN_M:g}, got {given!r}",
         )
     negate = doc.require("negate")
     if negate not in (0, 1) and not isinstance(negate, bool):
@@ -430,6 +439,25 @@ def load_map(yaml_path: Path | str) -> GridMap:
         resolution_m=resolution,
         origin=MapOrigin(x=float(origin[0]), y=float(origin[1]), yaw=float(origin[2])),
     )
+
+
+def _read_yaml_text(path: Path) -> str:
+    """The YAML's text, refused unread beyond ``MAX_YAML_BYTES``."""
+    try:
+        with path.open("rb") as f:
+            data = f.read(MAX_YAML_BYTES + 1)
+    except FileNotFoundError as exc:
+        raise MapFileError(path, "yaml", "file not found") from exc
+    except (OSError, ValueError) as exc:  # a folder, or a NUL in the path
+        raise MapFileError(path, "yaml", f"cannot read: {exc}") from exc
+    if len(data) > MAX_YAML_BYTES:
+        raise MapFileError(
+            path, "yaml", f"expected at most {MAX_YAML_BYTES} bytes of YAML"
+        )
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise MapFileError(path, "yaml", f"cannot read: not UTF-8: {exc}") from exc
 
 
 def cells_to_trinary_pgm_values(
@@ -477,10 +505,8 @@ def write_atomic(path: Path, data: bytes) -> None:
 def _referenced_image(yaml_path: Path) -> str | None:
     """The image name the map at ``yaml_path`` uses now (None: no readable map)."""
     try:
-        image = parse_yaml(yaml_path.read_text(encoding="utf-8"), yaml_path).get(
-            "image"
-        )
-    except (OSError, UnicodeDecodeError, MapFileError):
+        image = parse_yaml(_read_yaml_text(yaml_path), yaml_path).get("image")
+    except MapFileError:
         return None
     return image if isinstance(image, str) else None
 

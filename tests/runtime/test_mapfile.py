@@ -225,3 +225,85 @@ def test_grid_map_round_trips_through_the_occupancy_grid_message():
     back = from_message(message)
     np.testing.assert_array_equal(back.cells, cells)
     assert back.origin == grid.origin and back.resolution_m == 0.1
+
+
+# The same map written in the styles map_server (yaml-cpp) reads: what ROS 1
+# and ROS 2 map_saver write, and what people write by hand.
+MAP_STYLES = {
+    "ros1 map_saver": SEED_YAML,
+    "ros2 map_saver": (
+        "image: map.pgm\nmode: trinary\nresolution: 0.05\n"
+        "origin: [-51.224998, -51.224998, 0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n\n"
+    ),
+    "block origin": (
+        "image: map.pgm\nresolution: 0.05\norigin:\n  - -51.224998\n"
+        "  - -51.224998\n  - 0.0\nnegate: 0\noccupied_thresh: 0.65\n"
+        "free_thresh: 0.196\n"
+    ),
+    "indented block origin": (
+        "image: map.pgm\nresolution: 0.05\norigin:\n- -51.224998\n- -51.224998\n"
+        "- 0.0\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    ),
+    "flow mapping": (
+        "{image: map.pgm, resolution: 0.05, origin: [-51.224998, -51.224998, 0.0],"
+        " negate: 0, occupied_thresh: 0.65, free_thresh: 0.196}\n"
+    ),
+    "flow origin over lines": SEED_YAML.replace(
+        "[-51.224998, -51.224998, 0.000000]", "[\n  -51.224998,\n  -51.224998,\n  0]"
+    ),
+    "quotes, comments, markers": (
+        "%YAML 1.1\n---\n# saved by hand\nimage: 'map.pgm'  # the image\n"
+        'resolution: "0.05"\norigin: [-51.224998, -51.224998, 0.0]\n'
+        "negate: false\noccupied_thresh: 0.65\nfree_thresh: 0.196\n...\n"
+    ),
+    "exponents": SEED_YAML.replace("0.050000", "5e-2").replace("0.196", "1.96E-1"),
+    "windows line ends and a BOM": "\ufeff" + SEED_YAML.replace("\n", "\r\n"),
+    "anchors": SEED_YAML.replace(
+        "origin: [-51.224998, -51.224998, 0.000000]",
+        "origin: [&edge -51.224998, *edge, 0.0]",
+    ),
+}
+
+
+@pytest.mark.parametrize("style", MAP_STYLES)
+def test_every_yaml_style_map_server_reads_loads_the_same_map(tmp_path, style):
+    path = _write(tmp_path, MAP_STYLES[style], _pgm([[0, 254], [205, 255]]))
+    grid = load_map(path)
+    assert grid.resolution_m == pytest.approx(0.05)
+    assert grid.origin == MapOrigin(x=-51.224998, y=-51.224998, yaw=0.0)
+    np.testing.assert_array_equal(grid.cells, [[-1, 0], [100, 0]])
+
+
+@pytest.mark.parametrize(
+    ("yaml_text", "field", "says"),
+    [
+        (SEED_YAML + "resolution: 0.1\n", "resolution", "duplicate key on line 7"),
+        ("- image: map.pgm\n", "yaml", "expected 'key: value' pairs, got a list"),
+        ("image: map.pgm\n---\nresolution: 0.05\n", "line 1", "single document"),
+        ("image: [map.pgm\n", "line 1", "not valid YAML"),
+        ("image: map.pgm\n\tresolution: 0.05\n", "line 2", "not valid YAML"),
+        (
+            SEED_YAML.replace("[-51.224998, -51.224998, 0.000000]", "{x: 1}"),
+            "origin",
+            "expected [x, y, yaw]",
+        ),
+        (SEED_YAML.replace("0.050000", "[0.05]"), "resolution", "expected a number"),
+        (SEED_YAML.replace("0.050000", ".nan"), "resolution", "expected 0.001"),
+        (SEED_YAML.replace("0.000000]", "yes]"), "origin", "expected [x, y, yaw]"),
+    ],
+)
+def test_a_file_that_is_no_map_yaml_is_refused_by_field(
+    tmp_path, yaml_text, field, says
+):
+    path = _write(tmp_path, yaml_text, _pgm([[0]]))
+    with pytest.raises(MapFileError) as err:
+        load_map(path)
+    assert err.value.field == field, err.value
+    assert says in str(err.value) and str(path) in str(err.value)
+
+
+def test_a_yaml_of_more_than_a_megabyte_is_refused_unread(tmp_path):
+    path = _write(tmp_path, SEED_YAML + "#" * (1 << 20), _pgm([[0]]))
+    with pytest.raises(MapFileError, match="yaml: expected at most 1048576 bytes"):
+        load_map(path)
