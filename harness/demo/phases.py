@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +17,7 @@ from mecanav.runtime import Node, ServiceError
 from schemas import (
     GlobalLocalizationRequest,
     NavigateToPoseRequest,
+    OccupancyGrid,
     Pose,
     PoseStamped,
     SaveMapRequest,
@@ -56,50 +59,89 @@ def explore(
     free threshold: a map with no frontier); a later one looks round where the
     last pass gave up, which often shows frontiers it could not reach (and the
     new pass forgets the frontiers it abandoned). A pass that finds no
-    frontier at all ends the phase. Sim seconds it took."""
+    frontier at all ends the phase. A line of progress at least every
+    ``PROGRESS_PERIOD_S`` (a pass runs for minutes). Sim seconds it took."""
     node = stack.node
     started = sim_s(node)
     latest = node.latest(node.keys.map)
     status = node.latest(node.keys.status("explore"))
     free_below = config.explore.free_threshold
-    for n in range(passes):
-        turn_started = sim_s(node)
-        while sim_s(node) - started < budget_s:
-            stack.check()
-            grid = latest.value
-            turned = sim_s(node) - turn_started > (2 * math.pi / 0.6 if n else 0.0)
-            if grid is not None and turned:
-                cells = grid.cells_array
-                free = ((cells >= 0) & (cells < free_below)).sum()
-                if free * grid.resolution_m**2 >= min_free_m2:
-                    break
-            _drive(node, 0.0, 0.0, 0.6)
-        _drive(node, 0.0, 0.0, 0.0)
-        left_s = budget_s - (sim_s(node) - started)
-        if left_s < 1.0:
-            break
-        before = status.value
-        log_name = f"explore-{n + 1}"
-        code = stack.run_to_end(
-            "explore", ["explore", "--budget", f"{left_s:.0f}"], log_name
+
+    def progress_line() -> str:
+        grid = latest.value
+        free_m2 = 0.0 if grid is None else free_area_m2(grid, free_below)
+        return (
+            f"  exploring: {sim_s(node) - started:.0f} of {budget_s:.0f} s "
+            f"(sim), {free_m2:.0f} m² mapped free"
         )
-        if code != 0:
-            raise DemoError(
-                f"mecanav explore exited with code {code}\n{stack.log(log_name)}"
+
+    with repeating(PROGRESS_PERIOD_S, lambda: progress(progress_line())):
+        for n in range(passes):
+            turn_started = sim_s(node)
+            while sim_s(node) - started < budget_s:
+                stack.check()
+                grid = latest.value
+                turned = sim_s(node) - turn_started > (2 * math.pi / 0.6 if n else 0.0)
+                if grid is not None and turned:
+                    if free_area_m2(grid, free_below) >= min_free_m2:
+                        break
+                _drive(node, 0.0, 0.0, 0.6)
+            _drive(node, 0.0, 0.0, 0.0)
+            left_s = budget_s - (sim_s(node) - started)
+            if left_s < 1.0:
+                break
+            before = status.value
+            log_name = f"explore-{n + 1}"
+            code = stack.run_to_end(
+                "explore", ["explore", "--budget", f"{left_s:.0f}"], log_name
             )
-        deadline = time.monotonic() + 5.0  # its last status, on its way to us
-        while status.value is before and time.monotonic() < deadline:
-            time.sleep(0.05)
-        values = {} if status.value is None else status.value.values
-        reached = int(values.get("frontiers_reached", 0))
-        abandoned = int(values.get("abandoned", 0))
-        progress(
-            f"  exploration pass {n + 1}: {reached} frontiers reached, "
-            f"{abandoned} abandoned"
-        )
-        if reached == 0 and abandoned == 0:
-            break
+            if code != 0:
+                raise DemoError(
+                    f"mecanav explore exited with code {code}\n{stack.log(log_name)}"
+                )
+            deadline = time.monotonic() + 5.0  # its last status, on its way to us
+            while status.value is before and time.monotonic() < deadline:
+                time.sleep(0.05)
+            values = {} if status.value is None else status.value.values
+            reached = int(values.get("frontiers_reached", 0))
+            abandoned = int(values.get("abandoned", 0))
+            progress(
+                f"  exploration pass {n + 1}: {reached} frontiers reached, "
+                f"{abandoned} abandoned"
+            )
+            if reached == 0 and abandoned == 0:
+                break
     return sim_s(node) - started
+
+
+# Phase 1 says how it goes at least this often (wall seconds): a pass of
+# `mecanav explore` runs for minutes without a word of its own.
+PROGRESS_PERIOD_S = 10.0
+
+
+def free_area_m2(grid: OccupancyGrid, free_below: int) -> float:
+    """The area of the grid's known cells below ``free_below`` (m²)."""
+    cells = grid.cells_array
+    return float(((cells >= 0) & (cells < free_below)).sum()) * grid.resolution_m**2
+
+
+@contextlib.contextmanager
+def repeating(period_s: float, action: Callable[[], None]) -> Iterator[None]:
+    """Call ``action`` every ``period_s`` wall seconds, on a thread of its own,
+    while the ``with`` block runs (its work may block for minutes)."""
+    stop = threading.Event()
+
+    def run() -> None:
+        while not stop.wait(period_s):
+            action()
+
+    thread = threading.Thread(target=run, name="progress", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
 
 
 def save_map(node: Node) -> Path:
@@ -276,7 +318,7 @@ def _go(
             time_s=0.0,
             error_m=math.hypot(truth.x - goal.x, truth.y - goal.y),
             yaw_error_deg=abs(math.degrees(wrap(truth.yaw - goal.yaw))),
-            message=f"{err.code}: {err}",
+            message=str(err),  # "<code>: <message>"
         )
     state, message = "timeout", f"no result within {timeout_s:.0f} s"
     while sim_s(node) - started < timeout_s:
