@@ -28,6 +28,7 @@ from mecanav.config import (
 )
 from mecanav.runtime import Node, exit_on_sigterm, setup_logging, stop_on_signals
 from mecanav.runtime.memory import limit_malloc_arenas, trim_malloc_every
+from mecanav.tools.extras import install_hint
 from mecanav.tools.flags import add_common_flags, config_from_flags
 from schemas import KeyNameError
 
@@ -45,6 +46,8 @@ BENCH_MODULES = {
     "soak": "harness.sim.soak",
 }
 PI_SERVICES = ("base_driver", "lidar", "imu_bridge", "fusion")
+# Commands that run a service in this process (the others are tools).
+SERVICE_COMMANDS = ("run", "explore")
 SIM_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sim.toml"
 
 
@@ -59,10 +62,10 @@ def run_service(name: str, config: MecanavConfig) -> int:
             log.error("service %r is not part of this build yet", name)
             return 2
         log.error(
-            "service %r needs %r: install it with `pip install mecanav[%s]`",
+            "service %r needs %r: install it with `%s`",
             name,
             err.name,
-            name,
+            install_hint(err.name, name),
         )
         return 2
     stop_trimming = threading.Event()
@@ -98,7 +101,9 @@ def run_bench(name: str, **flags: float | Path | None) -> int:
         elif err.name and module_name.startswith(err.name):
             log.error("there is no benchmark %r in this build", name)
         else:
-            log.error("`bench %s` needs %r, which is not installed", name, err.name)
+            log.error(
+                "`bench %s` needs %r: `%s`", name, err.name, install_hint(err.name)
+            )
         return 2
     options = {k: v for k, v in flags.items() if v is not None}
     accepted = signature(module.run).parameters
@@ -125,6 +130,9 @@ def _parser() -> argparse.ArgumentParser:
         prog="mecanav",
         description="A ROS-free navigation stack for a mecanum robot over Zenoh.",
     )
+    parser.add_argument(
+        "--version", action=_Version, help="print the version (and git describe)"
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("run", help="run one service in the foreground")
@@ -134,7 +142,11 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("up", help="start a router and several services locally")
     p.add_argument(
-        "services", nargs="*", choices=[[], *SERVICES], help="default: all but sim"
+        "services",
+        nargs="*",
+        type=_service_name,
+        metavar="SERVICE",
+        help=f"{', '.join(SERVICES)} (default: all but sim)",
     )
     p.add_argument(
         "--sim",
@@ -301,8 +313,10 @@ def _parser() -> argparse.ArgumentParser:
     add_common_flags(p)
 
     p = sub.add_parser("config", help="show the effective configuration")
-    shown = p.add_mutually_exclusive_group(required=True)
-    shown.add_argument("--print", action="store_true", dest="print_")
+    shown = p.add_mutually_exclusive_group()
+    shown.add_argument(
+        "--print", action="store_true", dest="print_", help="as TOML (the default)"
+    )
     shown.add_argument(
         "--acl",
         action="store_true",
@@ -311,7 +325,11 @@ def _parser() -> argparse.ArgumentParser:
     add_common_flags(p)
 
     p = sub.add_parser("schemas", help="describe the messages")
-    p.add_argument("--json-schema", action="store_true", required=True)
+    p.add_argument(
+        "--json-schema",
+        action="store_true",
+        help="as one JSON Schema, every $ref resolved in it (the default)",
+    )
     p.add_argument("--out", type=Path, help="write to a file instead of stdout")
 
     p = sub.add_parser("bench", help="run a benchmark, print one JSON object")
@@ -355,6 +373,32 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--days", type=int, default=3650, help="validity, days")
     return parser
+
+
+class _Version(argparse.Action):
+    """``--version``: looked up only when asked (``git describe`` runs git)."""
+
+    def __init__(self, option_strings: list[str], dest: str, help: str) -> None:
+        super().__init__(option_strings, dest, nargs=0, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        from mecanav import __version__
+        from mecanav.benchmark import version
+
+        described = version()
+        source = f" ({described})" if described != __version__ else ""
+        sys.stdout.write(f"mecanav {__version__}{source}\n")
+        parser.exit()
+
+
+def _service_name(name: str) -> str:
+    """A service name given to ``up`` (``choices`` would show ``nargs='*'``'s
+    empty default as a choice)."""
+    if name not in SERVICES:
+        raise argparse.ArgumentTypeError(
+            f"invalid service {name!r} (choose from {', '.join(SERVICES)})"
+        )
+    return name
 
 
 def _add_sim_flags(parser: argparse.ArgumentParser) -> None:
@@ -425,44 +469,13 @@ def _subcommand(module: str, function: str) -> Callable[[argparse.Namespace], in
         if err.name == "harness":
             reason = "the harness, which this install does not carry"
         else:
-            reason = f"{err.name!r}, which is not installed"
+            reason = f"{err.name!r}: `{install_hint(err.name)}`"
         return lambda args: _refuse(f"`{args.command}` needs {reason}")
 
 
 def _refuse(message: str) -> int:
     log.error("%s", message)
     return 2
-
-
-def check_alive(node: Node, service: str) -> int:
-    """0 if ``service`` holds its liveliness token, else 1 (with a reason)."""
-    try:
-        token = node.keys.alive(service)
-    except KeyNameError as err:
-        print(err, file=sys.stderr)
-        return 2
-    if token in node.alive(token):
-        return 0
-    print(f"{service} is not alive for robot {node.keys.robot!r}", file=sys.stderr)
-    return 1
-
-
-def make_certs_command(
-    out_dir: Path, machines: list[str], hosts: list[str], days: int
-) -> int:
-    from mecanav.tools.certs import CertsError, make_certs
-
-    try:
-        written = make_certs(out_dir, machines, hosts, days)
-    except CertsError as err:
-        log.error("%s", err)
-        return 2
-    except ModuleNotFoundError as err:
-        log.error("`mecanav certs` needs %r: pip install mecanav[secure]", err.name)
-        return 2
-    for path in written:
-        sys.stdout.write(f"{path}\n")
-    return 0
 
 
 def _tool_node(config: MecanavConfig) -> Node:
@@ -472,9 +485,12 @@ def _tool_node(config: MecanavConfig) -> Node:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     setup_logging(args.command if args.command != "run" else args.service)
+    if args.command not in SERVICE_COMMANDS and not getattr(args, "verbose", False):
+        # A tool's own session joining is no news (a service's start is).
+        logging.getLogger("mecanav.runtime").setLevel(logging.WARNING)
     try:
         return _dispatch(args)
-    except ConfigError as err:
+    except (ConfigError, KeyNameError) as err:
         log.error("%s", err)
         return 2
     except ConnectionError as err:
@@ -524,10 +540,10 @@ def _dispatch(args: argparse.Namespace) -> int:
             sys.stdout.write(dump_config(config_from_flags(args)))
             return 0
         case "schemas":
-            from schemas import MESSAGE_TYPES
+            from schemas import json_schema
 
-            _, components = msgspec.json.schema_components(MESSAGE_TYPES)
-            text = msgspec.json.format(msgspec.json.encode(components)).decode() + "\n"
+            text = msgspec.json.format(msgspec.json.encode(json_schema())).decode()
+            text += "\n"
             if args.out:
                 args.out.write_text(text)
             else:
@@ -542,10 +558,12 @@ def _dispatch(args: argparse.Namespace) -> int:
                 maps=args.maps,
             )
         case "certs":
-            return make_certs_command(args.dir, args.machines, args.hosts, args.days)
+            from mecanav.tools.certs import certs_command
+
+            return certs_command(args.dir, args.machines, args.hosts, args.days)
     from mecanav.tools import inspect
 
-    config = config_from_flags(args)
+    config = config_from_flags(args, tool=True)
     if args.command == "goal":
         return _goal(args, config)
     if args.command in ("teleop", "record", "play"):
@@ -554,7 +572,7 @@ def _dispatch(args: argparse.Namespace) -> int:
         stop_on_signals(node.stop)
         match args.command:
             case "ls" if args.check:
-                return check_alive(node, args.check)
+                return inspect.check_alive(node, args.check)
             case "ls":
                 return inspect.ls(node, args.all)
             case "echo":

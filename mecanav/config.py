@@ -4,9 +4,12 @@ Sections: top-level ``name`` (the robot's name, prefix of every key),
 ``[zenoh]``, ``[robot]`` (the shared description: wheels, encoders, mounts,
 limits) and one section per service. Every field has a default, so an empty
 file is a valid configuration of the seed robot. A wrong field, type or
-value fails at start with the file, the field's path and the reason::
+value fails at start with the file, the field's path and the reason (an
+enum's allowed values; a section's own cross-field check, a minimum above
+its maximum, names the section: ``- at `$.slam```)::
 
     ConfigError: robot.toml: Expected `float`, got `str` - at `$.robot.wheel_diameter_m`
+    ConfigError: robot.toml: laser_min_dist (8) must be below laser_max_dist (7.5) - …
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import msgspec
 
 from mecanav.robot import RobotDescription
 from mecanav.runtime.session import ZenohSettings
+from mecanav.validation import explain
 
 RobotName = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_\-.]+$")]
 
@@ -123,7 +127,7 @@ def _decode(path: Path) -> MecanavConfig:
     try:
         return msgspec.toml.decode(data, type=MecanavConfig)
     except msgspec.ValidationError as err:
-        raise ConfigError(f"{path}: {err}") from err
+        raise ConfigError(f"{path}: {explain(err, MecanavConfig)}") from err
     except (msgspec.DecodeError, ValueError) as err:
         # tomllib lets ValueError through for an integer of over 4300 digits.
         raise ConfigError(f"{path}: not valid TOML: {err}") from err

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import Union
 
+import msgspec
+
 from schemas.base import LinkState, LinkStats, WheelState
 from schemas.geometry import (
     Pose,
@@ -82,6 +84,18 @@ MESSAGE_TYPES: tuple[type[Message], ...] = tuple(
 AnyMessage = Union[MESSAGE_TYPES]  # noqa: UP007 - a runtime union of classes
 """Decodes any mecanav message by its ``type`` tag (``mecanav echo``)."""
 
+
+def json_schema() -> dict:
+    """One JSON Schema (draft 2020-12) that any mecanav message, as JSON,
+    validates against: each type's definition under ``$defs``, every
+    ``$ref`` into it (what ``mecanav schemas`` prints)."""
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "mecanav messages",
+        **msgspec.json.schema(AnyMessage),
+    }
+
+
 __all__ = [
     "AnyMessage",
     "CancelRequest",
@@ -142,4 +156,5 @@ __all__ = [
     "TwistWithCovarianceStamped",
     "Vector3",
     "WheelState",
+    "json_schema",
 ]

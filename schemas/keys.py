@@ -10,6 +10,7 @@ one Zenoh network carries a fleet and ``<robot>/**`` addresses one robot::
 
 from __future__ import annotations
 
+import difflib
 import re
 from dataclasses import dataclass
 from typing import Generic, TypeVar
@@ -220,8 +221,29 @@ class Keys:
         for topic in self.topics():
             if topic.expr == f"{self.robot}/{suffix}":
                 return topic
-        known = ", ".join(sorted(t.expr.split("/", 1)[1] for t in self.topics()))
+        names = [t.expr.split("/", 1)[1] for t in self.topics()]
+        patterns = ("tf/<parent>/<child>", "tf_static/<parent>/<child>")
         raise KeyNameError(
-            f"no topic {name!r} for robot {self.robot!r}; known: {known}, "
-            "tf/<parent>/<child>, tf_static/<parent>/<child>, status/<service>"
+            _unknown("topic", name, self.robot, names, (*patterns, "status/<service>"))
         )
+
+    def service(self, name: str) -> Service:
+        """The service a user means by ``name``: ``slam/save_map`` or
+        ``robot/slam/save_map``; ``KeyNameError`` naming near matches if none."""
+        services = {s.expr.split("/", 1)[1]: s for s in self.services()}
+        found = services.get(name.removeprefix(f"{self.robot}/"))
+        if found is None:
+            raise KeyNameError(_unknown("service", name, self.robot, list(services)))
+        return found
+
+
+def _unknown(
+    what: str, name: str, robot: str, names: list[str], patterns: tuple[str, ...] = ()
+) -> str:
+    """One line for a ``name`` that is no known ``what``: the near matches
+    (difflib), else every name there is."""
+    near = difflib.get_close_matches(name.removeprefix(f"{robot}/"), names, n=3)
+    unknown = f"no {what} {name!r} for robot {robot!r}"
+    if near:
+        return f"{unknown}; did you mean {' or '.join(near)}?"
+    return f"{unknown}; known: {', '.join([*sorted(names), *patterns])}"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from typing import Annotated, Literal
 
 import msgspec
@@ -241,13 +242,31 @@ def open_session(settings: ZenohSettings) -> zenoh.Session:
     try:
         return zenoh.open(zenoh_config(settings))
     except zenoh.ZError as err:
-        tls = (
-            " Are the TLS files readable, signed by the same CA?"
-            if settings.tls
-            else ""
+        raise ConnectionError(session_error(settings, str(err))) from err
+
+
+# Zenoh's errors end with the Rust source line they came from.
+_RUST_SOURCE = re.compile(r"\s*at \S+\.rs:\d+\.*$")
+
+
+def session_error(settings: ZenohSettings, zenoh_error: str) -> str:
+    """What to tell a person whose session did not open, from Zenoh's error
+    (without its Rust source path); the TLS hint only for ``tls/`` endpoints."""
+    reason = _RUST_SOURCE.sub("", zenoh_error).rstrip(". ")
+    tls = (
+        " Are the TLS files readable, signed by the same CA?"
+        if settings.uses_tls()
+        else ""
+    )
+    if settings.mode == "client" and "Unable to connect" in reason:
+        where = ", ".join(settings.connect) or "any endpoint"
+        return (
+            f"no Zenoh router answers at {where} (client mode, waited "
+            f"{settings.connect_timeout_s:g} s): is a router running there "
+            f"(`mecanav router`, `mecanav up`), and the address right?{tls}"
         )
-        raise ConnectionError(
-            f"cannot open a Zenoh session (mode {settings.mode}, listen "
-            f"{settings.listen or 'default'}, connect {settings.connect or 'none'}): "
-            f"{err}. Is the port free, and the router reachable?{tls}"
-        ) from err
+    return (
+        f"cannot open a Zenoh session (mode {settings.mode}, listen "
+        f"{settings.listen or 'default'}, connect {settings.connect or 'none'}): "
+        f"{reason}. Is the port free, and the router reachable?{tls}"
+    )

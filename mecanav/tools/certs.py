@@ -20,15 +20,39 @@ from __future__ import annotations
 
 import datetime
 import ipaddress
+import logging
 import os
 import re
+import sys
 from pathlib import Path
+
+from mecanav.tools.extras import install_hint
+
+log = logging.getLogger(__name__)
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9\-.]*$")
 
 
 class CertsError(ValueError):
     """Certificates that cannot be made as asked, and why."""
+
+
+def certs_command(
+    out_dir: Path, machines: list[str], hosts: list[str], days: int
+) -> int:
+    """``mecanav certs``: make them, print each path written; 2 with one line
+    when they cannot be made (or ``cryptography`` is missing)."""
+    try:
+        written = make_certs(out_dir, machines, hosts, days)
+    except CertsError as err:
+        log.error("%s", err)
+        return 2
+    except ModuleNotFoundError as err:
+        log.error("`mecanav certs` needs %r: `%s`", err.name, install_hint(err.name))
+        return 2
+    for path in written:
+        sys.stdout.write(f"{path}\n")
+    return 0
 
 
 def make_certs(

@@ -114,7 +114,7 @@ def send_goals(
         try:
             goal_id = _send(node, waypoint, frame_id)
         except ServiceError as err:
-            log.error("%s refused: %s: %s", label, err.code, err)
+            log.error("%s refused: %s", label, err)  # err's text starts with its code
             return 3 if err.code in ("Unavailable", "Timeout") else 1
         print(
             f"{label} {goal_id}: ({waypoint.x:.2f}, {waypoint.y:.2f}) m, "

@@ -13,9 +13,23 @@ import zenoh
 from mecanav.runtime import Node, ServiceError
 from mecanav.runtime.codec import any_decoder
 from mecanav.tools.show import to_json_line
+from mecanav.validation import decode_json_strict
 from schemas import KeyNameError, Stamped
 
 log = logging.getLogger(__name__)
+
+# How long echo waits in silence before it checks that anyone is connected.
+ALONE_HINT_S = 3.0
+NO_ONE_ANSWERS = (
+    "no Zenoh router or peer answers; is the robot's stack running "
+    "(`mecanav up`), and reachable (--connect tcp/<host>:7447)?"
+)
+
+
+def connected(node: Node) -> bool:
+    """True when the session reaches any router or peer."""
+    info = node.session.info
+    return bool(list(info.routers_zid()) or list(info.peers_zid()))
 
 
 def echo(
@@ -23,6 +37,10 @@ def echo(
 ) -> int:
     """Print each message on ``name`` as one JSON line; a key expression with
     wildcards (``robot/**``) prints every mecanav message below it.
+
+    Exit 0 when ``count`` messages came (or, without ``count``, any came
+    before ``timeout_s``); 1 when the timeout ended the wait short of that.
+    While nothing comes and no router or peer is connected, says so once.
     """
     try:
         expr = node.keys.resolve(name).expr
@@ -44,22 +62,33 @@ def echo(
         lines.put(line if "*" not in expr else f'{{"key":"{key}","message":{line}}}')
 
     node.session.declare_subscriber(expr, on_sample)
-    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    started = time.monotonic()
+    deadline = None if timeout_s is None else started + timeout_s
+    hint_at: float | None = started + ALONE_HINT_S
     printed = 0
     while not node.stopping and (count is None or printed < count):
-        remaining = None if deadline is None else deadline - time.monotonic()
-        if remaining is not None and remaining <= 0:
+        now = time.monotonic()
+        if deadline is not None and now >= deadline:
             break
+        if hint_at is not None and now >= hint_at:
+            hint_at = None
+            if printed == 0 and not connected(node):
+                log.warning("nothing on %s yet: %s", expr, NO_ONE_ANSWERS)
         try:
-            line = lines.get(timeout=min(0.25, remaining or 0.25))
+            line = lines.get(timeout=min(0.25, (deadline or now + 0.25) - now))
         except queue.Empty:
             continue
         print(line, flush=True)
         printed += 1
+    if node.stopping:
+        return 0
     if count is not None and printed < count:
         log.error(
-            "got %d of %d messages on %s before the timeout", printed, count, expr
+            "got %d of %d messages on %s in %g s", printed, count, expr, timeout_s
         )
+        return 1
+    if printed == 0:
+        log.error("nothing on %s in %g s", expr, timeout_s)
         return 1
     return 0
 
@@ -68,7 +97,7 @@ def pub(node: Node, name: str, payload: str, rate_hz: float | None, count: int) 
     """Publish ``payload`` (JSON of the topic's type) ``count`` times."""
     topic = node.keys.resolve(name)
     try:
-        template = msgspec.json.decode(payload.encode(), type=topic.type)
+        template = decode_json_strict(payload.encode(), topic.type)
     except (msgspec.DecodeError, msgspec.ValidationError) as err:
         log.error(
             "%s carries %s; the JSON does not fit: %s",
@@ -94,13 +123,9 @@ def pub(node: Node, name: str, payload: str, rate_hz: float | None, count: int) 
 
 def call(node: Node, name: str, payload: str, timeout_s: float) -> int:
     """Send one request to a service and print its response."""
-    services = {s.expr.split("/", 1)[1]: s for s in node.keys.services()}
-    service = services.get(name.removeprefix(f"{node.keys.robot}/"))
-    if service is None:
-        log.error("no service %r; known: %s", name, ", ".join(sorted(services)))
-        return 2
+    service = node.keys.service(name)
     try:
-        request = msgspec.json.decode(payload.encode(), type=service.request)
+        request = decode_json_strict(payload.encode(), service.request)
     except (msgspec.DecodeError, msgspec.ValidationError) as err:
         log.error("%s takes %s: %s", service.expr, service.request.__name__, err)
         return 2
@@ -111,6 +136,19 @@ def call(node: Node, name: str, payload: str, timeout_s: float) -> int:
         return 1
     print(to_json_line(response), flush=True)
     return 0
+
+
+def check_alive(node: Node, service: str) -> int:
+    """0 if ``service`` holds its liveliness token, else 1 (with a reason)."""
+    try:
+        token = node.keys.alive(service)
+    except KeyNameError as err:
+        print(err, file=sys.stderr)
+        return 2
+    if token in node.alive(token):
+        return 0
+    print(f"{service} is not alive for robot {node.keys.robot!r}", file=sys.stderr)
+    return 1
 
 
 def ls(node: Node, every_robot: bool) -> int:

@@ -16,19 +16,10 @@ import pytest
 
 from mecanav.config import SERVICES
 from mecanav.mapfile import load_map
+from tests.cli.commands import mecanav
 from tests.conftest import REPO, SHARED, free_port
 
 pytestmark = pytest.mark.slow
-
-
-def mecanav(*args: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "mecanav", *args],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-    )
 
 
 def test_config_print_shows_the_seed_defaults():
@@ -50,7 +41,9 @@ def test_a_bad_config_file_stops_with_file_field_and_reason(tmp_path):
 def test_json_schema_lists_every_message():
     out = mecanav("schemas", "--json-schema")
     schema = json.loads(out.stdout)
-    assert {"LaserScan", "OccupancyGrid", "Odometry", "NavStatus"} <= set(schema)
+    assert {"LaserScan", "OccupancyGrid", "Odometry", "NavStatus"} <= set(
+        schema["$defs"]
+    )
 
 
 def test_pub_reaches_echo_in_another_process():

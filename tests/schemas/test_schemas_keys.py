@@ -35,9 +35,11 @@ def test_resolve_accepts_short_and_full_names_and_tf():
     assert keys.resolve("tf_static/base_link/laser").latched
 
 
-def test_resolve_of_an_unknown_name_lists_the_known_ones():
-    with pytest.raises(KeyNameError, match="known: .*scan"):
+def test_resolve_of_an_unknown_name_lists_the_near_ones_else_the_known_ones():
+    with pytest.raises(KeyNameError, match="did you mean scan\\?$"):
         Keys().resolve("skan")
+    with pytest.raises(KeyNameError, match="known: .*scan.*status/<service>$"):
+        Keys().resolve("foo/bar")
 
 
 @pytest.mark.parametrize("bad", ["", "a/b", "robot*", "my robot", "x$y"])
