@@ -1,4 +1,5 @@
-"""Rigid-transform maths shared by the runtime and the cores (numpy only).
+"""Rotations and rigid transforms shared by the runtime and the cores (numpy
+only); the planar ones are in :mod:`mecanav.se2`.
 
 A ``Transform`` maps points of a child frame into its parent:
 ``p_parent = R(q) · p_child + t``. Quaternions are (x, y, z, w).
@@ -65,9 +66,88 @@ def quat_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     )
 
 
-def yaw_of(q: np.ndarray) -> float:
+def yaw_of(q) -> float:
+    """Heading about +z (the ZYX Euler yaw) of an (x, y, z, w) quaternion."""
     x, y, z, w = q
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quat_to_rpy(q: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw of an (x, y, z, w) unit quaternion (inverse of
+    :func:`quat_from_rpy`)."""
+    x, y, z, w = (float(c) for c in q)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return np.array([roll, pitch, yaw_of((x, y, z, w))])
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """The 3 × 3 rotation matrix of an (x, y, z, w) unit quaternion."""
+    x, y, z, w = (float(c) for c in q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat(r: np.ndarray) -> np.ndarray:
+    """The (x, y, z, w) unit quaternion, w ≥ 0, of a rotation matrix
+    (Shepperd's method: divides by the largest of 4w², 4x², 4y², 4z² to stay
+    well conditioned)."""
+    trace = float(np.trace(r))
+    if trace > 0:
+        s = 2.0 * math.sqrt(1.0 + trace)
+        w, x = 0.25 * s, (r[2, 1] - r[1, 2]) / s
+        y, z = (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        w, x = (r[2, 1] - r[1, 2]) / s, 0.25 * s
+        y, z = (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s
+    elif r[1, 1] > r[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
+        w, x = (r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s
+        y, z = 0.25 * s, (r[1, 2] + r[2, 1]) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
+        w, x = (r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s
+        y, z = (r[1, 2] + r[2, 1]) / s, 0.25 * s
+    q = np.array([x, y, z, w])
+    q /= np.linalg.norm(q)
+    return q if q[3] >= 0 else -q
+
+
+def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
+    """The (x, y, z, w) quaternion of the rotation by |v| radians about v."""
+    angle = float(np.linalg.norm(v))
+    if angle < 1e-12:
+        return np.array([*(0.5 * np.asarray(v, dtype=float)), 1.0])
+    axis = np.asarray(v, dtype=float) / angle
+    return np.array([*(math.sin(angle / 2) * axis), math.cos(angle / 2)])
+
+
+def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """The 3 × 3 rotation Rz(yaw) · Ry(pitch) · Rx(roll) (body to world)."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    sy, cy = math.sin(yaw), math.cos(yaw)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def matrix_to_rpy(rotation: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw of a rotation matrix (inverse of :func:`rpy_to_matrix`)."""
+    pitch = math.asin(max(-1.0, min(1.0, -float(rotation[2, 0]))))
+    roll = math.atan2(float(rotation[2, 1]), float(rotation[2, 2]))
+    yaw = math.atan2(float(rotation[1, 0]), float(rotation[0, 0]))
+    return np.array([roll, pitch, yaw])
 
 
 def slerp(a: np.ndarray, b: np.ndarray, f: float) -> np.ndarray:
@@ -111,14 +191,7 @@ class Transform:
 
     def matrix(self) -> np.ndarray:
         """The 3 × 3 rotation matrix of ``rotation``."""
-        x, y, z, w = self.rotation
-        return np.array(
-            [
-                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-            ]
-        )
+        return quat_to_matrix(self.rotation)
 
     def apply(self, points: np.ndarray) -> np.ndarray:
         """Map ``(n, 3)`` child-frame points into the parent frame."""

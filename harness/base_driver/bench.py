@@ -8,15 +8,11 @@ import time
 
 from mecanav.benchmark import Metric, Progress
 from mecanav.robot import RobotDescription
+from schemas import Quaternion, Vector3
 from services.base_driver.config import BaseDriverConfig
-from services.base_driver.core.kinematics import MecanumKinematics, yaw_from_quaternion
+from services.base_driver.core.kinematics import MecanumKinematics
 from services.base_driver.core.odometry import WheelOdometry
-from services.base_driver.core.protocol import (
-    Quaternion,
-    Telemetry,
-    Vector3,
-    encode_frame,
-)
+from services.base_driver.core.protocol import Telemetry, encode_frame
 from services.base_driver.core.stream import StreamDecoder
 
 RATE_HZ = 50.0
@@ -78,7 +74,7 @@ class _Pipeline:
                 self.odometry.update(
                     msg.counts,
                     msg.micros * 1000,
-                    yaw_from_quaternion(q.w, q.x, q.y, q.z),
+                    q.yaw,
                 )
 
 

@@ -25,9 +25,9 @@ import msgspec
 import numpy as np
 
 from harness.fusion.evaluation import TruthPath
+from mecanav.geometry import quat_from_rpy
 from mecanav.se2 import wrap_angle
 from services.fusion.core.measurements import ImuMeasurement, OdomMeasurement
-from services.fusion.core.rotation import rpy_to_quaternion
 
 
 class LoopSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -190,7 +190,7 @@ def lab_loop(rng: np.random.Generator, spec: LoopSpec | None = None) -> Loop:
             ImuMeasurement(
                 sensor="imu0",
                 stamp_ns=int(stamps[k]),
-                orientation=rpy_to_quaternion(0.0, 0.0, yaw),
+                orientation=quat_from_rpy(0.0, 0.0, yaw),
                 orientation_covariance=np.diag(
                     [1e-4, 1e-4, spec.phone_yaw_noise_rad**2]
                 ),

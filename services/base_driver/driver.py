@@ -22,7 +22,6 @@ from schemas import (
     Odometry,
     Pose,
     PoseWithCovariance,
-    Quaternion,
     Twist,
     TwistStamped,
     TwistWithCovariance,
@@ -33,7 +32,6 @@ from services.base_driver.config import BaseDriverConfig
 from services.base_driver.core.kinematics import (
     MecanumKinematics,
     Twist2D,
-    yaw_from_quaternion,
 )
 from services.base_driver.core.limits import CommandTimeout, VelocityLimiter
 from services.base_driver.core.odometry import OdometryEstimate, WheelOdometry
@@ -274,7 +272,7 @@ class BaseDriver:
         stamp_ns = self._stamps.stamp(firmware_ns, self._now_ns())
         imu_ok = not t.flags & (Flag.DMP_FAILED | Flag.IMU_STALE)
         q = t.orientation
-        yaw = yaw_from_quaternion(q.w, q.x, q.y, q.z) if imu_ok else None
+        yaw = q.yaw if imu_ok else None
         with self._lock:
             est = self._odometry.update(t.counts, firmware_ns, yaw)
         self._telemetry = t
@@ -318,7 +316,6 @@ class BaseDriver:
 
     def _imu_message(self, t: Telemetry, stamp_ns: int) -> Imu:
         n = self._cfg.imu
-        q, g, a = t.orientation, t.gyro_rad_s, t.accel_mps2
 
         def diag(v: float) -> tuple[float, ...]:
             return (v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v)
@@ -326,11 +323,11 @@ class BaseDriver:
         return Imu(
             stamp_ns=stamp_ns,
             frame_id=self._cfg.frames.imu,
-            orientation=Quaternion(x=q.x, y=q.y, z=q.z, w=q.w),
+            orientation=t.orientation,
             orientation_covariance=diag(n.orientation_var),
-            angular_velocity=Vector3(x=g.x, y=g.y, z=g.z),
+            angular_velocity=t.gyro_rad_s,
             angular_velocity_covariance=diag(n.angular_velocity_var),
-            linear_acceleration=Vector3(x=a.x, y=a.y, z=a.z),
+            linear_acceleration=t.accel_mps2,
             linear_acceleration_covariance=diag(n.linear_acceleration_var),
         )
 

@@ -40,7 +40,14 @@ import logging
 import numpy as np
 
 from mecanav.config import MecanavConfig
-from mecanav.geometry import Transform
+from mecanav.geometry import (
+    Transform,
+    matrix_to_rpy,
+    quat_from_rpy,
+    quat_to_matrix,
+    quat_to_rpy,
+    rpy_to_matrix,
+)
 from mecanav.robot import RobotDescription
 from mecanav.runtime import Call, Node, Sample, Tick
 from schemas import (
@@ -75,13 +82,6 @@ from .core import (
     SensorStatus,
     SetPose,
     TwistMeasurement,
-)
-from .core.rotation import (
-    matrix_to_rpy,
-    quaternion_to_matrix,
-    quaternion_to_rpy,
-    rpy_to_matrix,
-    rpy_to_quaternion,
 )
 from .scan_input import ScanInput, with_scan_input
 
@@ -221,7 +221,7 @@ def mount_rotations(robot: RobotDescription) -> dict[str, np.ndarray]:
 
 
 def _rpy(q: Quaternion) -> np.ndarray:
-    return quaternion_to_rpy(np.array([q.x, q.y, q.z, q.w]))
+    return quat_to_rpy(np.array([q.x, q.y, q.z, q.w]))
 
 
 def _pose6(pose: Pose) -> np.ndarray:
@@ -291,8 +291,8 @@ def _imu_measurement(
         angular_cov = mount @ angular_cov @ mount.T
         linear_cov = mount @ linear_cov @ mount.T
         if orientation is not None:
-            world_base = quaternion_to_matrix(orientation) @ mount.T
-            orientation = rpy_to_quaternion(*matrix_to_rpy(world_base))
+            world_base = quat_to_matrix(orientation) @ mount.T
+            orientation = quat_from_rpy(*matrix_to_rpy(world_base))
             orientation_cov = mount @ orientation_cov @ mount.T
     return ImuMeasurement(
         sensor=sensor,

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mecanav.geometry import yaw_of
 from mecanav.se2 import Pose2, between, compose, inverse, wrap_angle
 from mecanav.shared_data import find_shared
 
@@ -250,8 +251,7 @@ def read_tum(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             continue
         tok = line.split()
         try:
-            qx, qy, qz, qw = map(float, tok[4:8])
-            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            yaw = yaw_of([float(c) for c in tok[4:8]])  # qx qy qz qw
             poses.append((float(tok[1]), float(tok[2]), yaw))
             stamps.append(stamp_ns(tok[0]))
         except (IndexError, ValueError) as exc:

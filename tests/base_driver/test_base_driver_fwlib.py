@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from mecanav import firmware_host as fwlib
-from services.base_driver.core.kinematics import MecanumKinematics, yaw_from_quaternion
+from services.base_driver.core.kinematics import MecanumKinematics
 from services.base_driver.core.odometry import WheelOdometry
 from services.base_driver.core.params import OdometryParams
 from services.base_driver.core.protocol import (
@@ -124,8 +124,7 @@ def test_dmp_packets_come_back_as_si_orientation(rig: Rig) -> None:
     packet = fwlib.dmp_packet(quat, (0.0, 0.0, 0.5), (0.0, 0.0, 9.80665))
     rig.run(40, packet)
     t = rig.telemetry()[-1]
-    q = t.orientation
-    assert yaw_from_quaternion(q.w, q.x, q.y, q.z) == pytest.approx(yaw, abs=2e-4)
+    assert t.orientation.yaw == pytest.approx(yaw, abs=2e-4)
     assert t.gyro_rad_s.z == pytest.approx(0.5, abs=2e-3)
     assert t.accel_mps2.z == pytest.approx(9.80665, abs=2e-3)
     assert not t.flags & (Flag.IMU_STALE | Flag.DMP_FAILED)

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from schemas import Quaternion
 from services.base_driver.core import GeometryError
 from services.base_driver.core.kinematics import (
     MecanumKinematics,
-    yaw_from_quaternion,
 )
 
 KIN = MecanumKinematics(0.1, 0.1)
@@ -57,15 +57,14 @@ def test_bad_geometry_is_refused_with_the_values() -> None:
         MecanumKinematics(0.0, 0.1)
 
 
-def test_yaw_from_quaternion_is_right_handed() -> None:
+def test_the_dmp_quaternions_yaw_is_right_handed() -> None:
     half = math.radians(30.0) / 2
-    assert yaw_from_quaternion(math.cos(half), 0, 0, math.sin(half)) == pytest.approx(
-        math.radians(30.0)
-    )
+    q = Quaternion(w=math.cos(half), z=math.sin(half))
+    assert q.yaw == pytest.approx(math.radians(30.0))
 
 
 def test_yaw_is_the_negative_of_i2cdevlib_when_level() -> None:
     """devices.md: i2cdevlib yaw = atan2(2xy − 2wz, 2w² + 2x² − 1)."""
     w, x, y, z = 0.9, 0.0, 0.0, -math.sqrt(1 - 0.81)
     i2cdevlib = math.atan2(2 * x * y - 2 * w * z, 2 * w * w + 2 * x * x - 1)
-    assert yaw_from_quaternion(w, x, y, z) == pytest.approx(-i2cdevlib)
+    assert Quaternion(w=w, x=x, y=y, z=z).yaw == pytest.approx(-i2cdevlib)

@@ -6,10 +6,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from schemas import Quaternion, Vector3
 from services.base_driver.core.protocol import (
-    Quaternion,
     Telemetry,
-    Vector3,
     WheelCommand,
     encode_frame,
 )

@@ -2,8 +2,8 @@
 
 import numpy as np
 
+from mecanav.geometry import quat_from_rpy
 from services.fusion.core import ImuMeasurement, OdomMeasurement, PoseMeasurement
-from services.fusion.core.rotation import rpy_to_quaternion
 
 NAMES = [
     "x", "y", "z", "roll", "pitch", "yaw",
@@ -50,7 +50,7 @@ def imu(
     return ImuMeasurement(
         sensor=sensor,
         stamp_ns=round(stamp_s * 1e9),
-        orientation=rpy_to_quaternion(*rpy),
+        orientation=quat_from_rpy(*rpy),
         orientation_covariance=np.eye(3) * var,
         angular_velocity=np.array(gyro, dtype=float),
         angular_velocity_covariance=np.eye(3) * var,

@@ -9,13 +9,12 @@ from __future__ import annotations
 import pytest
 from hypothesis import given
 
+from schemas import Quaternion, Vector3
 from services.base_driver.core.errors import ProtocolError
 from services.base_driver.core.framing import cobs_decode, cobs_encode
 from services.base_driver.core.protocol import (
     Hello,
-    Quaternion,
     Telemetry,
-    Vector3,
     decode_packet,
     encode_frame,
     encode_packet,

@@ -7,9 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from mecanav.geometry import quat_multiply
+from mecanav.geometry import matrix_to_quat, quat_multiply, rpy_to_matrix
 from services.imu_bridge.core import Mounting, MountingError
-from services.imu_bridge.core.mounting import matrix_quaternion, rpy_matrix
 
 G = 9.80665
 
@@ -44,13 +43,15 @@ def test_yaw_rate_of_a_flat_phone_is_the_robots_yaw_rate() -> None:
 
 def test_flat_preset_is_a_yaw_of_minus_90_deg() -> None:
     np.testing.assert_allclose(
-        Mounting.preset("flat").rotation, rpy_matrix(0.0, 0.0, -math.pi / 2), atol=1e-15
+        Mounting.preset("flat").rotation,
+        rpy_to_matrix(0.0, 0.0, -math.pi / 2),
+        atol=1e-15,
     )
 
 
 def test_rpy_is_fixed_axis_x_then_y_then_z() -> None:
     """Roll 90° takes y to z; a following yaw 90° leaves that z alone."""
-    r = rpy_matrix(math.pi / 2, 0.0, math.pi / 2)
+    r = rpy_to_matrix(math.pi / 2, 0.0, math.pi / 2)
     np.testing.assert_allclose(r @ [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], atol=1e-15)
     np.testing.assert_allclose(r @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-15)
 
@@ -89,8 +90,8 @@ def test_identity_mounting_keeps_every_quantity() -> None:
 def test_matrix_quaternion_round_trips_through_rotation_of_vectors() -> None:
     rng = np.random.default_rng(0)
     for _ in range(20):
-        r = rpy_matrix(*rng.uniform(-math.pi, math.pi, 3))
-        q = matrix_quaternion(r)
+        r = rpy_to_matrix(*rng.uniform(-math.pi, math.pi, 3))
+        q = matrix_to_quat(r)
         v = rng.normal(size=3)
         qv = np.concatenate([v, [0.0]])
         conj = q * [-1, -1, -1, 1]

@@ -9,6 +9,7 @@ import struct
 import numpy as np
 import pytest
 
+from mecanav.geometry import yaw_of
 from mecanav.robot import PhoneMount, RobotDescription
 from mecanav.se2 import Pose2
 from services.sim.config import MpuConfig, PhoneConfig, SimConfig
@@ -22,11 +23,6 @@ from services.sim.core import (
 from tests.sim.conftest import open_world
 
 GRAVITY = 9.80665
-
-
-def _yaw_of(q) -> float:
-    w, x, y, z = q
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 # The phone's axes on base_link's: these tests check the sensor model itself.
@@ -55,8 +51,8 @@ def test_level_robot_at_rest_reads_gravity_and_bias_only():
     np.testing.assert_allclose(gyro, sim.mpu.gyro_bias_rad_s, atol=5e-4)
     # The DMP's yaw starts at 0 whatever the robot's heading; the phone's is
     # absolute, turned by its mount (the default "flat" preset: yaw −90°).
-    assert _yaw_of(mpu[0].orientation) == pytest.approx(0.0, abs=0.01)
-    assert _yaw_of(phone[-1].orientation) == pytest.approx(1.0 - math.pi / 2, abs=0.02)
+    assert yaw_of(mpu[0].orientation) == pytest.approx(0.0, abs=0.01)
+    assert yaw_of(phone[-1].orientation) == pytest.approx(1.0 - math.pi / 2, abs=0.02)
 
 
 def test_dmp_yaw_tracks_the_turn_plus_its_drift():
@@ -65,11 +61,11 @@ def test_dmp_yaw_tracks_the_turn_plus_its_drift():
     out, mpu, phone = _collect(sim, [-120.0, 120.0, -120.0, 120.0], 3.0)
     true_turn = out.pose.yaw
     drift = sim.mpu.drift_rate_rad_s * out.stamp_ns * 1e-9
-    got = _yaw_of(mpu[-1].orientation)
+    got = yaw_of(mpu[-1].orientation)
     assert math.remainder(got - true_turn - drift, 2 * math.pi) == pytest.approx(
         0.0, abs=1e-9
     )
-    assert math.remainder(_yaw_of(phone[-1].orientation) - true_turn, 2 * math.pi) == (
+    assert math.remainder(yaw_of(phone[-1].orientation) - true_turn, 2 * math.pi) == (
         pytest.approx(0.0, abs=0.03)
     )
 
@@ -91,8 +87,8 @@ def test_dmp_packet_carries_the_quaternion_and_one_g_as_8192():
     packet = sim.mpu.dmp_packet(mpu[-1])
     assert len(packet) == 42
     fields = struct.unpack(">10i", packet[:40])
-    quat = [(f >> 16) / 16384.0 for f in fields[:4]]
-    np.testing.assert_allclose(quat, mpu[-1].orientation, atol=1 / 16384)
+    w, x, y, z = ((f >> 16) / 16384.0 for f in fields[:4])  # w first on the wire
+    np.testing.assert_allclose([x, y, z, w], mpu[-1].orientation, atol=1 / 16384)
     assert fields[9] >> 16 == 8192  # accel z, +1 g
 
 

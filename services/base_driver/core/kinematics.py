@@ -10,8 +10,6 @@ motion explains: the slip residual.
 
 from __future__ import annotations
 
-import math
-
 import msgspec
 import numpy as np
 
@@ -71,13 +69,3 @@ class MecanumKinematics:
             vy_mps=float(0.25 * (-w[0] + w[1] + w[2] - w[3])),
             wz_rad_s=float((-w[0] + w[1] - w[2] + w[3]) / (4.0 * self.k_m)),
         )
-
-
-def yaw_from_quaternion(w: float, x: float, y: float, z: float) -> float:
-    """Right-handed yaw (ccw about +z) of a unit quaternion, radians in (-π, π].
-
-    i2cdevlib's ``dmpGetYawPitchRoll`` (devices.md), ``atan2(2xy − 2wz,
-    2w² + 2x² − 1)``, is the yaw of the conjugate rotation: −yaw when level,
-    which is why the seed negated it (Appendix A).
-    """
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

@@ -12,6 +12,7 @@ import struct
 
 import msgspec
 
+from schemas.geometry import Quaternion, Vector3
 from services.base_driver.core.errors import (
     ChecksumError,
     LengthError,
@@ -53,19 +54,6 @@ class AckStatus(enum.IntEnum):
 
 class _Message(msgspec.Struct, frozen=True, kw_only=True):
     pass
-
-
-class Quaternion(msgspec.Struct, frozen=True, kw_only=True):
-    w: float = 1.0
-    x: float = 0.0
-    y: float = 0.0
-    z: float = 0.0
-
-
-class Vector3(msgspec.Struct, frozen=True, kw_only=True):
-    x: float = 0.0
-    y: float = 0.0
-    z: float = 0.0
 
 
 class Hello(_Message, frozen=True):
@@ -271,6 +259,7 @@ def _telemetry(v: tuple) -> Telemetry:
         speed_mps=v[6:10],
         target_mps=v[10:14],
         pwm=v[14:18],
+        # The Due sends w first; from here on it is a named field.
         orientation=Quaternion(w=v[18], x=v[19], y=v[20], z=v[21]),
         gyro_rad_s=Vector3(x=v[22], y=v[23], z=v[24]),
         accel_mps2=Vector3(x=v[25], y=v[26], z=v[27]),

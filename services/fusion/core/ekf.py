@@ -29,6 +29,7 @@ from enum import Enum
 
 import numpy as np
 
+from mecanav.geometry import quat_from_rpy
 from mecanav.se2 import wrap_angle
 
 from ..config import FusionConfig
@@ -39,7 +40,6 @@ from .layout import STATE_SIZE, Layout, S
 from .measurements import FilterState, Measurement, SensorStatus, SetPose
 from .motion import planar_transition, spatial_transition
 from .prepare import Input, Part, Preparer
-from .rotation import rpy_to_quaternion
 
 
 def _covariance_matrix(name: str, values: list[float]) -> np.ndarray:
@@ -377,7 +377,7 @@ class Ekf:
             stamp_ns=self._t_ns,
             initialized=self._initialized,
             position=full[0:3].copy(),
-            orientation=rpy_to_quaternion(*(float(a) for a in rpy)),
+            orientation=quat_from_rpy(*(float(a) for a in rpy)),
             orientation_rpy=rpy,
             linear_velocity=full[6:9].copy(),
             angular_velocity=full[9:12].copy(),

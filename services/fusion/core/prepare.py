@@ -42,6 +42,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mecanav.geometry import matrix_to_rpy, quat_to_matrix, rpy_to_matrix
+
 from ..config import ImuInput, OdomInput, PoseInput, TwistInput
 from .errors import MeasurementShapeError, UnknownSensorError
 from .layout import Layout, S
@@ -52,7 +54,6 @@ from .measurements import (
     PoseMeasurement,
     TwistMeasurement,
 )
-from .rotation import matrix_to_rpy, quaternion_to_matrix, rpy_to_matrix
 
 # ekf.cpp, Ekf::correct: "no measurement can be completely without error".
 _MIN_VARIANCE = 1e-9
@@ -338,7 +339,7 @@ class Preparer:
         if not (math.isfinite(norm) and norm > 0.0):
             out.invalid += bool(self._pose)
             return None
-        rotation = quaternion_to_matrix(q / norm)
+        rotation = quat_to_matrix(q / norm)
         if not self._pose:
             return rotation
         if not np.isfinite(covariance).all():

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from mecanav.geometry import Transform, quat_from_rpy, quat_multiply
+from mecanav.geometry import matrix_to_quat, quat_multiply, rpy_to_matrix
 
 from .errors import MountingError
 
@@ -23,38 +22,6 @@ _PRESETS: dict[str, np.ndarray] = {
     # forward), top edge up: x → −y, y → +z, z → −x.
     "upright": np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
 }
-
-
-def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) · Ry(pitch) · Rx(roll) (fixed axes x, y, z: the ROS / URDF order)."""
-    return Transform(np.zeros(3), quat_from_rpy(roll, pitch, yaw)).matrix()
-
-
-def matrix_quaternion(r: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), w ≥ 0, of a rotation matrix (Shepperd's method).
-
-    Divides by the largest of 4w², 4x², 4y², 4z² to stay well conditioned.
-    """
-    trace = float(np.trace(r))
-    if trace > 0:
-        s = 2.0 * math.sqrt(1.0 + trace)
-        w, x = 0.25 * s, (r[2, 1] - r[1, 2]) / s
-        y, z = (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s
-    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-        w, x = (r[2, 1] - r[1, 2]) / s, 0.25 * s
-        y, z = (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s
-    elif r[1, 1] > r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-        w, x = (r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s
-        y, z = 0.25 * s, (r[1, 2] + r[2, 1]) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-        w, x = (r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s
-        y, z = (r[1, 2] + r[2, 1]) / s, 0.25 * s
-    q = np.array([x, y, z, w])
-    q /= np.linalg.norm(q)
-    return q if q[3] >= 0 else -q
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,7 +57,7 @@ class Mounting:
     @classmethod
     def from_rpy(cls, roll: float, pitch: float, yaw: float) -> Mounting:
         """The phone's axes as turned by roll, pitch, yaw (rad) from ``base_link``'s."""
-        return cls(rotation=rpy_matrix(roll, pitch, yaw))
+        return cls(rotation=rpy_to_matrix(roll, pitch, yaw))
 
     def vector(self, v_phone: np.ndarray) -> np.ndarray:
         """A vector (angular velocity, acceleration) from phone axes to base_link."""
@@ -106,7 +73,7 @@ class Mounting:
         R_world_base = R_world_phone · R_phone_base = R_world_phone · Rᵀ, so
         q_base = q_phone ⊗ conj(q_R).
         """
-        conj = matrix_quaternion(self.rotation) * np.array([-1.0, -1.0, -1.0, 1.0])
+        conj = matrix_to_quat(self.rotation) * np.array([-1.0, -1.0, -1.0, 1.0])
         q = quat_multiply(np.asarray(q_world_phone, dtype=np.float64), conj)
         q = q / np.linalg.norm(q)
         return q if q[3] >= 0 else -q

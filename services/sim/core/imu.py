@@ -1,7 +1,7 @@
 """Inertial sensors: the MPU6050's DMP output and a phone's Android sensors.
 
-Quaternions are (w, x, y, z) inside this module; the phone's rotation vector
-is reported Android-style (x, y, z, w). Specific force follows the sensor
+Quaternions are (x, y, z, w), as everywhere (:mod:`mecanav.geometry`); the
+DMP packet alone puts w first, as the MPU6050 does. Specific force follows the sensor
 convention: a sensor at rest, level, reads +9.81 m/s² on its z axis.
 """
 
@@ -13,6 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.geometry import (
+    quat_from_rotvec,
+    quat_from_rpy,
+    quat_multiply,
+    quat_to_matrix,
+    yaw_of,
+)
 from mecanav.robot import Mount
 
 from ..config import MpuConfig, PhoneConfig
@@ -20,66 +27,16 @@ from ..config import MpuConfig, PhoneConfig
 GRAVITY_M_S2 = 9.80665
 
 
-def quat_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """(w, x, y, z) of R = Rz(yaw)·Ry(pitch)·Rx(roll)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
-
-
-def _quat_z(yaw: float) -> np.ndarray:
-    """(w, x, y, z) of a turn by ``yaw`` about z."""
-    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
-
-
-def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Hamilton product p ⊗ q of (w, x, y, z) quaternions."""
-    pw, px, py, pz = np.asarray(p, dtype=float).tolist()
-    qw, qx, qy, qz = np.asarray(q, dtype=float).tolist()
-    return np.array(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ]
-    )
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit (w, x, y, z) quaternion (body → world)."""
-    w, x, y, z = np.asarray(q, dtype=float).tolist()
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
-    """(w, x, y, z) of the rotation by |v| radians about v."""
-    angle = float(np.linalg.norm(v))
-    if angle < 1e-12:
-        return np.array([1.0, *(0.5 * v)])
-    axis = v / angle
-    return np.array([math.cos(angle / 2), *(math.sin(angle / 2) * axis)])
+def _turn(yaw: float) -> np.ndarray:
+    """The quaternion of a turn by ``yaw`` about z."""
+    return quat_from_rpy(0.0, 0.0, yaw)
 
 
 @dataclass(frozen=True, slots=True)
 class ImuSample:
     """One inertial sample in the sensor's axes.
 
-    ``orientation`` is (w, x, y, z); ``gyro_rad_s`` and ``accel_m_s2`` are (3,)
+    ``orientation`` is (x, y, z, w); ``gyro_rad_s`` and ``accel_m_s2`` are (3,)
     arrays (accelerometer includes gravity).
     """
 
@@ -124,10 +81,7 @@ class Mpu6050:
         self.rng = rng
         self.mount_q = quat_from_rpy(mount.roll, mount.pitch, mount.yaw)
         self._mount_rt = quat_to_matrix(self.mount_q).T
-        mq = self.mount_q
-        mount_yaw = math.atan2(
-            2 * (mq[0] * mq[3] + mq[1] * mq[2]), 1 - 2 * (mq[2] ** 2 + mq[3] ** 2)
-        )
+        mount_yaw = yaw_of(self.mount_q)
         # Yaw is reported in a frame whose x axis was the sensor's heading at power-on.
         self._reference_yaw = -(start_yaw + mount_yaw)
         self.drift_rate_rad_s = float(rng.normal(0.0, cfg.yaw_drift_std_rad_s))
@@ -137,9 +91,9 @@ class Mpu6050:
         """The DMP's output at time ``t_s`` (seconds since power-on)."""
         cfg = self.cfg
         noise = self.rng.standard_normal(7)
-        true_q = quat_mul(_quat_z(motion.yaw), self.mount_q)
+        true_q = quat_multiply(_turn(motion.yaw), self.mount_q)
         error = self.drift_rate_rad_s * t_s + cfg.yaw_noise_rad * noise[0]
-        dmp_q = quat_mul(_quat_z(self._reference_yaw + error), true_q)
+        dmp_q = quat_multiply(_turn(self._reference_yaw + error), true_q)
         gyro = (
             self._mount_rt[:, 2] * motion.wz_rad_s
             + self.gyro_bias_rad_s
@@ -162,7 +116,8 @@ class Mpu6050:
         def high(v: float) -> int:
             return max(-32768, min(32767, round(v))) << 16
 
-        quat = [high(q * 16384.0) for q in sample.orientation]
+        x, y, z, w = sample.orientation
+        quat = [high(c * 16384.0) for c in (w, x, y, z)]
         gyro = [high(math.degrees(g) * cfg.gyro_lsb_per_dps) for g in sample.gyro_rad_s]
         accel = [
             high(a / GRAVITY_M_S2 * cfg.accel_lsb_per_g) for a in sample.accel_m_s2
@@ -183,14 +138,14 @@ class Phone:
         self.rng = rng
         self.mount_q = quat_from_rpy(mount.roll, mount.pitch, mount.yaw)
         self._mount_rt = quat_to_matrix(self.mount_q).T
-        self._offset_q = _quat_z(cfg.heading_offset_rad)
+        self._offset_q = _turn(cfg.heading_offset_rad)
         self.gyro_bias_rad_s = rng.normal(0.0, cfg.gyro_bias_std_rad_s, 3)
 
     def sample(self, stamp_ns: int, motion: Motion) -> ImuSample:
-        """The phone's three sensors at one instant; orientation is (w, x, y, z)."""
+        """The phone's three sensors at one instant."""
         cfg = self.cfg
         noise = self.rng.standard_normal(9)
-        map_q = quat_mul(_quat_z(motion.yaw), self.mount_q)
+        map_q = quat_multiply(_turn(motion.yaw), self.mount_q)
         jitter = quat_from_rotvec(cfg.rotation_noise_rad * noise[0:3])
         gyro = (
             self._mount_rt[:, 2] * motion.wz_rad_s
@@ -200,7 +155,7 @@ class Phone:
         accel = _specific_force(motion, map_q, cfg.accel_noise_m_s2 * noise[6:9])
         return ImuSample(
             stamp_ns=stamp_ns,
-            orientation=quat_mul(jitter, quat_mul(self._offset_q, map_q)),
+            orientation=quat_multiply(jitter, quat_multiply(self._offset_q, map_q)),
             gyro_rad_s=gyro,
             accel_m_s2=accel,
         )

@@ -26,10 +26,9 @@ ACCURACY_HIGH = 3
 
 
 def rotation_vector(sample: ImuSample) -> np.ndarray:
-    """Android's (x, y, z, w) of a (w, x, y, z) orientation, with w ≥ 0."""
-    w, x, y, z = sample.orientation
-    q = np.array([x, y, z, w])
-    return -q if w < 0 else q
+    """Android's (x, y, z, w) of an orientation: the same, with w ≥ 0."""
+    q = np.asarray(sample.orientation, dtype=float)
+    return -q if q[3] < 0 else q
 
 
 def _values(sample: ImuSample, sensor: str) -> np.ndarray:
