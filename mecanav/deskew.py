@@ -17,12 +17,14 @@ is negative). Returns without an endpoint (non-finite ranges) keep their angle.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from mecanav.robot import Mount
 from mecanav.runtime.tf import TransformBuffer, TransformError
 from schemas import LaserScan
+from schemas.frames import BASE_LINK, ODOM
 
 # Odometry poses sampled across a revolution; linear in between (the motion
 # over 140 ms is a smooth arc, five samples follow it to well under a mm).
@@ -142,18 +144,34 @@ def scan_beams(scan: LaserScan) -> Beams:
     return Beams(ranges_m=scan.ranges_m, angles_rad=scan.angles_rad)
 
 
-def deskewed(
-    scan: LaserScan,
-    tf: TransformBuffer,
-    laser: Mount,
-    reference_ns: int,
-    odom_frame: str,
-    base_frame: str,
-) -> Beams:
-    """``scan`` de-skewed to ``reference_ns`` with ``tf``'s odometry, or as
-    measured when there is none across it (nothing to correct with)."""
-    try:
-        motion = scan_motion(tf, scan, odom_frame, base_frame)
-    except TransformError:
-        return scan_beams(scan)
-    return deskew(scan, motion, laser, reference_ns)
+@dataclass(frozen=True, slots=True)
+class ScanIntake:
+    """How a service takes a scan in: its beams as seen from one instant of
+    the revolution (``reference``: its ``"stamp"``, where SLAM places it, or
+    its ``"middle"``, where the robot was on average while it took the scan),
+    de-skewed to that instant with the odometry across the revolution when
+    ``deskew`` is on. The same for the live services and the offline replays,
+    so that a replay maps what the service mapped."""
+
+    laser: Mount
+    deskew: bool
+    reference: Literal["stamp", "middle"]
+    odom_frame: str = ODOM
+    base_frame: str = BASE_LINK
+
+    def reference_ns(self, scan: LaserScan) -> int:
+        if self.reference == "middle":
+            return mid_revolution_ns(scan)
+        return scan.stamp_ns
+
+    def beams(self, tf: TransformBuffer, scan: LaserScan) -> Beams:
+        """The scan's beams, de-skewed to its reference instant when on (and
+        as measured when there is no odometry across it: nothing to correct
+        with)."""
+        if not self.deskew:
+            return scan_beams(scan)
+        try:
+            motion = scan_motion(tf, scan, self.odom_frame, self.base_frame)
+        except TransformError:
+            return scan_beams(scan)
+        return deskew(scan, motion, self.laser, self.reference_ns(scan))

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.se2 import Pose2
+
 # Transforms are composed per lookup, per beam knot and per message: these
 # work on Python floats, as numpy's per-call overhead on 3- and 4-vectors
 # (np.cross above all) cost 160 µs a composition.
@@ -207,3 +209,7 @@ class Transform:
     @property
     def yaw(self) -> float:
         return yaw_of(self.rotation)
+
+    def pose2(self) -> Pose2:
+        """The planar pose of this transform: x, y and the yaw."""
+        return Pose2(float(self.translation[0]), float(self.translation[1]), self.yaw)

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from mecanav.deskew import (
+    ScanIntake,
     beam_stamps_ns,
     deskew,
-    deskewed,
     mid_revolution_ns,
     scan_motion,
 )
@@ -185,11 +185,26 @@ def test_a_clockwise_heads_beam_1_is_its_last():
 
 def test_without_odometry_across_the_scan_it_is_taken_as_measured():
     scan = moving_scan()
-    beams = deskewed(scan, TransformBuffer(), LASER, START_NS, "odom", "base_link")
+    intake = ScanIntake(LASER, deskew=True, reference="stamp")
+    beams = intake.beams(TransformBuffer(), scan)
     np.testing.assert_array_equal(beams.ranges_m, scan.ranges_m)
     np.testing.assert_array_equal(beams.angles_rad, scan.angles_rad)
-    moved = deskewed(scan, odometry(0.3), LASER, START_NS, "odom", "base_link")
+    moved = intake.beams(odometry(0.3), scan)
     assert not np.allclose(moved.angles_rad, scan.angles_rad)
+
+
+def test_the_intake_deskews_to_its_reference_instant_or_not_at_all():
+    """SLAM's intake takes the scan from its stamp, AMCL's and the planner's
+    from mid-revolution: each is deskew() to that instant; off, as measured."""
+    scan, tf = moving_scan(), odometry(0.3)
+    motion = scan_motion(tf, scan, "odom", "base_link")
+    for reference, at_ns in (("stamp", START_NS), ("middle", mid_revolution_ns(scan))):
+        got = ScanIntake(LASER, deskew=True, reference=reference).beams(tf, scan)
+        want = deskew(scan, motion, LASER, at_ns)
+        np.testing.assert_array_equal(got.angles_rad, want.angles_rad)
+        np.testing.assert_array_equal(got.ranges_m, want.ranges_m)
+    off = ScanIntake(LASER, deskew=False, reference="middle").beams(tf, scan)
+    np.testing.assert_array_equal(off.angles_rad, scan.angles_rad)
 
 
 def test_mid_revolution_is_half_a_turn_after_the_stamp():

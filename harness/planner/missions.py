@@ -249,7 +249,7 @@ class MissionStack:
             t = self.tf.lookup("map", "base_link", stamp_ns)
         except Exception:  # noqa: BLE001 - any lookup failure means "not yet"
             return None
-        return Pose2(float(t.translation[0]), float(t.translation[1]), t.yaw)
+        return t.pose2()
 
     def converged(self) -> bool:
         """amcl says converged, as the planner needs before it drives."""

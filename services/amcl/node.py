@@ -24,7 +24,7 @@ import logging
 import numpy as np
 
 from mecanav.config import MecanavConfig
-from mecanav.deskew import Beams, deskewed, mid_revolution_ns, scan_beams
+from mecanav.deskew import Beams, ScanIntake, mid_revolution_ns
 from mecanav.geometry import Transform
 from mecanav.mapfile import MapFileError, load_map, to_message
 from mecanav.robot import Mount
@@ -280,7 +280,8 @@ def localize(
             log.info("odometry back after %d dropped scans", loc.dropped)
             loc.dropped = 0
         try:
-            estimate = loc.amcl.update(odom, to_scan(scan, beams(scan, loc, tf)))
+            beams = scan_intake(loc).beams(tf, scan)
+            estimate = loc.amcl.update(odom, to_scan(scan, beams))
         except ScanError as err:
             log.warning("scan refused: %s", err)
             continue
@@ -297,17 +298,15 @@ def localize(
 
 def odom_at(tf: TransformBuffer, cfg: AmclConfig, stamp_ns: int) -> Pose2:
     """``base_link`` in ``odom`` at ``stamp_ns``, interpolated by the tf buffer."""
-    t = tf.lookup(cfg.odom_frame_id, cfg.base_frame_id, stamp_ns)
-    return Pose2(x=float(t.translation[0]), y=float(t.translation[1]), yaw=t.yaw)
+    return tf.lookup(cfg.odom_frame_id, cfg.base_frame_id, stamp_ns).pose2()
 
 
-def beams(msg: LaserScan, loc: Localizer, tf: TransformBuffer) -> Beams:
-    """The scan's beams, de-skewed to the middle of its revolution when on."""
+def scan_intake(loc: Localizer) -> ScanIntake:
+    """Scans as AMCL weighs them: from the middle of their revolution."""
     cfg = loc.cfg
-    if not cfg.deskew:
-        return scan_beams(msg)
-    at_ns = mid_revolution_ns(msg)
-    return deskewed(msg, tf, loc.laser, at_ns, cfg.odom_frame_id, cfg.base_frame_id)
+    return ScanIntake(
+        loc.laser, cfg.deskew, "middle", cfg.odom_frame_id, cfg.base_frame_id
+    )
 
 
 def to_scan(msg: LaserScan, beams: Beams) -> Scan:

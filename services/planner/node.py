@@ -10,7 +10,7 @@ from logging import DEBUG, WARNING
 
 import numpy as np
 
-from mecanav.deskew import Beams, deskewed, mid_revolution_ns, scan_beams
+from mecanav.deskew import ScanIntake, mid_revolution_ns
 from mecanav.runtime import (
     Call,
     ExtrapolationError,
@@ -114,6 +114,13 @@ class Planner:
         self.node = node
         self.keys = node.keys
         self.tf = node.transforms(tolerance_s=self.cfg.transform_tolerance_s)
+        self.intake = ScanIntake(
+            self.robot.laser,
+            self.cfg.deskew,
+            "middle",
+            self.cfg.odom_frame,
+            self.cfg.robot_base_frame,
+        )
         # The localizer may publish map -> odom only now and then.
         self.map_to_odom = node.latest(
             self.keys.tf(self.cfg.global_frame, self.cfg.odom_frame)
@@ -541,7 +548,7 @@ class Planner:
         except TransformError as err:
             log.debug("no robot pose: %s", err)
             return None
-        return Pose2(float(t.translation[0]), float(t.translation[1]), t.yaw)
+        return t.pose2()
 
     def odom_pose(self, stamp_ns: int | None = None) -> Pose2 | None:
         """The robot in the odometry frame at ``stamp_ns`` (default: the newest
@@ -553,38 +560,21 @@ class Planner:
             t = self.tf.lookup(self.cfg.odom_frame, self.cfg.robot_base_frame, stamp_ns)
         except TransformError:
             return None
-        return Pose2(float(t.translation[0]), float(t.translation[1]), t.yaw)
+        return t.pose2()
 
     def observation(self, scan: LaserScan) -> Scan:
         """``scan`` as the costmaps and the collision monitor take it, de-skewed
         to mid-revolution once (both read the same scan, one from the inbox
         and one from the newest-scan holder)."""
         if self._observed is None or self._observed[0] != scan.stamp_ns:
-            beams = self.beams(scan, mid_revolution_ns(scan))
+            beams = self.intake.beams(self.tf, scan)
             self._observed = (scan.stamp_ns, wire.scan(scan, beams))
         return self._observed[1]
-
-    def beams(self, scan: LaserScan, taken_ns: int) -> Beams:
-        """The scan's beams, de-skewed to ``taken_ns`` when on."""
-        cfg = self.cfg
-        if not cfg.deskew:
-            return scan_beams(scan)
-        return deskewed(
-            scan,
-            self.tf,
-            self.robot.laser,
-            taken_ns,
-            cfg.odom_frame,
-            cfg.robot_base_frame,
-        )
 
     def laser_pose(self, robot: Pose2) -> Pose2:
         """The laser in the global frame, from the shared robot description."""
         m = self.robot.laser
-        c, s = math.cos(robot.yaw), math.sin(robot.yaw)
-        return Pose2(
-            robot.x + c * m.x - s * m.y, robot.y + s * m.x + c * m.y, robot.yaw + m.yaw
-        )
+        return robot.compose(Pose2(m.x, m.y, m.yaw))
 
 
 def _planar(p) -> Pose2:

@@ -20,14 +20,13 @@ from pathlib import Path, PurePosixPath
 import msgspec
 
 from mecanav.config import ConfigError, MecanavConfig
-from mecanav.deskew import deskewed
+from mecanav.deskew import ScanIntake
 from mecanav.geometry import Transform
 from mecanav.mapfile import GridMap, MapFileError, MapOrigin, save_map, to_message
 from mecanav.robot import Mount
 from mecanav.runtime import Call, Node, Sample, Tick
 from mecanav.runtime.tf import UnknownFrame
 from mecanav.runtime.waiting import WaitingScans
-from mecanav.se2 import Pose2
 from schemas import (
     Diagnostics,
     Hypothesis,
@@ -72,6 +71,11 @@ def slam_config(config: MecanavConfig) -> SlamConfig:
     return msgspec.structs.replace(
         cfg, laser=LaserMount(x_m=laser.x, y_m=laser.y, yaw_rad=laser.yaw)
     )
+
+
+def scan_intake(cfg: SlamConfig, laser: Mount) -> ScanIntake:
+    """Scans as SLAM maps them, live or replayed: from their stamp."""
+    return ScanIntake(laser, cfg.deskew, "stamp")
 
 
 def run(config: MecanavConfig, node: Node) -> None:
@@ -181,7 +185,7 @@ class Mapping:
     def __init__(self, slam: Slam, cfg: SlamConfig, laser: Mount) -> None:
         self.slam = slam
         self.cfg = cfg
-        self.laser = laser
+        self.intake = scan_intake(cfg, laser)
         self.newest_scan_ns = 0
         self.skipped = 0
         self.without_odometry = 0
@@ -259,17 +263,10 @@ class Mapping:
     ) -> None:
         """Map ``scan`` with ``odom_t``, the odometry at its stamp (None: none)."""
         self.lag_s = (node.clock.now_ns() - scan.stamp_ns) / 1e9
-        ranges, angles = scan.ranges_m, scan.angles_rad
+        beams = self.intake.beams(transforms, scan)
         odom = None
         if odom_t is not None:
-            odom = Pose2(
-                float(odom_t.translation[0]), float(odom_t.translation[1]), odom_t.yaw
-            )
-            if self.cfg.deskew:
-                beams = deskewed(
-                    scan, transforms, self.laser, scan.stamp_ns, ODOM, BASE_LINK
-                )
-                ranges, angles = beams.ranges_m, beams.angles_rad
+            odom = odom_t.pose2()
         else:
             self.without_odometry += 1
             if self.without_odometry in (1, 100) or self.without_odometry % 1000 == 0:
@@ -278,7 +275,9 @@ class Mapping:
                     self.without_odometry,
                 )
         try:
-            pose = self.slam.add_scan(scan.stamp_ns, ranges, angles, odom)
+            pose = self.slam.add_scan(
+                scan.stamp_ns, beams.ranges_m, beams.angles_rad, odom
+            )
         except SlamError as err:
             log.warning("scan at %d ns dropped: %s", scan.stamp_ns, err)
             return

@@ -1,24 +1,27 @@
 """Offline SLAM on a mecanav recording (``mecanav record`` MCAP files).
 
-The recording's ``scan`` messages are mapped with the odometry its
-``tf/odom/base_link`` transforms give at each scan's stamp (plus the fitted
-delay of the odometry), as the live node does; the laser mount is the robot
-description's.
+The recording's ``scan`` messages are mapped as the live node maps them: each
+taken in by the same :class:`~mecanav.deskew.ScanIntake` (de-skewed with the
+odometry across its revolution when ``[slam] deskew`` is on), with the
+odometry its ``tf/odom/base_link`` transforms give at the scan's stamp (plus
+the fitted delay of the odometry); the laser mount is the robot description's.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterator
 from pathlib import Path
 
 from mecanav.config import MecanavConfig
+from mecanav.deskew import knot_stamps_ns
 from mecanav.runtime import TransformBuffer, TransformError
 from mecanav.se2 import Pose2
 from mecanav.tools.record import read_messages
 from schemas import LaserScan, TransformStamped
 from schemas.frames import BASE_LINK, ODOM
 from services.slam.core.slam import Slam
-from services.slam.node import slam_config
+from services.slam.node import scan_intake, slam_config
 from services.slam.replay import ReplayResult, Scan, map_log
 
 
@@ -26,20 +29,37 @@ def replay_recording(
     path: Path, config: MecanavConfig, out_dir: Path | None = None
 ) -> ReplayResult:
     """Map ``path``'s scans; with ``out_dir`` write the map and trajectory there."""
+    cfg = slam_config(config)
+    intake = scan_intake(cfg, config.robot.laser)
     transforms = TransformBuffer(cache_s=60.0)
 
+    def taken_in(scan: LaserScan) -> Scan:
+        beams = intake.beams(transforms, scan)
+        return Scan(scan.stamp_ns, beams.ranges_m, beams.angles_rad)
+
     def scans() -> Iterator[Scan]:
-        """The recording's scans, its transforms taken in on the way."""
+        """The recording's scans, each once the odometry across its
+        revolution has been read (as the live node waits for it), the
+        transforms taken in on the way."""
+        waiting: deque[LaserScan] = deque()
         for recorded in read_messages(path):
             message = recorded.message
-            if isinstance(message, TransformStamped):
+            if isinstance(message, LaserScan):
+                waiting.append(message)
+            elif isinstance(message, TransformStamped):
                 transforms.add(message, static="/tf_static/" in recorded.key)
-            elif isinstance(message, LaserScan):
-                yield Scan(message.stamp_ns, message.ranges_m, message.angles_rad)
+                newest_ns = transforms.newest_stamp_ns(BASE_LINK)
+                while waiting and newest_ns is not None:
+                    if newest_ns < knot_stamps_ns(waiting[0])[-1]:
+                        break
+                    yield taken_in(waiting.popleft())
+        while waiting:  # the recording ended before their odometry
+            yield taken_in(waiting.popleft())
 
-    slam = Slam(slam_config(config))
-    odometry = RecordedOdometry(transforms)
-    return map_log(slam, scans(), odometry, out_dir, None, str(path))
+    slam = Slam(cfg)
+    return map_log(
+        slam, scans(), RecordedOdometry(transforms), out_dir, None, str(path)
+    )
 
 
 class RecordedOdometry:
@@ -50,7 +70,6 @@ class RecordedOdometry:
 
     def at(self, stamp_ns: int) -> Pose2 | None:
         try:
-            odom = self.transforms.lookup(ODOM, BASE_LINK, stamp_ns)
+            return self.transforms.lookup(ODOM, BASE_LINK, stamp_ns).pose2()
         except TransformError:
             return None
-        return Pose2(float(odom.translation[0]), float(odom.translation[1]), odom.yaw)
