@@ -50,18 +50,23 @@ def publish_drive(node: Node, stop: threading.Event) -> None:
             return
 
 
-def test_a_recording_replays_into_a_map_and_trajectory(tmp_path, port):
-    path = tmp_path / "drive.mcap"
+def record_of(publish, path, port: int, duration_s: float):
+    """``path``: a recording over Zenoh of what ``publish`` sends."""
     stop = threading.Event()
     with (
         Node("recorder", loopback(listen_port=port)) as recorder,
         Node("robot", loopback(connect_port=port)) as robot,
     ):
-        driver = threading.Thread(target=publish_drive, args=(robot, stop))
+        driver = threading.Thread(target=publish, args=(robot, stop))
         driver.start()
-        record(recorder, path, [], duration_s=4.0)
+        record(recorder, path, [], duration_s=duration_s)
         stop.set()
         driver.join(5)
+    return path
+
+
+def test_a_recording_replays_into_a_map_and_trajectory(tmp_path, port):
+    path = record_of(publish_drive, tmp_path / "drive.mcap", port, 4.0)
     config = tmp_path / "robot.toml"
     config.write_text("[robot.laser]\nx = 0.0\nyaw = 0.0\n")
     out = subprocess.run(
@@ -134,17 +139,7 @@ def test_a_recording_is_deskewed_as_the_live_node_deskews(tmp_path, port):
     """A spinning robot's skewed scans: replayed with ``[slam] deskew`` on,
     the poses are the odometry's at each stamp; off, the matcher puts each
     scan near its mid-revolution heading, degrees ahead."""
-    path = tmp_path / "spin.mcap"
-    stop = threading.Event()
-    with (
-        Node("recorder", loopback(listen_port=port)) as recorder,
-        Node("robot", loopback(connect_port=port)) as robot,
-    ):
-        driver = threading.Thread(target=publish_spin, args=(robot, stop))
-        driver.start()
-        record(recorder, path, [], duration_s=3.5)
-        stop.set()
-        driver.join(5)
+    path = record_of(publish_spin, tmp_path / "spin.mcap", port, 3.5)
     yaw_errors = {}
     for deskew in (True, False):
         config = tmp_path / f"robot_{deskew}.toml"
