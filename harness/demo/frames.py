@@ -2,36 +2,19 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-
-@dataclass(frozen=True)
-class Planar:
-    x: float
-    y: float
-    yaw: float
+from mecanav.se2 import Pose2
 
 
 @dataclass(frozen=True)
 class MapFrame:
     """SLAM's map frame in the world: the robot's start pose."""
 
-    start: Planar
+    start: Pose2
 
-    def to_map(self, p: Planar) -> Planar:
-        s = self.start
-        c, si = math.cos(s.yaw), math.sin(s.yaw)
-        dx, dy = p.x - s.x, p.y - s.y
-        return Planar(c * dx + si * dy, -si * dx + c * dy, wrap(p.yaw - s.yaw))
+    def to_map(self, p: Pose2) -> Pose2:
+        return self.start.between(p)
 
-    def to_world(self, p: Planar) -> Planar:
-        s = self.start
-        c, si = math.cos(s.yaw), math.sin(s.yaw)
-        return Planar(
-            s.x + c * p.x - si * p.y, s.y + si * p.x + c * p.y, wrap(p.yaw + s.yaw)
-        )
-
-
-def wrap(angle: float) -> float:
-    return math.remainder(angle, math.tau)
+    def to_world(self, p: Pose2) -> Pose2:
+        return self.start.compose(p)

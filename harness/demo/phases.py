@@ -14,6 +14,7 @@ from pathlib import Path
 from mecanav.config import MecanavConfig
 from mecanav.mapfile import load_map, to_message
 from mecanav.runtime import Node, ServiceError
+from mecanav.se2 import Pose2, wrap_angle
 from schemas import (
     GlobalLocalizationRequest,
     NavigateToPoseRequest,
@@ -29,7 +30,7 @@ from schemas import (
 from schemas.frames import MAP
 
 from .errors import DemoError
-from .frames import MapFrame, Planar, wrap
+from .frames import MapFrame
 from .recorder import Recorder
 from .scenario import Goal, Scenario
 from .services import DemoStack
@@ -225,11 +226,11 @@ def amcl_error(recorder: Recorder, frame: MapFrame) -> tuple[float, float]:
         if not recorder.amcl:
             return math.inf, math.inf
         stamp, x, y, yaw = recorder.amcl[-1]
-    est = frame.to_world(Planar(x, y, yaw))
+    est = frame.to_world(Pose2(x, y, yaw))
     truth = recorder.truth_at(stamp)
     return (
         math.hypot(est.x - truth.x, est.y - truth.y),
-        abs(math.degrees(wrap(est.yaw - truth.yaw))),
+        abs(math.degrees(wrap_angle(est.yaw - truth.yaw))),
     )
 
 
@@ -290,7 +291,7 @@ def _go(
     timeout_s: float,
 ) -> GoalOutcome:  # fmt: skip
     node = stack.node
-    target = frame.to_map(Planar(goal.x, goal.y, goal.yaw))
+    target = frame.to_map(Pose2(goal.x, goal.y, goal.yaw))
     # The planner drives only on a converged pose: after a dip in amcl's fit
     # at the last goal, wait for it as an operator would (bounded).
     trusted_by = sim_s(node) + 10.0
@@ -317,7 +318,7 @@ def _go(
             state="rejected",
             time_s=0.0,
             error_m=math.hypot(truth.x - goal.x, truth.y - goal.y),
-            yaw_error_deg=abs(math.degrees(wrap(truth.yaw - goal.yaw))),
+            yaw_error_deg=abs(math.degrees(wrap_angle(truth.yaw - goal.yaw))),
             message=str(err),  # "<code>: <message>"
         )
     state, message = "timeout", f"no result within {timeout_s:.0f} s"
@@ -337,6 +338,6 @@ def _go(
         state=state,
         time_s=elapsed,
         error_m=math.hypot(truth.x - goal.x, truth.y - goal.y),
-        yaw_error_deg=abs(math.degrees(wrap(truth.yaw - goal.yaw))),
+        yaw_error_deg=abs(math.degrees(wrap_angle(truth.yaw - goal.yaw))),
         message=message,
     )

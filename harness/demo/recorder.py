@@ -8,10 +8,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mecanav.runtime import Node
+from mecanav.se2 import Pose2
 from schemas import Collision, Localization, NavResult, Odometry
 from schemas import PoseWithCovarianceStamped as PoseCov
-
-from .frames import Planar
 
 
 @dataclass
@@ -61,13 +60,13 @@ class Recorder:
         with self.lock:
             return np.array(self.truth, dtype=float).reshape(-1, 4)
 
-    def truth_at(self, stamp_ns: int) -> Planar:
+    def truth_at(self, stamp_ns: int) -> Pose2:
         """The truth sample nearest ``stamp_ns``."""
         t = self.truth_array()
         i = int(np.argmin(np.abs(t[:, 0] - stamp_ns)))
-        return Planar(float(t[i, 1]), float(t[i, 2]), float(t[i, 3]))
+        return Pose2(float(t[i, 1]), float(t[i, 2]), float(t[i, 3]))
 
-    def latest_truth(self) -> Planar:
+    def latest_truth(self) -> Pose2:
         with self.lock:
             _, x, y, yaw = self.truth[-1]
-        return Planar(x, y, yaw)
+        return Pose2(x, y, yaw)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import math
 import sys
 import time
 from collections.abc import Callable
@@ -17,12 +16,13 @@ from harness.stack import free_port
 from mecanav.benchmark import Metric
 from mecanav.config import load_config
 from mecanav.mapfile import GridMap, load_map
+from mecanav.se2 import Pose2
 from services.sim.worlds import load_world
 
 from . import phases, report
 from .cpu import cpu_metrics
 from .errors import DemoError
-from .frames import MapFrame, Planar
+from .frames import MapFrame
 from .recorder import Recorder
 from .scenario import scenario
 from .score import score_map
@@ -228,9 +228,7 @@ def _slam_frame(node, recorder: Recorder, timeout_s: float) -> MapFrame:
     pose = first.value
     p = pose.pose.pose.to_2d()
     truth = recorder.truth_at(pose.stamp_ns)
-    c, s = math.cos(p.yaw), math.sin(p.yaw)
-    inverse = Planar(-(c * p.x + s * p.y), -(-s * p.x + c * p.y), -p.yaw)
-    return MapFrame(MapFrame(truth).to_world(inverse))
+    return MapFrame(truth.compose(Pose2(p.x, p.y, p.yaw).inverse()))
 
 
 def _amcl_errors(
@@ -242,7 +240,7 @@ def _amcl_errors(
     t = amcl[:, 0]
     errors = []
     for stamp, x, y, yaw in amcl:
-        est = frame.to_world(Planar(x, y, yaw))
+        est = frame.to_world(Pose2(x, y, yaw))
         i = int(np.argmin(np.abs(truth[:, 0] - stamp)))
         errors.append(np.hypot(est.x - truth[i, 1], est.y - truth[i, 2]))
     return t / 1e9, np.array(errors)

@@ -17,10 +17,11 @@ import sys
 import numpy as np
 import pytest
 
-from harness.demo.frames import MapFrame, Planar
+from harness.demo.frames import MapFrame
 from harness.demo.score import score_map
 from mecanav import firmware_host
 from mecanav.mapfile import GridMap, MapOrigin
+from mecanav.se2 import Pose2
 from services.sim.worlds import load_world
 from tests.conftest import REPO
 
@@ -39,7 +40,7 @@ SPEED = "1"
 BUDGET_S = "150"
 
 
-def as_slam_saw_it(truth: GridMap, start: Planar) -> GridMap:
+def as_slam_saw_it(truth: GridMap, start: Pose2) -> GridMap:
     """The true grid in SLAM's frame (origin at ``start``), cells unchanged."""
     o = truth.origin
     c, s = math.cos(start.yaw), math.sin(start.yaw)
@@ -53,7 +54,7 @@ def as_slam_saw_it(truth: GridMap, start: Planar) -> GridMap:
 
 def test_a_perfect_map_in_slams_frame_agrees_everywhere_and_an_empty_one_nowhere():
     lab = load_world("lab")
-    start = Planar(lab.start.x, lab.start.y, 0.0)
+    start = Pose2(lab.start.x, lab.start.y, 0.0)
     frame = MapFrame(start)
     perfect = score_map(lab.grid, as_slam_saw_it(lab.grid, start), frame)
     assert perfect.agreement == 1.0
@@ -67,8 +68,8 @@ def test_a_perfect_map_in_slams_frame_agrees_everywhere_and_an_empty_one_nowhere
 
 def test_a_map_half_a_metre_off_disagrees_at_the_walls():
     lab = load_world("lab")
-    start = Planar(lab.start.x, lab.start.y, 0.0)
-    shifted = as_slam_saw_it(lab.grid, Planar(start.x + 0.5, start.y, 0.0))
+    start = Pose2(lab.start.x, lab.start.y, 0.0)
+    shifted = as_slam_saw_it(lab.grid, Pose2(start.x + 0.5, start.y, 0.0))
     score = score_map(lab.grid, shifted, MapFrame(start))
     assert score.occupied_agreement < 0.7  # the walls along x still agree
     assert score.agreement < 0.9
