@@ -24,6 +24,7 @@ import msgspec
 
 from mecanav.robot import RobotDescription
 from mecanav.runtime.session import ZenohSettings
+from mecanav.settings import Section
 from mecanav.validation import explain
 
 RobotName = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_\-.]+$")]
@@ -48,9 +49,7 @@ SERVICES = (
 """Every service, in start order; each may have a ``[<service>]`` section."""
 
 
-class CommonConfig(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class CommonConfig(Section):
     """The sections every process reads."""
 
     name: RobotName = "robot"

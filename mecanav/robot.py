@@ -11,14 +11,12 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-import msgspec
 from msgspec import Meta
 
-Positive = Annotated[float, Meta(gt=0.0)]
-NonNegative = Annotated[float, Meta(ge=0.0)]
+from mecanav.settings import Positive, Section
 
 
-class Mount(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+class Mount(Section):
     """A sensor's pose in ``base_link``: metres and radians (roll, pitch, yaw)."""
 
     x: float = 0.0
@@ -29,7 +27,7 @@ class Mount(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=Tru
     yaw: float = 0.0
 
 
-class PhoneMount(Mount, frozen=True, forbid_unknown_fields=True, kw_only=True):
+class PhoneMount(Mount):
     """Where the phone sits and how it is turned: a named preset or roll/pitch/yaw.
 
     ``flat``: lying screen up, top edge forward (yaw −90°, the phone's x axis
@@ -59,7 +57,7 @@ class PhoneMount(Mount, frozen=True, forbid_unknown_fields=True, kw_only=True):
         return Mount(x=self.x, y=self.y, z=self.z, roll=roll, pitch=pitch, yaw=yaw)
 
 
-class Limits(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+class Limits(Section):
     """Velocity and acceleration limits of the base (seed move_base §6.3.1)."""
 
     max_vel_x: Positive = 0.7
@@ -70,16 +68,14 @@ class Limits(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=Tr
     acc_lim_theta: Positive = 6.0
 
 
-class Footprint(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+class Footprint(Section):
     """Rectangular footprint centred on ``base_link`` (seed: 0.4 × 0.4 m)."""
 
     length_m: Positive = 0.4
     width_m: Positive = 0.4
 
 
-class RobotDescription(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class RobotDescription(Section):
     """Geometry of the mecanum base and where its sensors sit.
 
     Wheel order everywhere is the seed's: 1 front-left, 2 front-right,

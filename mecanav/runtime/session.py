@@ -9,6 +9,8 @@ from typing import Annotated, Literal
 import msgspec
 import zenoh
 
+from mecanav.settings import Section
+
 CertName = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9][A-Za-z0-9\-.]*$")]
 
 # Every message kind Zenoh 1.x access control filters.
@@ -25,9 +27,7 @@ ALL_MESSAGES = (
 )
 
 
-class TlsSettings(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class TlsSettings(Section):
     """Mutual TLS on ``tls/host:port`` endpoints (the ``[zenoh.tls]`` section).
 
     ``root_ca`` checks the other side; ``certificate`` and ``private_key``
@@ -77,9 +77,7 @@ COMMAND_SERVICES = (
 COMMAND_KEYS = tuple(f"*/{name}" for name in (*COMMAND_TOPICS, *COMMAND_SERVICES))
 
 
-class AccessSettings(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class AccessSettings(Section):
     """Zenoh access control on a router (the ``[zenoh.access]`` section).
 
     Off unless ``enabled``. Each link the router has is one of: a machine
@@ -101,9 +99,7 @@ class AccessSettings(
     command_keys: list[str] = msgspec.field(default_factory=lambda: [*COMMAND_KEYS])
 
 
-class ZenohSettings(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class ZenohSettings(Section):
     """How a service joins the Zenoh network (the ``[zenoh]`` config section).
 
     ``mode`` peer (default; services find each other by scouting or the

@@ -11,22 +11,19 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-import msgspec
 from msgspec import Meta
 
-from mecanav.bounds import require_below
-
-Positive = Annotated[float, Meta(gt=0.0)]
-NonNegative = Annotated[float, Meta(ge=0.0)]
-Fraction = Annotated[float, Meta(ge=0.0, le=1.0)]
-Count = Annotated[int, Meta(ge=1)]
-
-
-class _Config(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    """Shared options of every AMCL config struct."""
+from mecanav.settings import (
+    NonNegative,
+    Positive,
+    PositiveInt,
+    Probability,
+    Section,
+    require_below,
+)
 
 
-class OdomConfig(_Config):
+class OdomConfig(Section):
     """Motion model (Table 6.1: ``odom_model omni``, alphas 0.25/0.25/0.25/0.25/0.1).
 
     ``alpha1`` rotation noise from rotation, ``alpha2`` rotation from
@@ -42,7 +39,7 @@ class OdomConfig(_Config):
     alpha5: NonNegative = 0.1
 
 
-class LaserConfig(_Config):
+class LaserConfig(Section):
     """Sensor model (Table 6.1: ``likelihood_field``, 60 beams, z_hit 0.5, ...).
 
     ``combine`` is ours: how per-beam likelihoods make a particle's weight.
@@ -80,7 +77,7 @@ class LaserConfig(_Config):
     likelihood_max_dist: Positive = 2.0
 
 
-class FilterConfig(_Config):
+class FilterConfig(Section):
     """Particle budget, KLD sampling, resampling, recovery and update gating.
 
     ``kld_bin_xy_m`` / ``kld_bin_yaw_rad`` are amcl's fixed histogram cells
@@ -106,20 +103,20 @@ class FilterConfig(_Config):
     replay check), as after a kidnap.
     """
 
-    min_particles: Count = 500
-    max_particles: Count = 2000
-    global_particles: Count = 20_000
-    search_min_particles: Count = 5_000
+    min_particles: PositiveInt = 500
+    max_particles: PositiveInt = 2000
+    global_particles: PositiveInt = 20_000
+    search_min_particles: PositiveInt = 5_000
     kld_err: Positive = 0.05
     kld_z: Positive = 0.99
     kld_bin_xy_m: Positive = 0.5
     kld_bin_yaw_rad: Positive = math.radians(10.0)
-    global_random_fraction: Fraction = 0.05
-    search_effective_fraction: Fraction = 0.1
-    lost_random_fraction: Fraction = 0.1
-    resample_interval: Count = 1
-    recovery_alpha_slow: Fraction = 0.001
-    recovery_alpha_fast: Fraction = 0.1
+    global_random_fraction: Probability = 0.05
+    search_effective_fraction: Probability = 0.1
+    lost_random_fraction: Probability = 0.1
+    resample_interval: PositiveInt = 1
+    recovery_alpha_slow: Probability = 0.001
+    recovery_alpha_fast: Probability = 0.1
     update_min_d: NonNegative = 0.2
     update_min_a: NonNegative = 0.2
     rest_update_scans: Annotated[int, Meta(ge=0)] = 3
@@ -130,7 +127,7 @@ class FilterConfig(_Config):
         require_below(self, "min_particles", "max_particles", or_equal=True)
 
 
-class ConvergenceConfig(_Config):
+class ConvergenceConfig(Section):
     """When the filter may say "converged" (ours; amcl has no such guard).
 
     All must hold for ``min_updates`` filter updates in a row: the best
@@ -182,25 +179,25 @@ class ConvergenceConfig(_Config):
     pose's fit to 0.8-0.9, not to one half.
     """
 
-    min_cluster_weight: Fraction = 0.9
+    min_cluster_weight: Probability = 0.9
     max_xy_std_m: Positive = 0.15
     max_yaw_std_rad: Positive = math.radians(8.0)
     hit_dist_m: Positive = 0.1
-    min_hit_fraction: Fraction = 0.9
-    min_updates: Count = 3
+    min_hit_fraction: Probability = 0.9
+    min_updates: PositiveInt = 3
     replays: Annotated[int, Meta(ge=0)] = 3
-    replay_updates: Count = 30
+    replay_updates: PositiveInt = 30
     replay_agree_m: Positive = 0.5
     replay_agree_rad: Positive = math.radians(20.0)
     rivals: bool = True
     rival_margin: Positive = 10.0
     reseed_updates: Annotated[int, Meta(ge=0)] = 5
-    hypothesis_weight: Fraction = 0.1
-    lost_hit_fraction: Fraction = 0.5
-    lost_updates: Count = 5
+    hypothesis_weight: Probability = 0.1
+    lost_hit_fraction: Probability = 0.5
+    lost_updates: PositiveInt = 5
 
 
-class MapConfig(_Config):
+class MapConfig(Section):
     """How occupancy values (0..100, -1 unknown) split into free / occupied.
 
     Same thresholds as the seed's map.yaml (occupied 0.65, free 0.196).
@@ -218,7 +215,7 @@ class MapConfig(_Config):
         require_below(self, "free_max", "occupied_min")
 
 
-class InitialPose(_Config):
+class InitialPose(Section):
     """A starting pose in the map frame and its standard deviations (amcl's)."""
 
     x: float = 0.0
@@ -229,7 +226,7 @@ class InitialPose(_Config):
     std_yaw_rad: NonNegative = math.pi / 12.0
 
 
-class AmclConfig(_Config):
+class AmclConfig(Section):
     """The ``[amcl]`` section of the robot's TOML file.
 
     The map comes from ``map_path`` when set (a ROS map_server YAML naming a

@@ -4,21 +4,15 @@ from __future__ import annotations
 
 from typing import Annotated
 
-import msgspec
 from msgspec import Meta
 
+from mecanav.settings import NonNegative, Positive, Section
 from services.base_driver.core.params import OdometryParams
 
-Positive = Annotated[float, Meta(gt=0.0)]
-NonNegative = Annotated[float, Meta(ge=0.0)]
 UsbId = Annotated[int, Meta(ge=0, le=0xFFFF)]
 
 
-class _Config(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    pass
-
-
-class SerialConfig(_Config, frozen=True):
+class SerialConfig(Section):
     """Where the Due is: an explicit port, or the first USB device matching vid/pid."""
 
     port: str = ""
@@ -39,7 +33,7 @@ class SerialConfig(_Config, frozen=True):
     of another version: its 50 Hz telemetry) → the firmware is refused."""
 
 
-class PidGains(_Config, frozen=True):
+class PidGains(Section):
     """Wheel-speed PID sent to the firmware (PID_CONFIG); PWM counts per SI unit.
 
     Tuned on the first-order model of the seed's motor (320 rpm no-load,
@@ -57,7 +51,7 @@ class PidGains(_Config, frozen=True):
     pwm_max: Annotated[int, Meta(ge=1, le=255)] = 255
 
 
-class FirmwareLink(_Config, frozen=True):
+class FirmwareLink(Section):
     """Timing the driver asks of the firmware (BASE_CONFIG)."""
 
     telemetry_rate_hz: Annotated[float, Meta(ge=1.0, le=200.0)] = 50.0
@@ -66,13 +60,13 @@ class FirmwareLink(_Config, frozen=True):
     """How often the driver re-sends the wheel targets (feeds the watchdog)."""
 
 
-class FrameIds(_Config, frozen=True):
+class FrameIds(Section):
     odom: str = "odom"
     base: str = "base_link"
     imu: str = "imu"
 
 
-class ImuNoise(_Config, frozen=True):
+class ImuNoise(Section):
     """Variances published with ``imu/mpu`` (rad², (rad/s)², (m/s²)²)."""
 
     orientation_var: NonNegative = 1.0e-3
@@ -80,7 +74,7 @@ class ImuNoise(_Config, frozen=True):
     linear_acceleration_var: NonNegative = 1.0e-2
 
 
-class OdomOutput(_Config, frozen=True):
+class OdomOutput(Section):
     """Fixed parts of the published ``odom/wheel`` covariances.
 
     The pose's x, y, yaw block comes from the odometry model (``odometry``);
@@ -94,7 +88,7 @@ class OdomOutput(_Config, frozen=True):
     """(rad/s)²."""
 
 
-class BaseDriverConfig(_Config, frozen=True):
+class BaseDriverConfig(Section):
     """Everything base_driver reads from config.
 
     Geometry and velocity limits come from the shared ``RobotDescription``.

@@ -5,16 +5,12 @@ from __future__ import annotations
 import math
 from typing import Annotated
 
-import msgspec
 from msgspec import Meta
 
-Positive = Annotated[float, Meta(gt=0.0)]
-Count = Annotated[int, Meta(ge=1)]
+from mecanav.settings import Positive, PositiveInt, Section
 
 
-class TeleopConfig(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class TeleopConfig(Section):
     """Speeds of the on-screen teleop at full deflection, and its dead-man.
 
     Defaults are ``teleop_twist_keyboard``'s (0.5 m/s, 1.0 rad/s), which the
@@ -27,9 +23,7 @@ class TeleopConfig(
     """Stop when the browser has said nothing for this long (a lost tab)."""
 
 
-class ConsoleConfig(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class ConsoleConfig(Section):
     """The ``[console]`` section: web server, display rate, downsampling."""
 
     host: str = "127.0.0.1"
@@ -43,9 +37,9 @@ class ConsoleConfig(
     tile_cells: Annotated[int, Meta(ge=8, le=1024)] = 64
     """Side of the square tiles in which map changes are sent."""
     map_deflate_level: Annotated[int, Meta(ge=0, le=9)] = 1
-    scan_max_points: Count = 720
-    particles_max: Count = 500
-    path_max_points: Count = 400
+    scan_max_points: PositiveInt = 720
+    particles_max: PositiveInt = 500
+    path_max_points: PositiveInt = 400
     alive_period_s: Positive = 2.0
     pose_timeout_s: Positive = 2.0
     """A pose estimate or scan older than this is no longer drawn."""

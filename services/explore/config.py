@@ -4,16 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated
 
-import msgspec
 from msgspec import Meta
 
-Positive = Annotated[float, Meta(gt=0.0)]
-NonNegative = Annotated[float, Meta(ge=0.0)]
+from mecanav.settings import NonNegative, Positive, Section
 
 
-class ExploreConfig(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class ExploreConfig(Section):
     """Frontier exploration (Yamauchi 1997) with gain-versus-cost selection."""
 
     free_threshold: Annotated[int, Meta(ge=0, le=100)] = 25

@@ -28,15 +28,11 @@ from typing import Annotated, Literal
 import msgspec
 from msgspec import Meta
 
-from mecanav.bounds import require_below
+from mecanav.settings import NonNegative, Positive, PositiveInt, Section, require_below
 
 STATE_SIZE = 15
 
-Positive = Annotated[float, Meta(gt=0.0)]
-NonNegative = Annotated[float, Meta(ge=0.0)]
-Threshold = Annotated[float, Meta(gt=0.0)]
 ConfigVector = Annotated[list[bool], Meta(min_length=STATE_SIZE, max_length=STATE_SIZE)]
-QueueSize = Annotated[int, Meta(ge=1)]
 
 # robot_localization's default process noise (filter_base.cpp, FilterBase::reset).
 _DEFAULT_PROCESS_NOISE = [
@@ -87,14 +83,14 @@ def _check_covariance(name: str, values: list[float]) -> None:
         raise ValueError(f"{name}: diagonal entries must be >= 0, got {diagonal}")
 
 
-class _Input(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+class _Input(Section):
     """Fields every robot_localization input shares (``<sensor>_<param>``)."""
 
     key: str
     config: ConfigVector
     differential: bool = False
     relative: bool = False
-    queue_size: QueueSize = 10
+    queue_size: PositiveInt = 10
     # Ours: the twist is a mean since the previous message, applied at the
     # interval's middle (core.prepare); robot_localization applies it at the end.
     interval_twist: bool = False
@@ -103,32 +99,32 @@ class _Input(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=Tr
     sensor_timeout: Positive | Literal["filter"] = "filter"
 
 
-class OdomInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
+class OdomInput(_Input):
     """An ``odomN`` input: nav_msgs/Odometry, pose and twist parts gated apart."""
 
-    pose_rejection_threshold: Threshold = math.inf
-    twist_rejection_threshold: Threshold = math.inf
+    pose_rejection_threshold: Positive = math.inf
+    twist_rejection_threshold: Positive = math.inf
 
 
-class ImuInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
+class ImuInput(_Input):
     """An ``imuN`` input: orientation, angular velocity, linear acceleration."""
 
-    pose_rejection_threshold: Threshold = math.inf
-    angular_velocity_rejection_threshold: Threshold = math.inf
-    linear_acceleration_rejection_threshold: Threshold = math.inf
+    pose_rejection_threshold: Positive = math.inf
+    angular_velocity_rejection_threshold: Positive = math.inf
+    linear_acceleration_rejection_threshold: Positive = math.inf
     remove_gravitational_acceleration: bool = False
 
 
-class TwistInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
+class TwistInput(_Input):
     """A ``twistN`` input: geometry_msgs/TwistWithCovarianceStamped."""
 
-    twist_rejection_threshold: Threshold = math.inf
+    twist_rejection_threshold: Positive = math.inf
 
 
-class PoseInput(_Input, frozen=True, forbid_unknown_fields=True, kw_only=True):
+class PoseInput(_Input):
     """A ``poseN`` input: geometry_msgs/PoseWithCovarianceStamped."""
 
-    pose_rejection_threshold: Threshold = math.inf
+    pose_rejection_threshold: Positive = math.inf
 
 
 # Scan odometry's default: the base's planar pose (x, y, yaw).
@@ -141,9 +137,7 @@ _SCAN_CONFIG = [
 ]  # fmt: skip
 
 
-class ScanMatcherConfig(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class ScanMatcherConfig(Section):
     """Tunables of the sweep-to-keyframe matcher (:mod:`.core.scan_odometry`).
 
     Keyframe lines are fitted through the ``normal_neighbours`` nearest
@@ -185,9 +179,7 @@ class ScanMatcherConfig(
     stamp_gain: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.02
 
 
-class ScanOdometryConfig(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class ScanOdometryConfig(Section):
     """``[fusion.scan_odometry]``: the lidar's scans matched into pose measurements.
 
     Off by default (Appendix D has no such input). On, each scan on ``key``
@@ -204,9 +196,9 @@ class ScanOdometryConfig(
     enabled: bool = False
     key: str = "scan"
     config: ConfigVector = msgspec.field(default_factory=lambda: list(_SCAN_CONFIG))
-    pose_rejection_threshold: Threshold = math.inf
+    pose_rejection_threshold: Positive = math.inf
     sensor_timeout: Positive = 0.5
-    queue_size: QueueSize = 2
+    queue_size: PositiveInt = 2
     deskew: bool = True
     min_range_m: NonNegative = 0.15
     max_range_m: Positive = 8.0
@@ -216,9 +208,7 @@ class ScanOdometryConfig(
         require_below(self, "min_range_m", "max_range_m")
 
 
-class FusionConfig(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class FusionConfig(Section):
     """The ``[fusion]`` section: the seed's Appendix D as defaults.
 
     ``frequency`` [Hz] is the output rate; ``sensor_timeout`` [s] is how long

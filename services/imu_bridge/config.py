@@ -4,20 +4,15 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-import msgspec
 from msgspec import Meta
 
+from mecanav.settings import NonNegative, Positive, Section
+
 Port = Annotated[int, Meta(ge=0, le=65535)]
-Positive = Annotated[float, Meta(gt=0)]
-Variance = Annotated[float, Meta(ge=0)]
 Sensor = Literal["accelerometer", "gyroscope", "rotation_vector"]
 
 
-class _Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    pass
-
-
-class SensorServerConfig(_Section):
+class SensorServerConfig(Section):
     """Sensor Server: the phone is a WebSocket server (default port 8080)."""
 
     host: str = "192.168.1.50"
@@ -25,7 +20,7 @@ class SensorServerConfig(_Section):
     sensors: tuple[Sensor, ...] = ("accelerometer", "gyroscope", "rotation_vector")
 
 
-class HyperImuConfig(_Section):
+class HyperImuConfig(Section):
     """HyperIMU: the phone connects to us; CSV in the app's sensor order.
 
     ``order`` names the sensors as enabled in the app, 3 values each; other
@@ -39,14 +34,14 @@ class HyperImuConfig(_Section):
     max_line_bytes: Annotated[int, Meta(gt=0)] = 1024
 
 
-class PhyphoxBuffers(_Section):
+class PhyphoxBuffers(Section):
     x: str
     y: str
     z: str
     time: str
 
 
-class PhyphoxConfig(_Section):
+class PhyphoxConfig(Section):
     """phyphox remote access: HTTP polling of ``/get`` (default port 8080).
 
     ``sensors`` are read from the experiment's buffers named below (those of
@@ -70,15 +65,15 @@ class PhyphoxConfig(_Section):
     start_measurement: bool = True
 
 
-class CovarianceConfig(_Section):
+class CovarianceConfig(Section):
     """Diagonal variances; the seed's android_sensors_driver fixed values."""
 
-    orientation: Variance = 0.001
-    angular_velocity: Variance = 0.0025
-    linear_acceleration: Variance = 0.01
+    orientation: NonNegative = 0.001
+    angular_velocity: NonNegative = 0.0025
+    linear_acceleration: NonNegative = 0.01
 
 
-class ClockConfig(_Section):
+class ClockConfig(Section):
     """Phone → robot clock estimator windows (see mecanav.device_clock.ClockParams)."""
 
     bucket_s: Positive = 1.0
@@ -88,7 +83,7 @@ class ClockConfig(_Section):
     max_drift_ppm: Positive = 500.0
 
 
-class ImuBridgeConfig(_Section):
+class ImuBridgeConfig(Section):
     """Which phone app (or the MPU6050) feeds ``imu/phone``.
 
     How the phone is mounted is the robot description's ``[robot.phone]``.

@@ -5,25 +5,21 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-import msgspec
 from msgspec import Meta
 
-from mecanav.bounds import require_below
+from mecanav.settings import PositiveInt, Section, require_below
 
-Baud = Annotated[int, Meta(gt=0)]
 Angle = Annotated[float, Meta(ge=-2 * math.pi, le=2 * math.pi)]
 
 
-class CropSector(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+class CropSector(Section):
     """A laser-frame sector to mask, counter-clockwise from start to end (rad)."""
 
     start_rad: Angle
     end_rad: Angle
 
 
-class LidarConfig(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class LidarConfig(Section):
     """Which lidar, where it is plugged in, and how its revolutions become scans.
 
     Defaults are the seed's Delta-2A (thesis table 2.2: 230400 baud, 8N1,
@@ -36,7 +32,10 @@ class LidarConfig(
 
     model: Literal["delta2a", "rplidar", "ld06"] = "delta2a"
     port: str = "/dev/ttyUSB0"
-    baud_candidates: Annotated[tuple[Baud, ...], Meta(min_length=1)] = (230400, 115200)
+    baud_candidates: Annotated[tuple[PositiveInt, ...], Meta(min_length=1)] = (
+        230400,
+        115200,
+    )
     detect_budget_bytes: Annotated[int, Meta(gt=0)] = 2048
     detect_timeout_s: Annotated[float, Meta(gt=0)] = 1.0
     silence_timeout_s: Annotated[float, Meta(gt=0)] = 2.0

@@ -17,21 +17,12 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-import msgspec
 from msgspec import Meta
 
-from mecanav.bounds import require_below
-
-Positive = Annotated[float, Meta(gt=0.0)]
-NonNegative = Annotated[float, Meta(ge=0.0)]
-Count = Annotated[int, Meta(ge=1)]
+from mecanav.settings import NonNegative, Positive, PositiveInt, Section, require_below
 
 
-class _Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    pass
-
-
-class CostmapConfig(_Section):
+class CostmapConfig(Section):
     """Layers shared by the global and local costmaps (``costmap_common_params``)."""
 
     obstacle_range_m: Positive = 2.5
@@ -48,7 +39,7 @@ class CostmapConfig(_Section):
         require_below(self, "obstacle_range_m", "raytrace_range_m", or_equal=True)
 
 
-class GlobalCostmapConfig(_Section):
+class GlobalCostmapConfig(Section):
     """The map-sized costmap (``global_costmap_params``)."""
 
     update_frequency_hz: Positive = 1.0
@@ -56,7 +47,7 @@ class GlobalCostmapConfig(_Section):
     track_unknown_space: bool = True
 
 
-class LocalCostmapConfig(_Section):
+class LocalCostmapConfig(Section):
     """The rolling window around the robot (``local_costmap_params``); it is
     updated with every scan."""
 
@@ -68,7 +59,7 @@ class LocalCostmapConfig(_Section):
     publish_frequency_hz: Positive = 1.0
 
 
-class GlobalPlannerConfig(_Section):
+class GlobalPlannerConfig(Section):
     """Search over the global costmap's cost and the replanning policy."""
 
     # Both are exact on the graph they search. Measured (bench.py, office maps):
@@ -79,9 +70,9 @@ class GlobalPlannerConfig(_Section):
     cost_weight: NonNegative = 3.0
     allow_unknown: bool = False
     # Grids above this many cells are searched coarse-to-fine.
-    hierarchical_min_cells: Count = 40_000
+    hierarchical_min_cells: PositiveInt = 40_000
     coarse_factor: Annotated[int, Meta(ge=2, le=32)] = 8
-    corridor_radius_cells: Count = 1
+    corridor_radius_cells: PositiveInt = 1
     smooth: bool = True
     # Seed planner_patience 5 s: give up planning after this long.
     timeout_s: Positive = 5.0
@@ -95,17 +86,17 @@ class GlobalPlannerConfig(_Section):
     keep_plan_margin: Annotated[float, Meta(ge=0.0, lt=1.0)] = 0.1
 
 
-class ControllerConfig(_Section):
+class ControllerConfig(Section):
     """The sampling local controller (replaces TrajectoryPlannerROS)."""
 
     frequency_hz: Positive = 20.0
     sim_time_s: Positive = 1.5
     # One rollout pose per control period: at 0.7 m/s, coarser steps let a
     # footprint corner clip a door jamb between two checked poses.
-    sim_steps: Count = 30
-    vx_samples: Count = 9
-    vy_samples: Count = 9
-    wz_samples: Count = 9
+    sim_steps: PositiveInt = 30
+    vx_samples: PositiveInt = 9
+    vy_samples: PositiveInt = 9
+    wz_samples: PositiveInt = 9
     path_distance_bias: NonNegative = 1.0
     goal_distance_bias: NonNegative = 1.5
     occdist_scale: NonNegative = 0.3
@@ -126,7 +117,7 @@ class ControllerConfig(_Section):
     stopped_speed: Positive = 0.01
 
 
-class RecoveryConfig(_Section):
+class RecoveryConfig(Section):
     """What the navigator does when the controller is stuck."""
 
     escape_vel: Annotated[float, Meta(le=0.0)] = -0.4
@@ -140,7 +131,7 @@ class RecoveryConfig(_Section):
     tick_gap_s: Positive = 0.25
 
 
-class SafetyConfig(_Section):
+class SafetyConfig(Section):
     """The collision monitor on the raw scan (independent of the costmaps)."""
 
     enabled: bool = True
@@ -154,10 +145,10 @@ class SafetyConfig(_Section):
     slowdown_ratio: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.5
     # The command is held this long to see whether it closes in on a point.
     horizon_s: Positive = 0.5
-    horizon_steps: Count = 5
+    horizon_steps: PositiveInt = 5
 
 
-class LocalizationGateConfig(_Section):
+class LocalizationGateConfig(Section):
     """When the planner acts on the robot's pose (ours; move_base trusts any
     tf). With ``required``, goals start and succeed only while the newest
     ``localization`` message, at most ``max_age_s`` old, says converged;
@@ -170,7 +161,7 @@ class LocalizationGateConfig(_Section):
     grace_s: Positive = 3.0
 
 
-class PlannerConfig(_Section):
+class PlannerConfig(Section):
     """Everything the planner service reads from the ``[planner]`` TOML section."""
 
     costmap: CostmapConfig = CostmapConfig()
@@ -191,5 +182,5 @@ class PlannerConfig(_Section):
     # across it (mecanav.deskew) before the costmaps and the monitor see them.
     deskew: bool = True
     # Display copies of costmaps are downsampled by this factor.
-    display_downsample: Count = 4
+    display_downsample: PositiveInt = 4
     status_frequency_hz: Positive = 1.0

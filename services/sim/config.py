@@ -11,22 +11,14 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-import msgspec
 from msgspec import Meta
 
-from mecanav.bounds import require_below
+from mecanav.settings import NonNegative, Positive, Probability, Section, require_below
 
-Positive = Annotated[float, Meta(gt=0.0)]
-NonNegative = Annotated[float, Meta(ge=0.0)]
-Probability = Annotated[float, Meta(ge=0.0, le=1.0)]
 SlipRatio = Annotated[float, Meta(ge=-0.5, lt=1.0)]
 
 
-class _Config(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    pass
-
-
-class MotorConfig(_Config):
+class MotorConfig(Section):
     """DC gearmotors as first-order systems from PWM to wheel speed."""
 
     # Time constant of the wheel speed's step response (typical small gearmotor).
@@ -37,7 +29,7 @@ class MotorConfig(_Config):
     deadband_pwm: Annotated[int, Meta(ge=0, le=254)] = 10
 
 
-class SlipPatch(_Config):
+class SlipPatch(Section):
     """A slippery rectangle of floor (world frame, metres)."""
 
     x_min: float
@@ -51,7 +43,7 @@ class SlipPatch(_Config):
         require_below(self, "y_min", "y_max")
 
 
-class SlipConfig(_Config):
+class SlipConfig(Section):
     """Per-wheel effective slip ratio: ground speed = (1 − s) · ω · r.
 
     s is an Ornstein-Uhlenbeck process per wheel around ``mean`` (around a
@@ -67,7 +59,7 @@ class SlipConfig(_Config):
     patches: list[SlipPatch] = []
 
 
-class MpuConfig(_Config):
+class MpuConfig(Section):
     """MPU6050 with the DMP (i2cdevlib MotionApps 2.0), as the firmware reads it."""
 
     rate_hz: Positive = 100.0
@@ -84,7 +76,7 @@ class MpuConfig(_Config):
     gyro_lsb_per_dps: Positive = 16.4
 
 
-class PhoneConfig(_Config):
+class PhoneConfig(Section):
     """The phone on the robot: its sensors and the app that sends them."""
 
     source: Literal["hyperimu", "sensorserver"] = "hyperimu"
@@ -103,7 +95,7 @@ class PhoneConfig(_Config):
     hyperimu_line_end: Literal["\r\n", "#"] = "\r\n"
 
 
-class LidarConfig(_Config):
+class LidarConfig(Section):
     """Delta-2A: Table 2.2 of the thesis and ``reference/devices.md``."""
 
     rotation_hz: Annotated[float, Meta(ge=4.0, le=10.0)] = 7.0
@@ -134,7 +126,7 @@ class LidarConfig(_Config):
         require_below(self, "min_range_m", "max_range_m")
 
 
-class WireConfig(_Config):
+class WireConfig(Section):
     """Where the node presents the simulated devices to the drivers."""
 
     # A symlink to the pseudo-terminal carrying the Delta-2A's bytes; the
@@ -158,7 +150,7 @@ class WireConfig(_Config):
     lag_warning_s: Positive = 0.5
 
 
-class SimConfig(_Config):
+class SimConfig(Section):
     """Everything the simulator needs beyond the world and the robot description."""
 
     # A built-in world's name (``mecanav sim worlds``) or a world file's path.

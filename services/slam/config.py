@@ -32,22 +32,19 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-import msgspec
 from msgspec import Meta
 
-from mecanav.bounds import require_below
-
-Positive = Annotated[float, Meta(gt=0.0)]
-NonNegative = Annotated[float, Meta(ge=0.0)]
-Probability = Annotated[float, Meta(gt=0.0, lt=1.0)]
-PositiveInt = Annotated[int, Meta(gt=0)]
-
-
-class _Config(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    pass
+from mecanav.settings import (
+    NonNegative,
+    OpenProbability,
+    Positive,
+    PositiveInt,
+    Section,
+    require_below,
+)
 
 
-class LaserMount(_Config):
+class LaserMount(Section):
     """Where the laser sits in ``base_link``: metres and radians."""
 
     x_m: float = 0.0
@@ -55,7 +52,7 @@ class LaserMount(_Config):
     yaw_rad: float = 0.0
 
 
-class FrontEndConfig(_Config):
+class FrontEndConfig(Section):
     """Scan-to-submap matching: a small correlative search, then Gauss-Newton.
 
     The correlative search scores every pose on a grid of ``±window_m`` by
@@ -98,19 +95,19 @@ class FrontEndConfig(_Config):
         require_below(self, "window_rad", "window_max_rad", or_equal=True)
 
 
-class SubmapConfig(_Config):
+class SubmapConfig(Section):
     """Local maps: every keyframe goes into two overlapping submaps."""
 
     keyframes_per_submap: Annotated[int, Meta(ge=2)] = 40
     margin_m: Positive = 6.0
-    probability_min: Probability = 0.12
-    probability_max: Probability = 0.97
+    probability_min: OpenProbability = 0.12
+    probability_max: OpenProbability = 0.97
 
     def __post_init__(self) -> None:
         require_below(self, "probability_min", "probability_max")
 
 
-class LoopClosureConfig(_Config):
+class LoopClosureConfig(Section):
     """Branch-and-bound search of a keyframe against older, finished submaps.
 
     A keyframe is tried against submaps whose keyframes lie within
@@ -139,7 +136,7 @@ class LoopClosureConfig(_Config):
     window_rad_per_m: NonNegative = math.radians(0.5)
     angle_step_rad: Positive = math.radians(0.75)
     max_range_m: Positive = 12.0
-    min_score: Probability = 0.62
+    min_score: OpenProbability = 0.62
     max_points: PositiveInt = 180
     cached_submaps: PositiveInt = 24
 
@@ -148,7 +145,7 @@ class LoopClosureConfig(_Config):
         require_below(self, "window_min_rad", "window_rad", or_equal=True)
 
 
-class OdometryConfig(_Config):
+class OdometryConfig(Section):
     """How far the odometry is trusted, and when: :mod:`services.slam.core.delay`.
 
     With ``estimate_delay`` the odometry's delay against the scans is fitted
@@ -180,10 +177,10 @@ class OdometryConfig(_Config):
     check_steps: bool = True
     doubt_score_ratio: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.7
     prefer_scans_by: NonNegative = 0.05
-    score_smoothing: Probability = 0.05
+    score_smoothing: OpenProbability = 0.05
 
 
-class OptimizerConfig(_Config):
+class OptimizerConfig(Section):
     """Pose graph: sigmas of each constraint kind and the robust kernel.
 
     The graph is solved every ``optimize_every_n_closures`` closures; closures
@@ -205,7 +202,7 @@ class OptimizerConfig(_Config):
     max_iterations: PositiveInt = 30
 
 
-class SlamConfig(_Config):
+class SlamConfig(Section):
     """Everything the SLAM core and node read; see the module docstring."""
 
     map_resolution: Positive = 0.05
@@ -215,8 +212,8 @@ class SlamConfig(_Config):
     map_pub_period: Positive = 2.0
     laser_min_dist: NonNegative = 0.4
     laser_max_dist: Positive = 7.5
-    update_factor_free: Probability = 0.4
-    update_factor_occupied: Probability = 0.7
+    update_factor_free: OpenProbability = 0.4
+    update_factor_occupied: OpenProbability = 0.7
     map_update_distance_thresh: NonNegative = 0.1
     map_update_angle_thresh: NonNegative = 0.025
     laser: LaserMount = LaserMount()

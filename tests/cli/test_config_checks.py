@@ -1,5 +1,5 @@
 """Cross-field config checks: a minimum above its maximum is refused at load,
-with the file, the section and both values (``mecanav.bounds``)."""
+with the file, the section and both values (``mecanav.settings``)."""
 
 from __future__ import annotations
 

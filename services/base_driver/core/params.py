@@ -2,18 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Literal
 
-import msgspec
-from msgspec import Meta
-
-NonNegative = Annotated[float, Meta(ge=0.0)]
-Positive = Annotated[float, Meta(gt=0.0)]
+from mecanav.settings import NonNegative, Positive, Section
 
 
-class OdometryParams(
-    msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True
-):
+class OdometryParams(Section):
     """How wheel odometry integrates and how fast its covariance grows.
 
     Variances grow with travelled distance (per wheel-distance metre), with

@@ -30,11 +30,11 @@ from msgspec import Meta
 
 from mecanav.mapfile import GridMap, MapFileError, load_map
 from mecanav.se2 import Pose2
+from mecanav.settings import Positive, Section
 
 from ..core import Box, Circle, MovingBox, World, WorldError
 
 HERE = Path(__file__).resolve().parent
-Positive = Annotated[float, Meta(gt=0.0)]
 
 
 class WorldFileError(ValueError):
@@ -47,17 +47,13 @@ class WorldFileError(ValueError):
         super().__init__(f"{self.path}: {field_name}: {reason}")
 
 
-class _Spec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    pass
-
-
-class StartSpec(_Spec):
+class StartSpec(Section):
     x: float
     y: float
     yaw: float = 0.0
 
 
-class BoxSpec(_Spec):
+class BoxSpec(Section):
     x: float
     y: float
     length_m: Positive
@@ -65,13 +61,13 @@ class BoxSpec(_Spec):
     yaw: float = 0.0
 
 
-class CircleSpec(_Spec):
+class CircleSpec(Section):
     x: float
     y: float
     radius_m: Positive
 
 
-class MovingBoxSpec(_Spec):
+class MovingBoxSpec(Section):
     waypoints: Annotated[list[tuple[float, float]], Meta(min_length=1)]
     length_m: Positive
     width_m: Positive
@@ -82,7 +78,7 @@ class MovingBoxSpec(_Spec):
     yield_gap_m: Annotated[float, Meta(ge=0.0)] = 0.1
 
 
-class WorldFile(_Spec):
+class WorldFile(Section):
     """The decoded world file."""
 
     map: str
