@@ -2,7 +2,7 @@
 
 A benchmark is a function ``run(progress) -> dict[str, Metric]`` in a service's
 ``bench.py``; ``progress`` takes one line of text for stderr. The CLI adds the
-machine and version and prints the JSON (see ``BENCHMARKS.md``).
+machine and version and prints the JSON (see ``docs/benchmarks.md``).
 """
 
 from __future__ import annotations

@@ -150,7 +150,7 @@ def dmp_packet(
 ) -> bytes:
     """A MotionApps 2.0 FIFO packet for a simulated MPU6050, as the DMP would send.
 
-    Fields are big-endian int32 with the value in the high int16 (devices.md):
+    Fields are big-endian int32 with the value in the high int16 (docs/devices.md):
     quaternion × 16384, gyro in LSB (°/s × 16.4), accel in LSB (g × 8192).
     """
 

@@ -1,6 +1,6 @@
 """The one robot description every service shares: geometry, encoders, mounts, limits.
 
-Defaults are the seed robot's (thesis §2.2, §3.2; ``reference/devices.md``):
+Defaults are the seed robot's (thesis §2.2, §3.2; ``docs/devices.md``):
 75 mm wheels, half wheelbase a = 0.1 m, half track b = 0.1 m, 48 960 encoder
 counts per wheel turn (the thesis prints 49 860, a transposition), the
 Delta-2A mounted 0.1 m behind the centre, 0.2 m up and turned by -90°.

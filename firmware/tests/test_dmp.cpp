@@ -1,4 +1,4 @@
-// DMP FIFO packet parsing against the shared vectors (devices.md layout).
+// DMP FIFO packet parsing against the shared vectors (docs/devices.md layout).
 #include "dmp.h"
 #include "harness.h"
 #include "vectors.h"

@@ -64,7 +64,7 @@ TEST(skipped_state_counts_two_like_pjrc) {
 }
 
 TEST(one_wheel_turn_is_48960_counts_in_every_mode) {
-  // 360 CPR x 34:1 gearbox x 4 edges (devices.md); 2x and 1x scale their edges.
+  // 360 CPR x 34:1 gearbox x 4 edges (docs/devices.md); 2x and 1x scale their edges.
   for (EdgeCounting mode : kModes) {
     Encoder e(mode);
     e.travel(48960);

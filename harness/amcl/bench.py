@@ -1,6 +1,6 @@
 """``mecanav bench amcl``: update time; tracking, global, kidnap in the simulator.
 
-The contract's localization metrics (BENCHMARKS.md) come from the real
+The contract's localization metrics (docs/benchmarks.md) come from the real
 stack in the simulator (:mod:`harness.amcl.simbench`: sim with the firmware,
 base_driver, lidar, imu_bridge, fusion and amcl as processes, on the lab
 and on the office corridor loop, each on its world's map file): the worst
@@ -411,7 +411,7 @@ def synthetic(progress: Progress, plan: Plan = Plan()) -> dict[str, Metric]:
 def _world_metrics(
     fig: simbench.SimFigures, plan: simbench.SimPlan
 ) -> dict[str, Metric]:
-    """One world's contract figures, named as BENCHMARKS.md, plus diagnostics."""
+    """One world's contract figures, named as docs/benchmarks.md, plus diagnostics."""
     success = np.isfinite(fig.global_m) & (fig.global_m <= plan.global_budget_m)
     finite = fig.global_m[np.isfinite(fig.global_m)]
     return {

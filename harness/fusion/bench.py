@@ -1,6 +1,6 @@
 """``mecanav bench fusion``: the lab loop in the simulator, and filter throughput.
 
-The contract's lab-loop metrics (BENCHMARKS.md) come from the real stack:
+The contract's lab-loop metrics (docs/benchmarks.md) come from the real stack:
 :func:`harness.fusion.lab.run_loop` drives the simulated robot (firmware in
 the loop, default slip) three times round the lab's central table and back
 to its start, and scores the fused ``odom`` (the stack's config: Appendix D
@@ -25,7 +25,7 @@ The simulator runs at ``LOOP_SIM_SPEED`` × real time; ``loop_sim_speed``
 the readings at each run's start and end; ``_max`` the highest) how busy
 the machine was.
 
-``updates_per_s`` (BENCHMARKS.md) counts messages through :meth:`Ekf.process`
+``updates_per_s`` (docs/benchmarks.md) counts messages through :meth:`Ekf.process`
 on one core: each is a prediction to its stamp and one correction per
 measured part (the default wheel odometry has one part, the phone IMU two),
 so ``corrections_per_s`` is reported beside it. The wheel twist lands mid

@@ -46,7 +46,7 @@ class TruthPath(msgspec.Struct, frozen=True, kw_only=True):
 
 
 class LoopErrors(msgspec.Struct, frozen=True, kw_only=True):
-    """The fusion benchmark's figures for one loop (names as BENCHMARKS.md)."""
+    """The fusion benchmark's figures for one loop (names as docs/benchmarks.md)."""
 
     return_error_fused_m: float
     return_error_wheel_m: float

@@ -438,7 +438,7 @@ def run_world(
 
 
 def metrics(outcomes: list[Outcome], max_speed: float) -> dict[str, Metric]:
-    """BENCHMARKS.md's missions metrics (and the localization's share)."""
+    """docs/benchmarks.md's missions metrics (and the localization's share)."""
     ok = [reached(o, SUCCESS_XY_M, SUCCESS_YAW_RAD) for o in outcomes]
     done = [o for o in outcomes if o.state == "succeeded"]
     timed = [o for o in done if o.shortest_m > 0.05 and math.isfinite(o.shortest_m)]

@@ -79,7 +79,7 @@ def replay_log(log: Log, progress: Progress) -> ReplayResult:
 
 
 def run(progress: Progress, datasets: Path | None = None) -> dict[str, Metric]:
-    """Replay every log found in full; metric names as BENCHMARKS.md."""
+    """Replay every log found in full; metric names as docs/benchmarks.md."""
     folder = Path(datasets) if datasets is not None else find_datasets()
     logs = find_logs(folder)
     if not logs:

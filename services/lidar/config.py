@@ -23,7 +23,7 @@ class LidarConfig(Section):
     """Which lidar, where it is plugged in, and how its revolutions become scans.
 
     Defaults are the seed's Delta-2A (thesis table 2.2: 230400 baud, 8N1,
-    0.13-8 m, 5000 samples/s); ``devices.md`` adds the 115200 fallback.
+    0.13-8 m, 5000 samples/s); ``docs/devices.md`` adds the 115200 fallback.
     ``range_min_m`` / ``range_max_m`` override the model's datasheet limits
     (``"model"``: keep them). ``clockwise``: the device's angles grow
     clockwise seen from above, as 3irobotics' own ROS node assumes (it files

@@ -2,7 +2,7 @@
 
 Defaults come from the seed robot where it published a number (motor
 no-load speed 320 rpm, thesis Table 2.1; Delta-2A 0.13-8 m, 4-10 Hz, thesis
-Table 2.2 and ``reference/devices.md``) and otherwise from data sheets
+Table 2.2 and ``docs/devices.md``) and otherwise from data sheets
 (MPU6050 gyro noise 0.005 °/s/√Hz) or typical values, named as such.
 """
 
@@ -71,7 +71,7 @@ class MpuConfig(Section):
     # 0.005 °/s/√Hz noise density at 100 Hz bandwidth ≈ 0.05 °/s.
     gyro_noise_rad_s: NonNegative = 8.7e-4
     accel_noise_m_s2: NonNegative = 0.04
-    # DMP FIFO scaling: +1 g = 8192 (devices.md); gyro at ±2000 °/s (unverified).
+    # DMP FIFO scaling: +1 g = 8192 (docs/devices.md); gyro at ±2000 °/s (unverified).
     accel_lsb_per_g: Positive = 8192.0
     gyro_lsb_per_dps: Positive = 16.4
 
@@ -96,7 +96,7 @@ class PhoneConfig(Section):
 
 
 class LidarConfig(Section):
-    """Delta-2A: Table 2.2 of the thesis and ``reference/devices.md``."""
+    """Delta-2A: Table 2.2 of the thesis and ``docs/devices.md``."""
 
     rotation_hz: Annotated[float, Meta(ge=4.0, le=10.0)] = 7.0
     # 16 frames per turn (protocol); 23 samples each gives 368 per turn.

@@ -1,4 +1,5 @@
-"""Mecanum kinematics (seed thesis §2.2, DESIGN.md's 3-row pseudo-inverse)."""
+"""Mecanum kinematics (seed thesis §2.2): the 3-row pseudo-inverse of
+docs/thesis.md §Forward kinematics matrix."""
 
 from __future__ import annotations
 
@@ -64,7 +65,7 @@ def test_the_dmp_quaternions_yaw_is_right_handed() -> None:
 
 
 def test_yaw_is_the_negative_of_i2cdevlib_when_level() -> None:
-    """devices.md: i2cdevlib yaw = atan2(2xy − 2wz, 2w² + 2x² − 1)."""
+    """docs/devices.md: i2cdevlib yaw = atan2(2xy − 2wz, 2w² + 2x² − 1)."""
     w, x, y, z = 0.9, 0.0, 0.0, -math.sqrt(1 - 0.81)
     i2cdevlib = math.atan2(2 * x * y - 2 * w * z, 2 * w * w + 2 * x * x - 1)
     assert Quaternion(w=w, x=x, y=y, z=z).yaw == pytest.approx(-i2cdevlib)

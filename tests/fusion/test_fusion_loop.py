@@ -1,6 +1,6 @@
 """The synthetic lab loop: fusion beats wheel odometry round the seed's table.
 
-Target from issue 6 / BENCHMARKS.md: fused return-to-start error ≤ 0.05 m
+Target from issue 6 / docs/benchmarks.md: fused return-to-start error ≤ 0.05 m
 and ≤ 0.5 × the wheel-only error (the seed measured about 17 cm, thesis
 §4.3). The loop is generated (harness.fusion.synthetic), not simulated.
 """

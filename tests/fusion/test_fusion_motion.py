@@ -15,7 +15,7 @@ def _planar(x=0.0, y=0.0, yaw=0.0, vx=0.0, vy=0.0, w=0.0, ax=0.0, ay=0.0):
 @pytest.mark.parametrize("heading", [0.0, 0.7, -2.5, math.pi / 2])
 def test_constant_body_velocity_drives_a_straight_line_at_the_heading(heading):
     """Body (vx, vy) rotated by θ: p(T) = p₀ + R(θ)·v·T (the seed's dead
-    reckoning got this wrong, DESIGN.md "Known errors")."""
+    reckoning got this wrong, docs/thesis.md §Dead reckoning)."""
     s = _planar(x=1.0, y=2.0, yaw=heading, vx=0.3, vy=-0.1)
     t = 4.0
     out = planar_transition(s, t).state

@@ -1,4 +1,4 @@
-"""Sensor Server, HyperIMU and phyphox parsers on the formats of ``devices.md``."""
+"""Sensor Server, HyperIMU and phyphox parsers on the formats of ``docs/devices.md``."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Sources over real loopback transports, through the bridge into base_link Imus.
 
-The servers speak the apps' formats of ``devices.md``: a WebSocket server like
+The servers speak the apps' formats of ``docs/devices.md``: a WebSocket server like
 Sensor Server's, a UDP / TCP sender like HyperIMU's, an HTTP server like
 phyphox's remote access. The phone is mounted flat (screen up, top forward).
 """

@@ -1,4 +1,4 @@
-"""Delta-2A decoder: the worked examples of ``devices.md`` and stream robustness."""
+"""Delta-2A decoder: the worked examples of ``docs/devices.md``, stream robustness."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from services.lidar.core.delta2a import (
     encode_speed_error,
 )
 
-# The 22 bytes devices.md lists of the vendor's example frame.
+# The 22 bytes docs/devices.md lists of the vendor's example frame.
 WORKED_HEAD = bytes.fromhex(
     "AA 00 9A 01 61 AD 00 92 82 00 87 69 78 00 00 00 46 21 3A 54 23 78"
 )
@@ -27,7 +27,8 @@ SPEED_FRAME = bytes.fromhex("AA 00 09 00 61 AE 00 01 69 02 2C")
 
 
 def worked_example_frame() -> bytes:
-    """The vendor frame of devices.md: the listed bytes, 44 more samples, sum 0x35BC.
+    """The vendor frame of docs/devices.md: the bytes listed, 44 more samples,
+    sum 0x35BC.
 
     The 44 unlisted samples are (q 80, 0x23A0) with the last low byte raised so
     the byte sum of [0, L) is the listed checksum 0x35BC.

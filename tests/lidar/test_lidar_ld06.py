@@ -14,7 +14,7 @@ from services.lidar.core.ld06 import Ld06Decoder, crc8, encode_packet
 
 
 def crc8_bitwise(data: bytes) -> int:
-    """The devices.md definition bit by bit: poly 0x4D, MSB first, init 0."""
+    """The docs/devices.md definition bit by bit: poly 0x4D, MSB first, init 0."""
     crc = 0
     for byte in data:
         crc ^= byte

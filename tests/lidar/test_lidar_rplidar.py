@@ -1,4 +1,4 @@
-"""RPLIDAR: requests, descriptors, the worked node of ``devices.md``, the decoder."""
+"""RPLIDAR: requests, descriptors, the worked node of ``docs/devices.md``, decoding."""
 
 from __future__ import annotations
 

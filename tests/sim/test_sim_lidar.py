@@ -1,4 +1,5 @@
-"""Delta-2A frames: checked by a tiny independent reader written from devices.md."""
+"""Delta-2A frames, checked by a tiny independent reader written from
+docs/devices.md."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from tests.sim.conftest import open_world
 
 
 def read_frame(data: bytes) -> dict:
-    """Parse one 0xAD frame per reference/devices.md; asserts every invariant."""
+    """Parse one 0xAD frame per docs/devices.md; asserts every invariant."""
     assert data[0] == 0xAA
     length = struct.unpack(">H", data[1:3])[0]
     assert data[1] == 0 and 6 <= length <= 250
@@ -40,7 +41,7 @@ def read_frame(data: bytes) -> dict:
 
 
 def test_checksum_matches_the_vendor_speed_error_frame():
-    # devices.md: AA 00 09 00 61 AE 00 01 69 02 2C -> sum 0x022C.
+    # docs/devices.md: AA 00 09 00 61 AE 00 01 69 02 2C -> sum 0x022C.
     frame = bytes.fromhex("AA00090061AE000169022C")
     assert checksum(frame[:9]) == 0x022C
 

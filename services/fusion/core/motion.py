@@ -71,7 +71,8 @@ def planar_transition(state: np.ndarray, dt_s: float) -> Transition:
     and their series for small θ (A ≈ T − ω²T³/6 + i(ωT²/2 − ω³T⁴/24),
     B ≈ T²/2 − ω²T⁴/8 + i(ωT³/3 − ω³T⁵/30),
     C ≈ T³/3 − ω²T⁵/10 + i(ωT⁴/4 − ω³T⁶/36)). With a = 0 this is the
-    SE(2) exponential map, the "exact SE(2) integration" of DESIGN.md.
+    SE(2) exponential map: the exact SE(2) integration the seed's dead
+    reckoning lacked (docs/thesis.md §Dead reckoning).
 
     The Jacobian follows from ∂e^{iψ}/∂ψ = i·e^{iψ}, ∂A/∂ω = i·B and
     ∂B/∂ω = i·C (differentiate under the integral):

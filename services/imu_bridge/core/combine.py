@@ -15,7 +15,7 @@ class CombineParams:
     """Variances (diagonal) per part and how old a held part may be.
 
     Defaults are the seed's android_sensors_driver fixed covariances
-    (``devices.md``): orientation 0.001 rad², angular velocity 0.0025
+    (``docs/devices.md``): orientation 0.001 rad², angular velocity 0.0025
     (rad/s)², linear acceleration 0.01 (m/s²)².
     """
 

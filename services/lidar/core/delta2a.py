@@ -1,4 +1,4 @@
-"""3irobotix Delta-2A: incremental decoder of its UART frames (``devices.md``)."""
+"""3irobotix Delta-2A: incremental decoder of its UART frames (``docs/devices.md``)."""
 
 from __future__ import annotations
 

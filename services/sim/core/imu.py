@@ -109,7 +109,7 @@ class Mpu6050:
 
         Quaternion w, x, y, z at bytes 0-15 (high int16 / 16384 = unit), gyro at
         16-27 and accel at 28-39 (high int16: ``gyro_lsb_per_dps``, +1 g =
-        ``accel_lsb_per_g``), bytes 40-41 zero (``reference/devices.md``).
+        ``accel_lsb_per_g``), bytes 40-41 zero (``docs/devices.md``).
         """
         cfg = self.cfg
 

@@ -1,6 +1,6 @@
 """The Delta-2A lidar: timing of a spinning head, its noise model, and its wire frames.
 
-Wire format per ``reference/devices.md``: 16 ``0xAD`` frames per turn, each
+Wire format per ``docs/devices.md``: 16 ``0xAD`` frames per turn, each
 ``AA, L(u16), version, 0x61, 0xAD, P(u16), speed(u8 × 0.05 rev/s),
 offset(s16 × 0.01°), start(u16 × 0.01°), N × [quality u8, distance u16 ×
 0.25 mm]``, then the 16-bit wrapping sum of the L bytes before it. Sample i

@@ -1,6 +1,6 @@
 """Phone-app wire formats: HyperIMU CSV lines and Sensor Server JSON messages.
 
-Formats per ``reference/devices.md``: HyperIMU sends one CSV line per sample,
+Formats per ``docs/devices.md``: HyperIMU sends one CSV line per sample,
 3 values per enabled sensor in the app's order, optionally led by a Unix
 millisecond timestamp; Sensor Server sends ``{"values", "timestamp",
 "accuracy"}`` per sensor (plus ``"type"`` on its multi-sensor endpoint), with

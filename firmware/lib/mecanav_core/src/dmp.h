@@ -14,7 +14,7 @@ struct ImuSample {
 
 struct DmpScale {
   float gyro_lsb_per_dps = 16.4f;  // MotionApps 2.0 sets +-2000 dps
-  float accel_lsb_per_g = 8192.0f; // devices.md: +1 g = 8192
+  float accel_lsb_per_g = 8192.0f; // docs/devices.md: +1 g = 8192
 };
 
 // Big-endian int32 fields, the value in the high int16: quaternion at 0,4,8,12

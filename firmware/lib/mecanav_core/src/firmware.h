@@ -15,7 +15,7 @@ namespace mecanav {
 constexpr uint8_t kFwMajor = 1, kFwMinor = 1, kFwPatch = 0;
 
 struct FirmwareConfig {
-  // Seed robot (thesis §2.2, devices.md); gains tuned on the first-order motor
+  // Seed robot (thesis §2.2, docs/devices.md); gains tuned on the first-order motor
   // model in tests/test_pid.cpp (320 rpm no-load -> 1.257 m/s at PWM 255).
   PidConfig pid = {300.0f, 1000.0f, 0.0f, 200.0f, 100.0f, 1.25f, 255};
   BaseConfig base = {0.075f, 0.1f, 0.1f, 48960u, 20000u, 300000u};
