@@ -186,11 +186,12 @@ class ScanOdometryConfig(Section):
     is de-skewed with the filter's twist (``deskew``), its returns between
     ``min_range_m`` and ``max_range_m`` are matched against a keyframe on a
     worker thread (:mod:`services.fusion.scan_input`), and the base's pose
-    goes out on ``odom/laser`` and is fused as one more pose input
-    (``poseN`` after the configured ones) with ``config`` (x, y, yaw by
-    default), ``pose_rejection_threshold`` and its own ``sensor_timeout``
-    [s] (a revolution takes ~140 ms, longer than the filter's 0.1 s). Scans
-    arriving while ``queue_size`` wait are dropped and counted.
+    is handed to the filter in-process as the input ``laser`` (beside the
+    configured ``poseN``; ``odom/laser`` carries a copy for others to see)
+    with ``config`` (x, y, yaw by default), ``pose_rejection_threshold`` and
+    its own ``sensor_timeout`` [s] (a revolution takes ~140 ms, longer than
+    the filter's 0.1 s). Scans arriving while ``queue_size`` wait are dropped
+    and counted.
     """
 
     enabled: bool = False
@@ -206,6 +207,16 @@ class ScanOdometryConfig(Section):
 
     def __post_init__(self) -> None:
         require_below(self, "min_range_m", "max_range_m")
+
+    def as_pose_input(self) -> PoseInput:
+        """The filter's settings for the scan odometry's poses."""
+        return PoseInput(
+            key="odom/laser",
+            config=list(self.config),
+            pose_rejection_threshold=self.pose_rejection_threshold,
+            sensor_timeout=self.sensor_timeout,
+            queue_size=max(2, self.queue_size),
+        )
 
 
 class FusionConfig(Section):

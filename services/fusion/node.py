@@ -21,11 +21,13 @@ taken as already in ``base_link`` (twists) and the world frame (poses).
 
 With ``[fusion.scan_odometry] enabled``, scans on its ``key`` are matched
 against a keyframe on a worker thread (:mod:`.scan_input`); each match's
-pose in the world frame goes out on ``odom/laser`` and is fused as the pose
-input after the configured ones (``poseN``), at its own stamp. Its counters
-(received, dropped, matched, degenerate, chain starts and no-match reasons)
-join the diagnostics as ``scan.*``; its rate, last stamp and rejections are
-those of ``poseN``. A set pose starts a new chain there.
+pose in the world frame is handed to the filter in-process as the input
+``laser`` (the operator's config runs as written; no pose input is added to
+it), fused at its own stamp, and a copy goes out on ``odom/laser``. Its
+counters (received, dropped, matched, degenerate, chain starts and no-match
+reasons) join the diagnostics as ``scan.*``; its rate, last stamp and
+rejections are those of the input ``laser``. A set pose starts a new chain
+there.
 
 ``fusion/set_pose`` (``SetPoseRequest``) restarts the filter at the given
 pose, robot_localization's ``set_pose`` service: the pose must be in the
@@ -83,7 +85,7 @@ from .core import (
     SetPose,
     TwistMeasurement,
 )
-from .scan_input import ScanInput, with_scan_input
+from .scan_input import ScanInput
 
 log = logging.getLogger(__name__)
 
@@ -141,10 +143,7 @@ def run(config: MecanavConfig, node: Node) -> None:
     scans: ScanInput | None = None
     scan_key = ""
     if cfg.scan_odometry.enabled:
-        # The worker posts its poses into this loop; they are not subscribed.
-        laser = node.keys.odom_laser
-        sensor_of[laser.expr] = f"pose{len(cfg.pose)}"
-        cfg = with_scan_input(cfg, laser.expr.removeprefix(f"{node.keys.robot}/"))
+        # The worker posts its pose measurements into this loop.
         scan_key = f"{node.keys.robot}/{cfg.scan_odometry.key}"
         sources.append(Topic(scan_key, LaserScan))
         scans = ScanInput(cfg.scan_odometry, config.robot.laser, cfg.world_frame, node)
@@ -158,6 +157,8 @@ def run(config: MecanavConfig, node: Node) -> None:
             case Sample(key=key, message=LaserScan() as scan) if key == scan_key:
                 assert scans is not None
                 scans.offer(scan, ekf.state())
+            case PoseMeasurement() as measured:  # posted by the scan worker
+                ekf.process(measured)
             case Sample(key=key, message=message):
                 try:
                     measurement = to_measurement(sensor_of[key], message, mounts)

@@ -1,4 +1,4 @@
-"""The fusion node's scan-odometry input: scans in, ``odom/laser`` poses out.
+"""The fusion node's scan-odometry input: scans in, pose measurements out.
 
 Matching takes milliseconds, so it runs on a worker thread beside the
 filter's loop: :meth:`ScanInput.offer` hands it a scan with a snapshot of
@@ -7,10 +7,10 @@ pose, for the scans still queued with the old estimate). The worker
 de-skews the scan to the middle of its revolution with the filter's twist
 (:func:`to_sweep`, :mod:`mecanav.deskew`), matches it
 (:class:`~.core.scan_odometry.ScanOdometry`, a new chain anchored at the
-filter's pose at the sweep's time), publishes the pose on ``odom/laser``
-and posts it back into the node's input loop as a sample of that key, where
-it is fused as a pose input at its own stamp (rewinding and replaying the
-filter, as it arrives a revolution late).
+filter's pose at the sweep's time) and posts the pose into the node's input
+loop as the filter's measurement of input ``laser``, fused at its own stamp
+(rewinding and replaying the filter, as it arrives a revolution late); a
+copy goes out on ``odom/laser``.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ import queue
 import threading
 import time
 
-import msgspec
 import numpy as np
 
 from mecanav.deskew import (
@@ -31,12 +30,14 @@ from mecanav.deskew import (
     scan_beams,
 )
 from mecanav.robot import Mount
-from mecanav.runtime import Node, Sample
+from mecanav.runtime import Node
 from mecanav.se2 import compose
 from schemas import LaserScan, Pose, PoseWithCovariance, PoseWithCovarianceStamped
 
-from .config import FusionConfig, PoseInput, ScanOdometryConfig
+from .config import ScanOdometryConfig
 from .core import FilterState
+from .core.ekf import SCAN_SENSOR
+from .core.measurements import PoseMeasurement
 from .core.scan_odometry import BodyTwist, MatchStatus, ScanMatch, ScanOdometry, Sweep
 from .core.scan_odometry import motion as twist_motion
 
@@ -44,19 +45,6 @@ log = logging.getLogger(__name__)
 
 # Variance of the pose members a planar matcher does not measure (z, roll, pitch).
 UNMEASURED_VARIANCE = 1e6
-
-
-def with_scan_input(cfg: FusionConfig, key: str) -> FusionConfig:
-    """``cfg`` with the scan odometry as one more pose input on ``key``."""
-    scan = cfg.scan_odometry
-    extra = PoseInput(
-        key=key,
-        config=list(scan.config),
-        pose_rejection_threshold=scan.pose_rejection_threshold,
-        sensor_timeout=scan.sensor_timeout,
-        queue_size=max(2, scan.queue_size),
-    )
-    return msgspec.structs.replace(cfg, pose=[*cfg.pose, extra])
 
 
 def prior_of(state: FilterState) -> BodyTwist:
@@ -110,6 +98,22 @@ def to_sweep(
     points = np.column_stack([laser.x + r * np.cos(a), laser.y + r * np.sin(a)])
     return Sweep(
         stamp_ns=reference_ns, points=points, period_s=max(scan.scan_time, 0.0)
+    )
+
+
+def to_measurement(match: ScanMatch) -> PoseMeasurement:
+    """A match as the filter's pose measurement of input ``laser``: (x, y,
+    yaw) and their 3 × 3 covariance, the other members unmeasured."""
+    pose = np.zeros(6)
+    pose[[0, 1, 5]] = match.pose
+    covariance = np.diag(np.full(6, UNMEASURED_VARIANCE))
+    members = [0, 1, 5]
+    covariance[np.ix_(members, members)] = match.covariance
+    return PoseMeasurement(
+        sensor=SCAN_SENSOR,
+        stamp_ns=match.stamp_ns,
+        pose=pose,
+        pose_covariance=covariance,
     )
 
 
@@ -203,9 +207,10 @@ class ScanInput:
                 continue
             self.matched += 1
             self.degenerate += match.degenerate
-            message = to_pose_message(match, self._frame)
-            self._node.publish(topic, message)
-            self._node.post(Sample(key=topic.expr, message=message))
+            # The filter takes the pose in-process, on the node's loop;
+            # odom/laser is a copy for others to see.
+            self._node.post(to_measurement(match))
+            self._node.publish(topic, to_pose_message(match, self._frame))
 
     def _match(self, scan: LaserScan, state: FilterState) -> ScanMatch:
         prior = prior_of(state)

@@ -23,7 +23,7 @@ from schemas import LaserScan, Odometry
 from services.fusion.config import FusionConfig, ScanOdometryConfig
 from services.fusion.core import Ekf, PoseMeasurement
 from services.fusion.core.scan_odometry import BodyTwist, motion
-from services.fusion.scan_input import to_sweep, with_scan_input
+from services.fusion.scan_input import to_sweep
 
 pytestmark = pytest.mark.flaky(reruns=2)
 
@@ -113,9 +113,9 @@ def test_scans_in_give_laser_poses_out_and_the_filter_follows_the_walls(port):
     speed = travelled_m / ((last.stamp_ns - first.stamp_ns) / 1e9)
     assert speed == pytest.approx(TRUE_VX, abs=0.02)
     values = report.values
-    assert values["pose0.applied"] >= 20 and values["pose0.outliers"] == 0
+    assert values["laser.applied"] >= 20 and values["laser.outliers"] == 0
     assert values["scan.matched"] >= 20 and values["scan.chain_start"] == 1
-    assert not values["pose0.timed_out"]
+    assert not values["laser.timed_out"]
 
 
 def test_a_set_pose_starts_a_new_chain_there(port):
@@ -191,27 +191,29 @@ def _farthest_from_walls_m(points: np.ndarray, base: np.ndarray) -> float:
     return float(nearest.max())
 
 
-def test_the_scan_input_is_one_more_pose_input_with_its_own_timeout():
-    """poseN after the configured ones; a 0.5 s timeout, not the filter's
-    0.1 s, so a 7 Hz lidar is not reported quiet between its revolutions."""
-    cfg = with_scan_input(
-        FusionConfig(scan_odometry=ScanOdometryConfig(enabled=True)), "odom/laser"
-    )
-    assert [p.key for p in cfg.pose] == ["odom/laser"]
-    assert cfg.pose[0].config[:6] == [True, True, False, False, False, True]
+def test_the_scan_odometry_is_an_input_of_its_own_with_its_own_timeout():
+    """The operator's pose inputs stay as configured; the scan's is ``laser``
+    with a 0.5 s timeout, not the filter's 0.1 s, so a 7 Hz lidar is not
+    reported quiet between its revolutions."""
+    cfg = FusionConfig(scan_odometry=ScanOdometryConfig(enabled=True))
+    assert cfg.pose == []
+    assert cfg.scan_odometry.as_pose_input().config[:6] == [
+        True, True, False, False, False, True,
+    ]  # fmt: skip
     ekf = Ekf(cfg)
     ekf.process(
         PoseMeasurement(
-            sensor="pose0",
+            sensor="laser",
             stamp_ns=1_000_000_000,
             pose=np.zeros(6),
             pose_covariance=np.eye(6) * 1e-4,
         )
     )
     status = {s.sensor: s for s in ekf.sensor_status(1_300_000_000)}
-    assert not status["pose0"].timed_out and status["odom0"].timed_out
+    assert not status["laser"].timed_out and status["odom0"].timed_out
     later = {s.sensor: s for s in ekf.sensor_status(1_600_000_000)}
-    assert later["pose0"].timed_out
+    assert later["laser"].timed_out
+    assert "laser" not in Ekf(FusionConfig()).sensors
 
 
 def test_scan_odometry_is_off_by_default_and_reads_from_toml():

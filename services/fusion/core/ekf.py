@@ -41,6 +41,10 @@ from .measurements import FilterState, Measurement, SensorStatus, SetPose
 from .motion import planar_transition, spatial_transition
 from .prepare import Input, Part, Preparer
 
+# The input name of the scan odometry's poses (``[fusion.scan_odometry]``,
+# mirrored on ``odom/laser``), beside the configured odom0, imu0, … pose0.
+SCAN_SENSOR = "laser"
+
 
 def _covariance_matrix(name: str, values: list[float]) -> np.ndarray:
     """A 15 × 15 matrix from 15 diagonal or 225 row-major entries, PSD."""
@@ -130,6 +134,12 @@ class Ekf:
                     name, spec, layout, config.gravitational_acceleration
                 )
                 self._sensors[name] = _Sensor(name, spec, preparer)
+        if config.scan_odometry.enabled:
+            spec = config.scan_odometry.as_pose_input()
+            preparer = Preparer(
+                SCAN_SENSOR, spec, layout, config.gravitational_acceleration
+            )
+            self._sensors[SCAN_SENSOR] = _Sensor(SCAN_SENSOR, spec, preparer)
         self.numerical_faults = 0
         self.rewinds = 0
         self._reset()
