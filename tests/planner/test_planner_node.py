@@ -442,22 +442,22 @@ def test_the_clearing_recovery_forgets_scan_marks_in_both_costmaps(port):
             range_max_m=8.0,
         )
         laser = Pose2(2.0, 2.5, 0.0)
-        planner.global_costmap.update_scan(scan, laser)
-        planner.local.update_pose(laser)
-        planner.local.update_scan(scan, laser)
+        planner.costmaps.global_costmap.update_scan(scan, laser)
+        planner.costmaps.local.update_pose(laser)
+        planner.costmaps.local.update_scan(scan, laser)
         mark = (np.array([3.0]), np.array([2.5]))
         wall = (np.array([4.1]), np.array([2.5]))  # cells[40:60, 80:85]
-        assert planner.global_costmap.costmap().cost_at(*mark)[0] == LETHAL
-        assert planner.local.costmap().cost_at(*mark)[0] == LETHAL
+        assert planner.costmaps.global_costmap.costmap().cost_at(*mark)[0] == LETHAL
+        assert planner.costmaps.local.costmap().cost_at(*mark)[0] == LETHAL
         step = NavStep(
             command=Twist2(),
             status=NavStatus(state=NavState.RECOVERING),
             clear_local_costmap=True,
         )
         planner.apply(step, 0)
-        assert planner.global_costmap.costmap().cost_at(*mark)[0] < LETHAL
-        assert planner.local.costmap().cost_at(*mark)[0] < LETHAL
-        assert planner.global_costmap.costmap().cost_at(*wall)[0] == LETHAL
+        assert planner.costmaps.global_costmap.costmap().cost_at(*mark)[0] < LETHAL
+        assert planner.costmaps.local.costmap().cost_at(*mark)[0] < LETHAL
+        assert planner.costmaps.global_costmap.costmap().cost_at(*wall)[0] == LETHAL
         planner.background.close()
 
 
