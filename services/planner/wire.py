@@ -13,21 +13,21 @@ from schemas import (
     OccupancyGrid,
     Path,
     Pose,
+    Pose2D,
     TwistStamped,
 )
-from schemas import Pose2D as WirePose2D
 from schemas.geometry import Twist, Vector3
 from services.planner.core import (
     Costmap,
     GridGeometry,
     InvalidInput,
+    NavProgress,
     NavState,
     Plan,
     Scan,
     downsample,
     to_occupancy,
 )
-from services.planner.core import NavStatus as CoreStatus
 
 # Navigator states as the wire's NavStatus names them: a recovering navigation
 # is "following" with ``recovering`` set (the state's values are fixed).
@@ -90,12 +90,12 @@ def costmap_grid(
         stamp_ns=stamp_ns,
         frame_id=frame_id,
         resolution_m=geo.resolution_m,
-        origin=WirePose2D(x=geo.origin_x_m, y=geo.origin_y_m),
+        origin=Pose2D(x=geo.origin_x_m, y=geo.origin_y_m),
     )
 
 
 def nav_status(
-    status: CoreStatus, goal: Pose2 | None, goal_id: str, stamp_ns: int, frame_id: str
+    status: NavProgress, goal: Pose2 | None, goal_id: str, stamp_ns: int, frame_id: str
 ) -> NavStatus:
     goal = goal or Pose2(0.0, 0.0)
     message = status.reason
@@ -116,7 +116,7 @@ def nav_status(
 
 
 def nav_result(
-    status: CoreStatus,
+    status: NavProgress,
     goal_id: str,
     error_m: float,
     error_yaw_rad: float,

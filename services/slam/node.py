@@ -45,7 +45,7 @@ from schemas import (
     SerializeSlamResponse,
 )
 from schemas.frames import BASE_LINK, MAP, ODOM
-from schemas.geometry import Pose2D as WirePose2D
+from schemas.geometry import Pose2D
 from services.slam.config import LaserMount, SlamConfig
 from services.slam.core.crop import known_window
 from services.slam.core.errors import SlamError
@@ -306,7 +306,7 @@ class Mapping:
                     state="converged",
                     hypotheses=[
                         Hypothesis(
-                            pose=WirePose2D(x=pose.x, y=pose.y, yaw=pose.yaw),
+                            pose=Pose2D(x=pose.x, y=pose.y, yaw=pose.yaw),
                             weight=1.0,
                         )
                     ],

@@ -429,7 +429,7 @@ def test_the_clearing_recovery_forgets_scan_marks_in_both_costmaps(port):
     """move_base's clear_costmap_recovery: marks a poor pose left in the global
     costmap (on the stack: a goal refused as occupied) go with the local ones;
     the map's own walls stay."""
-    from services.planner.core import LETHAL, NavState, NavStatus, NavStep, Scan
+    from services.planner.core import LETHAL, NavProgress, NavState, NavStep, Scan
     from services.planner.node import Planner
 
     with Node("planner", loopback(listen_port=port)) as node:
@@ -451,7 +451,7 @@ def test_the_clearing_recovery_forgets_scan_marks_in_both_costmaps(port):
         assert planner.costmaps.local.costmap().cost_at(*mark)[0] == LETHAL
         step = NavStep(
             command=Twist2(),
-            status=NavStatus(state=NavState.RECOVERING),
+            status=NavProgress(state=NavState.RECOVERING),
             clear_local_costmap=True,
         )
         planner.apply(step, 0)

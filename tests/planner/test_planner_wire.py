@@ -4,21 +4,20 @@ import numpy as np
 import pytest
 
 from mecanav.se2 import Pose2
-from schemas import OccupancyGrid
-from schemas import Pose2D as WirePose2D
+from schemas import OccupancyGrid, Pose2D
 from services.planner import wire
 from services.planner.core import (
     LETHAL,
     Costmap,
     GridGeometry,
     InvalidInput,
+    NavProgress,
     NavState,
-    NavStatus,
 )
 
 
 def test_recovering_is_reported_as_following_with_a_message():
-    status = NavStatus(
+    status = NavProgress(
         state=NavState.RECOVERING,
         reason="NoValidTrajectory: no valid trajectory",
         error_code="NoValidTrajectory",
@@ -32,7 +31,7 @@ def test_recovering_is_reported_as_following_with_a_message():
 
 
 def test_failure_carries_the_planner_error_code():
-    status = NavStatus(
+    status = NavProgress(
         state=NavState.FAILED, reason="GoalOccupied: ...", error_code="GoalOccupied"
     )
     result = wire.nav_result(status, "g1", 1.5, 0.1, 7, "map")
@@ -51,6 +50,6 @@ def test_display_grid_is_downsampled_and_translated():
 
 
 def test_rotated_maps_are_refused():
-    grid = OccupancyGrid(width=1, height=1, origin=WirePose2D(yaw=0.3), cells=b"\0")
+    grid = OccupancyGrid(width=1, height=1, origin=Pose2D(yaw=0.3), cells=b"\0")
     with pytest.raises(InvalidInput, match="origin yaw must be 0"):
         wire.grid_geometry(grid)

@@ -41,7 +41,7 @@ from .geometry import GridGeometry
 from .global_planner import GlobalPlanner
 from .inflation import Inflation, inflate, inflation_cost
 from .layered import GlobalCostmap, LocalCostmap, inflation_for
-from .navigator import Navigator, NavState, NavStatus, NavStep, Recovery
+from .navigator import Navigator, NavProgress, NavState, NavStep, Recovery
 from .obstacle import ObstacleLayer, Scan
 from .path import Plan, path_blocked
 from .safety import CollisionMonitor, SafetyAction, Verdict
@@ -66,7 +66,7 @@ __all__ = [
     "InvalidInput",
     "LocalCostmap",
     "NavState",
-    "NavStatus",
+    "NavProgress",
     "NavStep",
     "Navigator",
     "NoValidPathCouldBeFound",

@@ -49,7 +49,7 @@ class Recovery(enum.Enum):
 
 
 @dataclass(frozen=True, slots=True)
-class NavStatus:
+class NavProgress:
     """Feedback for ``nav/status``: state, why it failed, and what is left.
 
     ``error_code`` names the last failure: a planner exception's class name
@@ -76,7 +76,7 @@ class NavStep:
     """
 
     command: Twist2
-    status: NavStatus
+    status: NavProgress
     plan: Plan | None = None
     clear_local_costmap: bool = False
 
@@ -123,8 +123,8 @@ class Navigator:
     def goal(self) -> Pose2 | None:
         return self._goal
 
-    def status(self) -> NavStatus:
-        return NavStatus(
+    def status(self) -> NavProgress:
+        return NavProgress(
             state=self._state,
             reason=self._reason,
             error_code=self._error_code,
@@ -139,7 +139,7 @@ class Navigator:
         now_s: float,
         xy_tolerance_m: float | None = None,
         yaw_tolerance_rad: float | None = None,
-    ) -> NavStatus:
+    ) -> NavProgress:
         """Begin (or preempt with) a new goal; the next tick plans.
 
         Tolerances of None are the controller's configured ones.
@@ -157,14 +157,14 @@ class Navigator:
         self._error_code = ""
         return self.status()
 
-    def cancel(self) -> NavStatus:
+    def cancel(self) -> NavProgress:
         """Stop pursuing the goal; the robot is commanded to stop."""
         if self._state not in TERMINAL:
             self._state = NavState.CANCELLED
             self._reason = "cancelled by request"
         return self.status()
 
-    def abort(self, error_code: str, reason: str) -> NavStatus:
+    def abort(self, error_code: str, reason: str) -> NavProgress:
         """End the goal as failed for a reason found outside (the robot's
         pose cannot be trusted); the robot is commanded to stop."""
         if self._state not in TERMINAL:
