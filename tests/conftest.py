@@ -7,7 +7,7 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import pytest
@@ -18,15 +18,61 @@ REPO = Path(__file__).resolve().parent.parent
 SHARED = REPO.parent / "shared"
 
 
-def wait_until(what: str, ready, timeout_s: float, poll_s: float = 0.01):
+def wait_until(
+    what: str,
+    ready,
+    timeout_s: float,
+    poll_s: float = 0.01,
+    *,
+    check=None,
+    details=None,
+):
     """Poll ``ready`` until it returns something truthy (that value), failing
-    the test after ``timeout_s``: a wait on a condition, not a fixed sleep."""
+    the test after ``timeout_s`` with what it waited for: a wait on a
+    condition, not a fixed sleep.
+
+    ``check`` runs before each poll and raises when waiting is pointless (a
+    child died); ``details()`` is added to the failure (the services' logs).
+    """
     deadline = time.monotonic() + timeout_s
-    while not (value := ready()):
+    while True:
+        if check is not None:
+            check()
+        if value := ready():
+            return value
         if time.monotonic() > deadline:
-            pytest.fail(f"{what} within {timeout_s} s")
-        time.sleep(poll_s)
-    return value
+            extra = f"\n{details()}" if details is not None else ""
+            pytest.fail(f"timed out after {timeout_s} s waiting for: {what}{extra}")
+        time.sleep(poll_s)  # the poll interval
+
+
+def wait_matched(
+    session,
+    keys: str | Iterable[str],
+    what: str,
+    timeout_s: float = 20.0,
+    *,
+    queryables: bool = False,
+    check=None,
+    details=None,
+) -> None:
+    """Until Zenoh ``session`` knows of a subscriber (with ``queryables``: a
+    queryable) on each of ``keys``, so that what it puts (or asks) from now
+    on is routed there: the matching status, not a settling time. As
+    ``wait_until`` otherwise."""
+    declare = session.declare_querier if queryables else session.declare_publisher
+    entities = [declare(key) for key in ([keys] if isinstance(keys, str) else keys)]
+    try:
+        wait_until(
+            what,
+            lambda: all(e.matching_status.matching for e in entities),
+            timeout_s,
+            check=check,
+            details=details,
+        )
+    finally:
+        for entity in entities:
+            entity.undeclare()
 
 
 def free_port() -> int:

@@ -118,7 +118,7 @@ class PtyRobot(threading.Thread):
         while not self.stop_event.is_set():
             due = int((time.perf_counter() - t0) * 1e6 / self.STEP_US)
             if due <= step:
-                time.sleep(self.STEP_US * 1e-6 / 2)
+                time.sleep(self.STEP_US * 1e-6 / 2)  # paced: the next step is due
                 continue
             with self.lock:
                 master = self.master
@@ -466,7 +466,7 @@ def test_unplug_is_reported_and_the_driver_reconnects(driver, robot):
     robot.unplug()
     down = _wait_for_link(state, "disconnected")
     assert child.poll() is None
-    time.sleep(0.5)  # several failed reopen attempts
+    time.sleep(0.5)  # deliberate: several failed reopens (0.2 s apart) meanwhile
     assert _latest_state(state).link == "disconnected"
     robot.replug()
     up = _wait_for_link(state, "connected")

@@ -78,7 +78,7 @@ def test_driver_refuses_a_version_2_firmware_and_says_why(tmp_path, port, spawn)
             last_status = last_state = None
             while time.monotonic() < deadline:
                 cmd.put(TwistStamped(twist=Twist(linear=Vector3(x=0.3))))
-                time.sleep(0.05)
+                time.sleep(0.05)  # paced: cmd_vel at 20 Hz, polled as often
                 assert child.poll() is None, child.stderr.read()
                 while not status.empty():
                     last_status = status.get_nowait()

@@ -8,7 +8,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from importlib.util import find_spec
 
 import numpy as np
@@ -16,8 +15,10 @@ import pytest
 
 from mecanav.config import SERVICES
 from mecanav.mapfile import load_map
+from mecanav.runtime import ZenohSettings
+from mecanav.runtime.session import open_session
 from tests.cli.commands import mecanav
-from tests.conftest import REPO, SHARED, free_port
+from tests.conftest import REPO, SHARED, free_port, wait_matched
 
 pytestmark = pytest.mark.slow
 
@@ -82,7 +83,23 @@ def test_pub_reaches_echo_in_another_process():
             stderr=subprocess.PIPE,
             text=True,
         )
-        time.sleep(1.5)
+
+        def listening() -> None:
+            assert echo.poll() is None, echo.stderr.read()
+
+        probe = ZenohSettings(
+            mode="client",
+            connect=[f"tcp/127.0.0.1:{port}"],
+            multicast_scouting=False,
+            connect_timeout_s=30.0,
+        )
+        with open_session(probe) as session:
+            wait_matched(
+                session,
+                "robot/cmd_vel",
+                "mecanav echo to subscribe to cmd_vel",
+                check=listening,
+            )
         published = mecanav(
             "pub", "cmd_vel", '{"twist": {"linear": {"y": 0.3}}}', "-n", "5", *flags
         )

@@ -4,12 +4,12 @@ chromium and chromedriver), and the page gestures the tests use.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import pytest
 
 from tests.conftest import REPO
+from tests.conftest import wait_until as poll_until
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMEDRIVER = Path("/usr/bin/chromedriver")
@@ -57,13 +57,21 @@ def console_errors(driver) -> list:
 
 def wait_until(driver, script: str, timeout_s: float = 15.0):
     """The first truthy value of ``script`` in the page, polled."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = driver.execute_script(script)
-        if value:
-            return value
-        time.sleep(0.1)
-    raise AssertionError(f"the page never satisfied: {script}")
+    return poll_until(
+        f"the page to satisfy: {script}",
+        lambda: driver.execute_script(script),
+        timeout_s,
+        poll_s=0.1,
+    )
+
+
+def painted(driver) -> None:
+    """Until the page has drawn what it was asked to draw (``requestDraw``
+    draws at the next animation frame): two animation frames from now."""
+    driver.execute_async_script(
+        "const done = arguments[arguments.length - 1];"
+        "requestAnimationFrame(() => requestAnimationFrame(done));"
+    )
 
 
 def screen_of(driver, x: float, y: float) -> tuple[float, float]:

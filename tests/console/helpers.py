@@ -28,13 +28,14 @@ from schemas import (
 )
 from services.console.config import ConsoleConfig
 from services.console.node import run
-from tests.conftest import free_port, loopback
+from tests.conftest import free_port, loopback, wait_until
 
 
 @dataclass(frozen=True)
 class Running:
     http_port: int
     zenoh_port: int
+    node: Node  # the console's own
 
     @property
     def url(self) -> str:
@@ -60,7 +61,7 @@ def running_console(sim_time: bool = False, **console_fields) -> Iterator[Runnin
         thread.start()
         try:
             wait_for_port(http_port)
-            yield Running(http_port, zenoh_port)
+            yield Running(http_port, zenoh_port, node)
         finally:
             node.stop()
             thread.join(timeout=10)
@@ -69,14 +70,14 @@ def running_console(sim_time: bool = False, **console_fields) -> Iterator[Runnin
 def wait_for_port(port: int, timeout_s: float = 10.0) -> None:
     import socket
 
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    def listening() -> bool:
         try:
             with socket.create_connection(("127.0.0.1", port), timeout=0.5):
-                return
+                return True
         except OSError:
-            time.sleep(0.05)
-    raise TimeoutError(f"nothing listens on 127.0.0.1:{port} after {timeout_s} s")
+            return False
+
+    wait_until(f"something to listen on 127.0.0.1:{port}", listening, timeout_s, 0.05)
 
 
 def robot_node(console: Running, name: str = "robot_side") -> Node:

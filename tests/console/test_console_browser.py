@@ -25,6 +25,7 @@ from tests.console.browser import (
     chromium,
     drag,
     needs_chromium,
+    painted,
     screen_of,
     wait_until,
 )
@@ -195,7 +196,7 @@ def test_holding_a_teleop_key_drives_and_releasing_stops(page):
     ActionChains(driver).key_up("d").perform()
     stopped = latest_after(robot.cmd_vels, lambda m: m.twist.linear.y == 0)
     assert stopped.twist.linear.x == 0 and stopped.twist.angular.z == 0
-    time.sleep(0.5)
+    time.sleep(0.5)  # deliberate: no strafing command may follow the release
     while not robot.cmd_vels.empty():
         assert robot.cmd_vels.get_nowait().twist.linear.y == 0
 
@@ -248,7 +249,7 @@ def test_the_costmap_overlay_shows_when_toggled(page):
     driver.save_screenshot(str(ARTIFACTS / "costmap_off.png"))
     wait_until(driver, "return !!consoleState.layers.costmap")
     driver.find_element(By.ID, "show-costmap").click()
-    time.sleep(0.3)  # the next live frame redraws
+    painted(driver)  # the box's change asked for a redraw
     driver.save_screenshot(str(ARTIFACTS / "costmap_on.png"))
     off = np.asarray(Image.open(ARTIFACTS / "costmap_off.png").convert("RGB")).astype(
         int

@@ -26,6 +26,7 @@ from schemas import (
     PoseWithCovariance,
 )
 from services.console.core.frames import unpack_frame
+from tests.conftest import wait_matched
 from tests.console.helpers import (
     publish_scene,
     robot_node,
@@ -289,7 +290,12 @@ def test_a_goal_is_sent_to_navigate_and_its_answer_shown(console):
     threading.Thread(target=serve, daemon=True).start()
     page = Page(running.ws_url)
     page.hello.get(timeout=10)
-    time.sleep(0.3)  # the queryable reaches the console
+    wait_matched(
+        running.node.session,
+        node.keys.navigate.expr,
+        "the console to know of the navigate queryable",
+        queryables=True,
+    )
     page.send(op="goal", x=3.0, y=1.0, yaw=-1.0)
     request = goals.get(timeout=10)
     assert request.goal.pose.to_2d().x == pytest.approx(3.0)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 from dataclasses import dataclass
 
 import msgspec
@@ -28,7 +27,7 @@ from mecanav.mapfile import load_map, to_message
 from mecanav.runtime import Node
 from mecanav.se2 import wrap_angle
 from services.sim.worlds import HERE
-from tests.conftest import free_port
+from tests.conftest import free_port, wait_until
 from tests.console.browser import (
     chromium,
     console_errors,
@@ -108,15 +107,14 @@ class Session:
 
     def wait(self, what: str, ready, timeout_s: float = WALL_WAIT_S):
         """The first truthy ``ready()``, polled; fails with the services' logs."""
-        deadline = time.monotonic() + timeout_s
-        while not (value := ready()):
-            self.stack.check()
-            if time.monotonic() > deadline:
-                pytest.fail(
-                    f"{what} within {timeout_s} s wall time\n{self.stack.logs()}"
-                )
-            time.sleep(0.05)
-        return value
+        return wait_until(
+            what,
+            ready,
+            timeout_s,
+            poll_s=0.05,
+            check=self.stack.check,
+            details=self.stack.logs,
+        )
 
     def truth_pose(self):
         return self.watch.latest(self.watch.truth).pose.pose.to_2d()

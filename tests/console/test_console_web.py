@@ -3,26 +3,32 @@
 from __future__ import annotations
 
 import socket
-import time
 from contextlib import ExitStack
 
 import pytest
 from websockets.sync.client import connect
 
 from services.console.web import Joined, Left, Said, WebServer
+from tests.conftest import wait_until
 
 pytestmark = pytest.mark.slow
 
 
 def events_until(server: WebServer, predicate, timeout_s: float = 10.0) -> list:
     seen: list = []
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+
+    def matched() -> bool:
         seen.extend(server.events())
-        if predicate(seen):
-            return seen
-        time.sleep(0.02)
-    raise AssertionError(f"events never matched; got {seen}")
+        return predicate(seen)
+
+    wait_until(
+        "the page events to match",
+        matched,
+        timeout_s,
+        poll_s=0.02,
+        details=lambda: f"got {seen}",
+    )
+    return seen
 
 
 def test_pages_join_speak_and_leave_in_order():

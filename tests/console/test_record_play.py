@@ -86,7 +86,7 @@ def publish_session(node: Node) -> list[tuple[str, bytes]]:
             )
             node.publish(node.keys.tf("odom", "base_link"), tf)
             sent.append((node.keys.tf("odom", "base_link").expr, encode(tf)))
-        time.sleep(0.02)
+        time.sleep(0.02)  # paced: 50 Hz
     return sent
 
 
@@ -120,7 +120,10 @@ def recording(tmp_path_factory):
         )
         try:
             wait_line(recorder.stderr, "recording")
-            node.wait(1.5)  # the recorder's subscription reaches us
+            # The recorder's subscription reaches us and its history query
+            # fetches the latched map ahead of the session (no event of that
+            # reaches this side: a fixed wait).
+            node.wait(1.5)
             sent = publish_session(node)
             node.wait(0.5)
             recorder.send_signal(signal.SIGINT)

@@ -75,7 +75,7 @@ def smoke() -> int:
                 print(f"  {service} alive", flush=True)
                 waiting.pop(0)
             else:
-                time.sleep(2)
+                time.sleep(2)  # the poll interval (each check is an exec)
         if waiting:
             print(container.logs(tail=40).decode(errors="replace"), file=sys.stderr)
             print(f"compose-test FAILED: not alive: {', '.join(waiting)}")

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import random
 import threading
-import time
 
 import msgspec
 import pytest
@@ -20,7 +19,7 @@ import schemas
 from mecanav.runtime import Node
 from mecanav.runtime.codec import any_decoder, decoder, encode
 from schemas import Keys, TwistStamped
-from tests.conftest import free_port, loopback
+from tests.conftest import free_port, loopback, wait_matched, wait_until
 from tests.fuzz.conftest import FUZZ, RNGS, TIMEOUT_S, generate
 
 pytestmark = pytest.mark.timeout(TIMEOUT_S)
@@ -66,7 +65,11 @@ def test_a_node_drops_and_counts_garbage_and_keeps_taking_good_messages():
                 got.append(message)
 
         driver.subscribe(driver.keys.cmd_vel, on_command)
-        time.sleep(0.5)
+        wait_matched(
+            fuzzer.session,
+            fuzzer.keys.cmd_vel.expr,
+            "the fuzzer to be told of base_driver's cmd_vel subscriber",
+        )
         raw = fuzzer.session.declare_publisher(fuzzer.keys.cmd_vel.expr)
         garbage = 0
         for i in range(500):
@@ -78,15 +81,18 @@ def test_a_node_drops_and_counts_garbage_and_keeps_taking_good_messages():
                 garbage += 1
             if i % 10 == 0:
                 fuzzer.publish(fuzzer.keys.cmd_vel, TwistStamped(stamp_ns=i))
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline:
+
+        def arrived() -> tuple[int, int]:
             with lock:
-                if (
-                    len(got) == 50
-                    and driver.malformed.get(driver.keys.cmd_vel.expr, 0) == garbage
-                ):
-                    break
-            time.sleep(0.05)
+                return len(got), driver.malformed.get(driver.keys.cmd_vel.expr, 0)
+
+        wait_until(
+            f"50 commands and {garbage} malformed payloads at base_driver",
+            lambda: arrived() == (50, garbage),
+            20.0,
+            poll_s=0.05,
+            details=lambda: f"got (commands, malformed) = {arrived()}",
+        )
         raw.undeclare()
     assert [m.stamp_ns for m in got] == list(range(0, 500, 10))
     assert driver.malformed[driver.keys.cmd_vel.expr] == garbage

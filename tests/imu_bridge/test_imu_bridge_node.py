@@ -133,7 +133,7 @@ def test_hyperimu_udp_phone_gives_base_link_imus(tmp_path, port, spawn):
                 stamp_ms = time.time_ns() // 1_000_000
                 line = ",".join(str(v) for v in [stamp_ms, *values]) + "\r\n"
                 sender.sendto(line.encode(), ("127.0.0.1", udp_port))
-                time.sleep(0.02)
+                time.sleep(0.02)  # paced: a phone streams at 50 Hz
         finally:
             sender.close()
         assert_upright_phone_in_base_link(first_imu(imus, child))

@@ -35,13 +35,18 @@ def main(role: str, port: int, arg: str | None) -> None:
                 publisher = node.publisher(node.keys.scan)
                 raw = node.session.declare_publisher(node.keys.scan.expr)
                 print("ready", flush=True)
-                node.wait(1.0)  # let the subscriber connect
+                # Until the subscriber (that connects after "ready") is matched.
+                deadline = time.monotonic() + 30.0
+                while not raw.matching_status.matching:
+                    if time.monotonic() > deadline:
+                        sys.exit("no subscriber on scan within 30 s")
+                    node.wait(0.01)  # the poll interval
                 for i in range(int(arg)):
                     if role == "garbage":
                         raw.put(b"\xc1 not msgpack")
                         raw.put(zenoh.ZBytes(b"\x81\xa4type\xa3Imu"))
                     publisher.put(scan(i))
-                    time.sleep(0.01)
+                    time.sleep(0.01)  # paced: 100 Hz
                 node.wait(5.0)
             case "latched":
                 grid = OccupancyGrid.from_array(
@@ -56,7 +61,7 @@ def main(role: str, port: int, arg: str | None) -> None:
                 for event in node.inputs(node.keys.save_map):
                     match event:
                         case Call(request=request):
-                            time.sleep(delay_s)
+                            time.sleep(delay_s)  # deliberate: a slow service
                             event.reply(
                                 SaveMapResponse(yaml_path=request.path + ".yaml")
                             )

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -27,7 +26,7 @@ from mecanav.runtime import Node
 from mecanav.se2 import wrap_angle
 from schemas import ResetOdometryRequest, Twist, TwistStamped, Vector3
 from services.sim.worlds import HERE, load_world
-from tests.conftest import free_port
+from tests.conftest import free_port, wait_until
 
 pytestmark = [
     pytest.mark.slow,
@@ -123,12 +122,9 @@ class Truth:
 
 
 def _wait(what: str, ready, stack: Stack, timeout_s: float = 40.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not ready():
-        stack.check()
-        if time.monotonic() > deadline:
-            pytest.fail(f"{what} within {timeout_s} s wall time\n{stack.logs()}")
-        time.sleep(0.05)
+    wait_until(
+        what, ready, timeout_s, poll_s=0.05, check=stack.check, details=stack.logs
+    )
 
 
 def _drive(node: Node, vx: float, vy: float, wz: float, seconds: float) -> None:

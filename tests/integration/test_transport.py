@@ -11,7 +11,7 @@ import pytest
 
 from mecanav.runtime import Node, ServiceTimeout, ServiceUnavailable
 from schemas import SaveMapRequest
-from tests.conftest import free_port, loopback
+from tests.conftest import free_port, loopback, wait_matched
 
 pytestmark = pytest.mark.slow
 
@@ -36,18 +36,42 @@ def peer(spawn, role: str, port: int, arg: str | None = None):
     return child
 
 
+def received(got: queue.Queue, n: int, child, timeout_s: float = 10.0) -> list:
+    """``n`` messages of ``got``, each within ``timeout_s``; fails saying how
+    many came (and what the peer said)."""
+    items = []
+    for _ in range(n):
+        try:
+            items.append(got.get(timeout=timeout_s))
+        except queue.Empty:
+            child.kill()
+            pytest.fail(
+                f"{len(items)} of {n} messages, none more within {timeout_s} s; "
+                f"peer: {child.stderr.read()}"
+            )
+    return items
+
+
+def served(node: Node) -> None:
+    """Until ``node`` knows of the peer's save_map queryable."""
+    wait_matched(
+        node.session, node.keys.save_map.expr, "the peer's save_map", queryables=True
+    )
+
+
 def test_scans_published_in_another_process_arrive_in_order(spawn, port):
-    peer(spawn, "scans", port, "50")
+    child = peer(spawn, "scans", port, "50")
     got: queue.Queue = queue.Queue()
     with Node("test", loopback(connect_port=port)) as node:
         node.subscribe(node.keys.scan, got.put)
-        stamps = [got.get(timeout=10).stamp_ns for _ in range(50)]
+        stamps = [m.stamp_ns for m in received(got, 50, child)]
     assert stamps == list(range(50))
 
 
 def test_a_latched_map_reaches_a_subscriber_that_joins_later(spawn, port):
+    # The map was published before the peer said ready, to nobody: only the
+    # latch can bring it to us.
     peer(spawn, "latched", port)
-    time.sleep(0.5)  # the map is long published before we join
     got: queue.Queue = queue.Queue()
     with Node("late", loopback(connect_port=port)) as node:
         node.subscribe(node.keys.map, got.put)
@@ -58,7 +82,7 @@ def test_a_latched_map_reaches_a_subscriber_that_joins_later(spawn, port):
 def test_a_query_gets_its_reply(spawn, port):
     peer(spawn, "server", port, "0")
     with Node("client", loopback(connect_port=port)) as node:
-        node.wait(0.5)
+        served(node)
         response = node.call(
             node.keys.save_map, SaveMapRequest(path="lab"), timeout_s=5
         )
@@ -68,7 +92,7 @@ def test_a_query_gets_its_reply(spawn, port):
 def test_a_slow_service_times_out_with_a_clear_error(spawn, port):
     peer(spawn, "server", port, "3")
     with Node("client", loopback(connect_port=port)) as node:
-        node.wait(0.5)
+        served(node)
         started = time.monotonic()
         with pytest.raises(ServiceTimeout, match="did not answer within 0.5 s"):
             node.call(node.keys.save_map, SaveMapRequest(), timeout_s=0.5)
@@ -98,10 +122,10 @@ def test_liveliness_appears_and_disappears_when_the_process_is_killed(spawn, por
 
 
 def test_malformed_payloads_are_dropped_while_good_ones_still_flow(spawn, port):
-    peer(spawn, "garbage", port, "20")
+    child = peer(spawn, "garbage", port, "20")
     got: queue.Queue = queue.Queue()
     with Node("test", loopback(connect_port=port)) as node:
         node.subscribe(node.keys.scan, got.put)
-        stamps = [got.get(timeout=10).stamp_ns for _ in range(20)]
+        stamps = [m.stamp_ns for m in received(got, 20, child)]
         assert sum(node.malformed.values()) == 40
     assert stamps == list(range(20))

@@ -31,7 +31,7 @@ from schemas import (
 from schemas.geometry import Quaternion, Twist, TwistWithCovariance, Vector3
 from services.planner.core.rollout import rollout
 from services.planner.node import run
-from tests.conftest import REPO, loopback
+from tests.conftest import REPO, loopback, wait_matched, wait_until
 
 
 class FakeLocalizer:
@@ -473,7 +473,12 @@ def test_the_monitor_checks_a_command_against_the_newest_scan_not_the_inboxs(por
     ):
         planner = Planner(MecanavConfig(), node)
         commands = client.inputs(client.keys.cmd_vel)
-        client.wait(0.5)
+        wait_matched(
+            node.session, node.keys.cmd_vel.expr, "the client's cmd_vel subscriber"
+        )
+        wait_matched(
+            client.session, client.keys.scan.expr, "the planner's scan subscriber"
+        )
         ahead = Twist2(0.3, 0.0, 0.0)
         planner.command(ahead, 0)
         free = until(commands, lambda m: isinstance(m, TwistStamped))
@@ -493,10 +498,11 @@ def test_the_monitor_checks_a_command_against_the_newest_scan_not_the_inboxs(por
                 ranges=ranges.astype(np.float32).tobytes(),
             ),
         )
-        deadline = time.monotonic() + 5
-        while planner.newest_scan.value is None:
-            assert time.monotonic() < deadline, "the scan never reached the holder"
-            time.sleep(0.01)
+        wait_until(
+            "the scan to reach the holder",
+            lambda: planner.newest_scan.value is not None,
+            10.0,
+        )
         planner.command(ahead, 0)
         stopped = until(commands, lambda m: isinstance(m, TwistStamped))
         assert stopped.twist.linear.x == 0.0

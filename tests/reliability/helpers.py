@@ -9,12 +9,10 @@ import os
 import subprocess
 import sys
 import threading
-import time
 from collections.abc import Callable
 from pathlib import Path
 
 import msgspec
-import pytest
 
 from harness.stack import Stack
 from mecanav.geometry import Transform
@@ -30,7 +28,7 @@ from schemas import (
     Vector3,
 )
 from services.sim.worlds import HERE
-from tests.conftest import REPO
+from tests.conftest import REPO, wait_until
 
 # The lab's map with the start pose of lab.toml and nothing that is not in the map.
 LAB_WORLD = f"""
@@ -75,16 +73,11 @@ class Topics:
 def wait_for(
     what: str, ready: Callable[[], object], stack: Stack, timeout_s: float = 40.0
 ):
-    """Poll ``ready`` until it is truthy (wall-clock bound); its value."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        stack.check()
-        value = ready()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            pytest.fail(f"{what} within {timeout_s} s wall time\n{stack.logs()}")
-        time.sleep(0.05)
+    """Poll ``ready`` until it is truthy (wall-clock bound); its value. Fails
+    at once if a child of the stack died, with the services' logs."""
+    return wait_until(
+        what, ready, timeout_s, poll_s=0.05, check=stack.check, details=stack.logs
+    )
 
 
 def sleep_sim(node: Node, seconds: float) -> None:

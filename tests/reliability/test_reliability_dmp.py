@@ -41,13 +41,21 @@ def _latest(q: queue.Queue, timeout_s: float = 2.0):
     return item
 
 
-def _until_state(state: queue.Queue, ok, what: str, timeout_s: float = 10.0):
+def _until(q: queue.Queue, ok, what: str, timeout_s: float = 10.0):
+    """The first message of ``q`` that is ``ok``; fails after ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        s = state.get(timeout=timeout_s)
-        if ok(s):
-            return s
-    pytest.fail(f"base/state never showed {what}")
+    while (left_s := deadline - time.monotonic()) > 0:
+        try:
+            message = q.get(timeout=left_s)
+        except queue.Empty:
+            break
+        if ok(message):
+            return message
+    pytest.fail(f"no {what} within {timeout_s} s")
+
+
+def _until_state(state: queue.Queue, ok, what: str, timeout_s: float = 10.0):
+    return _until(state, ok, f"base/state showing {what}", timeout_s)
 
 
 def _turn(node: Node, wz: float, seconds: float) -> None:
@@ -96,7 +104,8 @@ def test_a_failed_dmp_is_reported_survived_and_recovered(tmp_path, port, spawn):
             robot.fw.set_dmp_status(1)
             failed = _until_state(state, lambda s: not s.imu_ok, "imu_ok false")
             assert failed.link == "connected" and child.poll() is None
-            time.sleep(0.3)
+            # The driver put every IMU message of the telemetry before the
+            # failure ahead of this state, on the same link: all are here.
             while not imu.empty():
                 imu.get_nowait()
             _turn(node, 0.8, 2.0)  # ~1.6 rad on the encoders alone
@@ -106,9 +115,14 @@ def test_a_failed_dmp_is_reported_survived_and_recovered(tmp_path, port, spawn):
             error_failed = _yaw_error(during, robot)
             robot.fw.set_dmp_status(0)
             _until_state(state, lambda s: s.imu_ok, "imu_ok true again")
-            assert imu.get(timeout=2) is not None
-            time.sleep(0.3)
-            error_back = _yaw_error(_latest(odom), robot)
+            back = _until(imu, lambda m: True, "imu/mpu message from the DMP back")
+            # 0.3 s of odometry on the MPU again: time for a jump to show.
+            settled = _until(
+                odom,
+                lambda m: m.stamp_ns >= back.stamp_ns + 300_000_000,
+                "odometry 0.3 s after the DMP came back",
+            )
+            error_back = _yaw_error(settled, robot)
             print(
                 f"\nturned {turned:.2f} rad with a failed DMP: heading error "
                 f"{error_failed:.4f} rad; after it came back {error_back:.4f} rad"

@@ -81,15 +81,15 @@ def _status(statuses: queue.Queue, ok, what: str, timeout_s: float = 15.0):
             continue
         if ok(s):
             return s
-    pytest.fail(f"status/lidar never showed {what}")
+    pytest.fail(f"status/lidar never showed {what} within {timeout_s} s")
 
 
-def _drain(q: queue.Queue) -> int:
-    n = 0
+def _drain(q: queue.Queue) -> list:
+    """Everything ``q`` holds now."""
+    items = []
     while not q.empty():
-        q.get_nowait()
-        n += 1
-    return n
+        items.append(q.get_nowait())
+    return items
 
 
 def test_a_lidar_that_stops_spinning_is_reported_and_recovered(tmp_path, port, spawn):
@@ -117,16 +117,20 @@ def test_a_lidar_that_stops_spinning_is_reported_and_recovered(tmp_path, port, s
             head.mode = "silent"
             silent = _status(statuses, lambda s: s.level == "error", "an error")
             _drain(scans)
-            time.sleep(1.0)
-            assert _drain(scans) == 0
+            time.sleep(1.0)  # deliberate: no scan may come meanwhile
+            assert _drain(scans) == []
 
             head.mode = "stalled"
-            time.sleep(1.5)
-            _drain(statuses)
-            stalled = _status(statuses, lambda s: True, "anything")
+            # The service reads the stalled head's frames (after reconnecting
+            # from the silence, perhaps), and still does a second later.
+            stalled = _status(
+                statuses, lambda s: "not spinning" in s.message, "not spinning"
+            )
             _drain(scans)
-            time.sleep(1.0)
-            stalled_scans = _drain(scans)
+            _drain(statuses)
+            time.sleep(1.0)  # deliberate: no scan may come meanwhile
+            stalled_scans = len(_drain(scans))
+            stalled_statuses = _drain(statuses)
 
             head.mode = "spinning"
             back = _status(
@@ -141,6 +145,7 @@ def test_a_lidar_that_stops_spinning_is_reported_and_recovered(tmp_path, port, s
                 f"back: {back.level}, connects {back.values.get('connects')}"
             )
             assert stalled.level != "ok"
+            assert stalled_statuses and stalled_statuses[-1].level != "ok"
             assert stalled_scans == 0
             assert child.poll() is None
     finally:

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from mecanav.mapfile import GridMap, load_map, save_map
-from tests.conftest import REPO
+from tests.conftest import REPO, wait_until
 from tests.reliability.map_saver_child import reliability_maps
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(120)]
@@ -62,7 +62,8 @@ def test_a_save_killed_at_random_moments_never_leaves_a_broken_map(tmp_path):
             forker.stdin.write("go\n")
             forker.stdin.flush()
             saver = int(forker.stdout.readline())
-            # Kill within the first few saves: anywhere inside one of them.
+            # Kill within the first few saves: anywhere inside one of them
+            # (a deliberate, random delay).
             time.sleep(float(rng.uniform(0.0, 4 * save_s)))
             os.kill(saver, signal.SIGKILL)
             _wait_gone(saver)
@@ -81,10 +82,12 @@ def test_a_save_killed_at_random_moments_never_leaves_a_broken_map(tmp_path):
 
 def _wait_gone(pid: int, timeout_s: float = 10.0) -> None:
     """Until the killed saver has left (its writes can no longer land)."""
-    deadline = time.monotonic() + timeout_s
-    while os.path.exists(f"/proc/{pid}"):
-        assert time.monotonic() < deadline, f"saver {pid} did not go"
-        time.sleep(0.001)
+    wait_until(
+        f"the killed saver {pid} to go",
+        lambda: not os.path.exists(f"/proc/{pid}"),
+        timeout_s,
+        poll_s=0.001,
+    )
 
 
 def test_a_second_save_uses_the_other_image_name_and_removes_the_first(tmp_path):

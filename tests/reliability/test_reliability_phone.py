@@ -126,6 +126,8 @@ def test_a_silent_phone_is_reported_and_fusion_predicts_on_until_it_returns(tmp_
             wait_for(
                 "imu_bridge and fusion ok", lambda: ok("bridge") and ok("fusion"), stack
             )
+            # Deliberate: the phone streams on for 1 s (50 samples), fusion's
+            # yaw variance settles at its streaming level.
             time.sleep(1.0)
             streaming_var = _yaw_var(rec.latest("odom"))
             phone.on.clear()
@@ -140,6 +142,7 @@ def test_a_silent_phone_is_reported_and_fusion_predicts_on_until_it_returns(tmp_
                 lambda: (s := rec.latest("fusion")) and s.level == "warn" and s,
                 stack,
             )
+            # Deliberate: the phone stays quiet for QUIET_S in all.
             time.sleep(max(0.0, QUIET_S - (node.clock.now_ns() - quiet_from) / 1e9))
             quiet = [m for t, m in rec.all("odom") if t > quiet_from]
             quiet_var = _yaw_var(quiet[-1])
@@ -163,8 +166,12 @@ def test_a_silent_phone_is_reported_and_fusion_predicts_on_until_it_returns(tmp_
             assert quiet_var > streaming_var
             phone.on.set()
             wait_for("both ok again", lambda: ok("bridge") and ok("fusion"), stack)
-            time.sleep(1.0)
-            back_var = _yaw_var(rec.latest("odom"))
+            back = wait_for(
+                "fusion's yaw variance back below its quiet level",
+                lambda: (m := rec.latest("odom")) and _yaw_var(m) < quiet_var and m,
+                stack,
+            )
+            back_var = _yaw_var(back)
             print(f"phone back: yaw variance {back_var:.2e}")
             assert back_var < quiet_var
             stack.check()

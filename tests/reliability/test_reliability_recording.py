@@ -10,11 +10,9 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
-import zenoh
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
@@ -22,7 +20,7 @@ from mecanav.runtime import Node
 from mecanav.runtime.codec import encode
 from mecanav.tools.record import read_recording
 from schemas import LaserScan
-from tests.conftest import REPO, free_port, loopback
+from tests.conftest import REPO, free_port, loopback, wait_matched
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(60)]
 
@@ -32,17 +30,16 @@ BEAMS = 1000  # 4 kB raw + ~6 kB JSON: a 256 kB chunk holds about 25 scans
 
 def _wait_for_subscriber(node: Node, recorder: subprocess.Popen) -> None:
     """Until the recorder's subscription on ``scan`` reaches the test's node."""
-    publisher = node.session.declare_publisher(
-        node.keys.scan.expr, reliability=zenoh.Reliability.RELIABLE
-    )
-    listener = publisher.declare_matching_listener(zenoh.handlers.DefaultHandler())
-    deadline = time.monotonic() + 20
-    while not publisher.matching_status.matching:
+
+    def alive() -> None:
         assert recorder.poll() is None, "the recorder died"
-        assert time.monotonic() < deadline, "the recorder never subscribed"
-        time.sleep(0.05)
-    listener.undeclare()
-    publisher.undeclare()
+
+    wait_matched(
+        node.session,
+        node.keys.scan.expr,
+        "the recorder to subscribe to scan",
+        check=alive,
+    )
 
 
 def _record(tmp_path, stop: signal.Signals):
@@ -73,7 +70,9 @@ def _record(tmp_path, stop: signal.Signals):
                 node.publish(node.keys.scan, scan)
                 sent.append(encode(scan))
                 node.wait(0.005)
-            node.wait(1.0)  # the recorder writes what it got
+            # The recorder writes what it got: nothing to wait on, it holds
+            # its unfinished chunk in memory (and logs nothing per message).
+            node.wait(1.0)
             recorder.send_signal(stop)
             code = recorder.wait(timeout=15)
         finally:

@@ -23,7 +23,7 @@ import pytest
 from harness.sim_config import run_config
 from harness.stack import Part, Stack
 from mecanav import firmware_host
-from tests.conftest import REPO, free_port
+from tests.conftest import REPO, free_port, wait_until
 from tests.reliability.helpers import (
     LAB_WORLD,
     Commander,
@@ -52,14 +52,14 @@ DOWN_S = 3.0
 def _until(what, ready, stack, services, timeout_s=40.0):
     """Poll ``ready``; fail if a service process died (the router may not
     be the Stack's child any more, so ``stack.check`` cannot be used)."""
-    deadline = time.monotonic() + timeout_s
-    while not (value := ready()):
+
+    def alive() -> None:
         for name in services:
             assert child_alive(stack, name), f"{name} died\n{stack.logs()}"
-        if time.monotonic() > deadline:
-            pytest.fail(f"{what} within {timeout_s} s\n{stack.logs()}")
-        time.sleep(0.05)
-    return value
+
+    return wait_until(
+        what, ready, timeout_s, poll_s=0.05, check=alive, details=stack.logs
+    )
 
 
 def test_services_reconnect_by_themselves_after_a_router_restart(tmp_path):
@@ -97,7 +97,7 @@ def test_services_reconnect_by_themselves_after_a_router_restart(tmp_path):
             os.kill(pid_of(stack, "router"), signal.SIGKILL)
             before = rec.latest("truth")
             counts = {name: rec.count(name) for name in ("truth", "scan", "state")}
-            time.sleep(DOWN_S)
+            time.sleep(DOWN_S)  # deliberate: the router stays down for DOWN_S
             commander.on.clear()  # the laptop comes back idle
             router = subprocess.Popen(
                 [

@@ -46,10 +46,10 @@ def test_a_followed_clock_runs_on_between_messages_at_their_speed():
     clock = FollowedClock()
     clock.follow(1_000_000_000, speed=2.0)
     clock.follow(1_050_000_000, speed=2.0)  # 50 ms apart: the next one is due
-    time.sleep(0.01)
+    time.sleep(0.01)  # deliberate: wall time passes, the clock runs on with it
     ran = clock.now_ns() - 1_050_000_000
     assert 20_000_000 <= ran <= 50_000_000  # 10 ms of wall time at 2x
-    time.sleep(0.1)
+    time.sleep(0.1)  # deliberate: far past the next message, which never comes
     assert clock.now_ns() == 1_100_000_000  # a stalled simulator: stops there
     clock.follow(1_080_000_000, speed=2.0)  # behind what it showed: never back
     assert clock.now_ns() == 1_100_000_000
@@ -69,14 +69,14 @@ def test_a_followed_clock_at_speed_zero_moves_only_with_messages():
     clock = FollowedClock()
     clock.follow(10, speed=0.0)
     clock.follow(20, speed=0.0)
-    time.sleep(0.01)
+    time.sleep(0.01)  # deliberate: wall time passes, the clock must not move
     assert clock.now_ns() == 20
 
 
 def test_a_followed_clock_waits_for_two_messages_before_it_runs_on():
     clock = FollowedClock()
     clock.follow(5_000_000_000, speed=1.0)  # how far apart are they? not yet
-    time.sleep(0.01)
+    time.sleep(0.01)  # deliberate: wall time passes, the clock must not move
     assert clock.now_ns() == 5_000_000_000
 
 

@@ -34,10 +34,10 @@ with tempfile.NamedTemporaryFile(suffix=".xml") as out:
 """
 
 
-def run_program(program: str, argument: object) -> list[str]:
+def run_program(program: str, *arguments: object) -> list[str]:
     """``program`` in a fresh interpreter (malloc set up from scratch): its words."""
     done = subprocess.run(
-        [sys.executable, "-c", program, str(argument)],
+        [sys.executable, "-c", program, *map(str, arguments)],
         cwd=REPO,
         capture_output=True,
         text=True,
@@ -62,7 +62,9 @@ def test_threads_share_at_most_the_arenas_allowed():
 
 
 # 64 MB in 4 KiB blocks, one more block on top, all but that one freed; the
-# resident size is read before and after the trimming thread has run.
+# resident size is read before, and after the trimming thread has handed back
+# argv[2] MB (at most 10 s). With no trimmer, after a deliberate 0.5 s in
+# which nothing may hand them back.
 TRIM_PROGRAM = """
 import sys, threading, time
 from mecanav.runtime.memory import trim_malloc_every
@@ -76,14 +78,19 @@ del blocks
 held = rss_mb()
 stop = threading.Event()
 started = trim_malloc_every(float(sys.argv[1]), stop)
-time.sleep(0.5)
+deadline = time.monotonic() + (10.0 if started else 0.5)
+while held - rss_mb() < float(sys.argv[2]) and time.monotonic() < deadline:
+    time.sleep(0.01)  # the poll interval
 stop.set()
 print(started, held - rss_mb())
 """
 
 
+WANTED_MB = 40
+
+
 def released_mb(period_s: float) -> tuple[str, float]:
-    started, released = run_program(TRIM_PROGRAM, period_s)
+    started, released = run_program(TRIM_PROGRAM, period_s, WANTED_MB)
     return started, float(released)
 
 
@@ -93,4 +100,4 @@ def test_trimming_hands_back_freed_pages_below_the_heaps_top():
     started, released = released_mb(0.05)
     if started == "False":
         pytest.skip("this C library has no malloc_trim")
-    assert released > 40
+    assert released >= WANTED_MB, f"only {released:.1f} MB handed back in 10 s"

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Iterable, Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 import pytest
@@ -31,11 +31,16 @@ from mecanav.tools.certs import make_certs
 from schemas import LaserScan, PoseStamped, TwistStamped, Vector3
 from schemas.geometry import Twist
 from schemas.requests import ResetOdometryRequest, ResetOdometryResponse
-from tests.conftest import free_port
+from tests.conftest import free_port, wait_matched, wait_until
 
 pytestmark = [pytest.mark.timeout(60)]
 
-SETTLE_S = 0.5
+# How long a route or a message may take on a busy machine: a bound on waits
+# that end as soon as what they wait for has happened.
+WAIT_S = 10.0
+# After the allowed traffic has arrived: a window in which a refused message
+# still on its way would show up (none may).
+STRAGGLERS_S = 0.3
 
 
 @pytest.fixture(scope="module")
@@ -108,14 +113,21 @@ class Inbox:
         with self.lock:
             return [m.twist.linear.x for m in self.items]
 
-    def wait_for(self, predicate, timeout_s: float = 5.0) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+    def wait_for(self, what: str, predicate, timeout_s: float = WAIT_S) -> None:
+        """Until ``predicate`` holds for the messages so far; fails with ``what``."""
+
+        def holds() -> bool:
             with self.lock:
-                if predicate(list(self.items)):
-                    return True
-            time.sleep(0.02)
-        return False
+                return predicate(list(self.items))
+
+        wait_until(what, holds, timeout_s)
+
+
+def routed(settings: ZenohSettings, keys: Iterable[str], what: str) -> None:
+    """Wait until the router has a subscriber on each of ``keys``, as a new
+    session of ``settings`` (one the router tells of routes) sees it."""
+    with open_session(settings) as probe:
+        wait_matched(probe, keys, what, WAIT_S)
 
 
 def command(x: float) -> TwistStamped:
@@ -128,27 +140,54 @@ def base_driver(endpoint: str) -> Iterator[Inbox]:
     inbox = Inbox()
     with Node("base_driver", client(endpoint)) as node:
         node.subscribe(node.keys.cmd_vel, inbox.add)
-        time.sleep(SETTLE_S)
+        routed(
+            client(endpoint),
+            [node.keys.cmd_vel.expr],
+            "the router to route cmd_vel to base_driver",
+        )
         yield inbox
 
 
-def send(settings: ZenohSettings, x: float, name: str = "sender") -> None:
+@contextmanager
+def sending(
+    settings: ZenohSettings, x: float, name: str = "sender", told: bool = True
+) -> Iterator[None]:
+    """Five ``cmd_vel`` at ``x`` m/s from a new node, which stays open until
+    the caller has seen what arrived (no sample dies with its session).
+
+    A ``told`` sender first waits until the router has told it of the
+    subscriber; a stranger (``told=False``) is told nothing and puts at once,
+    as a client may: its samples go to the router all the same.
+    """
     with Node(name, settings) as node:
-        time.sleep(SETTLE_S)
+        if told:
+            wait_matched(
+                node.session,
+                node.keys.cmd_vel.expr,
+                f"{name} to be told of base_driver's cmd_vel subscriber",
+                WAIT_S,
+            )
         for _ in range(5):
             node.publish(node.keys.cmd_vel, command(x))
-            time.sleep(0.02)
-        time.sleep(0.2)
+            time.sleep(0.02)  # paced, as a teleop sends (50 Hz)
+        yield
 
 
 def test_the_laptops_cmd_vel_reaches_base_driver_and_no_one_elses(certs):
-    with router(certs) as pi, base_driver(pi.tcp_endpoint) as got:
-        send(client(pi.tls_endpoint, tls(certs, "intruder")), 1.0)  # CA-signed stranger
-        send(client(pi.tls_endpoint, tls(certs, "pi")), 2.0)  # a machine, no commander
-        send(client(pi.tcp_endpoint), 3.0)  # a local process on the Pi
-        send(client(pi.tls_endpoint, tls(certs, "laptop")), 9.0)
-        assert got.wait_for(lambda items: len(items) >= 5)
-        time.sleep(0.3)
+    with (
+        router(certs) as pi,
+        base_driver(pi.tcp_endpoint) as got,
+        ExitStack() as senders,
+    ):
+        for settings, x, told in [
+            (client(pi.tls_endpoint, tls(certs, "intruder")), 1.0, False),  # stranger
+            (client(pi.tls_endpoint, tls(certs, "pi")), 2.0, True),  # no commander
+            (client(pi.tcp_endpoint), 3.0, True),  # a local process on the Pi
+            (client(pi.tls_endpoint, tls(certs, "laptop")), 9.0, True),
+        ]:
+            senders.enter_context(sending(settings, x, told=told))
+        got.wait_for("the laptop's 5 cmd_vel", lambda items: len(items) >= 5)
+        time.sleep(STRAGGLERS_S)  # deliberate: nothing else may arrive
         assert set(got.values()) == {9.0}
 
 
@@ -157,17 +196,23 @@ def test_goal_and_initialpose_are_commands_too(certs):
         goals = Inbox()
         planner.subscribe(planner.keys.goal, goals.add)
         planner.subscribe(planner.keys.initialpose, goals.add)
-        time.sleep(SETTLE_S)
-        for settings in (
-            client(pi.tcp_endpoint),
-            client(pi.tls_endpoint, tls(certs, "laptop")),
-        ):
-            with Node("console", settings) as console:
-                time.sleep(SETTLE_S)
+        # Each console stays open until the goals are counted (no sample
+        # dies with its session).
+        with ExitStack() as consoles:
+            for settings in (
+                client(pi.tcp_endpoint),
+                client(pi.tls_endpoint, tls(certs, "laptop")),
+            ):
+                console = consoles.enter_context(Node("console", settings))
+                wait_matched(
+                    console.session,
+                    console.keys.goal.expr,
+                    "the console to be told of the planner's goal subscriber",
+                    WAIT_S,
+                )
                 console.publish(console.keys.goal, PoseStamped(frame_id="map"))
-                time.sleep(0.3)
-        assert goals.wait_for(lambda items: len(items) >= 1)
-        time.sleep(0.3)
+            goals.wait_for("the laptop's goal", lambda items: len(items) >= 1)
+            time.sleep(STRAGGLERS_S)  # deliberate: nothing else may arrive
         with goals.lock:
             assert len(goals.items) == 1  # the laptop's, not the local one's
 
@@ -183,14 +228,21 @@ def test_a_stranger_with_a_ca_signed_certificate_cannot_read(certs):
                 "stranger", client(pi.tls_endpoint, tls(certs, "intruder"))
             ) as stranger,
         ):
-            laptop.subscribe(laptop.keys.scan, laptop_scans.add)
+            # The stranger's subscription first: sent before the laptop's
+            # that the lidar waits for.
             stranger.subscribe(stranger.keys.scan, stranger_scans.add)
-            time.sleep(SETTLE_S)
+            laptop.subscribe(laptop.keys.scan, laptop_scans.add)
+            wait_matched(
+                lidar.session,
+                lidar.keys.scan.expr,
+                "the lidar to be told of the laptop's scan subscriber",
+                WAIT_S,
+            )
             for _ in range(10):
                 lidar.publish(lidar.keys.scan, LaserScan(frame_id="laser"))
-                time.sleep(0.02)
-            assert laptop_scans.wait_for(lambda items: len(items) == 10)
-            time.sleep(0.3)
+                time.sleep(0.02)  # paced, as a lidar sends
+            laptop_scans.wait_for("the laptop's 10 scans", lambda i: len(i) == 10)
+            time.sleep(STRAGGLERS_S)  # deliberate: the stranger may get none
             assert not stranger_scans.items
             # Nor can it see who is alive (it knows only its own token).
             assert stranger.alive() == [stranger.keys.alive("stranger")]
@@ -209,14 +261,20 @@ def test_a_stranger_cannot_call_a_service(certs):
 
             thread = threading.Thread(target=serve, daemon=True)
             thread.start()
-            time.sleep(SETTLE_S)
             with Node("laptop", client(pi.tls_endpoint, tls(certs, "laptop"))) as lap:
-                time.sleep(SETTLE_S)
+                wait_matched(
+                    lap.session,
+                    lap.keys.reset_odometry.expr,
+                    "the laptop to be told of base_driver's reset_odometry",
+                    WAIT_S,
+                    queryables=True,
+                )
                 assert lap.call(lap.keys.reset_odometry, ResetOdometryRequest()).ok
+            # A stranger is told of no queryable (nothing to wait for): it
+            # asks at once, as the laptop could have.
             with Node(
                 "stranger", client(pi.tls_endpoint, tls(certs, "intruder"))
             ) as stranger:
-                time.sleep(SETTLE_S)
                 with pytest.raises(Exception, match="(?i)unavailable|timeout|no "):
                     stranger.call(
                         stranger.keys.reset_odometry,
@@ -279,21 +337,33 @@ def test_plain_tcp_from_outside_the_local_interfaces_may_do_nothing(certs):
         with Node("laptop", client(pi.tls_endpoint, tls(certs, "laptop"))) as lap:
             got = Inbox()
             lap.subscribe(lap.keys.cmd_vel, got.add)
-            time.sleep(SETTLE_S)
+            routed(
+                client(pi.tls_endpoint, tls(certs, "laptop")),
+                [lap.keys.cmd_vel.expr],
+                "the router to route cmd_vel to the laptop",
+            )
+            # The outsider is told nothing (nothing to wait for): it
+            # subscribes and puts at once; the console's link and routes
+            # come after.
             with Node("outsider", client(pi.tcp_endpoint)) as outsider:
                 seen = Inbox()
                 outsider.subscribe(outsider.keys.cmd_vel, seen.add)
-                time.sleep(SETTLE_S)
                 outsider.publish(outsider.keys.cmd_vel, command(5.0))
                 with Node(
                     "console", client(pi.tls_endpoint, tls(certs, "laptop"))
                 ) as console:
-                    time.sleep(SETTLE_S)
-                    console.publish(console.keys.cmd_vel, command(9.0))
-                    assert got.wait_for(
-                        lambda items: 9.0 in [m.twist.linear.x for m in items]
+                    wait_matched(
+                        console.session,
+                        console.keys.cmd_vel.expr,
+                        "the console to be told of the laptop's cmd_vel subscriber",
+                        WAIT_S,
                     )
-                    time.sleep(0.3)
+                    console.publish(console.keys.cmd_vel, command(9.0))
+                    got.wait_for(
+                        "the console's cmd_vel at the laptop",
+                        lambda items: 9.0 in [m.twist.linear.x for m in items],
+                    )
+                    time.sleep(STRAGGLERS_S)  # deliberate: nothing else may arrive
                 assert got.values() == [9.0]
                 assert seen.values() == [5.0]  # only its own, delivered locally
 
@@ -313,11 +383,15 @@ def test_two_routers_over_tls_carry_the_planners_commands_only(certs):
         )
         with open_session(pi_settings):
             pi_tcp = pi_settings.listen[0]
-            with base_driver(pi_tcp) as got:
-                send(client(laptop.tcp_endpoint), 1.0, "slam")
-                send(client(laptop.tls_endpoint, tls(certs, "laptop")), 9.0, "planner")
-                assert got.wait_for(lambda items: len(items) >= 5)
-                time.sleep(0.3)
+            with (
+                base_driver(pi_tcp) as got,
+                sending(client(laptop.tcp_endpoint), 1.0, "slam"),
+                sending(
+                    client(laptop.tls_endpoint, tls(certs, "laptop")), 9.0, "planner"
+                ),
+            ):
+                got.wait_for("the planner's 5 cmd_vel", lambda items: len(items) >= 5)
+                time.sleep(STRAGGLERS_S)  # deliberate: nothing else may arrive
                 assert set(got.values()) == {9.0}
 
 
@@ -352,13 +426,35 @@ def test_only_the_commander_may_publish_or_call_what_acts_as_the_matrix_says(cer
                 query.reply(query.key_expr, b"ok")
 
             robot.declare_queryable(f"robot/{name}", answer)
-        time.sleep(SETTLE_S)
+        topics = [f"robot/{name}" for name in COMMAND_TOPICS]
+        services = [f"robot/{name}" for name in COMMAND_SERVICES]
+        with open_session(client(pi.tcp_endpoint)) as probe:
+            wait_matched(probe, topics, "the router to route every topic", WAIT_S)
+            wait_matched(
+                probe,
+                services,
+                "the router to serve every service",
+                WAIT_S,
+                queryables=True,
+            )
         expected = set()
         # The commander last: once its samples are in, the refused roles'
         # earlier ones would have been too.
         for role in sorted(roles(access), key=lambda r: "commanders" in r.subjects):
             with open_session(settings[role.subjects](pi)) as session:
-                time.sleep(SETTLE_S)  # routes of a new link (no event to wait on)
+                # Routes of a new link: a role with a policy is told of the
+                # robot's subscribers and queryables; a stranger of none
+                # (nothing to wait for: it sends at once).
+                if role.subjects:
+                    told = f"{role.name} to be told of the robot's"
+                    wait_matched(session, topics, f"{told} subscribers", WAIT_S)
+                    wait_matched(
+                        session,
+                        services,
+                        f"{told} queryables",
+                        WAIT_S,
+                        queryables=True,
+                    )
                 for name in COMMAND_TOPICS:
                     session.put(f"robot/{name}", role.name.encode())
                 replies = [
@@ -371,12 +467,16 @@ def test_only_the_commander_may_publish_or_call_what_acts_as_the_matrix_says(cer
                     list(handler)  # until answered or timed out
                 if "commanders" in role.subjects:
                     wanted = {(name, role.name) for name in COMMAND_TOPICS}
-                    deadline = time.monotonic() + 10.0
-                    while time.monotonic() < deadline:
+
+                    def all_in(wanted=wanted) -> bool:
                         with lock:
-                            if wanted <= arrived:
-                                break
-                        time.sleep(0.02)
+                            return wanted <= arrived
+
+                    wait_until(
+                        "the commander's sample on every command topic",
+                        all_in,
+                        WAIT_S,
+                    )
             for name, message in [
                 *((n, "put") for n in COMMAND_TOPICS),
                 *((n, "query") for n in COMMAND_SERVICES),

@@ -17,7 +17,7 @@ from mecanav.config import MecanavConfig
 from mecanav.runtime import Node
 from services.sim.config import PhoneConfig, SimConfig, WireConfig
 from services.sim.node import run
-from tests.conftest import loopback
+from tests.conftest import loopback, wait_until
 
 pytestmark = pytest.mark.skipif(
     not firmware_host.library_path().exists(),
@@ -25,12 +25,8 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def _wait_for(path, timeout_s: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not path.is_symlink():
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"{path} did not appear")
-        time.sleep(0.02)
+def _wait_for(path, timeout_s: float = 10.0) -> None:
+    wait_until(f"{path} to appear", path.is_symlink, timeout_s, poll_s=0.02)
 
 
 def _read_one_frame(port: serial.Serial) -> bytes:

@@ -25,7 +25,7 @@ def test_speed_zero_never_waits_and_never_warns(caplog):
 
 def test_falling_behind_is_logged_with_the_speed_actually_reached(caplog):
     pacer = Pacer(1000.0, lag_warning_s=0.01)
-    time.sleep(0.05)
+    time.sleep(0.05)  # deliberate: wall time runs on, the pacer falls behind
     with caplog.at_level(logging.WARNING):
         assert pacer.delay_s(1.0) == 0.0  # 1 s simulated in 50 ms: 20x, not 1000x
         pacer.delay_s(1.0)  # warned at most once per 10 s

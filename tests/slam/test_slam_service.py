@@ -28,7 +28,7 @@ from schemas import (
     SerializeSlamRequest,
 )
 from services.slam.session import decode_session
-from tests.conftest import REPO, loopback
+from tests.conftest import REPO, loopback, wait_matched
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
 
@@ -75,9 +75,9 @@ def _drive(node: Node, scans: range, odom_frame: Transform | None = None) -> Non
         stamp_ns = node.clock.now_ns()
         odom = odom_frame.inverse() @ Transform.planar(*pose)
         node.publish_transform("odom", "base_link", odom, stamp_ns)
-        time.sleep(0.01)
+        time.sleep(0.01)  # paced: the odometry a little ahead, as on the robot
         node.publish(node.keys.scan, _scan_message(pose, stamp_ns))
-        time.sleep(0.09)
+        time.sleep(0.09)  # paced: 10 Hz
 
 
 def _get(q: queue.Queue, what: str, stack: Stack, timeout_s: float = 30.0):
@@ -98,7 +98,15 @@ def test_slam_service_latches_its_map_and_saves_resets_and_resumes(tmp_path):
         early: queue.Queue = queue.Queue()
         node.subscribe(node.keys.slam_pose, poses.put)
         node.subscribe(node.keys.map, early.put)
-        node.wait(0.5)
+        # slam subscribes to the scans (after the odometry): they reach it.
+        wait_matched(
+            node.session,
+            node.keys.scan.expr,
+            "slam to subscribe to scan",
+            30.0,
+            check=stack.check,
+            details=stack.logs,
+        )
         _drive(node, range(SCANS))
         last = None
         for _ in range(SCANS):
@@ -230,7 +238,7 @@ def test_a_scan_waits_for_its_own_odometry_and_a_late_one_is_reported(tmp_path):
                 node.publish_transform(
                     "odom", "base_link", Transform.planar(*pose), stamp_ns + dt_ns
                 )
-            time.sleep(0.1)
+            time.sleep(0.1)  # paced: a scan every 0.25 s
         # The odometry is exact: map->odom stays what the first scan set.
         first = _get(corrections, "map->odom for each scan", stack).translation
         for _ in range(7):
