@@ -18,6 +18,14 @@ REPO = Path(__file__).resolve().parent.parent
 SHARED = REPO.parent / "shared"
 
 
+def pytest_configure(config) -> None:
+    config.addinivalue_line(
+        "markers",
+        "needs_firmware: runs the firmware host library (make -C firmware lib); "
+        "skipped, saying so, where it is not built",
+    )
+
+
 def wait_until(
     what: str,
     ready,
@@ -95,10 +103,17 @@ def loopback(
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Slow tests start real process stacks whose timing a busy 2-core machine
-    can upset: each gets up to two reruns. Fast tests never do."""
+    can upset: each gets up to two reruns. Fast tests never do. Tests marked
+    ``needs_firmware`` are skipped, saying why, where the library is not built."""
+    from mecanav import firmware_host
+
+    library = firmware_host.library_path()
+    no_firmware = pytest.mark.skip(reason=f"{library} not built (make -C firmware lib)")
     for item in items:
         if item.get_closest_marker("slow") and not item.get_closest_marker("flaky"):
             item.add_marker(pytest.mark.flaky(reruns=2, reruns_delay=2))
+        if item.get_closest_marker("needs_firmware") and not library.exists():
+            item.add_marker(no_firmware)
 
 
 @pytest.fixture

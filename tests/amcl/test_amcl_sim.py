@@ -14,15 +14,11 @@ import numpy as np
 import pytest
 
 from harness.amcl.simrun import LAB_LOOP, SimRun
-from mecanav import firmware_host
 
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(180),
-    pytest.mark.skipif(
-        not firmware_host.library_path().exists(),
-        reason="firmware host library not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 GLOBAL_BUDGET_M = 8.0

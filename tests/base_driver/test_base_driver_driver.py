@@ -15,10 +15,7 @@ from schemas import Imu, Odometry, Twist, TwistStamped, Vector3, WheelState
 from services.base_driver.config import BaseDriverConfig
 from services.base_driver.driver import BaseDriver, Outputs
 
-pytestmark = pytest.mark.skipif(
-    not fwlib.library_path().exists(),
-    reason=f"{fwlib.library_path()} not built (make -C firmware lib)",
-)
+pytestmark = pytest.mark.needs_firmware
 
 MPC = math.pi * 0.075 / 48_960
 

@@ -26,10 +26,7 @@ from services.base_driver.core.protocol import (
 )
 from services.base_driver.core.stream import StreamDecoder
 
-pytestmark = pytest.mark.skipif(
-    not fwlib.library_path().exists(),
-    reason=f"{fwlib.library_path()} not built (make -C firmware lib)",
-)
+pytestmark = pytest.mark.needs_firmware
 
 MPC = math.pi * 0.075 / 48_960
 KIN = MecanumKinematics(0.1, 0.1)

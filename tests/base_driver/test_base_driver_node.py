@@ -51,10 +51,7 @@ from tests.conftest import loopback, wait_until
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(120),
-    pytest.mark.skipif(
-        not fwlib.library_path().exists(),
-        reason=f"{fwlib.library_path()} not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 MPC = math.pi * 0.075 / 48_960

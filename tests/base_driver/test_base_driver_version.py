@@ -150,10 +150,7 @@ def test_one_stray_foreign_packet_in_good_traffic_is_only_counted() -> None:
     assert rig.driver.problem == ""
 
 
-@pytest.mark.skipif(
-    not fwlib.library_path().exists(),
-    reason=f"{fwlib.library_path()} not built (make -C firmware lib)",
-)
+@pytest.mark.needs_firmware
 def test_reflashing_a_matching_firmware_lifts_the_refusal() -> None:
     rig = Rig()
     rig.tick()

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 
-from mecanav import firmware_host
 from tests.conftest import REPO
 
 
@@ -47,10 +46,7 @@ def alive(pid: int) -> bool:
 
 @pytest.mark.slow
 @pytest.mark.timeout(120)
-@pytest.mark.skipif(
-    not firmware_host.library_path().exists(),
-    reason="firmware host library not built (make -C firmware lib)",
-)
+@pytest.mark.needs_firmware
 def test_sigterm_to_a_bench_stops_every_service_it_started():
     bench = subprocess.Popen(
         [sys.executable, "-m", "mecanav", "bench", "soak", "--sim-hours", "1"],

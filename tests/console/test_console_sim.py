@@ -22,7 +22,6 @@ import pytest
 
 from harness.sim_config import DRIVERS, run_config
 from harness.stack import Part, Stack
-from mecanav import firmware_host
 from mecanav.mapfile import load_map, to_message
 from mecanav.runtime import Node
 from mecanav.se2 import wrap_angle
@@ -42,10 +41,7 @@ pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(240),
     needs_chromium,
-    pytest.mark.skipif(
-        not firmware_host.library_path().exists(),
-        reason="firmware host library not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 pytest.importorskip("selenium.webdriver")

@@ -18,15 +18,11 @@ from __future__ import annotations
 import pytest
 
 from harness.fusion.lab import LoopPlan, run_loop
-from mecanav import firmware_host
 
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(150),
-    pytest.mark.skipif(
-        not firmware_host.library_path().exists(),
-        reason="firmware host library not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 

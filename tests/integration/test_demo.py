@@ -19,16 +19,10 @@ import pytest
 
 from harness.demo.frames import MapFrame
 from harness.demo.score import score_map
-from mecanav import firmware_host
 from mecanav.mapfile import GridMap, MapOrigin
 from mecanav.se2 import Pose2
 from services.sim.worlds import load_world
 from tests.conftest import REPO
-
-needs_firmware = pytest.mark.skipif(
-    not firmware_host.library_path().exists(),
-    reason="firmware host library not built (make -C firmware lib)",
-)
 
 # Real time: on this shared two-core machine SLAM skips scans above 1x and
 # maps the room crooked. Even at 1x it does when the machine is saturated: the
@@ -77,7 +71,7 @@ def test_a_map_half_a_metre_off_disagrees_at_the_walls():
 
 @pytest.mark.slow
 @pytest.mark.timeout(540)
-@needs_firmware
+@pytest.mark.needs_firmware
 @pytest.mark.flaky(reruns=0)  # four minutes a run: no reruns
 def test_the_demo_maps_the_lab_localizes_from_nothing_and_reaches_every_goal(tmp_path):
     run = subprocess.run(

@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 from harness.planner.missions import Goal, MissionStack, ShortestPath
-from mecanav import firmware_host
 from mecanav.se2 import Pose2
 from services.planner.config import GlobalPlannerConfig
 from services.planner.core import Footprint, GlobalCostmap, GlobalPlanner, GridGeometry
@@ -26,10 +25,7 @@ from tests.conftest import free_port
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(150),
-    pytest.mark.skipif(
-        not firmware_host.library_path().exists(),
-        reason="firmware host library not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 GOAL = Goal(1.6, 4.85, 90.0, "behind the unmapped chair leg at (1.6, 4.3)")

@@ -19,7 +19,6 @@ import pytest
 
 from harness.sim_config import DRIVERS, run_config
 from harness.stack import Part, Stack
-from mecanav import firmware_host
 from mecanav.config import MecanavConfig, load_config
 from mecanav.device_clock import ClockParams
 from mecanav.runtime import Node
@@ -31,10 +30,7 @@ from tests.conftest import free_port, wait_until
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(90),
-    pytest.mark.skipif(
-        not firmware_host.library_path().exists(),
-        reason="firmware host library not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 SPEED = 2.0

@@ -18,7 +18,6 @@ import time
 
 import pytest
 
-from mecanav import firmware_host as fwlib
 from mecanav.runtime import Node
 from schemas import Imu, Odometry, Twist, TwistStamped, Vector3, WheelState
 from tests.base_driver.test_base_driver_node import PtyRobot
@@ -27,10 +26,7 @@ from tests.conftest import loopback
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(90),
-    pytest.mark.skipif(
-        not fwlib.library_path().exists(),
-        reason=f"{fwlib.library_path()} not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 

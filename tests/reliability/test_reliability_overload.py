@@ -20,7 +20,6 @@ import pytest
 
 from harness.sim_config import run_config
 from harness.stack import Part, Stack
-from mecanav import firmware_host
 from schemas import LaserScan, Twist, TwistStamped
 from tests.conftest import free_port
 from tests.reliability.helpers import (
@@ -44,10 +43,7 @@ SPEED = 0.5
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(180),
-    pytest.mark.skipif(
-        not firmware_host.library_path().exists(),
-        reason="firmware host library not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 FLOOD_S = 4.0

@@ -19,7 +19,6 @@ import pytest
 
 from harness.sim_config import DRIVERS, run_config
 from harness.stack import Part, Stack
-from mecanav import firmware_host
 from mecanav.config import load_config
 from tests.conftest import free_port
 from tests.reliability.helpers import (
@@ -43,10 +42,7 @@ SPEED = 0.5
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(180),
-    pytest.mark.skipif(
-        not firmware_host.library_path().exists(),
-        reason="firmware host library not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 GOAL = (3.5, 1.0, 0.0)

@@ -22,7 +22,6 @@ import pytest
 
 from harness.sim_config import run_config
 from harness.stack import Part, Stack
-from mecanav import firmware_host
 from tests.conftest import REPO, free_port, wait_until
 from tests.reliability.helpers import (
     LAB_WORLD,
@@ -38,10 +37,7 @@ from tests.reliability.helpers import (
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(150),
-    pytest.mark.skipif(
-        not firmware_host.library_path().exists(),
-        reason="firmware host library not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 SERVICES = ("sim", "base_driver", "lidar")

@@ -9,7 +9,6 @@ import msgspec
 import pytest
 
 from harness import hostile
-from mecanav import firmware_host
 from mecanav.runtime.codec import decoder, encode
 from schemas import (
     Pose,
@@ -62,10 +61,7 @@ def test_a_payload_without_its_type_tag_is_no_request(payload):
 
 @pytest.mark.slow
 @pytest.mark.timeout(600)
-@pytest.mark.skipif(
-    not firmware_host.library_path().exists(),
-    reason=f"{firmware_host.library_path()} not built (make -C firmware lib)",
-)
+@pytest.mark.needs_firmware
 def test_the_stack_survives_every_bad_input_without_moving_or_taking_one():
     lines: list[str] = []
     metrics = hostile.run(lines.append)

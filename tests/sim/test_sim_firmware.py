@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 import serial
 
-from mecanav import firmware_host
 from mecanav.se2 import Pose2
 from services.base_driver.core.protocol import (
     Flag,
@@ -28,10 +27,7 @@ from services.sim.core import Simulation
 from services.sim.firmware import FirmwareLoop, wrap_int32
 from tests.sim.conftest import open_world
 
-needs_library = pytest.mark.skipif(
-    not firmware_host.library_path().exists(),
-    reason="firmware host library not built (make -C firmware lib)",
-)
+needs_library = pytest.mark.needs_firmware
 
 
 def test_counts_wrap_as_the_dues_int32_counters():

@@ -12,17 +12,13 @@ import time
 import pytest
 import serial
 
-from mecanav import firmware_host
 from mecanav.config import MecanavConfig
 from mecanav.runtime import Node
 from services.sim.config import PhoneConfig, SimConfig, WireConfig
 from services.sim.node import run
 from tests.conftest import loopback, wait_until
 
-pytestmark = pytest.mark.skipif(
-    not firmware_host.library_path().exists(),
-    reason="the sim node runs the firmware host library (make -C firmware lib)",
-)
+pytestmark = pytest.mark.needs_firmware
 
 
 def _wait_for(path, timeout_s: float = 10.0) -> None:

@@ -8,7 +8,6 @@ import threading
 import numpy as np
 import pytest
 
-from mecanav import firmware_host
 from mecanav.config import MecanavConfig
 from mecanav.mapfile import GridMap, MapOrigin
 from mecanav.runtime import Node
@@ -54,10 +53,7 @@ def test_teleport_into_a_wall_is_refused_and_the_robot_stays(no_slip):
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.skipif(
-    not firmware_host.library_path().exists(),
-    reason="the sim node runs the firmware host library (make -C firmware lib)",
-)
+@pytest.mark.needs_firmware
 def test_node_teleports_the_robot_on_sim_teleport(tmp_path, port):
     cfg = SimConfig(
         speed=2.0,

@@ -13,7 +13,6 @@ import pytest
 
 from harness.sim_config import DRIVERS, run_config
 from harness.stack import Part, Stack
-from mecanav import firmware_host
 from mecanav.mapfile import load_map
 from schemas import SaveMapRequest, Twist, TwistStamped, Vector3
 from services.sim.worlds import load_world
@@ -22,10 +21,7 @@ from tests.conftest import free_port
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.timeout(180),
-    pytest.mark.skipif(
-        not firmware_host.library_path().exists(),
-        reason="firmware host library not built (make -C firmware lib)",
-    ),
+    pytest.mark.needs_firmware,
 ]
 
 # (vx, vy, wz, seconds of sim time): along the lab, strafe, turn, come back.
