@@ -18,7 +18,7 @@ import importlib
 import importlib.util
 import os
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import msgspec
 
@@ -49,7 +49,7 @@ SERVICES = (
 """Every service, in start order; each may have a ``[<service>]`` section."""
 
 
-class CommonConfig(Section):
+class CommonConfig(Section, frozen=True, kw_only=True):
     """The sections every process reads."""
 
     name: RobotName = "robot"
@@ -85,17 +85,27 @@ def _service_sections() -> list[tuple[str, type, msgspec.Struct]]:
     return sections
 
 
-MecanavConfig = msgspec.defstruct(
-    "MecanavConfig",
-    _service_sections(),
-    bases=(CommonConfig,),
-    frozen=True,
-    forbid_unknown_fields=True,
-    kw_only=True,
-    module=__name__,
-)
-"""Everything a mecanav process can be configured with: ``CommonConfig``
-plus one section per service (``config.amcl``, ``config.fusion`` …)."""
+if TYPE_CHECKING:
+
+    class MecanavConfig(CommonConfig, frozen=True, kw_only=True):
+        """Everything a mecanav process can be configured with: ``CommonConfig``
+        plus one section per service (``config.amcl``, ``config.fusion`` …)."""
+
+        # The service sections are found when this module loads, and the
+        # ground floor imports no service: to a type checker each one is Any,
+        # and a node names its section's type (``cfg: AmclConfig = config.amcl``).
+        def __getattr__(self, service: str) -> Any: ...
+
+else:
+    MecanavConfig = msgspec.defstruct(
+        "MecanavConfig",
+        _service_sections(),
+        bases=(CommonConfig,),
+        frozen=True,
+        forbid_unknown_fields=True,
+        kw_only=True,
+        module=__name__,
+    )
 
 
 def load_config(path: Path | None = None, robot: str | None = None) -> MecanavConfig:

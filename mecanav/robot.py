@@ -16,7 +16,7 @@ from msgspec import Meta
 from mecanav.settings import Positive, Section
 
 
-class Mount(Section):
+class Mount(Section, frozen=True, kw_only=True):
     """A sensor's pose in ``base_link``: metres and radians (roll, pitch, yaw)."""
 
     x: float = 0.0
@@ -27,7 +27,7 @@ class Mount(Section):
     yaw: float = 0.0
 
 
-class PhoneMount(Mount):
+class PhoneMount(Mount, frozen=True, kw_only=True):
     """Where the phone sits and how it is turned: a named preset or roll/pitch/yaw.
 
     ``flat``: lying screen up, top edge forward (yaw −90°, the phone's x axis
@@ -57,7 +57,7 @@ class PhoneMount(Mount):
         return Mount(x=self.x, y=self.y, z=self.z, roll=roll, pitch=pitch, yaw=yaw)
 
 
-class Limits(Section):
+class Limits(Section, frozen=True, kw_only=True):
     """Velocity and acceleration limits of the base (seed move_base §6.3.1)."""
 
     max_vel_x: Positive = 0.7
@@ -68,14 +68,14 @@ class Limits(Section):
     acc_lim_theta: Positive = 6.0
 
 
-class Footprint(Section):
+class Footprint(Section, frozen=True, kw_only=True):
     """Rectangular footprint centred on ``base_link`` (seed: 0.4 × 0.4 m)."""
 
     length_m: Positive = 0.4
     width_m: Positive = 0.4
 
 
-class RobotDescription(Section):
+class RobotDescription(Section, frozen=True, kw_only=True):
     """Geometry of the mecanum base and where its sensors sit.
 
     Wheel order everywhere is the seed's: 1 front-left, 2 front-right,

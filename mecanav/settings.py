@@ -33,7 +33,11 @@ OpenProbability = Annotated[float, Meta(gt=0.0, lt=1.0)]
 
 
 class Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    """A config section: immutable, keyword-only; an unknown key is an error."""
+    """A config section: immutable, keyword-only; an unknown key is an error.
+
+    A subclass says ``frozen=True, kw_only=True`` again, as a message does:
+    msgspec inherits them, a type checker reads only the class's own (PEP 681).
+    """
 
 
 def require_below(

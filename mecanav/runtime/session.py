@@ -27,7 +27,7 @@ ALL_MESSAGES = (
 )
 
 
-class TlsSettings(Section):
+class TlsSettings(Section, frozen=True, kw_only=True):
     """Mutual TLS on ``tls/host:port`` endpoints (the ``[zenoh.tls]`` section).
 
     ``root_ca`` checks the other side; ``certificate`` and ``private_key``
@@ -77,7 +77,7 @@ COMMAND_SERVICES = (
 COMMAND_KEYS = tuple(f"*/{name}" for name in (*COMMAND_TOPICS, *COMMAND_SERVICES))
 
 
-class AccessSettings(Section):
+class AccessSettings(Section, frozen=True, kw_only=True):
     """Zenoh access control on a router (the ``[zenoh.access]`` section).
 
     Off unless ``enabled``. Each link the router has is one of: a machine
@@ -99,7 +99,7 @@ class AccessSettings(Section):
     command_keys: list[str] = msgspec.field(default_factory=lambda: [*COMMAND_KEYS])
 
 
-class ZenohSettings(Section):
+class ZenohSettings(Section, frozen=True, kw_only=True):
     """How a service joins the Zenoh network (the ``[zenoh]`` config section).
 
     ``mode`` peer (default; services find each other by scouting or the

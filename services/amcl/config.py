@@ -23,7 +23,7 @@ from mecanav.settings import (
 )
 
 
-class OdomConfig(Section):
+class OdomConfig(Section, frozen=True, kw_only=True):
     """Motion model (Table 6.1: ``odom_model omni``, alphas 0.25/0.25/0.25/0.25/0.1).
 
     ``alpha1`` rotation noise from rotation, ``alpha2`` rotation from
@@ -39,7 +39,7 @@ class OdomConfig(Section):
     alpha5: NonNegative = 0.1
 
 
-class LaserConfig(Section):
+class LaserConfig(Section, frozen=True, kw_only=True):
     """Sensor model (Table 6.1: ``likelihood_field``, 60 beams, z_hit 0.5, ...).
 
     ``combine`` is ours: how per-beam likelihoods make a particle's weight.
@@ -77,7 +77,7 @@ class LaserConfig(Section):
     likelihood_max_dist: Positive = 2.0
 
 
-class FilterConfig(Section):
+class FilterConfig(Section, frozen=True, kw_only=True):
     """Particle budget, KLD sampling, resampling, recovery and update gating.
 
     ``kld_bin_xy_m`` / ``kld_bin_yaw_rad`` are amcl's fixed histogram cells
@@ -127,7 +127,7 @@ class FilterConfig(Section):
         require_below(self, "min_particles", "max_particles", or_equal=True)
 
 
-class ConvergenceConfig(Section):
+class ConvergenceConfig(Section, frozen=True, kw_only=True):
     """When the filter may say "converged" (ours; amcl has no such guard).
 
     All must hold for ``min_updates`` filter updates in a row: the best
@@ -197,7 +197,7 @@ class ConvergenceConfig(Section):
     lost_updates: PositiveInt = 5
 
 
-class MapConfig(Section):
+class MapConfig(Section, frozen=True, kw_only=True):
     """How occupancy values (0..100, -1 unknown) split into free / occupied.
 
     Same thresholds as the seed's map.yaml (occupied 0.65, free 0.196).
@@ -215,7 +215,7 @@ class MapConfig(Section):
         require_below(self, "free_max", "occupied_min")
 
 
-class InitialPose(Section):
+class InitialPose(Section, frozen=True, kw_only=True):
     """A starting pose in the map frame and its standard deviations (amcl's)."""
 
     x: float = 0.0
@@ -226,7 +226,7 @@ class InitialPose(Section):
     std_yaw_rad: NonNegative = math.pi / 12.0
 
 
-class AmclConfig(Section):
+class AmclConfig(Section, frozen=True, kw_only=True):
     """The ``[amcl]`` section of the robot's TOML file.
 
     The map comes from ``map_path`` when set (a ROS map_server YAML naming a

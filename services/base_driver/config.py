@@ -12,7 +12,7 @@ from services.base_driver.core.params import OdometryParams
 UsbId = Annotated[int, Meta(ge=0, le=0xFFFF)]
 
 
-class SerialConfig(Section):
+class SerialConfig(Section, frozen=True, kw_only=True):
     """Where the Due is: an explicit port, or the first USB device matching vid/pid."""
 
     port: str = ""
@@ -33,7 +33,7 @@ class SerialConfig(Section):
     of another version: its 50 Hz telemetry) → the firmware is refused."""
 
 
-class PidGains(Section):
+class PidGains(Section, frozen=True, kw_only=True):
     """Wheel-speed PID sent to the firmware (PID_CONFIG); PWM counts per SI unit.
 
     Tuned on the first-order model of the seed's motor (320 rpm no-load,
@@ -51,7 +51,7 @@ class PidGains(Section):
     pwm_max: Annotated[int, Meta(ge=1, le=255)] = 255
 
 
-class FirmwareLink(Section):
+class FirmwareLink(Section, frozen=True, kw_only=True):
     """Timing the driver asks of the firmware (BASE_CONFIG)."""
 
     telemetry_rate_hz: Annotated[float, Meta(ge=1.0, le=200.0)] = 50.0
@@ -60,13 +60,13 @@ class FirmwareLink(Section):
     """How often the driver re-sends the wheel targets (feeds the watchdog)."""
 
 
-class FrameIds(Section):
+class FrameIds(Section, frozen=True, kw_only=True):
     odom: str = "odom"
     base: str = "base_link"
     imu: str = "imu"
 
 
-class ImuNoise(Section):
+class ImuNoise(Section, frozen=True, kw_only=True):
     """Variances published with ``imu/mpu`` (rad², (rad/s)², (m/s²)²)."""
 
     orientation_var: NonNegative = 1.0e-3
@@ -74,7 +74,7 @@ class ImuNoise(Section):
     linear_acceleration_var: NonNegative = 1.0e-2
 
 
-class OdomOutput(Section):
+class OdomOutput(Section, frozen=True, kw_only=True):
     """Fixed parts of the published ``odom/wheel`` covariances.
 
     The pose's x, y, yaw block comes from the odometry model (``odometry``);
@@ -88,7 +88,7 @@ class OdomOutput(Section):
     """(rad/s)²."""
 
 
-class BaseDriverConfig(Section):
+class BaseDriverConfig(Section, frozen=True, kw_only=True):
     """Everything base_driver reads from config.
 
     Geometry and velocity limits come from the shared ``RobotDescription``.

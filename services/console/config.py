@@ -10,7 +10,7 @@ from msgspec import Meta
 from mecanav.settings import Positive, PositiveInt, Section
 
 
-class TeleopConfig(Section):
+class TeleopConfig(Section, frozen=True, kw_only=True):
     """Speeds of the on-screen teleop at full deflection, and its dead-man.
 
     Defaults are ``teleop_twist_keyboard``'s (0.5 m/s, 1.0 rad/s), which the
@@ -23,7 +23,7 @@ class TeleopConfig(Section):
     """Stop when the browser has said nothing for this long (a lost tab)."""
 
 
-class ConsoleConfig(Section):
+class ConsoleConfig(Section, frozen=True, kw_only=True):
     """The ``[console]`` section: web server, display rate, downsampling."""
 
     host: str = "127.0.0.1"

@@ -9,7 +9,7 @@ from msgspec import Meta
 from mecanav.settings import NonNegative, Positive, Section
 
 
-class ExploreConfig(Section):
+class ExploreConfig(Section, frozen=True, kw_only=True):
     """Frontier exploration (Yamauchi 1997) with gain-versus-cost selection."""
 
     free_threshold: Annotated[int, Meta(ge=0, le=100)] = 25

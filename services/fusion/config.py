@@ -83,7 +83,7 @@ def _check_covariance(name: str, values: list[float]) -> None:
         raise ValueError(f"{name}: diagonal entries must be >= 0, got {diagonal}")
 
 
-class _Input(Section):
+class _Input(Section, frozen=True, kw_only=True):
     """Fields every robot_localization input shares (``<sensor>_<param>``)."""
 
     key: str
@@ -99,14 +99,14 @@ class _Input(Section):
     sensor_timeout: Positive | Literal["filter"] = "filter"
 
 
-class OdomInput(_Input):
+class OdomInput(_Input, frozen=True, kw_only=True):
     """An ``odomN`` input: nav_msgs/Odometry, pose and twist parts gated apart."""
 
     pose_rejection_threshold: Positive = math.inf
     twist_rejection_threshold: Positive = math.inf
 
 
-class ImuInput(_Input):
+class ImuInput(_Input, frozen=True, kw_only=True):
     """An ``imuN`` input: orientation, angular velocity, linear acceleration."""
 
     pose_rejection_threshold: Positive = math.inf
@@ -115,13 +115,13 @@ class ImuInput(_Input):
     remove_gravitational_acceleration: bool = False
 
 
-class TwistInput(_Input):
+class TwistInput(_Input, frozen=True, kw_only=True):
     """A ``twistN`` input: geometry_msgs/TwistWithCovarianceStamped."""
 
     twist_rejection_threshold: Positive = math.inf
 
 
-class PoseInput(_Input):
+class PoseInput(_Input, frozen=True, kw_only=True):
     """A ``poseN`` input: geometry_msgs/PoseWithCovarianceStamped."""
 
     pose_rejection_threshold: Positive = math.inf
@@ -137,7 +137,7 @@ _SCAN_CONFIG = [
 ]  # fmt: skip
 
 
-class ScanMatcherConfig(Section):
+class ScanMatcherConfig(Section, frozen=True, kw_only=True):
     """Tunables of the sweep-to-keyframe matcher (:mod:`.core.scan_odometry`).
 
     Keyframe lines are fitted through the ``normal_neighbours`` nearest
@@ -179,7 +179,7 @@ class ScanMatcherConfig(Section):
     stamp_gain: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.02
 
 
-class ScanOdometryConfig(Section):
+class ScanOdometryConfig(Section, frozen=True, kw_only=True):
     """``[fusion.scan_odometry]``: the lidar's scans matched into pose measurements.
 
     Off by default (Appendix D has no such input). On, each scan on ``key``
@@ -219,7 +219,7 @@ class ScanOdometryConfig(Section):
         )
 
 
-class FusionConfig(Section):
+class FusionConfig(Section, frozen=True, kw_only=True):
     """The ``[fusion]`` section: the seed's Appendix D as defaults.
 
     ``frequency`` [Hz] is the output rate; ``sensor_timeout`` [s] is how long

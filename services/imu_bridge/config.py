@@ -12,7 +12,7 @@ Port = Annotated[int, Meta(ge=0, le=65535)]
 Sensor = Literal["accelerometer", "gyroscope", "rotation_vector"]
 
 
-class SensorServerConfig(Section):
+class SensorServerConfig(Section, frozen=True, kw_only=True):
     """Sensor Server: the phone is a WebSocket server (default port 8080)."""
 
     host: str = "192.168.1.50"
@@ -20,7 +20,7 @@ class SensorServerConfig(Section):
     sensors: tuple[Sensor, ...] = ("accelerometer", "gyroscope", "rotation_vector")
 
 
-class HyperImuConfig(Section):
+class HyperImuConfig(Section, frozen=True, kw_only=True):
     """HyperIMU: the phone connects to us; CSV in the app's sensor order.
 
     ``order`` names the sensors as enabled in the app, 3 values each; other
@@ -34,14 +34,14 @@ class HyperImuConfig(Section):
     max_line_bytes: Annotated[int, Meta(gt=0)] = 1024
 
 
-class PhyphoxBuffers(Section):
+class PhyphoxBuffers(Section, frozen=True, kw_only=True):
     x: str
     y: str
     z: str
     time: str
 
 
-class PhyphoxConfig(Section):
+class PhyphoxConfig(Section, frozen=True, kw_only=True):
     """phyphox remote access: HTTP polling of ``/get`` (default port 8080).
 
     ``sensors`` are read from the experiment's buffers named below (those of
@@ -65,7 +65,7 @@ class PhyphoxConfig(Section):
     start_measurement: bool = True
 
 
-class CovarianceConfig(Section):
+class CovarianceConfig(Section, frozen=True, kw_only=True):
     """Diagonal variances; the seed's android_sensors_driver fixed values."""
 
     orientation: NonNegative = 0.001
@@ -73,7 +73,7 @@ class CovarianceConfig(Section):
     linear_acceleration: NonNegative = 0.01
 
 
-class ClockConfig(Section):
+class ClockConfig(Section, frozen=True, kw_only=True):
     """Phone → robot clock estimator windows (see mecanav.device_clock.ClockParams)."""
 
     bucket_s: Positive = 1.0
@@ -83,7 +83,7 @@ class ClockConfig(Section):
     max_drift_ppm: Positive = 500.0
 
 
-class ImuBridgeConfig(Section):
+class ImuBridgeConfig(Section, frozen=True, kw_only=True):
     """Which phone app (or the MPU6050) feeds ``imu/phone``.
 
     How the phone is mounted is the robot description's ``[robot.phone]``.

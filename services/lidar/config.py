@@ -12,14 +12,14 @@ from mecanav.settings import PositiveInt, Section, require_below
 Angle = Annotated[float, Meta(ge=-2 * math.pi, le=2 * math.pi)]
 
 
-class CropSector(Section):
+class CropSector(Section, frozen=True, kw_only=True):
     """A laser-frame sector to mask, counter-clockwise from start to end (rad)."""
 
     start_rad: Angle
     end_rad: Angle
 
 
-class LidarConfig(Section):
+class LidarConfig(Section, frozen=True, kw_only=True):
     """Which lidar, where it is plugged in, and how its revolutions become scans.
 
     Defaults are the seed's Delta-2A (thesis table 2.2: 230400 baud, 8N1,

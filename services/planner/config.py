@@ -22,7 +22,7 @@ from msgspec import Meta
 from mecanav.settings import NonNegative, Positive, PositiveInt, Section, require_below
 
 
-class CostmapConfig(Section):
+class CostmapConfig(Section, frozen=True, kw_only=True):
     """Layers shared by the global and local costmaps (``costmap_common_params``)."""
 
     obstacle_range_m: Positive = 2.5
@@ -39,7 +39,7 @@ class CostmapConfig(Section):
         require_below(self, "obstacle_range_m", "raytrace_range_m", or_equal=True)
 
 
-class GlobalCostmapConfig(Section):
+class GlobalCostmapConfig(Section, frozen=True, kw_only=True):
     """The map-sized costmap (``global_costmap_params``)."""
 
     update_frequency_hz: Positive = 1.0
@@ -47,7 +47,7 @@ class GlobalCostmapConfig(Section):
     track_unknown_space: bool = True
 
 
-class LocalCostmapConfig(Section):
+class LocalCostmapConfig(Section, frozen=True, kw_only=True):
     """The rolling window around the robot (``local_costmap_params``); it is
     updated with every scan."""
 
@@ -59,7 +59,7 @@ class LocalCostmapConfig(Section):
     publish_frequency_hz: Positive = 1.0
 
 
-class GlobalPlannerConfig(Section):
+class GlobalPlannerConfig(Section, frozen=True, kw_only=True):
     """Search over the global costmap's cost and the replanning policy."""
 
     # Both are exact on the graph they search. Measured (bench.py, office maps):
@@ -86,7 +86,7 @@ class GlobalPlannerConfig(Section):
     keep_plan_margin: Annotated[float, Meta(ge=0.0, lt=1.0)] = 0.1
 
 
-class ControllerConfig(Section):
+class ControllerConfig(Section, frozen=True, kw_only=True):
     """The sampling local controller (replaces TrajectoryPlannerROS)."""
 
     frequency_hz: Positive = 20.0
@@ -117,7 +117,7 @@ class ControllerConfig(Section):
     stopped_speed: Positive = 0.01
 
 
-class RecoveryConfig(Section):
+class RecoveryConfig(Section, frozen=True, kw_only=True):
     """What the navigator does when the controller is stuck."""
 
     escape_vel: Annotated[float, Meta(le=0.0)] = -0.4
@@ -131,7 +131,7 @@ class RecoveryConfig(Section):
     tick_gap_s: Positive = 0.25
 
 
-class SafetyConfig(Section):
+class SafetyConfig(Section, frozen=True, kw_only=True):
     """The collision monitor on the raw scan (independent of the costmaps)."""
 
     enabled: bool = True
@@ -148,7 +148,7 @@ class SafetyConfig(Section):
     horizon_steps: PositiveInt = 5
 
 
-class LocalizationGateConfig(Section):
+class LocalizationGateConfig(Section, frozen=True, kw_only=True):
     """When the planner acts on the robot's pose (ours; move_base trusts any
     tf). With ``required``, goals start and succeed only while the newest
     ``localization`` message, at most ``max_age_s`` old, says converged;
@@ -161,7 +161,7 @@ class LocalizationGateConfig(Section):
     grace_s: Positive = 3.0
 
 
-class PlannerConfig(Section):
+class PlannerConfig(Section, frozen=True, kw_only=True):
     """Everything the planner service reads from the ``[planner]`` TOML section."""
 
     costmap: CostmapConfig = CostmapConfig()

@@ -44,7 +44,7 @@ from mecanav.settings import (
 )
 
 
-class LaserMount(Section):
+class LaserMount(Section, frozen=True, kw_only=True):
     """Where the laser sits in ``base_link``: metres and radians."""
 
     x_m: float = 0.0
@@ -52,7 +52,7 @@ class LaserMount(Section):
     yaw_rad: float = 0.0
 
 
-class FrontEndConfig(Section):
+class FrontEndConfig(Section, frozen=True, kw_only=True):
     """Scan-to-submap matching: a small correlative search, then Gauss-Newton.
 
     The correlative search scores every pose on a grid of ``±window_m`` by
@@ -95,7 +95,7 @@ class FrontEndConfig(Section):
         require_below(self, "window_rad", "window_max_rad", or_equal=True)
 
 
-class SubmapConfig(Section):
+class SubmapConfig(Section, frozen=True, kw_only=True):
     """Local maps: every keyframe goes into two overlapping submaps."""
 
     keyframes_per_submap: Annotated[int, Meta(ge=2)] = 40
@@ -107,7 +107,7 @@ class SubmapConfig(Section):
         require_below(self, "probability_min", "probability_max")
 
 
-class LoopClosureConfig(Section):
+class LoopClosureConfig(Section, frozen=True, kw_only=True):
     """Branch-and-bound search of a keyframe against older, finished submaps.
 
     A keyframe is tried against submaps whose keyframes lie within
@@ -145,7 +145,7 @@ class LoopClosureConfig(Section):
         require_below(self, "window_min_rad", "window_rad", or_equal=True)
 
 
-class OdometryConfig(Section):
+class OdometryConfig(Section, frozen=True, kw_only=True):
     """How far the odometry is trusted, and when: :mod:`services.slam.core.delay`.
 
     With ``estimate_delay`` the odometry's delay against the scans is fitted
@@ -180,7 +180,7 @@ class OdometryConfig(Section):
     score_smoothing: OpenProbability = 0.05
 
 
-class OptimizerConfig(Section):
+class OptimizerConfig(Section, frozen=True, kw_only=True):
     """Pose graph: sigmas of each constraint kind and the robust kernel.
 
     The graph is solved every ``optimize_every_n_closures`` closures; closures
@@ -202,7 +202,7 @@ class OptimizerConfig(Section):
     max_iterations: PositiveInt = 30
 
 
-class SlamConfig(Section):
+class SlamConfig(Section, frozen=True, kw_only=True):
     """Everything the SLAM core and node read; see the module docstring."""
 
     map_resolution: Positive = 0.05

@@ -7,7 +7,7 @@ from typing import Literal
 from mecanav.settings import NonNegative, Positive, Section
 
 
-class OdometryParams(Section):
+class OdometryParams(Section, frozen=True, kw_only=True):
     """How wheel odometry integrates and how fast its covariance grows.
 
     Variances grow with travelled distance (per wheel-distance metre), with

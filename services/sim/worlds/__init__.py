@@ -47,13 +47,13 @@ class WorldFileError(ValueError):
         super().__init__(f"{self.path}: {field_name}: {reason}")
 
 
-class StartSpec(Section):
+class StartSpec(Section, frozen=True, kw_only=True):
     x: float
     y: float
     yaw: float = 0.0
 
 
-class BoxSpec(Section):
+class BoxSpec(Section, frozen=True, kw_only=True):
     x: float
     y: float
     length_m: Positive
@@ -61,13 +61,13 @@ class BoxSpec(Section):
     yaw: float = 0.0
 
 
-class CircleSpec(Section):
+class CircleSpec(Section, frozen=True, kw_only=True):
     x: float
     y: float
     radius_m: Positive
 
 
-class MovingBoxSpec(Section):
+class MovingBoxSpec(Section, frozen=True, kw_only=True):
     waypoints: Annotated[list[tuple[float, float]], Meta(min_length=1)]
     length_m: Positive
     width_m: Positive
@@ -78,7 +78,7 @@ class MovingBoxSpec(Section):
     yield_gap_m: Annotated[float, Meta(ge=0.0)] = 0.1
 
 
-class WorldFile(Section):
+class WorldFile(Section, frozen=True, kw_only=True):
     """The decoded world file."""
 
     map: str
