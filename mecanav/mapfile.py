@@ -307,7 +307,7 @@ def _read_png(path: Path) -> np.ndarray:
         with warnings.catch_warnings():
             # Its size is checked below, against a map's bound, not Pillow's.
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-            img = Image.open(path)
+            img: Image.Image = Image.open(path)
         with img:
             _check_size(path, *img.size)  # from the header, before decoding
             if img.mode not in ("L", "LA", "RGB", "RGBA"):
@@ -401,10 +401,9 @@ def load_map(yaml_path: Path | str) -> GridMap:
             f"got {resolution}",
         )
     given = doc.require("origin")
-    origin = [_number(v) for v in given] if isinstance(given, list) else []
-    if len(origin) != 3 or not all(
-        v is not None and abs(v) <= MAX_ORIGIN_M for v in origin
-    ):
+    numbers = [_number(v) for v in given] if isinstance(given, list) else []
+    origin = [v for v in numbers if v is not None and abs(v) <= MAX_ORIGIN_M]
+    if len(numbers) != 3 or len(origin) != 3:
         raise MapFileError(
             path,
             "origin",

@@ -6,7 +6,7 @@ The public surface is what this module exports. Evolution rules are in
 
 from __future__ import annotations
 
-from typing import Union
+from typing import Any, Union
 
 import msgspec
 
@@ -65,7 +65,7 @@ from schemas.sensors import Imu, LaserScan
 from schemas.status import Clock, Collision, Diagnostics, SpawnObstacle
 
 
-def _concrete(cls: type) -> list[type]:
+def _concrete(cls: type[Message]) -> list[type[Message]]:
     found = []
     for sub in cls.__subclasses__():
         found.append(sub)
@@ -81,7 +81,8 @@ MESSAGE_TYPES: tuple[type[Message], ...] = tuple(
 )
 """Every message type, sorted by name: what ``mecanav schemas`` documents."""
 
-AnyMessage = Union[MESSAGE_TYPES]  # noqa: UP007 - a runtime union of classes
+# A union built at run time: to a type checker it is no type, only a value.
+AnyMessage: Any = Union[MESSAGE_TYPES]  # noqa: UP007 - a runtime union of classes
 """Decodes any mecanav message by its ``type`` tag (``mecanav echo``)."""
 
 

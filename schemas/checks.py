@@ -133,6 +133,7 @@ def _sequence(value: tuple | list, path: tuple[str, ...]) -> str | None:
 def _bounded(value: msgspec.Struct, path: tuple[str, ...]) -> str | None:
     """A planar pose's or a vector's bound by what it is (a position, a
     speed); None within it."""
+    names: tuple[str, ...]
     if type(value) is Pose2D:  # a grid's origin, a planar pose
         limit, unit, names = MAX_COORDINATE_M, "m", ("x", "y")
     elif type(value) is Vector3 and path and path[-1] in _BOUNDS:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, ClassVar, Literal
+from typing import Annotated, ClassVar, Literal, Self
 
 import msgspec
 import numpy as np
@@ -45,7 +45,7 @@ class OccupancyGrid(Stamped, frozen=True, kw_only=True):
             )
 
     @classmethod
-    def from_array(cls, cells: np.ndarray, **fields) -> OccupancyGrid:
+    def from_array(cls, cells: np.ndarray, **fields) -> Self:
         """A grid holding the 2D int8 array ``cells`` (rows = y)."""
         height, width = cells.shape
         return cls(width=width, height=height, cells=pack(cells, INT8), **fields)
@@ -93,7 +93,7 @@ class PoseArray(Stamped, frozen=True, kw_only=True):
             )
 
     @classmethod
-    def from_array(cls, poses: np.ndarray, **fields) -> PoseArray:
+    def from_array(cls, poses: np.ndarray, **fields) -> Self:
         return cls(poses=pack(poses, FLOAT32), **fields)
 
     @property

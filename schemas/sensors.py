@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, Self
 
 import numpy as np
 
@@ -55,7 +55,7 @@ class LaserScan(Stamped, frozen=True, kw_only=True):
         ranges_m: np.ndarray,
         intensities: np.ndarray | None = None,
         **fields,
-    ) -> LaserScan:
+    ) -> Self:
         """A scan whose byte fields hold ``ranges_m`` (and ``intensities``)."""
         return cls(
             ranges=pack(ranges_m, FLOAT32),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from typing import Any, Generic, TypeVar
 
 import msgspec
 import numpy as np
@@ -20,6 +21,7 @@ def _numpy_scalars(value: object) -> object:
 
 
 _encoder = msgspec.msgpack.Encoder(enc_hook=_numpy_scalars)
+M = TypeVar("M", bound=Message)
 
 
 def encode(message: Message) -> bytes:
@@ -33,26 +35,31 @@ class _NoMessage(msgspec.Struct, frozen=True, tag="", tag_field="type"):
     stray map would be a default request (the odometry reset to 0)."""
 
 
-class TypedDecoder:
+class TypedDecoder(Generic[M]):
     """Decodes payloads of one message type; one without its ``type`` tag,
     or with another's, is a ``msgspec.ValidationError``."""
 
-    def __init__(self, message_type: type[Message]) -> None:
+    def __init__(self, message_type: type[M]) -> None:
         self.type = message_type
         self._decoder = msgspec.msgpack.Decoder(message_type | _NoMessage)
 
-    def decode(self, data: bytes) -> Message:
+    def decode(self, data: bytes) -> M:
         message = self._decoder.decode(data)
-        if type(message) is _NoMessage:
+        if isinstance(message, _NoMessage):
             raise msgspec.ValidationError(
                 f"Expected `{self.type.__name__}`, got the tag '' - at `$.type`"
             )
         return message
 
 
-@functools.cache
-def decoder(message_type: type[Message]) -> TypedDecoder:
+def decoder(message_type: type[M]) -> TypedDecoder[M]:
     """The reusable decoder for ``message_type``."""
+    return _decoder(message_type)
+
+
+@functools.cache
+def _decoder(message_type: type[Message]) -> TypedDecoder[Any]:
+    # Cached apart from decoder(): functools.cache's wrapper would lose M.
     return TypedDecoder(message_type)
 
 

@@ -50,6 +50,8 @@ from schemas.status import Clock as ClockMessage
 
 log = logging.getLogger(__name__)
 M = TypeVar("M", bound=Message)
+Req = TypeVar("Req", bound=Message)
+Resp = TypeVar("Resp", bound=Response)
 
 
 class ServiceError(RuntimeError):
@@ -229,6 +231,7 @@ class Node:
             return existing or self._declare_publisher(topic)
 
     def _declare_publisher(self, topic: Topic[M]) -> Publisher[M]:
+        zpub: zenoh.Publisher | zenoh.ext.AdvancedPublisher
         if topic.latched:
             zpub = zenoh.ext.declare_advanced_publisher(
                 self.session,
@@ -329,6 +332,7 @@ class Node:
                 return
             on_message(key, message)
 
+        sub: zenoh.Subscriber[None] | zenoh.ext.AdvancedSubscriber[None]
         if topic.latched:
             sub = zenoh.ext.declare_advanced_subscriber(
                 self.session,
@@ -386,11 +390,12 @@ class Node:
         *sources: Topic | Service,
         tick_s: float | None = None,
         tick_clock: Clock | None = None,
-    ) -> Iterator[Sample | Tick | Call]:
+    ) -> Iterator[object]:
         """Yield each input as it comes, until the node is stopped.
 
-        ``sources`` are topics (yielded as ``Sample``) and services this node
-        answers (yielded as ``Call``); ``tick_s`` adds a ``Tick`` every so many
+        ``sources`` are topics (yielded as ``Sample``, or ``Refused``) and
+        services this node answers (yielded as ``Call``), with whatever other
+        threads ``post()``; ``tick_s`` adds a ``Tick`` every so many
         seconds of the node's clock, or of ``tick_clock`` (a console that must
         stay responsive while the simulator is paused ticks on the wall
         clock); no backlog of ticks builds up.
@@ -412,7 +417,7 @@ class Node:
             ).start()
         return self._events()
 
-    def _events(self) -> Iterator[Sample | Tick | Call]:
+    def _events(self) -> Iterator[object]:
         while not self._stop.is_set():
             event = self._inbox.get(timeout_s=0.25)
             if event is None:
@@ -435,7 +440,7 @@ class Node:
             lambda key, found: put(Refused(key=key, problem=found)),
         )
 
-    def _serve(self, service: Service) -> None:
+    def _serve(self, service: Service[Req, Resp]) -> None:
         decode = decoder(service.request).decode
         put = self._inbox.put
 
@@ -489,8 +494,8 @@ class Node:
     # -- calling other services ---------------------------------------------
 
     def call(
-        self, service: Service, request: Message, timeout_s: float = 2.0
-    ) -> Response:
+        self, service: Service[Req, Resp], request: Req, timeout_s: float = 2.0
+    ) -> Resp:
         """Ask ``service`` and wait for its response.
 
         Raises ``ServiceUnavailable`` when nothing serves the key,
@@ -520,6 +525,7 @@ class Node:
                 if not response.ok:
                     raise ServiceError(response.error_code or "Failed", response.error)
                 return response
+            assert reply.err is not None  # a reply is either ok or an error
             text = reply.err.payload.to_string()
             if "timeout" in text.lower():
                 raise ServiceTimeout(
