@@ -54,6 +54,7 @@ from schemas import (
 )
 from schemas.arrays import FLOAT32, pack
 from schemas.geometry import Pose2D, covariance_matrix
+from schemas.status import Level
 from services.amcl.config import AmclConfig
 from services.amcl.core import (
     AMBIGUOUS,
@@ -331,7 +332,7 @@ def publish(
     cfg = loc.cfg
     amcl = loc.amcl
     current = amcl.estimate if amcl is not None else None
-    if current is None:
+    if amcl is None or current is None:
         return
     m2o = current.map_to_odom()
     node.publish_transform(
@@ -408,6 +409,7 @@ def publish_status(
     loc.status_ns = stamp_ns
     behind = lag_s > loc.cfg.max_lag_s
     told = describe(estimate)
+    level: Level
     if estimate.converged:
         level = "warn" if behind else "ok"
     else:

@@ -54,22 +54,27 @@ from services.base_driver.core.timebase import MicrosUnwrapper
 
 log = logging.getLogger(__name__)
 
-Publish = Callable[[object], None]
-
 
 class Outputs:
     """Where the driver's messages go: one callable per topic."""
 
-    def __init__(self, odom: Publish, imu: Publish, state: Publish) -> None:
+    def __init__(
+        self,
+        odom: Callable[[Odometry], None],
+        imu: Callable[[Imu], None],
+        state: Callable[[WheelState], None],
+    ) -> None:
         self.odom, self.imu, self.state = odom, imu, state
 
 
 class Port(Protocol):
     """What the driver needs of the serial link (``SerialLink`` or a test's)."""
 
-    is_open: bool
     broken: bool
     opens: int
+
+    @property
+    def is_open(self) -> bool: ...
 
     def open(self) -> bool: ...
     def write(self, data: bytes) -> bool: ...

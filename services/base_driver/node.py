@@ -10,10 +10,11 @@ from schemas import (
     ResetOdometryResponse,
     TwistStamped,
 )
+from schemas.status import Level
 from services.base_driver.driver import BaseDriver, Outputs
 from services.base_driver.link import SerialLink
 
-LEVELS = {"connected": "ok", "handshaking": "warn", "silent": "error"}
+LEVELS: dict[str, Level] = {"connected": "ok", "handshaking": "warn", "silent": "error"}
 
 
 def publish_status(node: Node, link: str, problem: str = "") -> None:

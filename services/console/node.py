@@ -226,8 +226,8 @@ class Operator:
             case Stop():
                 self.release(client)
             case SaveMap(path=path):
-                request = SaveMapRequest(path=path or cfg.save_map_path)
-                self._call(client, "save_map", keys.save_map, request)
+                save = SaveMapRequest(path=path or cfg.save_map_path)
+                self._call(client, "save_map", keys.save_map, save)
 
     def _call(self, client: int, op: str, service: Service, request: Message) -> None:
         future = self._calls.submit(

@@ -193,8 +193,8 @@ class Scene:
         """The live frame as JSON text for the page."""
         k, cfg = self._keys, self._config
         robot = self.robot(now_ns)
-        amcl = self._held.get(k.amcl_pose.expr)
-        amcl = amcl.message if amcl else None
+        held_amcl = self._held.get(k.amcl_pose.expr)
+        amcl = held_amcl.message if held_amcl else None
         is_converged = None
         if isinstance(amcl, PoseWithCovarianceStamped):
             is_converged = converged(
@@ -202,7 +202,8 @@ class Scene:
                 cfg.converged_std_xy_m,
                 cfg.converged_std_yaw_rad,
             )
-        nav = self._held.get(k.nav_status.expr)
+        held_nav = self._held.get(k.nav_status.expr)
+        nav = held_nav.message if held_nav else None
         base = self._fresh(k.base_state.expr)
         live = LiveFrame(
             robot=robot,
@@ -213,7 +214,7 @@ class Scene:
             local_plan=self._cached.get(k.local_plan.expr)
             if self._fresh(k.local_plan.expr)
             else None,
-            nav=nav_view(nav.message) if nav else None,
+            nav=nav_view(nav) if isinstance(nav, NavStatus) else None,
             base=base_view(base) if isinstance(base, WheelState) else None,
             converged=is_converged,
             alive=self.alive,

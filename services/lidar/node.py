@@ -20,6 +20,7 @@ from mecanav.config import MecanavConfig
 from mecanav.geometry import Transform, quat_from_rpy
 from mecanav.runtime import Node
 from schemas import Diagnostics, LaserScan
+from schemas.status import Level
 
 from .build import assembler, model_of
 from .config import LidarConfig
@@ -187,7 +188,7 @@ def figures(lock: BaudLock, scans: Assembler, connects: int) -> dict[str, float]
 
 
 def publish_status(
-    node: Node, level: str, message: str, values: dict[str, float]
+    node: Node, level: Level, message: str, values: dict[str, float]
 ) -> None:
     node.publish(
         node.keys.status("lidar"),

@@ -17,10 +17,14 @@ import threading
 import time
 import tty
 from pathlib import Path
+from typing import TYPE_CHECKING
 from urllib.parse import parse_qs, urlsplit
 
 from .core import ImuSample, sensorserver_messages
 from .core.phone import ANDROID_TYPES
+
+if TYPE_CHECKING:
+    from websockets.sync.server import ServerConnection
 
 log = logging.getLogger(__name__)
 
@@ -120,15 +124,17 @@ class SensorServerPhone:
     def __init__(self, host: str, port: int) -> None:
         from websockets.sync.server import serve
 
-        self._clients: dict[object, tuple[frozenset[str], bool]] = {}
+        self._clients: dict[ServerConnection, tuple[frozenset[str], bool]] = {}
         self._lock = threading.Lock()
         self._server = serve(self._handle, host, port, compression=None)
         self.port = self._server.socket.getsockname()[1]
         self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
         self._thread.start()
 
-    def _handle(self, connection) -> None:
-        url = urlsplit(connection.request.path)
+    def _handle(self, connection: ServerConnection) -> None:
+        request = connection.request
+        assert request is not None  # the handler runs after the handshake
+        url = urlsplit(request.path)
         query = parse_qs(url.query)
         try:
             if url.path == "/sensor/connect":
@@ -138,7 +144,7 @@ class SensorServerPhone:
             else:
                 raise KeyError(url.path)
         except (KeyError, IndexError, ValueError, TypeError):
-            log.warning("sensor server: refused %s", connection.request.path)
+            log.warning("sensor server: refused %s", request.path)
             connection.close(code=1008, reason="unknown endpoint or sensor list")
             return
         with self._lock:

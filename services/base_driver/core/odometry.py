@@ -132,6 +132,7 @@ class WheelOdometry:
         p = self._p
         travel = 0.25 * (abs(d1) + abs(d2) + abs(d3) + abs(d4))
         if use_mpu and yaw_prev is not None:
+            assert mpu_yaw_rad is not None  # use_mpu says so
             phi = wrap_angle(mpu_yaw_rad - yaw_prev)
             slip += abs(phi_enc - phi) * self._k
             q_yaw = p.mpu_yaw_var_per_rad * abs(phi) + p.mpu_yaw_var_per_s * dt_s

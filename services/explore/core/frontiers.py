@@ -210,8 +210,8 @@ def find_frontiers(
         if not candidates.any():
             continue
         rank = np.where(candidates, to_cluster_m + 1e-3 * travel, np.inf)
-        r, c = np.unravel_index(int(np.argmin(rank)), rank.shape)
-        r, c = int(r) + r_lo, int(c) + c_lo
+        r_in, c_in = np.unravel_index(int(np.argmin(rank)), rank.shape)
+        r, c = int(r_in) + r_lo, int(c_in) + c_lo
         x, y = grid.to_point(r, c)
         travel_m = float(distance[r, c])
         gain_m2 = float(gain[r, c])

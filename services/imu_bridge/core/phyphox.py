@@ -85,13 +85,13 @@ class PhyphoxReader:
 
 
 def _column(buffers: object, name: str) -> Sequence[object]:
-    try:
-        column = buffers[name]["buffer"]  # type: ignore[index]
-    except (KeyError, TypeError):
+    entry = buffers.get(name) if isinstance(buffers, dict) else None
+    if not isinstance(entry, dict) or "buffer" not in entry:
         raise MessageError(
             f"phyphox /get: expected buffer {name!r}, got "
             f"{sorted(buffers) if isinstance(buffers, dict) else buffers!r}"
-        ) from None
+        )
+    column = entry["buffer"]
     if not isinstance(column, list):
         raise MessageError(f"phyphox buffer {name!r}: expected a list, got {column!r}")
     return column

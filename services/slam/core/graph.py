@@ -80,6 +80,7 @@ class PoseGraph:
             np.array([cfg.loop_sigma_m, cfg.loop_sigma_m, cfg.loop_sigma_rad])
         )
         k = cfg.robust_kernel_scale
+        self._loop: gtsam.noiseModel.Base
         match cfg.robust_kernel:
             case "cauchy":
                 self._loop = gtsam.noiseModel.Robust.Create(

@@ -147,9 +147,9 @@ def correlative(
     col = np.rint((wx - grid.origin[0]) / res - 0.5).astype(np.int64)
     row = np.rint((wy - grid.origin[1]) / res - 0.5).astype(np.int64)
     rows, cols = grid.shape
-    dy, dx = np.meshgrid(offsets, offsets, indexing="ij")
-    dy = dy.reshape(-1)
-    dx = dx.reshape(-1)
+    dy_grid, dx_grid = np.meshgrid(offsets, offsets, indexing="ij")
+    dy = dy_grid.reshape(-1)
+    dx = dx_grid.reshape(-1)
     # Points whose whole window lies inside the grid are looked up by flat
     # index; the rest (rare: the grid spans the sensor range) read unknown.
     inside = (row >= w) & (row < rows - w) & (col >= w) & (col < cols - w)
