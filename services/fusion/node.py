@@ -56,11 +56,13 @@ from schemas import (
     Diagnostics,
     Imu,
     LaserScan,
+    Message,
     Odometry,
     Pose,
     PoseWithCovariance,
     PoseWithCovarianceStamped,
     Quaternion,
+    Service,
     SetPoseRequest,
     SetPoseResponse,
     Topic,
@@ -69,6 +71,7 @@ from schemas import (
     TwistWithCovarianceStamped,
     Vector3,
 )
+from schemas.status import Level
 
 from .config import FusionConfig
 from .core import (
@@ -139,7 +142,7 @@ def run(config: MecanavConfig, node: Node) -> None:
     cfg: FusionConfig = config.fusion
     inputs = _input_topics(cfg, node)
     sensor_of = {topic.expr: name for name, topic in inputs.items()}
-    sources: list[Topic] = [*inputs.values(), node.keys.fusion_set_pose]
+    sources: list[Topic | Service] = [*inputs.values(), node.keys.fusion_set_pose]
     scans: ScanInput | None = None
     scan_key = ""
     if cfg.scan_odometry.enabled:
@@ -237,10 +240,12 @@ def _twist6(twist: Twist) -> np.ndarray:
 
 def to_measurement(
     sensor: str,
-    message: Odometry | Imu | TwistWithCovarianceStamped | PoseWithCovarianceStamped,
+    message: Message,
     mounts: dict[str, np.ndarray],
 ) -> Measurement:
-    """The core's measurement of a wire message for input ``sensor``.
+    """The core's measurement of a wire message for input ``sensor``: an
+    ``Odometry``, ``Imu``, ``TwistWithCovarianceStamped`` or
+    ``PoseWithCovarianceStamped`` (another type is a ``TypeError``).
 
     ``mounts`` (from :func:`mount_rotations`) turns IMU data into base_link.
 
@@ -343,6 +348,7 @@ def to_diagnostics(
     """robot_localization's diagnostics: one level, and figures per input,
     then the ``extra`` ones (the scan matcher's ``scan.*`` counters)."""
     quiet = [s.sensor for s in sensors if s.timed_out]
+    level: Level
     if not ekf.initialized:
         level, message = "stale", "waiting for the first measurement"
     elif len(quiet) == len(sensors):

@@ -157,7 +157,7 @@ class ScanInput:
         self.matched = 0
         self.degenerate = 0
         self.new_keyframes = 0
-        self.outcomes = {
+        self.outcomes: dict[MatchStatus, int] = {
             status: 0 for status in MatchStatus if status is not MatchStatus.MATCHED
         }
         self.match_s_total = 0.0

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from enum import Enum
 
 import numpy as np
@@ -122,12 +123,13 @@ class Ekf:
         self._timeout_ns = round(config.sensor_timeout * 1e9)
         self._history = History(round(config.history_length_s * 1e9))
         self._sensors: dict[str, _Sensor] = {}
-        for kind, inputs in (
+        sections: tuple[tuple[str, Sequence[Input]], ...] = (
             ("odom", config.odom),
             ("imu", config.imu),
             ("twist", config.twist),
             ("pose", config.pose),
-        ):
+        )
+        for kind, inputs in sections:
             for index, spec in enumerate(inputs):
                 name = f"{kind}{index}"
                 preparer = Preparer(
