@@ -28,6 +28,7 @@ from schemas import (
     OccupancyGrid,
     PoseStamped,
 )
+from schemas.status import Level
 from services.planner import wire
 from services.planner.background import BackgroundPlanner
 from services.planner.core import (
@@ -36,6 +37,7 @@ from services.planner.core import (
     Costmap,
     GlobalPlanner,
     Navigator,
+    NavProgress,
     NavState,
     NavStep,
     SafetyAction,
@@ -146,7 +148,7 @@ class Planner:
         self.poseless_ticks = 0
         self.goal_id = ""
         self.was_active = False
-        self.last_status = None
+        self.last_status: NavProgress | None = None
         self.next_status_ns = 0
 
     # -- inputs -------------------------------------------------------------
@@ -385,6 +387,7 @@ class Planner:
             ),
         )
         # The service's health (and the runtime's drop counters) for operators.
+        level: Level
         if self.costmaps.global_costmap is None:
             level, message = "warn", "no map yet"
         elif self.poseless_ticks:

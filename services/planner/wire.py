@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+import schemas
 from mecanav.deskew import Beams
 from mecanav.se2 import Pose2, Twist2
 from schemas import (
@@ -31,7 +32,7 @@ from services.planner.core import (
 
 # Navigator states as the wire's NavStatus names them: a recovering navigation
 # is "following" with ``recovering`` set (the state's values are fixed).
-WIRE_STATE = {
+WIRE_STATE: dict[NavState, schemas.NavState] = {
     NavState.IDLE: "idle",
     NavState.FOLLOWING: "following",
     NavState.ROTATING: "rotating",

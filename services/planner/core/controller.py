@@ -263,6 +263,7 @@ class Controller:
         still = np.all(np.abs(v0) <= cfg.stopped_speed)
         if aligned and (still or np.all(np.abs(command) <= cfg.stopped_speed)):
             return self._result(np.zeros(3), ControlStatus.ARRIVED, dist, yaw_err)
+        assert self._plan is not None  # compute() checked
         path = self._closed_loop(pose, v0, self._rotate_law(float(self._plan[-1, 2])))
         if not self._valid(pose, path, costmap).all():
             return self._result(
@@ -327,6 +328,7 @@ class Controller:
     def _dwa(self, pose, v0, lo, hi, costmap, dist, yaw_err) -> ControlResult:
         cfg = self.cfg
         plan = self._plan
+        assert plan is not None  # compute() checked
         local, carrot_xy, carrot_yaw = self._local_path(pose, costmap)
         target_yaw = plan[-1, 2] if dist <= cfg.heading_blend_m else carrot_yaw
         carrot_dist = math.hypot(carrot_xy[0] - pose.x, carrot_xy[1] - pose.y)
@@ -415,6 +417,7 @@ class Controller:
         obstacle the map does not show pulls the carrot beyond it.
         """
         plan = self._plan
+        assert plan is not None  # compute() checked
         d2 = (plan[:, 0] - pose.x) ** 2 + (plan[:, 1] - pose.y) ** 2
         nearest = int(np.argmin(d2))
         ahead = plan[nearest:]

@@ -86,8 +86,11 @@ def downsample(costmap: Costmap, factor: int) -> Costmap:
     cols = -(-geo.cols // factor)
     padded = np.full((rows * factor, cols * factor), NO_INFORMATION, dtype=np.uint8)
     padded[: geo.rows, : geo.cols] = costmap.cost
-    blocks = padded.reshape(rows, factor, cols, factor).swapaxes(1, 2)
-    blocks = blocks.reshape(rows, cols, factor * factor)
+    blocks = (
+        padded.reshape(rows, factor, cols, factor)
+        .swapaxes(1, 2)
+        .reshape(rows, cols, factor * factor)
+    )
     known = np.where(blocks == NO_INFORMATION, 0, blocks.astype(np.int16) + 1)
     worst = known.max(axis=2)
     out = np.where(worst == 0, NO_INFORMATION, worst - 1).astype(np.uint8)

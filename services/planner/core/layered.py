@@ -216,6 +216,7 @@ class LocalCostmap:
         if self._static is None:
             return None
         win, geo = self.geometry, self._static_geometry
+        assert geo is not None  # set with self._static
         res = self._resolution_m
         r0 = round((win.origin_y_m - geo.origin_y_m) / res)
         c0 = round((win.origin_x_m - geo.origin_x_m) / res)

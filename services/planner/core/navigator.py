@@ -17,6 +17,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -25,7 +26,6 @@ from mecanav.se2 import Pose2, Twist2
 from .controller import Controller, ControlStatus
 from .costmap import Costmap
 from .errors import PlanningError
-from .global_planner import GlobalPlanner
 from .path import Plan, nearest_index, path_blocked, polyline_length
 
 
@@ -81,6 +81,14 @@ class NavStep:
     clear_local_costmap: bool = False
 
 
+class PathPlanner(Protocol):
+    """What the navigator asks of its planner (a ``GlobalPlanner``, or one
+    that plans in the background and answers None until it is done)."""
+
+    def plan(self, costmap: Costmap, start: Pose2, goal: Pose2) -> Plan | None: ...
+    def path_cost(self, costmap: Costmap, poses: np.ndarray) -> float: ...
+
+
 class Navigator:
     """Drives one goal at a time with a ``GlobalPlanner`` and a ``Controller``.
 
@@ -94,7 +102,7 @@ class Navigator:
     """
 
     def __init__(
-        self, cfg, planner: GlobalPlanner, controller: Controller, limits
+        self, cfg, planner: PathPlanner, controller: Controller, limits
     ) -> None:
         self.cfg = cfg
         self.planner = planner
@@ -191,6 +199,7 @@ class Navigator:
         if self._state is NavState.RECOVERING:
             return self._recover(now_s, pose, velocity, global_costmap, local_costmap)
 
+        assert self._goal is not None  # start() set it: idle is terminal
         new_plan = None
         if self._needs_plan(now_s, pose, global_costmap):
             try:
@@ -232,6 +241,7 @@ class Navigator:
         if self._plan is None:
             return True
         goal = self._goal
+        assert goal is not None  # only tick() asks, past its check
         # Close to the goal the controller's final approach owns the motion.
         if math.hypot(goal.x - pose.x, goal.y - pose.y) <= (
             self.controller.cfg.final_approach_m
@@ -275,6 +285,7 @@ class Navigator:
         return now_s - self._progress_at > rec.controller_patience_s
 
     def _feedback(self, pose: Pose2, yaw_error_rad: float) -> None:
+        assert self._plan is not None  # tick() waits without one
         poses = self._plan.poses
         here = nearest_index(poses, pose.x, pose.y)
         remaining = polyline_length(poses[here:]) + math.hypot(

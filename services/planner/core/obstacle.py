@@ -154,8 +154,8 @@ class ObstacleLayer:
         r0, c0 = geo.world_to_cell(laser_pose.x - reach, laser_pose.y - reach)
         r1, c1 = geo.world_to_cell(laser_pose.x + reach, laser_pose.y + reach)
         return CellBounds(
-            row0=int(max(0, r0)),
-            row1=int(min(geo.rows, r1 + 1)),
-            col0=int(max(0, c0)),
-            col1=int(min(geo.cols, c1 + 1)),
+            row0=max(0, int(r0)),
+            row1=min(geo.rows, int(r1) + 1),
+            col0=max(0, int(c0)),
+            col1=min(geo.cols, int(c1) + 1),
         )

@@ -102,7 +102,7 @@ def clear_rollouts(
     at a time from the start, so a rollout is dropped at its first contact.
     """
     hit, unsure = _centre_verdicts(costmap, poses, clear_below, centre)
-    clear = ~hit.any(axis=1)
+    clear = ~np.any(hit, axis=1)
     for t0 in range(0, poses.shape[1], steps_per_pass):
         block = unsure[:, t0 : t0 + steps_per_pass] & clear[:, None]
         rollouts, steps = np.nonzero(block)

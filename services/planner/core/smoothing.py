@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .traversal import CostFactor
+
 # Candidate look-ahead offsets along the path: dense near, geometric far.
 _GROWTH = 1.25
 
@@ -24,7 +26,7 @@ def _candidates(anchor: int, last: int) -> np.ndarray:
     return np.unique(np.append(anchor + offsets, last))
 
 
-def shortcut(cells: np.ndarray, factor: np.ndarray) -> np.ndarray:
+def shortcut(cells: np.ndarray, factor: CostFactor) -> np.ndarray:
     """Indices into ``cells`` of the kept waypoints (first and last included).
 
     Parameters
