@@ -35,9 +35,12 @@ debian-packages:
 	    DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $$missing; \
 	fi
 
+# mypy checks what [tool.mypy] in pyproject.toml names: schemas, the runtime,
+# every core and every node, with what they import.
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
 
 # Host tests, the Cortex-M3 cross-build, and the host library the simulator
 # and the base_driver tests step in lock-step.
