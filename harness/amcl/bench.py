@@ -29,7 +29,7 @@ from mecanav.robot import RobotDescription
 from mecanav.se2 import Pose2
 from mecanav.shared_data import find_shared
 from services.amcl.config import AmclConfig, InitialPose
-from services.amcl.core import Amcl, GridMap, prepare_grid
+from services.amcl.core import Amcl, LocalizationMap, prepare_grid
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ class Plan:
     map_seeds: int = 20
 
 
-def _setup(cfg: AmclConfig) -> tuple[GridMap, Pose2]:
+def _setup(cfg: AmclConfig) -> tuple[LocalizationMap, Pose2]:
     m = RobotDescription().laser
     return sc.lab_map().grid(cfg), Pose2(x=m.x, y=m.y, yaw=m.yaw)
 
@@ -76,7 +76,9 @@ def _loop_length(waypoints: np.ndarray) -> float:
     return float(np.hypot(*np.diff(loop, axis=0).T).sum())
 
 
-def update_ms(cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan) -> float:
+def update_ms(
+    cfg: AmclConfig, grid: LocalizationMap, mount: Pose2, plan: Plan
+) -> float:
     """Median time of one filter update, 2000 particles × 60 beams, none gated."""
     fixed = msgspec.structs.replace(
         cfg, filter=msgspec.structs.replace(cfg.filter, min_particles=2000)
@@ -98,7 +100,9 @@ def update_ms(cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan) -> float
     return 1e3 * float(np.median(times))
 
 
-def tracking(cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan) -> sc.TrackError:
+def tracking(
+    cfg: AmclConfig, grid: LocalizationMap, mount: Pose2, plan: Plan
+) -> sc.TrackError:
     """Errors over a 3-minute tour from a rough initial pose, after convergence."""
     rng = np.random.default_rng(11)
     truth = sc.drive(sc.LAB_LOOP, plan.tour_m)
@@ -113,7 +117,7 @@ def tracking(cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan) -> sc.Tra
 
 def global_runs(
     cfg: AmclConfig,
-    grid: GridMap,
+    grid: LocalizationMap,
     mount: Pose2,
     plan: Plan,
     progress: Progress,
@@ -141,7 +145,7 @@ def global_runs(
 
 
 def kidnap_runs(
-    cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan, progress: Progress
+    cfg: AmclConfig, grid: LocalizationMap, mount: Pose2, plan: Plan, progress: Progress
 ) -> np.ndarray:
     """Per seed: travel (m) after a kidnap until converged near the truth again."""
     travel = []
@@ -183,7 +187,7 @@ class SymmetricFigures:
 
 
 def _spread_tour(
-    grid: GridMap,
+    grid: LocalizationMap,
     mount: Pose2,
     waypoints: np.ndarray,
     distance_m: float,
@@ -230,7 +234,7 @@ def symmetric_runs(
 
 
 def wrong_pose_runs(
-    cfg: AmclConfig, grid: GridMap, mount: Pose2, plan: Plan, progress: Progress
+    cfg: AmclConfig, grid: LocalizationMap, mount: Pose2, plan: Plan, progress: Progress
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """An initial pose 2 m to the robot's side and 90° off (on the map: one
     off it is refused), per seed: travel

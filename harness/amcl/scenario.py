@@ -18,7 +18,7 @@ import numpy as np
 
 from mecanav.se2 import Pose2, wrap_angle
 from services.amcl.config import AmclConfig
-from services.amcl.core import Amcl, GridMap, Scan, cast_rays, prepare_grid
+from services.amcl.core import Amcl, LocalizationMap, Scan, cast_rays, prepare_grid
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,7 +29,7 @@ class SyntheticMap:
     resolution_m: float
     origin: Pose2
 
-    def grid(self, cfg: AmclConfig | None = None) -> GridMap:
+    def grid(self, cfg: AmclConfig | None = None) -> LocalizationMap:
         """The map as the filter sees it under ``cfg``'s thresholds."""
         return prepare_grid(
             self.occupancy, self.resolution_m, self.origin, cfg or AmclConfig()
@@ -227,7 +227,7 @@ LAB_LOOP = np.array(
 
 
 def random_tour(
-    grid: GridMap,
+    grid: LocalizationMap,
     rng: np.random.Generator,
     length_m: float,
     *,
@@ -286,7 +286,7 @@ def _hops(grid, rng, start, length_m, hop_m, tries, clear) -> list[np.ndarray]:
     return points
 
 
-def misplaced_click(grid: GridMap, pose: np.ndarray) -> np.ndarray:
+def misplaced_click(grid: LocalizationMap, pose: np.ndarray) -> np.ndarray:
     """An operator's misplaced click: 2 m to the robot's left (else right,
     behind, ahead: the first in free space), turned by 90°."""
     for turn in (math.pi / 2, -math.pi / 2, math.pi, 0.0):
@@ -333,7 +333,7 @@ def drive(
 
 
 def simulate(
-    grid: GridMap,
+    grid: LocalizationMap,
     truth: np.ndarray,
     laser_mount: Pose2,
     rng: np.random.Generator,

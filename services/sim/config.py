@@ -18,7 +18,7 @@ from mecanav.settings import NonNegative, Positive, Probability, Section, requir
 SlipRatio = Annotated[float, Meta(ge=-0.5, lt=1.0)]
 
 
-class MotorConfig(Section):
+class MotorConfig(Section, frozen=True, kw_only=True):
     """DC gearmotors as first-order systems from PWM to wheel speed."""
 
     # Time constant of the wheel speed's step response (typical small gearmotor).
@@ -29,7 +29,7 @@ class MotorConfig(Section):
     deadband_pwm: Annotated[int, Meta(ge=0, le=254)] = 10
 
 
-class SlipPatch(Section):
+class SlipPatch(Section, frozen=True, kw_only=True):
     """A slippery rectangle of floor (world frame, metres)."""
 
     x_min: float
@@ -43,7 +43,7 @@ class SlipPatch(Section):
         require_below(self, "y_min", "y_max")
 
 
-class SlipConfig(Section):
+class SlipConfig(Section, frozen=True, kw_only=True):
     """Per-wheel effective slip ratio: ground speed = (1 − s) · ω · r.
 
     s is an Ornstein-Uhlenbeck process per wheel around ``mean`` (around a
@@ -59,7 +59,7 @@ class SlipConfig(Section):
     patches: list[SlipPatch] = []
 
 
-class MpuConfig(Section):
+class MpuConfig(Section, frozen=True, kw_only=True):
     """MPU6050 with the DMP (i2cdevlib MotionApps 2.0), as the firmware reads it."""
 
     rate_hz: Positive = 100.0
@@ -76,7 +76,7 @@ class MpuConfig(Section):
     gyro_lsb_per_dps: Positive = 16.4
 
 
-class PhoneConfig(Section):
+class PhoneConfig(Section, frozen=True, kw_only=True):
     """The phone on the robot: its sensors and the app that sends them."""
 
     source: Literal["hyperimu", "sensorserver"] = "hyperimu"
@@ -95,7 +95,7 @@ class PhoneConfig(Section):
     hyperimu_line_end: Literal["\r\n", "#"] = "\r\n"
 
 
-class LidarConfig(Section):
+class SimLidarConfig(Section, frozen=True, kw_only=True):
     """Delta-2A: Table 2.2 of the thesis and ``docs/devices.md``."""
 
     rotation_hz: Annotated[float, Meta(ge=4.0, le=10.0)] = 7.0
@@ -126,7 +126,7 @@ class LidarConfig(Section):
         require_below(self, "min_range_m", "max_range_m")
 
 
-class WireConfig(Section):
+class WireConfig(Section, frozen=True, kw_only=True):
     """Where the node presents the simulated devices to the drivers."""
 
     # A symlink to the pseudo-terminal carrying the Delta-2A's bytes; the
@@ -150,7 +150,7 @@ class WireConfig(Section):
     lag_warning_s: Positive = 0.5
 
 
-class SimConfig(Section):
+class SimConfig(Section, frozen=True, kw_only=True):
     """Everything the simulator needs beyond the world and the robot description."""
 
     # A built-in world's name (``mecanav sim worlds``) or a world file's path.
@@ -168,5 +168,5 @@ class SimConfig(Section):
     slip: SlipConfig = SlipConfig()
     mpu: MpuConfig = MpuConfig()
     phone: PhoneConfig = PhoneConfig()
-    lidar: LidarConfig = LidarConfig()
+    lidar: SimLidarConfig = SimLidarConfig()
     wire: WireConfig = WireConfig()

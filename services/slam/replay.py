@@ -24,7 +24,7 @@ from mecanav.benchmark import Progress
 from mecanav.mapfile import GridMap, MapOrigin, save_map, write_atomic
 from mecanav.se2 import Pose2, compose
 from services.slam.config import SlamConfig
-from services.slam.core import OccupancyGrid, Slam, SlamStats, Trajectory
+from services.slam.core import MapGrid, Slam, SlamStats, Trajectory
 from services.slam.datasets import read_carmen
 
 # A log's scanner may see 80 m; beyond this the beams of a 1° scanner are
@@ -53,7 +53,7 @@ class ReplayResult:
     """What a replay produced: every scan's pose, the map, and how long it took."""
 
     trajectory: Trajectory
-    grid: OccupancyGrid
+    grid: MapGrid
     stats: SlamStats
     wall_s: float
     log_duration_s: float
@@ -190,7 +190,7 @@ def write_tum(path: Path, traj: Trajectory) -> None:
     write_atomic(path, "".join(lines).encode())
 
 
-def write_map(stem: Path, grid: OccupancyGrid) -> None:
+def write_map(stem: Path, grid: MapGrid) -> None:
     """``stem.yaml`` + its PGM as ROS map_saver writes them (through the one map
     writer, ``mecanav.mapfile``), and ``stem.png`` for a person to look at."""
     yaml_path, image_path = save_map(

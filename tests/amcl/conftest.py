@@ -8,11 +8,11 @@ import pytest
 from harness.amcl import scenario as sc
 from mecanav.robot import RobotDescription
 from mecanav.se2 import Pose2
-from services.amcl.core import GridMap
+from services.amcl.core import LocalizationMap
 
 
 @pytest.fixture(scope="session")
-def lab() -> GridMap:
+def lab() -> LocalizationMap:
     return sc.lab_map().grid()
 
 

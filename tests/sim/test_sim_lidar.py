@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mecanav.se2 import Pose2
-from services.sim.config import LidarConfig, SimConfig, SlipConfig
+from services.sim.config import SimConfig, SimLidarConfig, SlipConfig
 from services.sim.core import Circle, Simulation, encode_frame
 from services.sim.core.lidar import checksum
 from tests.sim.conftest import open_world
@@ -64,7 +64,7 @@ def test_encoded_frame_reads_back_with_the_vendor_layout():
 
 
 def _quiet_lidar(**kw) -> SimConfig:
-    lidar = LidarConfig(
+    lidar = SimLidarConfig(
         range_noise_m=0.0,
         range_noise_per_m=0.0,
         dropout_probability=0.0,
@@ -132,7 +132,7 @@ def _one_turn(sim: Simulation) -> np.ndarray:
 def test_out_of_range_and_grazing_samples_read_zero(grazing, max_angle_deg):
     # A long wall 1.1 m from the laser: a beam φ off the normal reads 1.1/cos φ,
     # in range up to φ = acos(1.1/8) = 82.1°; grazing dropouts cut it at 75°.
-    lidar = LidarConfig(
+    lidar = SimLidarConfig(
         range_noise_m=0.0,
         range_noise_per_m=0.0,
         dropout_probability=0.0,
@@ -148,7 +148,7 @@ def test_out_of_range_and_grazing_samples_read_zero(grazing, max_angle_deg):
 
 def test_dropouts_follow_the_configured_probability():
     def finite_count(p: float) -> int:
-        lidar = LidarConfig(dropout_probability=p, grazing_dropout_probability=p)
+        lidar = SimLidarConfig(dropout_probability=p, grazing_dropout_probability=p)
         world = open_world(size_m=6.0, wall_x_m=2.0)
         sim = Simulation(world, Pose2(), SimConfig(lidar=lidar))
         return sum(int(np.isfinite(_one_turn(sim)).sum()) for _ in range(5))
@@ -179,7 +179,7 @@ def test_each_sample_matches_ray_casting_from_the_pose_at_its_own_time():
     from services.sim.worlds import load_world
 
     lab = load_world("lab")
-    cfg = SimConfig(lidar=LidarConfig(dropout_probability=0.0))
+    cfg = SimConfig(lidar=SimLidarConfig(dropout_probability=0.0))
     sim = Simulation(lab.world, lab.start, cfg)
     stamps, xs, ys, yaws = [0], [lab.start.x], [lab.start.y], [lab.start.yaw]
     frames = []

@@ -18,8 +18,8 @@ from mecanav.robot import RobotDescription
 from mecanav.se2 import Pose2
 from services.lidar.build import assembler, model_of
 from services.lidar.config import LidarConfig
-from services.sim.config import LidarConfig as SimLidarConfig
 from services.sim.config import SimConfig, SlipConfig
+from services.sim.config import SimLidarConfig as SimLidarConfig
 from services.sim.core import Box, Simulation
 from tests.sim.conftest import open_world
 

@@ -18,13 +18,13 @@ from .filter import (
     STATES,
     Amcl,
     Estimate,
-    ParticleCloud,
+    Particles,
 )
-from .gridmap import GridMap, build_grid, prepare_grid
+from .gridmap import LocalizationMap, build_grid, prepare_grid
 from .motion import MOTION_MODELS, sample_diff, sample_omni, sample_omni_corrected
 from .raycast import cast_rays
 from .resample import kld_count, kld_limit, low_variance_resample, normalise
-from .scan import Beams, Scan, select_beams
+from .scan import Scan, SelectedBeams, select_beams
 from .sensor import BeamModel, LikelihoodField, hit_fraction
 
 __all__ = [
@@ -37,13 +37,13 @@ __all__ = [
     "Amcl",
     "AmclError",
     "BeamModel",
-    "Beams",
+    "SelectedBeams",
     "Cluster",
     "Estimate",
-    "GridMap",
+    "LocalizationMap",
     "LikelihoodField",
     "MapError",
-    "ParticleCloud",
+    "Particles",
     "PoseError",
     "Scan",
     "ScanError",

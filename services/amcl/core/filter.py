@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Final, Literal
 
 import msgspec
 import numpy as np
@@ -14,11 +14,11 @@ from mecanav.se2 import Pose2, wrap_angle
 
 from .cluster import Cluster, bin_indices, bin_keys, clusters
 from .errors import PoseError
-from .gridmap import GridMap
+from .gridmap import LocalizationMap
 from .motion import MOTION_MODELS
 from .resample import kld_count, low_variance_resample
 from .rivals import Rival, best_rival
-from .scan import Beams, Scan, select_beams
+from .scan import Scan, SelectedBeams, select_beams
 from .sensor import BeamModel, LikelihoodField, hit_fraction
 
 if TYPE_CHECKING:
@@ -32,11 +32,12 @@ OWN_CANDIDATE_WEIGHT = 1e-4
 # The rival search screens its uniform draws with a field this smooth.
 SCREEN_SIGMA_M = 0.3
 
-LOCALIZING = "localizing"
-AMBIGUOUS = "ambiguous"
-CONVERGED = "converged"
-LOST = "lost"
-STATES = (LOCALIZING, AMBIGUOUS, CONVERGED, LOST)
+State = Literal["localizing", "ambiguous", "converged", "lost"]
+LOCALIZING: Final = "localizing"
+AMBIGUOUS: Final = "ambiguous"
+CONVERGED: Final = "converged"
+LOST: Final = "lost"
+STATES: tuple[State, ...] = (LOCALIZING, AMBIGUOUS, CONVERGED, LOST)
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,7 +66,7 @@ class Estimate:
 
     pose: Pose2
     covariance: np.ndarray
-    state: str
+    state: State
     hypotheses: tuple[Cluster, ...]
     particle_count: int
     effective_count: float
@@ -87,11 +88,11 @@ class HistoryEntry:
     """One filter update kept for the convergence replay: odometry and beams."""
 
     odom: Pose2
-    beams: Beams
+    beams: SelectedBeams
 
 
 @dataclass(frozen=True, eq=False)
-class ParticleCloud:
+class Particles:
     """Particle poses (N×3: x, y, yaw in the map frame) and normalised weights."""
 
     poses: np.ndarray
@@ -118,7 +119,7 @@ class Amcl:
     def __init__(
         self,
         cfg: AmclConfig,
-        grid: GridMap,
+        grid: LocalizationMap,
         laser_mount: Pose2,
         rng: np.random.Generator,
     ) -> None:
@@ -279,7 +280,7 @@ class Amcl:
         fit: float,
         w_avg: float,
         entry: HistoryEntry,
-    ) -> str:
+    ) -> State:
         """The state (see :class:`Estimate`), and the switches between
         tracking and searching.
 
@@ -533,7 +534,7 @@ class Amcl:
         )
         self._particles[:, 2] = wrap_angle(self._particles[:, 2])
 
-    def _recheck(self, odom: Pose2, beams: Beams) -> None:
+    def _recheck(self, odom: Pose2, beams: SelectedBeams) -> None:
         """Between updates (the robot at rest), "converged" follows the scan's
         fit from the estimate carried by odometry: it drops when the scan
         stops fitting the map (a kidnap clears it at once) and comes back
@@ -554,7 +555,7 @@ class Amcl:
             self._dipped_streak = None
             self._estimate = replace(est, state=CONVERGED, hit_fraction=fit)
 
-    def _weigh(self, beams: Beams) -> float:
+    def _weigh(self, beams: SelectedBeams) -> float:
         """Multiply the weights by the scan's likelihood; return the scan's average.
 
         Works in logs (a product of 60 beams spans hundreds of decades). The
@@ -684,9 +685,9 @@ class Amcl:
         """The latest estimate, ``None`` before the first update."""
         return self._estimate
 
-    def particles(self) -> ParticleCloud:
+    def particles(self) -> Particles:
         """A copy of the particle set, for display or inspection."""
-        return ParticleCloud(poses=self._particles.copy(), weights=self._weights.copy())
+        return Particles(poses=self._particles.copy(), weights=self._weights.copy())
 
 
 def _near(a: Pose2, b: Pose2, cc) -> bool:

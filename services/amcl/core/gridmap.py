@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 
 @dataclass(frozen=True, eq=False)
-class GridMap:
+class LocalizationMap:
     """An occupancy grid prepared for localization.
 
     Built by :func:`build_grid`. Cell ``(row, col)`` covers
@@ -128,7 +128,7 @@ def build_grid(
     free_max: int,
     max_dist_m: float,
     unknown_walls: str = "no",
-) -> GridMap:
+) -> LocalizationMap:
     """Prepare an int8 occupancy grid (-1 unknown, 0..100) for localization.
 
     Parameters
@@ -186,7 +186,7 @@ def build_grid(
     field_m = np.full((occ.shape[0] + 2, occ.shape[1] + 2), max_dist_m, np.float32)
     field_m[1:-1, 1:-1] = np.minimum(dist, max_dist_m)
     ray = ndimage.distance_transform_edt(free).astype(np.float32)
-    return GridMap(
+    return LocalizationMap(
         resolution_m=float(resolution_m),
         origin=origin,
         free=free,
@@ -201,7 +201,7 @@ def build_grid(
 
 def prepare_grid(
     occupancy: np.ndarray, resolution_m: float, origin: Pose2, cfg: AmclConfig
-) -> GridMap:
+) -> LocalizationMap:
     """:func:`build_grid` with the ``[amcl]`` configuration's thresholds."""
     return build_grid(
         occupancy,

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .gridmap import GridMap
+from .gridmap import LocalizationMap
 
 _SQRT2 = float(np.sqrt(2.0))
 
 
 def cast_rays(
-    grid: GridMap,
+    grid: LocalizationMap,
     x: np.ndarray,
     y: np.ndarray,
     yaw: np.ndarray,

@@ -25,8 +25,8 @@ import numpy as np
 from mecanav.se2 import Pose2, compose, wrap_angle
 
 from .cluster import bin_indices, bin_keys
-from .gridmap import GridMap
-from .scan import Beams
+from .gridmap import LocalizationMap
+from .scan import SelectedBeams
 
 # Local search: (xy σ m, yaw σ rad) per round, coarse to fine.
 REFINE_STEPS = (
@@ -44,12 +44,16 @@ MAX_SEEDS = 16
 
 
 class Sensor(Protocol):
-    def log_likelihood(self, particles: np.ndarray, beams: Beams) -> np.ndarray: ...
+    def log_likelihood(
+        self, particles: np.ndarray, beams: SelectedBeams
+    ) -> np.ndarray: ...
 
 
 class Scored(Protocol):
-    odom: Pose2
-    beams: Beams
+    @property
+    def odom(self) -> Pose2: ...
+    @property
+    def beams(self) -> SelectedBeams: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,7 +69,7 @@ class Rival:
 
 
 def history_score(
-    grid: GridMap,
+    grid: LocalizationMap,
     sensor: Sensor,
     history: Sequence[Scored],
     poses: np.ndarray,
@@ -87,7 +91,7 @@ def history_score(
 
 
 def best_rival(
-    grid: GridMap,
+    grid: LocalizationMap,
     sensor: Sensor,
     history: Sequence[Scored],
     estimate: Pose2,

@@ -29,7 +29,7 @@ class Scan:
 
 
 @dataclass(frozen=True, eq=False)
-class Beams:
+class SelectedBeams:
     """The beams one update uses, with their end points in ``base_link``.
 
     ``range_m`` holds ``range_max_m`` for beams without a return (amcl's
@@ -46,7 +46,7 @@ class Beams:
     mount: Pose2
 
 
-def select_beams(scan: Scan, max_beams: int, mount: Pose2) -> Beams:
+def select_beams(scan: Scan, max_beams: int, mount: Pose2) -> SelectedBeams:
     """Pick at most ``max_beams`` evenly spaced beams, as amcl does.
 
     amcl steps through the scan by ``(M - 1) // (max_beams - 1)`` (at least 1)
@@ -74,7 +74,7 @@ def select_beams(scan: Scan, max_beams: int, mount: Pose2) -> Beams:
     is_return = np.isfinite(r) & (r > scan.range_min_m) & (r < scan.range_max_m)
     r = np.where(is_return, r, scan.range_max_m)
     a = mount.yaw + b
-    return Beams(
+    return SelectedBeams(
         range_m=r,
         bearing_rad=b,
         range_max_m=float(scan.range_max_m),

@@ -8,9 +8,9 @@ import numpy as np
 
 from mecanav.se2 import Pose2, compose
 
-from .gridmap import GridMap
+from .gridmap import LocalizationMap
 from .raycast import cast_rays
-from .scan import Beams
+from .scan import SelectedBeams
 
 if TYPE_CHECKING:
     from services.amcl.config import LaserConfig
@@ -33,8 +33,8 @@ class LikelihoodField:
 
     Per beam ending at distance ``d`` from the nearest obstacle (capped at
     ``likelihood_max_dist``; off the map reads the cap),
-    ``pz = z_hit·exp(-d²/(2σ²)) + z_rand/range_max``, as amcl. Beams without
-    a return are skipped. Beams combine by ``LaserConfig.combine``: the
+    ``pz = z_hit·exp(-d²/(2σ²)) + z_rand/range_max``, as amcl. SelectedBeams without
+    a return are skipped. SelectedBeams combine by ``LaserConfig.combine``: the
     default ``log_sum`` multiplies them like the textbook; ``cubes`` is amcl's
     ``1 + Σ pz³``, which on the synthetic lab tracks about three times worse
     (its weights hardly separate a pose from one 0.2 m away). The per-cell
@@ -42,7 +42,7 @@ class LikelihoodField:
     update is one table lookup per particle × beam.
     """
 
-    def __init__(self, grid: GridMap, cfg: LaserConfig) -> None:
+    def __init__(self, grid: LocalizationMap, cfg: LaserConfig) -> None:
         self._grid = grid
         d = grid.obstacle_dist_m.astype(np.float64)
         self._hit = cfg.z_hit * np.exp(-(d * d) / (2.0 * cfg.sigma_hit**2))
@@ -60,7 +60,7 @@ class LikelihoodField:
             self._tables = {range_max_m: t}
         return t
 
-    def log_likelihood(self, particles: np.ndarray, beams: Beams) -> np.ndarray:
+    def log_likelihood(self, particles: np.ndarray, beams: SelectedBeams) -> np.ndarray:
         """Log-likelihood (N,) of the scan from each particle pose (N×3, map)."""
         grid = self._grid
         rows, cols = grid.shape
@@ -83,8 +83,8 @@ class LikelihoodField:
         total = terms.sum(axis=1, dtype=np.float64)
         return total if self._combine == "log_sum" else np.log1p(total)
 
-    def beam_count(self, beams: Beams) -> int:
-        """Beams that enter the likelihood (returns only)."""
+    def beam_count(self, beams: SelectedBeams) -> int:
+        """SelectedBeams that enter the likelihood (returns only)."""
         return int(beams.is_return.sum())
 
 
@@ -97,11 +97,11 @@ class BeamModel:
     ``LaserConfig.combine`` like :class:`LikelihoodField`.
     """
 
-    def __init__(self, grid: GridMap, cfg: LaserConfig) -> None:
+    def __init__(self, grid: LocalizationMap, cfg: LaserConfig) -> None:
         self._grid = grid
         self._cfg = cfg
 
-    def log_likelihood(self, particles: np.ndarray, beams: Beams) -> np.ndarray:
+    def log_likelihood(self, particles: np.ndarray, beams: SelectedBeams) -> np.ndarray:
         """Log-likelihood (N,) of the scan from each particle pose (N×3, map)."""
         cfg = self._cfg
         laser = compose(particles, beams.mount.as_array())
@@ -118,12 +118,14 @@ class BeamModel:
         pz = pz + np.where(is_max, cfg.z_max, cfg.z_rand / beams.range_max_m)
         return combine(pz, cfg.combine)
 
-    def beam_count(self, beams: Beams) -> int:
-        """Beams that enter the likelihood (all of them, max-range included)."""
+    def beam_count(self, beams: SelectedBeams) -> int:
+        """SelectedBeams that enter the likelihood (all of them, max-range included)."""
         return int(beams.range_m.size)
 
 
-def hit_fraction(grid: GridMap, pose: Pose2, beams: Beams, hit_dist_m: float) -> float:
+def hit_fraction(
+    grid: LocalizationMap, pose: Pose2, beams: SelectedBeams, hit_dist_m: float
+) -> float:
     """Share of the scan's returns the map explains, seen from one pose.
 
     A return is explained when it ends within ``hit_dist_m`` of a mapped

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import LidarConfig
+from ..config import SimLidarConfig
 from .raycast import Hits
 
 FRAMES_PER_TURN = 16
@@ -105,7 +105,7 @@ def encode_frame(
 class Delta2A:
     """The spinning head: which samples come next, and how a true range is read."""
 
-    def __init__(self, cfg: LidarConfig, rng: np.random.Generator) -> None:
+    def __init__(self, cfg: SimLidarConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg
         self.rng = rng
         self.samples_per_turn = FRAMES_PER_TURN * cfg.samples_per_frame

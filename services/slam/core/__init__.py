@@ -9,13 +9,13 @@ Exceptions::
 """
 
 from services.slam.core.errors import GridError, ScanError, SlamError, StateError
-from services.slam.core.grid import OccupancyGrid
+from services.slam.core.grid import MapGrid
 from services.slam.core.slam import Slam, SlamStats, Trajectory
 from services.slam.core.state import SlamState
 
 __all__ = [
     "GridError",
-    "OccupancyGrid",
+    "MapGrid",
     "ScanError",
     "Slam",
     "SlamError",

@@ -39,7 +39,7 @@ class GridUpdate:
 
 
 @dataclass(frozen=True, slots=True)
-class OccupancyGrid:
+class MapGrid:
     """A ROS-style occupancy grid: ``cells[row, col]`` -1 unknown, 0..100 occupied %.
 
     Row 0 is the bottom row (smallest y); ``origin_x/y`` is the world position

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.slam.core.grid import GridUpdate, OccupancyGrid
+from services.slam.core.grid import GridUpdate, MapGrid
 
 MAX_CELLS = 8192 * 8192
 # Splat cells further than this from the canvas origin are dropped (a pose
@@ -84,7 +84,7 @@ def render(
     resolution_m: float,
     origin_xy: np.ndarray,
     update: GridUpdate,
-) -> OccupancyGrid:
+) -> MapGrid:
     """Sum the submaps' splats into one map-frame grid and export it: int8
     cells, -1 where no splat reaches, else 0..100.
 
@@ -117,7 +117,7 @@ def render(
     cells = np.full(h * w, -1, dtype=np.int8)
     known = np.clip(acc[seen], update.min, update.max)
     cells[seen] = np.rint(100.0 / (1.0 + np.exp(-known))).astype(np.int8)
-    return OccupancyGrid(
+    return MapGrid(
         cells=cells.reshape(h, w),
         resolution_m=float(resolution_m),
         origin_x_m=float(origin_xy[0] + c0 * resolution_m),

@@ -13,7 +13,7 @@ from services.slam.config import SlamConfig
 from services.slam.core.delay import DelayEstimate, OdometryDelay
 from services.slam.core.errors import ScanError
 from services.slam.core.graph import PoseGraph
-from services.slam.core.grid import GridUpdate, OccupancyGrid
+from services.slam.core.grid import GridUpdate, MapGrid
 from services.slam.core.matcher import Match, correlative, refine
 from services.slam.core.render import Splat, render, splat
 from services.slam.core.scan import endpoints, subsample, within
@@ -166,7 +166,7 @@ class Slam:
         xyyaw[has] = compose(self._est[anchor[has]], rel[has])
         return Trajectory(np.array(self._stamps, dtype=np.int64), xyyaw)
 
-    def grid(self) -> OccupancyGrid:
+    def grid(self) -> MapGrid:
         """The map re-rendered from the submaps at their anchors' optimised poses.
 
         Every keyframe sits in two consecutive submaps, so the even-numbered
