@@ -37,7 +37,23 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("mecanav")
 
-BENCHES = ("transport", *SERVICES, "missions", "soak", "budget", "hostile")
+# Every benchmark: harness/<name>/bench.py, or the module BENCH_MODULES names
+# (imu_bridge and explore have none).
+BENCHES = (
+    "transport",
+    "base_driver",
+    "lidar",
+    "sim",
+    "fusion",
+    "slam",
+    "amcl",
+    "planner",
+    "console",
+    "missions",
+    "soak",
+    "budget",
+    "hostile",
+)
 BENCH_MODULES = {
     "transport": "harness.transport",
     "hostile": "harness.hostile",
