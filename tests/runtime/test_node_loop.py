@@ -29,7 +29,7 @@ from schemas import (
     Vector3,
 )
 from schemas.status import Clock as ClockMessage
-from tests.conftest import loopback
+from tests.conftest import loopback, wait_matched
 
 
 @pytest.fixture
@@ -38,14 +38,17 @@ def pair(port):
         Node("server", loopback(listen_port=port), clock=SettableClock()) as server,
         Node("client", loopback(connect_port=port)) as client,
     ):
-        client.wait(0.3)
         yield server, client
 
 
 def test_inputs_yield_samples_of_each_topic_with_their_key(pair):
     server, client = pair
     events = server.inputs(server.keys.scan, server.keys.imu_phone)
-    client.wait(0.3)
+    wait_matched(
+        client.session,
+        [server.keys.scan.expr, server.keys.imu_phone.expr],
+        "the server's subscribers",
+    )
     client.publish(client.keys.imu_phone, Imu(stamp_ns=1))
     client.publish(client.keys.scan, LaserScan(stamp_ns=2))
     got = {}
@@ -71,7 +74,9 @@ def test_a_call_is_answered_from_the_loop(pair):
 
     thread = threading.Thread(target=serve_one)
     thread.start()
-    client.wait(0.3)
+    wait_matched(
+        client.session, server.keys.set_pose.expr, "the server", queryables=True
+    )
     response = client.call(client.keys.set_pose, SetPoseRequest(), timeout_s=5)
     thread.join(5)
     assert response.ok and response.error == "fine"
@@ -80,7 +85,9 @@ def test_a_call_is_answered_from_the_loop(pair):
 def test_a_request_no_robot_can_act_on_is_refused_before_the_loop(pair):
     server, client = pair
     events = server.inputs(server.keys.set_pose)
-    client.wait(0.3)
+    wait_matched(
+        client.session, server.keys.set_pose.expr, "the server", queryables=True
+    )
     bad = SetPoseRequest(
         pose=PoseWithCovarianceStamped(
             pose=PoseWithCovariance(pose=Pose.planar(0.0, float("nan"), 0.0))
@@ -103,7 +110,7 @@ def test_a_request_no_robot_can_act_on_is_refused_before_the_loop(pair):
 def test_a_command_no_robot_can_act_on_comes_out_as_refused(pair):
     server, client = pair
     events = server.inputs(server.keys.cmd_vel)
-    client.wait(0.3)
+    wait_matched(client.session, server.keys.cmd_vel.expr, "the server's subscriber")
     client.publish(
         client.keys.cmd_vel, TwistStamped(twist=Twist(linear=Vector3(x=float("inf"))))
     )
@@ -175,7 +182,7 @@ def test_a_restarted_simulator_resets_the_followers_clock(port):
         Node("sim", loopback(listen_port=port)) as sim,
         Node("follower", loopback(connect_port=port), sim_time=True) as follower,
     ):
-        sim.wait(0.3)
+        wait_matched(sim.session, sim.keys.clock.expr, "the follower on the clock")
         ticks = follower.inputs(tick_s=0.1)
         for stamp in (5_000_000_000, 5_100_000_000):
             sim.publish(sim.keys.clock, ClockMessage(stamp_ns=stamp, run_id="first"))

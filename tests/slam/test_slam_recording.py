@@ -19,33 +19,37 @@ from mecanav.tools.record import record
 from schemas import LaserScan
 from services.slam.datasets import read_tum
 from services.slam.recording import replay_recording
-from tests.conftest import REPO, loopback
+from tests.conftest import REPO, loopback, wait_matched
 
 pytestmark = pytest.mark.slow
 
 ANGLES = np.linspace(-np.pi, np.pi, 360, endpoint=False)
 
 
+def scan_of(ranges: np.ndarray, stamp_ns: int, **timing: float) -> LaserScan:
+    """A 360-beam scan of ``ranges`` (``timing``: its beams' time_increment
+    and scan_time, none by default)."""
+    return LaserScan.from_arrays(
+        ranges,
+        stamp_ns=stamp_ns,
+        frame_id="laser",
+        angle_min=float(ANGLES[0]),
+        angle_increment=float(ANGLES[1] - ANGLES[0]),
+        range_min=0.1,
+        range_max=8.0,
+        **timing,
+    )
+
+
 def publish_drive(node: Node, stop: threading.Event) -> None:
     """40 scans at 10 Hz of a robot driving 2 m along x, with its odometry."""
-    node.wait(0.5)
+    wait_matched(node.session, node.keys.scan.expr, "the recorder")
     for i in range(40):
         pose = np.array([0.05 * i, 0.0, 0.0])
         stamp_ns = 1_000_000_000 + i * 100_000_000
         node.publish_transform("odom", "base_link", Transform.planar(*pose), stamp_ns)
         ranges = cast(room(), pose, ANGLES, 8.0).astype(np.float32)
-        node.publish(
-            node.keys.scan,
-            LaserScan.from_arrays(
-                ranges,
-                stamp_ns=stamp_ns,
-                frame_id="laser",
-                angle_min=float(ANGLES[0]),
-                angle_increment=float(ANGLES[1] - ANGLES[0]),
-                range_min=0.1,
-                range_max=8.0,
-            ),
-        )
+        node.publish(node.keys.scan, scan_of(ranges, stamp_ns))
         if node.wait(0.02) or stop.is_set():
             return
 
@@ -95,7 +99,7 @@ def publish_spin(node: Node, stop: threading.Event) -> None:
     """30 scans of a spinning robot, each beam cast from the pose at its own
     time (a real spinning lidar's skew: 8.6° across a revolution), with the
     odometry at 50 Hz."""
-    node.wait(0.5)
+    wait_matched(node.session, node.keys.scan.expr, "the recorder")
     start_ns = 1_000_000_000
     for i in range(30):
         stamp_ns = start_ns + round(i * SCAN_S * 1e9)
@@ -114,16 +118,8 @@ def publish_spin(node: Node, stop: threading.Event) -> None:
         ).astype(np.float32)  # fmt: skip
         node.publish(
             node.keys.scan,
-            LaserScan.from_arrays(
-                ranges,
-                stamp_ns=stamp_ns,
-                frame_id="laser",
-                angle_min=float(ANGLES[0]),
-                angle_increment=float(ANGLES[1] - ANGLES[0]),
-                time_increment=SCAN_S / ANGLES.size,
-                scan_time=SCAN_S,
-                range_min=0.1,
-                range_max=8.0,
+            scan_of(
+                ranges, stamp_ns, time_increment=SCAN_S / ANGLES.size, scan_time=SCAN_S
             ),
         )
         if node.wait(0.02) or stop.is_set():
