@@ -25,7 +25,7 @@ from schemas import (
     SetPoseRequest,
 )
 from services.amcl import node as amcl_node
-from tests.conftest import loopback
+from tests.conftest import loopback, wait_matched
 
 SCAN_PERIOD_NS = 142_857_143  # 7 Hz
 
@@ -52,7 +52,8 @@ def amcl_running(port):
             target=amcl_node.run, args=(config, amcl), daemon=True
         )
         thread.start()
-        robot.wait(0.5)
+        keys = robot.keys
+        wait_matched(robot.session, [keys.map.expr, keys.scan.expr], "amcl")
         yield robot
         amcl.stop()
         thread.join(timeout=5)
