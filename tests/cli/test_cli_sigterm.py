@@ -5,12 +5,11 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
-from tests.conftest import REPO
+from tests.conftest import REPO, wait_until
 
 
 def children(pid: int) -> set[int]:
@@ -56,19 +55,24 @@ def test_sigterm_to_a_bench_stops_every_service_it_started():
         text=True,
     )
     try:
-        deadline = time.monotonic() + 60
-        started: set[int] = set()
-        while len(started) < 7:  # sim, the drivers, fusion, amcl, planner
-            assert time.monotonic() < deadline, "the soak's stack never came up"
+
+        def running() -> None:
             assert bench.poll() is None, bench.stderr.read()
-            time.sleep(0.2)
-            started = {p for p in children(bench.pid) if is_service(p)}
+
+        def services() -> set[int]:
+            found = {p for p in children(bench.pid) if is_service(p)}
+            return found if len(found) >= 7 else set()
+
+        # sim, the drivers, fusion, amcl, planner
+        started = wait_until("the soak's stack", services, 60.0, 0.2, check=running)
         bench.send_signal(signal.SIGTERM)
         assert bench.wait(timeout=40) == 128 + signal.SIGTERM
-        deadline = time.monotonic() + 10
-        while any(alive(p) for p in started) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not [p for p in started if alive(p)], "services left running"
+        wait_until(
+            "the services to exit",
+            lambda: not [p for p in started if alive(p)],
+            10.0,
+            0.1,
+        )
     finally:
         if bench.poll() is None:
             bench.kill()
