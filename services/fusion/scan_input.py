@@ -101,14 +101,17 @@ def to_sweep(
     )
 
 
+# The pose members a planar match measures: x, y and yaw.
+MEASURED = [0, 1, 5]
+
+
 def to_measurement(match: ScanMatch) -> PoseMeasurement:
     """A match as the filter's pose measurement of input ``laser``: (x, y,
     yaw) and their 3 × 3 covariance, the other members unmeasured."""
     pose = np.zeros(6)
-    pose[[0, 1, 5]] = match.pose
+    pose[MEASURED] = match.pose
     covariance = np.diag(np.full(6, UNMEASURED_VARIANCE))
-    members = [0, 1, 5]
-    covariance[np.ix_(members, members)] = match.covariance
+    covariance[np.ix_(MEASURED, MEASURED)] = match.covariance
     return PoseMeasurement(
         sensor=SCAN_SENSOR,
         stamp_ns=match.stamp_ns,
@@ -117,17 +120,17 @@ def to_measurement(match: ScanMatch) -> PoseMeasurement:
     )
 
 
-def to_pose_message(match: ScanMatch, frame_id: str) -> PoseWithCovarianceStamped:
-    """A match as PoseWithCovarianceStamped: (x, y, yaw) and their 3 × 3."""
-    covariance = np.diag(np.full(6, UNMEASURED_VARIANCE))
-    members = [0, 1, 5]
-    covariance[np.ix_(members, members)] = match.covariance
-    x, y, yaw = (float(v) for v in match.pose)
+def to_pose_message(
+    measured: PoseMeasurement, frame_id: str
+) -> PoseWithCovarianceStamped:
+    """The measurement as PoseWithCovarianceStamped, for ``odom/laser``."""
+    x, y, yaw = (float(measured.pose[k]) for k in MEASURED)
     return PoseWithCovarianceStamped(
-        stamp_ns=match.stamp_ns,
+        stamp_ns=measured.stamp_ns,
         frame_id=frame_id,
         pose=PoseWithCovariance(
-            pose=Pose.planar(x, y, yaw), covariance=tuple(covariance.ravel().tolist())
+            pose=Pose.planar(x, y, yaw),
+            covariance=tuple(measured.pose_covariance.ravel().tolist()),
         ),
     )
 
@@ -209,8 +212,9 @@ class ScanInput:
             self.degenerate += match.degenerate
             # The filter takes the pose in-process, on the node's loop;
             # odom/laser is a copy for others to see.
-            self._node.post(to_measurement(match))
-            self._node.publish(topic, to_pose_message(match, self._frame))
+            measured = to_measurement(match)
+            self._node.publish(topic, to_pose_message(measured, self._frame))
+            self._node.post(measured)
 
     def _match(self, scan: LaserScan, state: FilterState) -> ScanMatch:
         prior = prior_of(state)
