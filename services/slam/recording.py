@@ -41,20 +41,19 @@ def replay_recording(
         """The recording's scans, each once the odometry across its
         revolution has been read (as the live node waits for it), the
         transforms taken in on the way."""
-        waiting: deque[LaserScan] = deque()
+        # Each waiting scan with the stamp of its last beam.
+        waiting: deque[tuple[int, LaserScan]] = deque()
         for recorded in read_messages(path):
             message = recorded.message
             if isinstance(message, LaserScan):
-                waiting.append(message)
+                waiting.append((int(knot_stamps_ns(message)[-1]), message))
             elif isinstance(message, TransformStamped):
                 transforms.add(message, static="/tf_static/" in recorded.key)
                 newest_ns = transforms.newest_stamp_ns(BASE_LINK)
-                while waiting and newest_ns is not None:
-                    if newest_ns < knot_stamps_ns(waiting[0])[-1]:
-                        break
-                    yield taken_in(waiting.popleft())
+                while waiting and newest_ns is not None and newest_ns >= waiting[0][0]:
+                    yield taken_in(waiting.popleft()[1])
         while waiting:  # the recording ended before their odometry
-            yield taken_in(waiting.popleft())
+            yield taken_in(waiting.popleft()[1])
 
     slam = Slam(cfg)
     return map_log(
