@@ -111,6 +111,10 @@ class Localizer:
         self.cfg = cfg
         self.laser = laser
         self.mount = Pose2(x=laser.x, y=laser.y, yaw=laser.yaw)
+        # Scans as AMCL weighs them: from the middle of their revolution.
+        self.intake = ScanIntake(
+            laser, cfg.deskew, "middle", cfg.odom_frame_id, cfg.base_frame_id
+        )
         self.rng = np.random.default_rng(cfg.random_seed)
         self.amcl: Amcl | None = None
         self.dropped = 0  # scans in a row without odometry at their stamp
@@ -281,7 +285,7 @@ def localize(
             log.info("odometry back after %d dropped scans", loc.dropped)
             loc.dropped = 0
         try:
-            beams = scan_intake(loc).beams(tf, scan)
+            beams = loc.intake.beams(tf, scan)
             estimate = loc.amcl.update(odom, to_scan(scan, beams))
         except ScanError as err:
             log.warning("scan refused: %s", err)
@@ -300,14 +304,6 @@ def localize(
 def odom_at(tf: TransformBuffer, cfg: AmclConfig, stamp_ns: int) -> Pose2:
     """``base_link`` in ``odom`` at ``stamp_ns``, interpolated by the tf buffer."""
     return tf.lookup(cfg.odom_frame_id, cfg.base_frame_id, stamp_ns).pose2()
-
-
-def scan_intake(loc: Localizer) -> ScanIntake:
-    """Scans as AMCL weighs them: from the middle of their revolution."""
-    cfg = loc.cfg
-    return ScanIntake(
-        loc.laser, cfg.deskew, "middle", cfg.odom_frame_id, cfg.base_frame_id
-    )
 
 
 def to_scan(msg: LaserScan, beams: Beams) -> Scan:
